@@ -1,0 +1,15 @@
+# tqpipe — TianQin tilt-to-length study. Thin entry point: rules live in workflow/rules/.
+#   snakemake --cores 2                                  # full reproduction
+#   snakemake --cores 2 --configfile config/ci.yaml      # reduced DAG (CI)
+
+configfile: "config/config.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/orbits.smk"
+
+
+rule all:
+    input:
+        all_outputs(),
+    default_target: True

@@ -1,0 +1,60 @@
+"""``tqpipe`` command line: run one stage without Snakemake.
+
+Example::
+
+    tqpipe orbits --config config/config.yaml --out results/orbits.nc
+
+``--config`` may be given several times; later files are deep-merged onto earlier ones,
+exactly like Snakemake's ``--configfile``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import __version__, stages
+from .config import ConfigError, load_config
+from .io import DataContractError
+
+
+def _orbits(args: argparse.Namespace, config: dict) -> None:
+    stages.run_orbits(stages.orbit_params(config), args.out, figure=args.figure,
+                      dpi=config["figures"]["dpi"])
+
+
+STAGES = {
+    "orbits": (_orbits, "TianQin orbits, light travel times, opening angles -> orbits.nc",
+               {"--out": "results/orbits.nc", "--figure": None}),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tqpipe",
+        description="Run one tqpipe stage without Snakemake. Stages: " + ", ".join(STAGES),
+    )
+    parser.add_argument("--version", action="version", version=f"tqpipe {__version__}")
+    sub = parser.add_subparsers(dest="stage", required=True, metavar="STAGE")
+    for name, (_, help_text, outputs) in STAGES.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument("--config", action="append", default=[], metavar="YAML",
+                       help="config file (repeatable; later files are deep-merged onto earlier)")
+        for flag, default in outputs.items():
+            p.add_argument(flag, default=default, help=f"output path (default: {default})")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        config = load_config(*args.config)
+        STAGES[args.stage][0](args, config)
+    except (ConfigError, DataContractError, ValueError) as exc:
+        print(f"tqpipe {args.stage}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

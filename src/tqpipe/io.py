@@ -1,0 +1,171 @@
+"""netCDF reading and writing under the project's data contract (DESIGN §3.4).
+
+Every stage writes one :class:`xarray.Dataset` with :func:`write_dataset`:
+
+* CF-style attributes: ``units`` and ``long_name`` on every variable and coordinate,
+  global ``Conventions``, ``title``, ``source``, ``references``;
+* provenance without timestamps: ``tqpipe_version``, ``params_hash`` (SHA-256 of the
+  stage's parameters in canonical JSON), ``seed``;
+* no NaN or inf in any numeric variable (the error names the stage and the variable);
+* atomic: written to a temporary file in the target directory, then renamed, so an
+  interrupted job leaves nothing half-written under the final name.
+
+Readers call :func:`read_dataset` with what they need; any mismatch raises
+:class:`DataContractError` naming the file and the problem.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from . import __version__
+
+CONVENTIONS = "CF-1.8"
+REFERENCES = (
+    "TianQin TTL subtraction with closed-loop jitter (shared/paper); "
+    "Hu et al. 2018 CQG 35 095008; Hartwig & Bayle 2021 PRD 103 123027"
+)
+
+
+class DataContractError(ValueError):
+    """A product does not satisfy the data contract; the message names file and problem."""
+
+
+def params_hash(params: Mapping[str, Any] | None) -> str:
+    """SHA-256 of ``params`` serialised as canonical JSON (sorted keys, no whitespace)."""
+    text = json.dumps(params or {}, sort_keys=True, separators=(",", ":"), default=_jsonable)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"parameter value of type {type(obj).__name__} is not JSON-serialisable")
+
+
+def atomic_target(path: Path) -> str:
+    """A temporary file beside ``path`` with the permissions a plain ``open`` would give."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    return tmp
+
+
+def check_finite(ds: xr.Dataset, stage: str) -> None:
+    """Raise if any numeric variable of ``ds`` holds NaN or inf."""
+    for name, var in ds.variables.items():
+        if np.issubdtype(var.dtype, np.number) and not np.all(np.isfinite(var.values)):
+            bad = int(np.count_nonzero(~np.isfinite(var.values)))
+            raise DataContractError(f"stage {stage!r}: variable {name!r} has {bad} NaN/inf values")
+
+
+def write_dataset(
+    ds: xr.Dataset,
+    path: str | os.PathLike,
+    *,
+    stage: str,
+    title: str,
+    params: Mapping[str, Any] | None = None,
+    seed: int | None = None,
+) -> Path:
+    """Validate ``ds`` and write it atomically to ``path`` (netCDF4)."""
+    path = Path(path)
+    for name, var in ds.variables.items():
+        missing = [a for a in ("units", "long_name") if a not in var.attrs]
+        if missing:
+            raise DataContractError(f"stage {stage!r}: variable {name!r} lacks attribute(s) {missing}")
+    check_finite(ds, stage)
+
+    out = ds.copy()
+    out.attrs.update(
+        Conventions=CONVENTIONS,
+        title=title,
+        source=f"tqpipe {__version__}, stage {stage}",
+        references=REFERENCES,
+        tqpipe_version=__version__,
+        stage=stage,
+        params_hash=params_hash(params),
+        seed=-1 if seed is None else int(seed),
+    )
+    encoding = {}
+    for name, var in out.variables.items():
+        if var.dtype.kind in "OU":
+            encoding[name] = {"dtype": str}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = atomic_target(path)
+    try:
+        out.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_dataset(
+    path: str | os.PathLike,
+    *,
+    required: Mapping[str, Iterable[str]] | None = None,
+    units: Mapping[str, str] | None = None,
+    fs: float | None = None,
+    duration: float | None = None,
+    rtol: float = 1e-9,
+) -> xr.Dataset:
+    """Open ``path`` and check it; return the loaded Dataset.
+
+    ``required`` maps variable name -> expected dimensions; ``units`` maps variable name ->
+    expected ``units`` attribute; ``fs`` (Hz) and ``duration`` (s) are compared with the
+    ``time`` coordinate.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise DataContractError(f"{path}: file does not exist")
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as handle:
+            ds = handle.load()
+    except OSError as exc:
+        raise DataContractError(f"{path}: cannot be read as netCDF ({exc})") from exc
+    for name, dims in (required or {}).items():
+        if name not in ds.variables:
+            raise DataContractError(f"{path}: required variable {name!r} is missing")
+        if tuple(ds[name].dims) != tuple(dims):
+            raise DataContractError(
+                f"{path}: variable {name!r} has dimensions {tuple(ds[name].dims)}, expected {tuple(dims)}")
+    for name, unit in (units or {}).items():
+        got = ds[name].attrs.get("units") if name in ds.variables else None
+        if got != unit:
+            raise DataContractError(f"{path}: variable {name!r} has units {got!r}, expected {unit!r}")
+    if fs is not None or duration is not None:
+        if "time" not in ds.coords:
+            raise DataContractError(f"{path}: no 'time' coordinate")
+        t = ds["time"].values
+        if len(t) < 2:
+            raise DataContractError(f"{path}: 'time' has fewer than two samples")
+        got_fs = 1.0 / float(np.median(np.diff(t)))
+        if fs is not None and not np.isclose(got_fs, fs, rtol=1e-6):
+            raise DataContractError(
+                f"{path}: sampling rate is {got_fs:.9g} Hz, expected {fs:.9g} Hz from the config")
+        if duration is not None:
+            got_duration = len(t) / got_fs
+            if not np.isclose(got_duration, duration, rtol=rtol, atol=0.5 / got_fs):
+                raise DataContractError(
+                    f"{path}: duration is {got_duration:.9g} s, expected {duration:.9g} s from the config")
+    return ds
+
+
+def cf_attrs(units: str, long_name: str, **extra: Any) -> dict[str, Any]:
+    """Attribute dict for a variable: ``units``, ``long_name`` and anything extra."""
+    return {"units": units, "long_name": long_name, **extra}

@@ -1,0 +1,5 @@
+"""Figures. Each module draws one product's figures with the Agg backend."""
+
+import matplotlib
+
+matplotlib.use("Agg")

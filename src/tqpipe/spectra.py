@@ -1,0 +1,82 @@
+"""Spectral estimates: one-sided amplitude spectral densities on a log-frequency grid.
+
+A plain Welch estimate with one segment length is either too coarse at 1e-4 Hz or too noisy
+at 1 Hz. :func:`log_asd` combines several Welch estimates (segment lengths N, N/4, N/16, …)
+and, for every log-spaced frequency bin, averages the PSD of the *shortest* segment length
+whose resolution still puts at least ``min_bins`` Welch frequencies in that bin — the same
+idea as LPSD (Tröbs & Heinzel 2006) at a fraction of the cost. Low bins then use long
+segments (resolution), high bins short ones (many averages).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+
+def log_asd(
+    x: np.ndarray,
+    fs: float,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    bins_per_decade: int = 10,
+    min_bins: int = 2,
+    window: str = "hann",
+) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided ASD of ``x`` (last axis is time) on log-spaced bins.
+
+    Returns ``(f, asd)`` with ``f`` the geometric bin centres and ``asd`` shaped
+    ``x.shape[:-1] + (len(f),)``, in units of ``x``/Hz^1/2. Bins with no Welch frequency
+    (below the resolution of the full-length segment) are dropped.
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 0 or x.shape[-1] < 16:
+        raise ValueError(f"log_asd needs at least 16 samples along the last axis, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("log_asd: input contains NaN or inf")
+    if fs <= 0:
+        raise ValueError(f"log_asd: fs must be positive, got {fs}")
+    n = x.shape[-1]
+    nyq = fs / 2
+    fmax = nyq if fmax is None else min(fmax, nyq)
+    nseg_max = n // 2 if n >= 64 else n
+    fmin = (min_bins * fs / nseg_max) if fmin is None else fmin
+    edges = 10.0 ** np.arange(np.log10(fmin), np.log10(fmax) + 1e-9, 1.0 / bins_per_decade)
+    if edges[-1] < fmax:
+        edges = np.append(edges, fmax)
+
+    # Welch estimates from long to short segments (50 % overlap, Hann).
+    estimates = []
+    nseg = nseg_max
+    while nseg >= 16:
+        f, p = signal.welch(x, fs=fs, window=window, nperseg=nseg, noverlap=nseg // 2,
+                            detrend="linear", axis=-1)
+        estimates.append((nseg, f, p))
+        nseg //= 4
+
+    centres, values = [], []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        chosen = None
+        for nseg, f, p in reversed(estimates):  # shortest segments first
+            sel = (f >= lo) & (f < hi) & (f > 0)
+            if np.count_nonzero(sel) >= min_bins:
+                chosen = p[..., sel].mean(axis=-1)
+                break
+        if chosen is None:
+            # fall back to the longest segment if it has at least one frequency there
+            nseg, f, p = estimates[0]
+            sel = (f >= lo) & (f < hi) & (f > 0)
+            if not np.any(sel):
+                continue
+            chosen = p[..., sel].mean(axis=-1)
+        centres.append(np.sqrt(lo * hi))
+        values.append(chosen)
+    if not centres:
+        raise ValueError("log_asd: no frequency bin between fmin and fmax is resolved by the data")
+    return np.asarray(centres), np.sqrt(np.stack(values, axis=-1))
+
+
+def band_mask(f: np.ndarray, band: tuple[float, float]) -> np.ndarray:
+    """Boolean mask of ``f`` inside the closed interval ``band``."""
+    lo, hi = band
+    return (f >= lo) & (f <= hi)

@@ -1,0 +1,49 @@
+"""Config validation (DESIGN §6-7): defaults from the schema, errors naming the key."""
+
+import pytest
+
+from tqpipe.config import ConfigError, deep_merge, load_config, validate_config
+
+
+def test_defaults_are_filled_from_the_schema():
+    cfg = validate_config({})
+    assert cfg["fs"] == 5.0 and cfg["duration"] == 86400.0
+    assert cfg["orbit"]["radius"] == 1e8
+    assert cfg["orbit"]["ranging_bias"]["magnitude"] == 3e-9
+
+
+@pytest.mark.parametrize(
+    "bad, key",
+    [
+        ({"orbit": {"radius": -1.0}}, "orbit.radius"),
+        ({"variants": {"modes": ["diagonal"]}}, "variants.modes.0"),
+        ({"orbit": {"eccentricity": "1e-3"}}, "orbit.eccentricity"),
+        ({"fs": 0}, "fs"),
+        ({"seed": 1.5}, "seed"),
+    ],
+)
+def test_invalid_values_name_their_key(bad, key):
+    with pytest.raises(ConfigError, match=rf"invalid config key {key}\b"):
+        validate_config(bad)
+
+
+def test_a_number_written_as_a_yaml_string_gets_a_hint(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("orbit:\n  eccentricity: 1e-3\n")  # YAML 1.1: a string
+    with pytest.raises(ConfigError, match="orbit.eccentricity.*write 1.0e-3"):
+        load_config(path)
+
+
+def test_override_files_deep_merge(tmp_path):
+    base, over = tmp_path / "base.yaml", tmp_path / "over.yaml"
+    base.write_text("duration: 100.0\norbit:\n  radius: 2.0e+8\n  eccentricity: 1.0e-3\n")
+    over.write_text("orbit:\n  eccentricity: 0.0\n")
+    cfg = load_config(base, over)
+    assert cfg["orbit"] == {**cfg["orbit"], "radius": 2e8, "eccentricity": 0.0}
+    assert cfg["duration"] == 100.0
+    assert deep_merge({"a": {"b": 1, "c": 2}}, {"a": {"c": 3}}) == {"a": {"b": 1, "c": 3}}
+
+
+def test_missing_config_file_is_named(tmp_path):
+    with pytest.raises(ConfigError, match="nope.yaml does not exist"):
+        load_config(tmp_path / "nope.yaml")

@@ -1,0 +1,87 @@
+"""Data contract of netCDF products (DESIGN §3.4)."""
+
+import os
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from tqpipe import io, stages
+
+
+def _dataset(n=50, fs=5.0):
+    t = np.arange(n) / fs
+    return xr.Dataset(
+        {"ltt": (("link", "time"), np.full((2, n), 0.5777), io.cf_attrs("s", "light travel time"))},
+        coords={"time": ("time", t, io.cf_attrs("s", "time")),
+                "link": ("link", ["12", "23"], io.cf_attrs("1", "link"))},
+    )
+
+
+def test_write_adds_provenance_and_is_byte_reproducible(tmp_path):
+    a, b = tmp_path / "a.nc", tmp_path / "b.nc"
+    io.write_dataset(_dataset(), a, stage="test", title="t", params={"x": 1.0}, seed=3)
+    io.write_dataset(_dataset(), b, stage="test", title="t", params={"x": 1.0}, seed=3)
+    assert a.read_bytes() == b.read_bytes()
+    ds = io.read_dataset(a)
+    assert ds.attrs["params_hash"] == io.params_hash({"x": 1.0})
+    assert ds.attrs["seed"] == 3 and ds.attrs["Conventions"].startswith("CF")
+    assert not any("date" in k.lower() or "time" in k.lower() for k in ds.attrs)
+    io.write_dataset(_dataset(), b, stage="test", title="t", params={"x": 2.0}, seed=3)
+    assert io.read_dataset(b).attrs["params_hash"] != ds.attrs["params_hash"]
+
+
+def test_nan_is_an_error_naming_stage_and_variable(tmp_path):
+    ds = _dataset()
+    ds["ltt"][0, 3] = np.nan
+    with pytest.raises(io.DataContractError, match=r"stage 'orbits'.*'ltt'"):
+        io.write_dataset(ds, tmp_path / "x.nc", stage="orbits", title="t")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_missing_units_is_an_error(tmp_path):
+    ds = _dataset()
+    del ds["ltt"].attrs["units"]
+    with pytest.raises(io.DataContractError, match="'ltt'.*units"):
+        io.write_dataset(ds, tmp_path / "x.nc", stage="s", title="t")
+
+
+def test_failed_write_leaves_nothing_behind(tmp_path, monkeypatch):
+    def boom(self, *args, **kwargs):
+        with open(args[0], "w") as handle:
+            handle.write("partial")
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", boom)
+    with pytest.raises(RuntimeError):
+        io.write_dataset(_dataset(), tmp_path / "x.nc", stage="s", title="t")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_reader_names_file_and_problem(tmp_path):
+    path = tmp_path / "orbits.nc"
+    io.write_dataset(_dataset(), path, stage="s", title="t")
+    with pytest.raises(io.DataContractError, match=rf"{path}.*'psi' is missing"):
+        io.read_dataset(path, required={"psi": ("mosa", "time")})
+    with pytest.raises(io.DataContractError, match=rf"{path}.*sampling rate is 5 Hz, expected 4 Hz"):
+        io.read_dataset(path, fs=4.0)
+    with pytest.raises(io.DataContractError, match=rf"{path}.*duration is 10 s, expected 20 s"):
+        io.read_dataset(path, fs=5.0, duration=20.0)
+    with pytest.raises(io.DataContractError, match=r"'ltt' has units 's', expected 'm'"):
+        io.read_dataset(path, units={"ltt": "m"})
+    with pytest.raises(io.DataContractError, match="does not exist"):
+        io.read_dataset(tmp_path / "nope.nc")
+
+
+def test_orbit_reader_on_a_real_orbit_file(tmp_path):
+    path = tmp_path / "orbits.nc"
+    params = {"duration": 60.0, "fs": 5.0, "seed": 1, "orbit": {}}
+    stages.run_orbits(params, path)
+    ds = stages.read_orbits(path, fs=5.0, duration=60.0)
+    assert ds["ltt"].shape == (6, 300)
+    assert oct(os.stat(path).st_mode & 0o777) != "0o600"  # ordinary permissions, not mkstemp's
+    with pytest.raises(io.DataContractError, match=r"orbits.nc: sampling rate is 5 Hz, expected 2 Hz"):
+        stages.read_orbits(path, fs=2.0)
+    ds.drop_vars("psi").to_netcdf(tmp_path / "nopsi.nc")
+    with pytest.raises(io.DataContractError, match=r"nopsi.nc: required variable 'psi' is missing"):
+        stages.read_orbits(tmp_path / "nopsi.nc")

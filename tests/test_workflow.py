@@ -1,0 +1,70 @@
+"""The Snakemake DAG and the command line, run for real on tiny configs."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tqpipe import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = "duration: 120.0\nvariants:\n  modes: [single]\n  modulations: ['off']\n"
+
+
+def _workdir(tmp_path: Path, name: str) -> Path:
+    work = tmp_path / name
+    work.mkdir()
+    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
+    shutil.copytree(ROOT / "workflow", work / "workflow", symlinks=False)
+    shutil.copytree(ROOT / "config", work / "config")
+    (work / "tiny.yaml").write_text(TINY)
+    return work
+
+
+def _snakemake(work: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=work,
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_invalid_config_fails_when_the_dag_is_built(tmp_path):
+    work = _workdir(tmp_path, "bad")
+    (work / "bad.yaml").write_text("orbit:\n  radius: -1.0\n")
+    res = _snakemake(work, "-n", "--configfile", "bad.yaml")
+    assert res.returncode != 0
+    assert "orbit.radius" in res.stdout + res.stderr
+    (work / "bad.yaml").write_text("variants:\n  modes: [sideways]\n")
+    res = _snakemake(work, "-n", "--configfile", "bad.yaml")
+    assert res.returncode != 0 and "variants.modes.0" in res.stdout + res.stderr
+
+
+def test_cores_1_and_2_give_identical_files(tmp_path):
+    outputs = []
+    for cores in ("1", "2"):
+        work = _workdir(tmp_path, f"c{cores}")
+        res = _snakemake(work, "results/orbits.nc", "--cores", cores, "--configfile", "tiny.yaml")
+        assert res.returncode == 0, res.stderr[-2000:]
+        outputs.append((work / "results" / "orbits.nc").read_bytes())
+        assert (work / "logs" / "orbits.log").exists()
+    assert outputs[0] == outputs[1]
+
+
+def test_cli_runs_a_stage_and_lists_stages(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    assert "orbits" in capsys.readouterr().out
+    tiny = tmp_path / "tiny.yaml"
+    tiny.write_text(TINY)
+    out = tmp_path / "o.nc"
+    assert cli.main(["orbits", "--config", str(ROOT / "config" / "config.yaml"),
+                     "--config", str(tiny), "--out", str(out)]) == 0
+    first = out.read_bytes()
+    assert cli.main(["orbits", "--config", str(ROOT / "config" / "config.yaml"),
+                     "--config", str(tiny), "--out", str(out)]) == 0
+    assert out.read_bytes() == first
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("orbit:\n  radius: -5.0\n")
+    assert cli.main(["orbits", "--config", str(bad), "--out", str(tmp_path / "x.nc")]) == 2
+    assert "orbit.radius" in capsys.readouterr().err
+    assert not (tmp_path / "x.nc").exists()

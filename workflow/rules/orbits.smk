@@ -1,0 +1,17 @@
+rule orbits:
+    output:
+        nc=f"{RESULTS}/orbits.nc",
+        figure=f"{RESULTS}/figures/orbits.png",
+    params:
+        stage=stages.orbit_params(config),
+        dpi=config["figures"]["dpi"],
+    log:
+        f"{LOGS}/orbits.log",
+    benchmark:
+        f"{BENCH}/orbits.tsv"
+    resources:
+        mem_mb=2000,
+    conda:
+        "../envs/tqpipe.yaml"
+    script:
+        "../scripts/orbits.py"

@@ -1,0 +1,1 @@
+../../src/tqpipe/data/config.schema.yaml
