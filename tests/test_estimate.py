@@ -1,0 +1,84 @@
+"""Least-squares TTL estimation numerics on synthetic regressors with known truth."""
+
+import numpy as np
+import pytest
+
+from tqpipe import estimate
+from tqpipe.rng import stream_rng
+
+FS = 5.0
+BAND = (0.1, 1.0)
+
+
+def _regressors(rng, p, n):
+    """Correlated, coloured regressors like closed-loop angles through a channel."""
+    white = rng.standard_normal((p, n))
+    mix = np.eye(p) + 0.6 * rng.standard_normal((p, p)) / np.sqrt(p)
+    base = mix @ white
+    return np.cumsum(base, axis=1) * 1e-9 + base * 3e-10  # red + white, rad-like scale
+
+
+def test_noiseless_recovery_to_1e_6():
+    rng = stream_rng(1, "test", "noiseless")
+    a = _regressors(rng, 12, 20000)
+    truth = rng.uniform(-3e-3, 3e-3, 12)
+    fit = estimate.fit(a.T @ truth, a, FS, BAND, edge=100.0)
+    np.testing.assert_allclose(fit.estimate, truth, rtol=1e-6)
+    assert fit.condition_number >= 1.0
+
+
+def test_sigma_matches_scatter_and_fisher_is_close_for_exact_regressors():
+    p, n = 6, 20000
+    a = _regressors(stream_rng(2, "test", "design"), p, n)
+    truth = np.linspace(-2e-3, 2e-3, p)
+    noise_asd = 1e-13  # white, per sqrt(Hz)
+    ests, sigmas, fishers = [], [], []
+    for seed in range(24):
+        noise = stream_rng(seed, "test", "noise").standard_normal(n) * noise_asd * np.sqrt(FS / 2)
+        fit = estimate.fit(a.T @ truth + noise, a, FS, BAND, edge=100.0)
+        ests.append(fit.estimate)
+        sigmas.append(fit.sigma)
+        fishers.append(fit.fisher_sigma)
+    scatter = np.std(ests, axis=0, ddof=1)
+    ratio = np.mean(sigmas, axis=0) / scatter
+    assert np.all((ratio > 0.67) & (ratio < 1.5)), ratio
+    # unbiased within the scatter
+    assert np.all(np.abs(np.mean(ests, axis=0) - truth) < 3 * scatter / np.sqrt(24) + 1e-18)
+    # exact regressors and Gaussian noise: LS attains the Cramér–Rao bound (within ~30 %)
+    np.testing.assert_allclose(np.mean(fishers, axis=0), np.mean(sigmas, axis=0), rtol=0.3)
+
+
+def test_noisy_regressors_bias_the_estimate_toward_zero():
+    """Errors in variables: LS shrinks by var(signal) / (var(signal) + var(noise)) in band."""
+    rng = stream_rng(3, "test", "eiv")
+    n = 20000
+    a = _regressors(rng, 1, n)
+    sensing = rng.standard_normal((1, n)) * np.std(estimate.bandpass(a, FS, BAND))
+    cut = slice(500, n - 500)
+    var_s = np.var(estimate.bandpass(a, FS, BAND)[0, cut])
+    var_n = np.var(estimate.bandpass(sensing, FS, BAND)[0, cut])
+    fit = estimate.fit(a[0] * 2e-3, a + sensing, FS, BAND, edge=100.0)
+    assert fit.estimate[0] == pytest.approx(2e-3 * var_s / (var_s + var_n), rel=0.05)
+    assert fit.estimate[0] < 0.85 * 2e-3
+
+
+def test_ivw_combination():
+    t1, t2 = np.array([1.0, 2.0]), np.array([3.0, 2.0])
+    c = np.diag([1.0, 4.0])
+    mean, cov = estimate.combine_ivw([t1, t2], [c, c])
+    np.testing.assert_allclose(mean, [2.0, 2.0])
+    np.testing.assert_allclose(cov, c / 2)
+
+
+@pytest.mark.parametrize("band", [(0.0, 1.0), (0.5, 0.1), (0.1, 2.5), (0.1, np.nan)])
+def test_band_outside_nyquist_is_rejected(band):
+    a = np.ones((2, 1000))
+    with pytest.raises(ValueError, match="band"):
+        estimate.fit(np.ones(1000), a, FS, band)
+
+
+def test_nan_in_regressors_is_rejected_before_fitting():
+    a = _regressors(stream_rng(4, "t"), 3, 5000)
+    a[1, 777] = np.nan
+    with pytest.raises(ValueError, match=r"regressors contains NaN.*\(1, 777\)"):
+        estimate.fit(np.zeros(5000), a, FS, BAND)
