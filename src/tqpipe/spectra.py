@@ -1,17 +1,29 @@
 """Spectral estimates: one-sided amplitude spectral densities on a log-frequency grid.
 
 A plain Welch estimate with one segment length is either too coarse at 1e-4 Hz or too noisy
-at 1 Hz. :func:`log_asd` combines several Welch estimates (segment lengths N, N/4, N/16, …)
+at 1 Hz. :func:`log_asd` combines several Welch estimates (segment lengths N/2, N/8, …)
 and, for every log-spaced frequency bin, averages the PSD of the *shortest* segment length
-whose resolution still puts at least ``min_bins`` Welch frequencies in that bin — the same
-idea as LPSD (Tröbs & Heinzel 2006) at a fraction of the cost. Low bins then use long
-segments (resolution), high bins short ones (many averages).
+whose resolution still puts at least ``min_bins`` Welch frequencies in that bin *and* keeps
+the bin ``guard`` resolution steps away from DC — the same idea as LPSD (Tröbs & Heinzel
+2006) at a fraction of the cost. Low bins then use long segments (resolution), high bins
+short ones (many averages).
+
+TDI residuals span many decades of dynamic range, so spectral leakage matters: the default
+window is the 4-term Nuttall window (sidelobes −93 dB), each segment is linearly
+detrended, and ``prewhiten`` first-differences the data that many times before the Welch
+step (dividing the result by the exact response |2 sin(πf/fs)|^2 per difference), which
+flattens red spectra by f^2 each so that a steep low-frequency excess cannot leak upward.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy import signal
+
+#: settings for TDI residuals and other series with a large out-of-band excess (e.g. the
+#: interpolation error near Nyquist): a Kaiser window (β = 30, sidelobes far below −200 dB)
+#: whose wide main lobe needs a larger guard from DC.
+HIGH_DYNAMIC_RANGE: dict = {"window": ("kaiser", 30.0), "guard": 12.0}
 
 
 def log_asd(
@@ -21,13 +33,16 @@ def log_asd(
     fmax: float | None = None,
     bins_per_decade: int = 10,
     min_bins: int = 2,
-    window: str = "hann",
+    window: str | tuple = "nuttall",
+    guard: float = 4.0,
+    prewhiten: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One-sided ASD of ``x`` (last axis is time) on log-spaced bins.
 
     Returns ``(f, asd)`` with ``f`` the geometric bin centres and ``asd`` shaped
-    ``x.shape[:-1] + (len(f),)``, in units of ``x``/Hz^1/2. Bins with no Welch frequency
-    (below the resolution of the full-length segment) are dropped.
+    ``x.shape[:-1] + (len(f),)``, in units of ``x``/Hz^1/2. Bins that no segment length
+    resolves (fewer than ``min_bins`` frequencies, or closer to DC than ``guard``
+    resolution steps of the longest segment, N/2) are dropped.
     """
     x = np.asarray(x, dtype=float)
     if x.ndim == 0 or x.shape[-1] < 16:
@@ -36,21 +51,28 @@ def log_asd(
         raise ValueError("log_asd: input contains NaN or inf")
     if fs <= 0:
         raise ValueError(f"log_asd: fs must be positive, got {fs}")
+    if prewhiten < 0:
+        raise ValueError(f"log_asd: prewhiten must be >= 0, got {prewhiten}")
+    for _ in range(prewhiten):
+        x = np.diff(x, axis=-1)
     n = x.shape[-1]
     nyq = fs / 2
     fmax = nyq if fmax is None else min(fmax, nyq)
     nseg_max = n // 2 if n >= 64 else n
-    fmin = (min_bins * fs / nseg_max) if fmin is None else fmin
+    fmin = (guard * fs / nseg_max) if fmin is None else fmin
     edges = 10.0 ** np.arange(np.log10(fmin), np.log10(fmax) + 1e-9, 1.0 / bins_per_decade)
     if edges[-1] < fmax:
         edges = np.append(edges, fmax)
 
-    # Welch estimates from long to short segments (50 % overlap, Hann).
+    # Welch estimates from long to short segments (50 % overlap).
     estimates = []
     nseg = nseg_max
     while nseg >= 16:
         f, p = signal.welch(x, fs=fs, window=window, nperseg=nseg, noverlap=nseg // 2,
                             detrend="linear", axis=-1)
+        if prewhiten:
+            with np.errstate(divide="ignore"):
+                p = p / (2 * np.sin(np.pi * f / fs)) ** (2 * prewhiten)
         estimates.append((nseg, f, p))
         nseg //= 4
 
@@ -59,16 +81,11 @@ def log_asd(
         chosen = None
         for nseg, f, p in reversed(estimates):  # shortest segments first
             sel = (f >= lo) & (f < hi) & (f > 0)
-            if np.count_nonzero(sel) >= min_bins:
+            if np.count_nonzero(sel) >= min_bins and lo >= guard * fs / nseg:
                 chosen = p[..., sel].mean(axis=-1)
                 break
         if chosen is None:
-            # fall back to the longest segment if it has at least one frequency there
-            nseg, f, p = estimates[0]
-            sel = (f >= lo) & (f < hi) & (f > 0)
-            if not np.any(sel):
-                continue
-            chosen = p[..., sel].mean(axis=-1)
+            continue  # not resolvable without leakage from lower frequencies
         centres.append(np.sqrt(lo * hi))
         values.append(chosen)
     if not centres:

@@ -1,0 +1,43 @@
+"""Log-frequency ASD estimator against known spectra."""
+
+import numpy as np
+import pytest
+
+from tqpipe.rng import stream_rng
+from tqpipe.spectra import HIGH_DYNAMIC_RANGE, log_asd
+
+FS = 5.0
+
+
+def test_white_noise_level_over_the_band():
+    n = 432000
+    x = stream_rng(1, "spectra", "white").standard_normal(n) * 3.0 * np.sqrt(FS / 2)  # 3 /Hz^1/2
+    f, a = log_asd(x, FS, fmin=1e-4)
+    assert f[0] < 2e-4 and f[-1] > 2.0
+    assert np.median(a) == pytest.approx(3.0, rel=0.03)
+    assert np.all(np.abs(a / 3.0 - 1) < 0.6)
+
+
+def test_steep_red_spectrum_with_nyquist_excess_is_not_leaked():
+    """ASD ∝ f^-2 over 9 decades of power plus a large bump near Nyquist."""
+    n = 2**18
+    freqs = np.fft.rfftfreq(n, 1 / FS)
+    model = np.where(freqs > 0, 1e-12 * (1e-2 / np.maximum(freqs, 1e-4)) ** 2, 0.0)
+    model += 1e-6 * (freqs > 2.2)  # out-of-band junk, like interpolation error near Nyquist
+    rng = stream_rng(2, "spectra", "red")
+    spec = model * np.sqrt(n * FS / 4) * (rng.standard_normal(freqs.size) + 1j * rng.standard_normal(freqs.size))
+    x = np.fft.irfft(spec, n)
+    f, a = log_asd(x, FS, fmin=1e-3, fmax=1.5, **HIGH_DYNAMIC_RANGE)
+    truth = 1e-12 * (1e-2 / f) ** 2
+    assert np.median(a / truth) == pytest.approx(1.0, rel=0.1)
+    assert np.max(a / truth) < 2.0
+    # the default window leaks the Nyquist bump into the band by orders of magnitude
+    f2, a2 = log_asd(x, FS, fmin=1e-3, fmax=1.5)
+    assert np.max(a2 / (1e-12 * (1e-2 / f2) ** 2)) > 10
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="NaN"):
+        log_asd(np.full(100, np.nan), FS)
+    with pytest.raises(ValueError, match="at least 16"):
+        log_asd(np.ones(4), FS)
