@@ -47,6 +47,144 @@ properties:
             additionalProperties: false
             patternProperties:
               "^(12|23|31|13|32|21)$": {type: number}
+  noise:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: >
+      Instrument noise sources (tqpipe.noise). Every source has enabled and level (native
+      units, given per key); f_knee is the knee of its shape (Hz). All red spectra flatten
+      below f_min.
+    properties:
+      f_min: {type: number, exclusiveMinimum: 0, default: 1.0e-5, description: "flattening frequency of every red noise spectrum (Hz)"}
+      laser:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 30.0, description: "laser frequency noise ASD (Hz/Hz^1/2) x sqrt(1+(f_knee/f)^4); six lasers"}
+          f_knee: {type: number, minimum: 0, default: 0.004, description: "knee frequency (Hz)"}
+      clock:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 7.0e-14, description: "USO fractional-frequency ASD at 1 Hz (1/Hz^1/2) x sqrt(1 Hz/f); three clocks"}
+      modulation:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 2.7e-14, description: "sideband modulation fractional-frequency ASD (1/Hz^1/2) x sqrt(1+(f_knee/f)^4)"}
+          f_knee: {type: number, minimum: 0, default: 0.004, description: "knee frequency (Hz)"}
+      optical:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 2.0e-13, description: "polarisation and stray light, displacement ASD (m/Hz^1/2) x sqrt(1+(f_knee/f)^4)"}
+          f_knee: {type: number, minimum: 0, default: 0.004, description: "knee frequency (Hz)"}
+      readout_isi_carrier:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 5.0e-13, description: "ISI carrier readout, displacement ASD (m/Hz^1/2) x sqrt(1+(f_knee/f)^4)"}
+          f_knee: {type: number, minimum: 0, default: 0.004, description: "knee frequency (Hz)"}
+      readout_tmi_carrier:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 1.5e-13, description: "TMI carrier readout, displacement ASD (m/Hz^1/2) x sqrt(1+(f_knee/f)^4)"}
+          f_knee: {type: number, minimum: 0, default: 0.004, description: "knee frequency (Hz)"}
+      readout_rfi_carrier:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 1.5e-13, description: "RFI carrier readout, displacement ASD (m/Hz^1/2) x sqrt(1+(f_knee/f)^4)"}
+          f_knee: {type: number, minimum: 0, default: 0.004, description: "knee frequency (Hz)"}
+      readout_isi_sideband:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 7.15e-12, description: "ISI sideband readout, displacement ASD (m/Hz^1/2) x sqrt(1+(f_knee/f)^4)"}
+          f_knee: {type: number, minimum: 0, default: 0.004, description: "knee frequency (Hz)"}
+      readout_tmi_sideband:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 2.2e-12, description: "TMI sideband readout, displacement ASD (m/Hz^1/2) x sqrt(1+(f_knee/f)^4)"}
+          f_knee: {type: number, minimum: 0, default: 0.004, description: "knee frequency (Hz)"}
+      readout_rfi_sideband:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 2.2e-12, description: "RFI sideband readout, displacement ASD (m/Hz^1/2) x sqrt(1+(f_knee/f)^4)"}
+          f_knee: {type: number, minimum: 0, default: 0.004, description: "knee frequency (Hz)"}
+      testmass:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 1.0e-15, description: "test-mass acceleration ASD (m s^-2/Hz^1/2) x sqrt(1+(f_knee/f)^2)"}
+          f_knee: {type: number, minimum: 0, default: 1.0e-4, description: "knee frequency (Hz)"}
+      backlink:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          level: {type: number, minimum: 0, default: 3.0e-12, description: "backlink displacement ASD (m/Hz^1/2) x sqrt(1+(f_knee/f)^4); lisainstrument 2.3 default"}
+          f_knee: {type: number, minimum: 0, default: 0.002, description: "knee frequency (Hz)"}
+  ttl:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: TTL coupling (tqpipe.instrument); 6 MOSAs x {rx, tx} x {eta, phi} x {constant, drift} = 48 parameters
+    properties:
+      enabled: {type: boolean, default: true}
+      distribution: {type: string, enum: [uniform], default: uniform, description: "constants uniform within +-magnitude"}
+      magnitude: {type: number, minimum: 0, default: 3.0e-3, description: "bound of the constant coefficients (m/rad)"}
+      drift_fraction: {type: number, minimum: 0, default: 0.03, description: "|drift| <= drift_fraction x |constant| per day"}
+      drift_epoch: {type: string, enum: [start, middle], default: middle, description: "t0 of C(t) = C0 + C1 (t - t0)"}
+  instrument:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: Frequency plan and numerics of the measurement simulation (tqpipe.instrument)
+    properties:
+      laser_offsets:
+        type: object
+        default: {"12": 0.0, "23": 8.0e+6, "31": -6.0e+6, "13": 7.0e+6, "21": -1.0e+6, "32": 5.0e+6}
+        additionalProperties: false
+        required: ["12", "23", "31", "13", "32", "21"]
+        patternProperties:
+          "^(12|23|31|13|32|21)$": {type: number}
+        description: laser frequency offsets from the nominal 1064 nm carrier (Hz)
+      modulation_frequency:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          left: {type: number, exclusiveMinimum: 0, default: 2.4e+9, description: "GHz sideband of the left MOSAs (Hz)"}
+          right: {type: number, exclusiveMinimum: 0, default: 2.401e+9, description: "GHz sideband of the right MOSAs (Hz)"}
+      delay_order: {type: integer, minimum: 1, default: 31, description: "odd Lagrange order of the propagation delays"}
   variants:
     type: object
     default: {}
