@@ -18,6 +18,51 @@ orbit:
     distribution: uniform    # each link uniform within +-magnitude
     magnitude: 3.0e-9        # s
 
+closed_loop:                  # DESIGN §4.2; design choices, see docs/assumptions.md
+  transient: 500.0            # s simulated before t = 0 and discarded
+  inertia_sc: [583.0, 583.0, 1125.0]   # kg m^2 roll, pitch, yaw
+  inertia_mosa: 1.55          # kg m^2
+  crossover_sc: 0.05          # Hz
+  crossover_mosa: 0.1         # Hz
+  lead_ratio: 10.0
+  integrator_ratio: 10.0
+  computation_delay: 1        # samples
+  attitude_determination: nominal
+  thruster: {enabled: true, force_asd: 1.0e-7, lever_arm: 1.0}   # N/Hz^1/2, m
+  mosa_torque: {enabled: true, asd: 1.0e-9}                      # N m/Hz^1/2 per motor
+  dws: {enabled: true, asd: 1.0e-8, magnification: 300.0}        # rad/Hz^1/2 before M
+  modulation:                 # used by the modulation "on" variants
+    amplitude: 5.0e-10        # rad
+    frequency: 1.0            # Hz
+    phases: {"12": 0.0, "13": 90.0, "23": 120.0, "21": 210.0, "31": 240.0, "32": 330.0}   # deg
+
+noise:                        # paper, section "TDI setup"; NSF knee f_knee = 4 mHz
+  f_min: 1.0e-5               # Hz, every red spectrum flattens below
+  laser:                {enabled: true, level: 30.0}       # Hz/Hz^1/2 x NSF, six lasers
+  clock:                {enabled: true, level: 7.0e-14}    # 1/Hz^1/2 x sqrt(1 Hz/f), three USOs
+  modulation:           {enabled: true, level: 2.7e-14}    # 1/Hz^1/2 x NSF
+  optical:              {enabled: true, level: 2.0e-13}    # m/Hz^1/2 x NSF
+  readout_isi_carrier:  {enabled: true, level: 5.0e-13}    # m/Hz^1/2 x NSF
+  readout_tmi_carrier:  {enabled: true, level: 1.5e-13}
+  readout_rfi_carrier:  {enabled: true, level: 1.5e-13}
+  readout_isi_sideband: {enabled: true, level: 7.15e-12}
+  readout_tmi_sideband: {enabled: true, level: 2.2e-12}
+  readout_rfi_sideband: {enabled: true, level: 2.2e-12}
+  testmass:             {enabled: true, level: 1.0e-15}    # m s^-2/Hz^1/2 x sqrt(1+(0.1 mHz/f)^2)
+  backlink:             {enabled: true, level: 3.0e-12}    # m/Hz^1/2, lisainstrument 2.3 default
+
+ttl:
+  enabled: true
+  distribution: uniform       # constants uniform within +-magnitude
+  magnitude: 3.0e-3           # m/rad
+  drift_fraction: 0.03        # per day, relative to the constant
+  drift_epoch: middle
+
+instrument:
+  laser_offsets: {"12": 0.0, "23": 8.0e+6, "31": -6.0e+6, "13": 7.0e+6, "21": -1.0e+6, "32": 5.0e+6}  # Hz
+  modulation_frequency: {left: 2.4e+9, right: 2.401e+9}                                             # Hz
+  delay_order: 31
+
 variants:
   modes: [symmetric, single]
   modulations: ["off", "on"]

@@ -43,9 +43,9 @@ def test_cores_1_and_2_give_identical_files(tmp_path):
     outputs = []
     for cores in ("1", "2"):
         work = _workdir(tmp_path, f"c{cores}")
-        res = _snakemake(work, "results/orbits.nc", "--cores", cores, "--configfile", "tiny.yaml")
+        res = _snakemake(work, "results/jitter/single_off.nc", "--cores", cores, "--configfile", "tiny.yaml")
         assert res.returncode == 0, res.stderr[-2000:]
-        outputs.append((work / "results" / "orbits.nc").read_bytes())
+        outputs.append([(work / "results" / name).read_bytes() for name in ("orbits.nc", "jitter/single_off.nc")])
         assert (work / "logs" / "orbits.log").exists()
     assert outputs[0] == outputs[1]
 

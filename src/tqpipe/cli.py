@@ -23,9 +23,16 @@ def _orbits(args: argparse.Namespace, config: dict) -> None:
                       dpi=config["figures"]["dpi"])
 
 
+def _jitter(args: argparse.Namespace, config: dict) -> None:
+    stages.run_jitter(stages.jitter_params(config), args.orbits, args.mode, args.modulation, args.out)
+
+
 STAGES = {
     "orbits": (_orbits, "TianQin orbits, light travel times, opening angles -> orbits.nc",
                {"--out": "results/orbits.nc", "--figure": None}),
+    "jitter": (_jitter, "closed-loop pointing jitter and DWS readouts -> jitter/{mode}_{modulation}.nc",
+               {"--orbits": "results/orbits.nc", "--mode": "single", "--modulation": "off",
+                "--out": "results/jitter/single_off.nc"}),
 }
 
 
@@ -41,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--config", action="append", default=[], metavar="YAML",
                        help="config file (repeatable; later files are deep-merged onto earlier)")
         for flag, default in outputs.items():
-            p.add_argument(flag, default=default, help=f"output path (default: {default})")
+            p.add_argument(flag, default=default, help=f"(default: {default})")
     return parser
 
 

@@ -47,6 +47,73 @@ properties:
             additionalProperties: false
             patternProperties:
               "^(12|23|31|13|32|21)$": {type: number}
+  closed_loop:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: closed-loop drag-free and pointing control (tqpipe.closedloop, DESIGN §4.2)
+    properties:
+      transient: {type: number, minimum: 0, default: 500.0, description: "simulated before t = 0 and discarded (s)"}
+      inertia_sc:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 3
+        maxItems: 3
+        default: [583.0, 583.0, 1125.0]
+        description: "satellite inertia about roll, pitch, yaw, MOSAs included (kg m^2)"
+      inertia_mosa: {type: number, exclusiveMinimum: 0, default: 1.55, description: "MOSA yaw inertia (kg m^2)"}
+      crossover_sc: {type: number, exclusiveMinimum: 0, default: 0.05, description: "roll/pitch/yaw loop crossover (Hz)"}
+      crossover_mosa: {type: number, exclusiveMinimum: 0, default: 0.1, description: "MOSA loop crossover (Hz)"}
+      lead_ratio: {type: number, exclusiveMinimum: 1, default: 10.0, description: "lead ratio a (pole/zero = a)"}
+      integrator_ratio: {type: number, exclusiveMinimum: 0, default: 10.0, description: "crossover / integrator corner"}
+      computation_delay: {type: integer, minimum: 0, default: 1, description: "computation delay (samples)"}
+      attitude_determination: {type: string, enum: [nominal, actual], default: nominal, description: "paper matrices at psi = +-30 deg (nominal) or exact inverse with the actual psi"}
+      locked_opening_angle: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 90, default: 30.0, description: "|opening angle| of the locked MOSA in single mode (deg)"}
+      breathing_feedforward: {type: boolean, default: false, description: "feed the breathing set-point torques forward"}
+      correlation_band:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 2
+        maxItems: 2
+        default: [0.1, 1.0]
+        description: "band of the reported DWS-yaw correlation (Hz)"
+      thruster:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          force_asd: {type: number, minimum: 0, default: 1.0e-7, description: "thruster force noise (N/Hz^1/2)"}
+          lever_arm: {type: number, minimum: 0, default: 1.0, description: "effective lever arm (m)"}
+      mosa_torque:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          asd: {type: number, minimum: 0, default: 1.0e-9, description: "MOSA motor torque noise per motor (N m/Hz^1/2)"}
+      dws:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          enabled: {type: boolean, default: true}
+          asd: {type: number, minimum: 0, default: 1.0e-8, description: "DWS angular sensing noise before magnification (rad/Hz^1/2)"}
+          magnification: {type: number, exclusiveMinimum: 0, default: 300.0, description: "telescope and imaging magnification M"}
+      modulation:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          amplitude: {type: number, minimum: 0, default: 5.0e-10, description: "MOSA yaw set-point modulation amplitude (rad)"}
+          frequency: {type: number, exclusiveMinimum: 0, default: 1.0, description: "modulation frequency (Hz)"}
+          phases:
+            type: object
+            additionalProperties: false
+            default: {"12": 0.0, "13": 90.0, "23": 120.0, "21": 210.0, "31": 240.0, "32": 330.0}
+            description: "initial phase per MOSA (deg); distinct, quadrature within a satellite"
+            patternProperties:
+              "^(12|23|31|13|32|21)$": {type: number}
   noise:
     type: object
     default: {}

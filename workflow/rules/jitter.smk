@@ -1,0 +1,32 @@
+rule jitter:
+    input:
+        orbits=f"{RESULTS}/orbits.nc",
+    output:
+        nc=f"{RESULTS}/jitter/{{mode}}_{{modulation}}.nc",
+    params:
+        stage=stages.jitter_params(config),
+    log:
+        f"{LOGS}/jitter/{{mode}}_{{modulation}}.log",
+    benchmark:
+        f"{BENCH}/jitter/{{mode}}_{{modulation}}.tsv"
+    resources:
+        mem_mb=3000,
+    conda:
+        "../envs/tqpipe.yaml"
+    script:
+        "../scripts/jitter.py"
+
+
+rule jitter_figures:
+    input:
+        unpack(jitter_figure_inputs),
+    output:
+        **jitter_figure_outputs(),
+    params:
+        dpi=config["figures"]["dpi"],
+    log:
+        f"{LOGS}/jitter_figures.log",
+    conda:
+        "../envs/tqpipe.yaml"
+    script:
+        "../scripts/jitter_figures.py"
