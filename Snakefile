@@ -8,6 +8,8 @@ configfile: "config/config.yaml"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/orbits.smk"
 include: "workflow/rules/jitter.smk"
+include: "workflow/rules/measurements.smk"
+include: "workflow/rules/tdi.smk"
 
 
 rule all:

@@ -62,6 +62,17 @@ instrument:
   laser_offsets: {"12": 0.0, "23": 8.0e+6, "31": -6.0e+6, "13": 7.0e+6, "21": -1.0e+6, "32": 5.0e+6}  # Hz
   modulation_frequency: {left: 2.4e+9, right: 2.401e+9}                                             # Hz
   delay_order: 31
+  laser_oversample: 4
+  laser_common_below: 5.0e-5   # Hz, see docs/assumptions.md (float64 dynamic range)
+
+tdi:
+  order: 31                   # odd Lagrange order (signals)
+  delay_order: 5              # nested delay evaluation
+  channels: [X, Y, Z, C3_12_r1, C3_12_r2, C3_12_r3, C3_14_r1, C3_14_r2, C3_14_r3, C28_16_r1, C28_16_r2, C28_16_r3]
+  catalogue_extra: []         # your own combinations: YAML files in the catalogue format
+  clock_correction: "on"
+  reduce_modulation: true
+  use_ranging_bias: true
 
 variants:
   modes: [symmetric, single]

@@ -27,12 +27,26 @@ def _jitter(args: argparse.Namespace, config: dict) -> None:
     stages.run_jitter(stages.jitter_params(config), args.orbits, args.mode, args.modulation, args.out)
 
 
+def _measurements(args: argparse.Namespace, config: dict) -> None:
+    stages.run_measurements(stages.measurement_params(config), args.orbits, args.jitter, args.out)
+
+
+def _tdi(args: argparse.Namespace, config: dict) -> None:
+    stages.run_tdi_stage(stages.tdi_params(config), args.orbits, args.measurements, args.out)
+
+
 STAGES = {
     "orbits": (_orbits, "TianQin orbits, light travel times, opening angles -> orbits.nc",
                {"--out": "results/orbits.nc", "--figure": None}),
     "jitter": (_jitter, "closed-loop pointing jitter and DWS readouts -> jitter/{mode}_{modulation}.nc",
                {"--orbits": "results/orbits.nc", "--mode": "single", "--modulation": "off",
                 "--out": "results/jitter/single_off.nc"}),
+    "measurements": (_measurements, "noise, TTL and clocks -> measurements/{mode}_{modulation}.nc",
+                     {"--orbits": "results/orbits.nc", "--jitter": "results/jitter/single_off.nc",
+                      "--out": "results/measurements/single_off.nc"}),
+    "tdi": (_tdi, "TDI channels, clock-corrected and not -> tdi/{mode}_{modulation}.nc",
+            {"--orbits": "results/orbits.nc", "--measurements": "results/measurements/single_off.nc",
+             "--out": "results/tdi/single_off.nc"}),
 }
 
 

@@ -807,7 +807,7 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
     n_tr = int(round(float(cfg["transient"]) * fs))
     ntot = n_tr + n
     t_all = (np.arange(ntot) - n_tr) * dt
-    t_out = np.arange(n) * dt
+    t_out = np.arange(n) / fs  # identical to tqpipe.orbits.time_grid
 
     m_phys, emb, _ = mass_matrices(mode, cfg)
     jm = float(cfg["inertia_mosa"])

@@ -168,3 +168,67 @@ def combine_ivw(estimates: list[np.ndarray], covariances: list[np.ndarray]) -> t
         weighted += inv @ theta
     cov = linalg.pinvh(info)
     return cov @ weighted, cov
+
+
+# ----------------------------------------------------------------------------- regressors
+
+#: parameter layout, identical to ``ttl_coefficients`` of the measurement file
+DIRECTIONS = ("rx", "tx")
+ANGLES = ("eta", "phi")
+TERMS = ("constant", "drift")
+
+
+def parameter_names() -> list[str]:
+    """The 48 parameter labels ``{mosa}_{direction}_{angle}_{term}`` in storage order."""
+    from .labels import MOSAS
+
+    return [f"{m}_{d}_{a}_{t}" for m in MOSAS for d in DIRECTIONS for a in ANGLES for t in TERMS]
+
+
+def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarray, delays,
+                     fs: float, order: int = 31) -> tuple[np.ndarray, slice]:
+    r"""The 48 TTL regressors of ``combination`` (an η-level TDI combination), shape (48, n_valid).
+
+    A parameter (MOSA m, direction N, angle α, term τ) multiplies the signal
+    :math:`s = \alpha_m\,(t-t_0)^{\tau}` (τ = 0 constant, 1 drift). An RX signal of MOSA ij
+    enters :math:`\eta_{ij}` and meets only :math:`P_{ij}`; a TX signal of MOSA ji enters
+    :math:`\eta_{ij}` after :math:`D_{ij}` and meets :math:`P_{ij}D_{ij}`. Each η polynomial
+    is applied once to its batch of four signals. ``delays`` is a DelayModel (or ltt array)
+    with the delays the data TDI used.
+    """
+    from .labels import MOSAS, reverse
+    from .tdi.evaluate import apply_polynomial, as_delay_model
+
+    eta = np.asarray(eta, dtype=float)
+    phi = np.asarray(phi, dtype=float)
+    n = eta.shape[1]
+    for name, arr in (("eta", eta), ("phi", phi)):
+        if arr.shape != (len(MOSAS), n):
+            raise ValueError(f"DWS {name} angles must be (6, n), got {arr.shape}")
+        _check_finite(f"DWS {name} angles", arr)
+    dm = as_delay_model(delays, fs)
+    index = {m: k for k, m in enumerate(MOSAS)}
+
+    def signals(m: str) -> np.ndarray:
+        k = index[m]
+        return np.stack([eta[k], eta[k] * dt, phi[k], phi[k] * dt])  # (angle, term) order
+
+    pieces: dict[tuple[str, str], tuple[np.ndarray, slice]] = {}
+    for ij in MOSAS:
+        name = f"eta_{ij}"
+        if name not in combination.measurements:
+            continue
+        poly = combination.polynomial(name)
+        pieces[(ij, "rx")] = apply_polynomial(poly, signals(ij), dm, fs, order)
+        pieces[(reverse(ij), "tx")] = apply_polynomial(poly, signals(reverse(ij)), dm, fs, order,
+                                                       append=[f"D_{ij}"])
+    if not pieces:
+        raise ValueError(f"{combination.name}: no eta_ij measurement in the combination")
+    start = max(sl.start for _, sl in pieces.values())
+    stop = min(sl.stop for _, sl in pieces.values())
+    out = np.zeros((len(parameter_names()), stop - start))
+    for (m, direction), (vals, sl) in pieces.items():
+        d = DIRECTIONS.index(direction)
+        base = (index[m] * 2 + d) * 4
+        out[base: base + 4] = vals[:, start - sl.start: stop - sl.start]
+    return out, slice(start, stop)

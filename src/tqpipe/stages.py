@@ -99,3 +99,76 @@ def run_jitter_figures(jitter_files: Mapping[str, PathLike], outputs: Mapping[st
             plot(data[key], path, dpi=dpi)
         else:
             raise ValueError(f"unknown jitter figure {name!r}")
+
+
+def measurement_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the measurement stage depends on."""
+    return {"seed": config["seed"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
+            "instrument": dict(config["instrument"]), "fs": config["fs"], "duration": config["duration"]}
+
+
+def run_measurements(params: Mapping[str, Any], orbits: PathLike, jitter: PathLike, out: PathLike) -> None:
+    """Measurement stage: ``results/measurements/{mode}_{modulation}.nc``."""
+    from .instrument import simulate_measurements
+
+    orb = read_orbits(orbits, fs=params["fs"], duration=params["duration"])
+    jit = read_jitter(jitter, fs=params["fs"], duration=params["duration"])
+    ds = simulate_measurements(orb, jit, params["noise"], params["ttl"], params["instrument"], params["seed"])
+    io.write_dataset(ds, out, stage="measurements", title="TianQin interferometric measurements (carrier, sideband)",
+                     params=params, seed=params["seed"])
+
+
+MEASUREMENT_VARS = ("isi_carrier", "tmi_carrier", "rfi_carrier", "isi_sideband", "tmi_sideband",
+                    "rfi_sideband", "ttl_true")
+
+
+def read_measurements(path: PathLike, fs: float | None = None):
+    """Open a measurement product and check what TDI and estimation need."""
+    return io.read_dataset(
+        path,
+        required={**{v: ("mosa", "time") for v in MEASUREMENT_VARS},
+                  "ttl_coefficients": ("mosa", "direction", "angle", "term"),
+                  "modulation_frequency": ("mosa",)},
+        units={v: "m" for v in MEASUREMENT_VARS}, fs=fs)
+
+
+def tdi_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the TDI stage depends on."""
+    return {"fs": config["fs"], "tdi": dict(config["tdi"])}
+
+
+def tdi_delays(orb, time, use_ranging_bias: bool):
+    """Delays TDI uses on the given time grid: ltt (+ ranging bias), (6, n) s."""
+    from . import labels
+
+    ltt = orb["ltt"].sel(link=list(labels.LINKS), time=time).values
+    if use_ranging_bias:
+        ltt = ltt + orb["ranging_bias"].sel(link=list(labels.LINKS)).values[:, None]
+    return ltt
+
+
+def load_tdi_catalogue(extra):
+    from .tdi import load_catalogue
+
+    return load_catalogue(extra=list(extra)) if extra else load_catalogue()
+
+
+def run_tdi_stage(params: Mapping[str, Any], orbits: PathLike, measurements: PathLike, out: PathLike) -> None:
+    """TDI stage: ``results/tdi/{mode}_{modulation}.nc`` (clock-corrected and uncorrected)."""
+    from .tdi import run_tdi
+
+    cfg = params["tdi"]
+    meas = read_measurements(measurements, fs=params["fs"])
+    orb = read_orbits(orbits, fs=params["fs"])
+    ltt = tdi_delays(orb, meas["time"].values, cfg["use_ranging_bias"])
+    ds = run_tdi(meas, ltt, params["fs"], cfg["channels"], cfg["order"],
+                 catalogue=load_tdi_catalogue(cfg["catalogue_extra"]),
+                 clock_correction_mode=cfg["clock_correction"], reduce_modulation=cfg["reduce_modulation"],
+                 delay_order=cfg["delay_order"])
+    io.write_dataset(ds, out, stage="tdi", title="TDI channels (clock-corrected and uncorrected)",
+                     params=params, seed=int(meas.attrs.get("seed", -1)))
+
+
+def read_tdi(path: PathLike, fs: float | None = None):
+    return io.read_dataset(path, required={"tdi": ("channel", "time"), "tdi_uncorrected": ("channel", "time")},
+                           units={"tdi": "m", "tdi_uncorrected": "m"}, fs=fs)

@@ -42,4 +42,5 @@ def all_outputs():
         f"{RESULTS}/figures/orbits.png",
         *[f"{RESULTS}/jitter/{v}.nc" for v in VARIANTS],
         *jitter_figure_outputs().values(),
+        *[f"{RESULTS}/tdi/{v}.nc" for v in VARIANTS],
     ]

@@ -251,7 +251,31 @@ properties:
         properties:
           left: {type: number, exclusiveMinimum: 0, default: 2.4e+9, description: "GHz sideband of the left MOSAs (Hz)"}
           right: {type: number, exclusiveMinimum: 0, default: 2.401e+9, description: "GHz sideband of the right MOSAs (Hz)"}
-      delay_order: {type: integer, minimum: 1, default: 31, description: "odd Lagrange order of the propagation delays"}
+      delay_order: {type: integer, minimum: 1, default: 31, description: "odd Lagrange order of the small delayed terms (TX TTL, distant clock)"}
+      laser_oversample: {type: integer, minimum: 2, default: 4, description: "lasers are synthesised band-limited to fs/2 on a grid this much finer and read there at the delayed times"}
+      laser_common_below: {type: number, minimum: 0, default: 5.0e-5, description: "lasers share one component below this frequency (Hz) and are independent above; 0 = fully independent"}
+  tdi:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: TDI stage (tqpipe.tdi)
+    properties:
+      order: {type: integer, minimum: 1, default: 31, description: "odd Lagrange order of the signal interpolation"}
+      delay_order: {type: integer, minimum: 1, default: 5, description: "odd Lagrange order of the nested delay evaluation"}
+      channels:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {type: string}
+        default: [X, Y, Z, C3_12_r1, C3_12_r2, C3_12_r3, C3_14_r1, C3_14_r2, C3_14_r3, C28_16_r1, C28_16_r2, C28_16_r3]
+      catalogue_extra:
+        type: array
+        items: {type: string}
+        default: []
+        description: "user YAML catalogue files merged onto tqpipe/data/tdi_catalogue.yaml"
+      clock_correction: {type: string, enum: [auto, "on", "off"], default: "on"}
+      reduce_modulation: {type: boolean, default: true, description: "remove right-MOSA modulation noise with the RFI sidebands (CLOCK.md)"}
+      use_ranging_bias: {type: boolean, default: true, description: "TDI uses ltt + ranging bias (the paper's 3 ns knowledge error)"}
   variants:
     type: object
     default: {}

@@ -1,0 +1,534 @@
+r"""Nested time-varying delays and Lagrange fractional-delay evaluation.
+
+Operators act on uniformly sampled series :math:`x_n = x(t_0 + n/f_s)`.  For an atomic
+operator write :math:`O x(t) = x(t - s(t))` with shift :math:`s = d_{ij}` for
+:math:`D_{ij}` and :math:`s = -a_{ij}` for :math:`A_{ij}`, where the advancement solves
+
+.. math::  a_{ij}(t) = d_{ji}\bigl(t + a_{ij}(t)\bigr)
+
+by fixed-point iteration (contraction factor :math:`|\dot d| \approx 10^{-8}`), so that
+:math:`A_{ij}` is the *exact* inverse of :math:`D_{ji}` (DESIGN §3.1).  A chain
+:math:`O_1 \cdots O_m` (leftmost outermost) is one shift by the nested total
+
+.. math::  \tau_0 = 0,\qquad \tau_l(t) = \tau_{l-1}(t) + s_l\bigl(t - \tau_{l-1}(t)\bigr),
+
+i.e. :math:`O_1 O_2 x(t) = x(t - s_1(t) - s_2(t - s_1(t)))`.  The delays are evaluated at
+the nested times with a low-order Lagrange interpolant of the ``ltt`` samples
+(``delay_order``, default 5; delays are smooth, its error is < 1e-20 s for orbital
+delays), and the signal once per chain with an odd-order Lagrange interpolant (``order``,
+default 31) on the :math:`N+1` nodes :math:`k-(N-1)/2, \dots, k+(N+1)/2` around
+:math:`u = n - \tau_m f_s`, :math:`k = \lfloor u\rfloor`:
+
+.. math::  \hat x(u) = \sum_j w_j(\epsilon)\, x_{k+j},\qquad
+           w_j(\epsilon) = \prod_{l\ne j}\frac{\epsilon - l}{j - l},\qquad \epsilon = u - k.
+
+The weights of a chain are computed once per sample and applied to every signal of the
+batch in the same pass (:class:`ChainPlan`).  Samples whose stencil (or any delay
+evaluation on the way) leaves the data are *invalid*; a plan reports the contiguous valid
+index range — nothing is zero-padded.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+
+import numba as nb
+import numpy as np
+
+from .. import labels
+from .combination import Chain, parse_chain, split_operator
+
+# ----------------------------------------------------------------------------- kernels
+
+
+@nb.njit(cache=True)
+def _split(i: int, tau: float) -> tuple:
+    """Stencil index k and fraction eps of u = i - tau without forming u.
+
+    Forming ``i - tau`` for i ~ 1e5…1e6 would round eps to ~1e-11 samples (a 1e-12 s
+    timing error, i.e. 1e-13 m on a laser phase of 100 m drifting at 0.01 m/s); splitting
+    tau (small) into integer and fractional parts keeps eps exact to ~1e-16.
+    """
+    ti = np.floor(tau)
+    tf = tau - ti  # exact (Sterbenz)
+    if tf == 0.0:
+        return i - int(ti), 0.0
+    return i - int(ti) - 1, 1.0 - tf
+
+
+@nb.njit(cache=True)
+def _denominators(h: int) -> np.ndarray:
+    n = 2 * h
+    out = np.empty(n)
+    for j in range(n):
+        den = 1.0
+        for m in range(1, j + 1):
+            den *= m
+        for m in range(1, n - j):
+            den *= m
+        if (n - 1 - j) % 2 == 1:
+            den = -den
+        out[j] = 1.0 / den
+    return out
+
+
+@nb.njit(cache=True, fastmath={"reassoc", "contract", "arcp", "nsz"})
+def _weights_fast(eps: float, h: int, invden: np.ndarray, w: np.ndarray) -> None:
+    r"""Lagrange weights at ``eps`` in (0, 1): :math:`w_j = c_j \prod_l(\epsilon-l)/(\epsilon-l_j)`.
+
+    Nodes l = -(h-1) … h; ``invden`` holds :math:`c_j = 1/\prod_{l
+e j}(l_j-l)`.  The
+    product and the divisions are independent across j (vectorisable); eps = 0 (exactly on
+    a node) is handled by the callers.
+    """
+    n = 2 * h
+    prod = 1.0
+    for j in range(n):
+        e = eps - (j - (h - 1))
+        w[j] = e
+        prod *= e
+    for j in range(n):
+        w[j] = prod * invden[j] / w[j]
+
+
+@nb.njit(cache=True)
+def _interp_shift(y: np.ndarray, base: np.ndarray, shift: np.ndarray, h: int) -> np.ndarray:
+    """Lagrange (2h points) interpolation of ``y`` at fractional indices base - shift.
+
+    ``base`` integer indices, ``shift`` (samples, moderate size) kept separate for precision.
+    NaN where ``shift`` is NaN or the stencil leaves ``y``.
+    """
+    n = y.shape[0]
+    out = np.empty(shift.shape[0])
+    invden = _denominators(h)
+    w = np.empty(2 * h)
+    for i in range(shift.shape[0]):
+        si = shift[i]
+        if not np.isfinite(si):
+            out[i] = np.nan
+            continue
+        ki, eps = _split(base[i], si)
+        if eps == 0.0:
+            out[i] = y[ki] if 0 <= ki <= n - 1 else np.nan
+            continue
+        if ki - (h - 1) < 0 or ki + h > n - 1:
+            out[i] = np.nan
+            continue
+        _weights_fast(eps, h, invden, w)
+        ref = y[ki]
+        acc = 0.0
+        b0 = ki - (h - 1)
+        for j in range(2 * h):
+            acc += w[j] * (y[b0 + j] - ref)
+        out[i] = ref + acc
+    return out
+
+
+@nb.njit(cache=True)
+def _nest(tau: np.ndarray, shift: np.ndarray, h: int) -> np.ndarray:
+    """tau_new[n] = tau[n] + shift(n - tau[n]) (all in samples)."""
+    n = tau.shape[0]
+    base = np.arange(n)
+    s = _interp_shift(shift, base, tau, h)
+    for i in range(n):
+        s[i] += tau[i]
+    return s
+
+
+@nb.njit(cache=True)
+def _valid_mask(tau: np.ndarray, n_data: int, h: int) -> np.ndarray:
+    n = tau.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        t = tau[i]
+        if not np.isfinite(t):
+            continue
+        ki, eps = _split(i, t)
+        if ki - (h - 1) >= 0 and ki + h <= n_data - 1:
+            out[i] = True
+    return out
+
+
+@nb.njit(cache=True, fastmath=True, boundscheck=False)
+def _dots(x: np.ndarray, c: int, base: int, ki: int, w: np.ndarray, vals: np.ndarray) -> None:
+    """vals[b] = sum_j w_j (x[c, b, base + j] - x[c, b, ki]) for every row b (vectorised).
+
+    Only this reduction is compiled with fastmath; the compensated accumulation lives in
+    the caller, compiled without it (reassociation would cancel the TwoSum error term).
+    """
+    nt = w.shape[0]
+    for b in range(x.shape[1]):
+        ref = x[c, b, ki]
+        seg = x[c, b, base:base + nt]  # non-negative loop index: no wraparound, vectorises
+        acc = 0.0
+        for j in range(nt):
+            acc += w[j] * (seg[j] - ref)
+        vals[b] = acc
+
+
+@nb.njit(cache=True)
+def _accumulate(x: np.ndarray, out: np.ndarray, comp: np.ndarray, coefs: np.ndarray, tau: np.ndarray,
+                start: int, h: int) -> None:
+    """out[b, i] += sum_c coefs[c] * (shifted x[c, b])(start + i), one weight set per sample.
+
+    ``x`` is (C, B, n): C series sharing this chain (each with its own coefficient), B
+    batch rows.  The weights are computed once per sample and reused for all C*B rows —
+    the batch costs only the dot products.  Each interpolated value is formed as
+    ``x_k + sum_j w_j (x_{k+j} - x_k)`` (exact for constants, small rounding for large
+    slowly varying signals), and accumulated with TwoSum compensation (``comp``): the
+    chains of a combination add values of ~100 m (laser phase) that cancel to ~1e-7 m.
+    """
+    C = x.shape[0]
+    B = x.shape[1]
+    m = out.shape[1]
+    nt = 2 * h
+    invden = _denominators(h)
+    w = np.empty(nt)
+    vals = np.empty(B)
+    for i in range(m):
+        nn = start + i
+        ki, eps = _split(nn, tau[nn])
+        exact = eps == 0.0
+        if not exact:
+            _weights_fast(eps, h, invden, w)
+        base = ki - (h - 1)
+        for c in range(C):
+            cf = coefs[c]
+            if exact:
+                for b in range(B):
+                    vals[b] = 0.0
+            else:
+                _dots(x, c, base, ki, w, vals)
+            for b in range(B):
+                big = cf * x[c, b, ki]
+                o = out[b, i]
+                s_ = o + big
+                bp = s_ - o
+                comp[b, i] += ((o - (s_ - bp)) + (big - bp)) + cf * vals[b]
+                out[b, i] = s_
+
+
+@nb.njit(cache=True)
+def _add_identity(x: np.ndarray, out: np.ndarray, comp: np.ndarray, coef: float, start: int) -> None:
+    for b in range(x.shape[0]):
+        for i in range(out.shape[1]):
+            big = coef * x[b, start + i]
+            o = out[b, i]
+            s_ = o + big
+            bp = s_ - o
+            comp[b, i] += (o - (s_ - bp)) + (big - bp)
+            out[b, i] = s_
+
+
+@nb.njit(cache=True)
+def _advance(d: np.ndarray, h: int, tol: float, maxiter: int) -> tuple:
+    """Solve a_n = d(n + a_n) (samples) by fixed-point iteration; NaN where undefined."""
+    n = d.shape[0]
+    a = d.copy()
+    base = np.arange(n)
+    it = 0
+    err = np.inf
+    while it < maxiter:
+        new = _interp_shift(d, base, -a, h)
+        err = 0.0
+        for i in range(n):
+            if np.isfinite(new[i]) and np.isfinite(a[i]):
+                e = abs(new[i] - a[i])
+                if e > err:
+                    err = e
+        a = new
+        it += 1
+        if err <= tol:
+            break
+    return a, it, err
+
+
+# ----------------------------------------------------------------------------- delay model
+
+
+def _check_order(order: int, what: str = "order") -> int:
+    if isinstance(order, bool) or int(order) != order or order < 1 or int(order) % 2 == 0:
+        raise ValueError(f"Lagrange {what} must be an odd positive integer, got {order!r}")
+    return int(order)
+
+
+class DelayModel:
+    r"""Light travel times of the six links on the measurement time grid.
+
+    Parameters
+    ----------
+    ltt
+        Delays :math:`d_{ij}(t)` in s, shaped (6, n) in the order ``labels.LINKS``
+        (``12, 23, 31, 13, 32, 21``), or a mapping link -> (n,) array; constants
+        (shape (6,)) are broadcast to ``n`` samples when ``n`` is given.
+    fs
+        Sampling rate (Hz) of ``ltt`` and of the measurements.
+    delay_order
+        Odd Lagrange order used to evaluate delays at nested times.
+    n
+        Number of samples (needed only for constant delays).
+    """
+
+    def __init__(self, ltt, fs: float, *, delay_order: int = 5, n: int | None = None,
+                 adv_tol: float = 1e-16, adv_maxiter: int = 50):
+        if not (isinstance(fs, (int, float, np.floating, np.integer)) and np.isfinite(fs) and fs > 0):
+            raise ValueError(f"sampling rate fs must be a positive finite number, got {fs!r}")
+        self.fs = float(fs)
+        self.delay_order = _check_order(delay_order, "delay_order")
+        if isinstance(ltt, Mapping):
+            missing = [l for l in labels.LINKS if l not in ltt]
+            extra = [k for k in ltt if k not in labels.LINKS]
+            if extra:
+                raise ValueError(f"ltt mapping has unknown links {extra}; links are {labels.LINKS}")
+            if missing:
+                raise ValueError(f"ltt mapping lacks links {missing}")
+            arr = np.stack([np.broadcast_to(np.asarray(ltt[l], dtype=float), np.shape(ltt[labels.LINKS[0]]))
+                            for l in labels.LINKS])
+        else:
+            arr = np.asarray(ltt, dtype=float)
+        if arr.ndim == 1:
+            if arr.shape[0] != 6 or n is None:
+                raise ValueError(f"ltt must be shaped (6, n) (links {labels.LINKS} x time); got shape {arr.shape}"
+                                 + ("" if arr.shape[0] != 6 else " without n for constant delays"))
+            arr = np.repeat(arr[:, None], int(n), axis=1)
+        if arr.ndim != 2 or arr.shape[0] != 6:
+            raise ValueError(f"ltt must be shaped (6, n) (links {labels.LINKS} x time); got shape {arr.shape}")
+        for k, link in enumerate(labels.LINKS):
+            bad = ~np.isfinite(arr[k])
+            if bad.any():
+                raise ValueError(f"delay d_{link} has {int(bad.sum())} non-finite samples (first at index "
+                                 f"{int(np.argmax(bad))})")
+            if np.any(arr[k] < 0):
+                raise ValueError(f"delay d_{link} has negative values (min {arr[k].min()!r} s)")
+        if arr.shape[1] < self.delay_order + 1:
+            raise ValueError(f"ltt has {arr.shape[1]} samples, fewer than the {self.delay_order + 1} "
+                             "the delay interpolation needs")
+        self.n = arr.shape[1]
+        self.ltt = np.ascontiguousarray(arr)
+        self._samples = {link: np.ascontiguousarray(arr[k] * self.fs) for k, link in enumerate(labels.LINKS)}
+        self._adv: dict[str, np.ndarray] = {}
+        self.adv_tol = float(adv_tol)
+        self.adv_maxiter = int(adv_maxiter)
+        self.adv_info: dict[str, tuple[int, float]] = {}
+
+    @property
+    def _h_delay(self) -> int:
+        return (self.delay_order + 1) // 2
+
+    def delay_samples(self, link: str) -> np.ndarray:
+        """:math:`d_{ij} f_s` on the grid (samples)."""
+        return self._samples[labels.check_link(link)]
+
+    def advancement_samples(self, link: str) -> np.ndarray:
+        r""":math:`a_{ij} f_s` on the grid, :math:`a_{ij}(t) = d_{ji}(t + a_{ij}(t))`.
+
+        NaN where :math:`t + a_{ij}` leaves the delay grid.  Raises if the iteration does
+        not converge (a delay rate near 1 would be unphysical).
+        """
+        link = labels.check_link(link)
+        if link not in self._adv:
+            d = self._samples[link[::-1]]
+            # tolerance in samples; float64 resolution of ~3 samples is ~4e-16
+            a, it, err = _advance(d, self._h_delay, self.adv_tol * self.fs, self.adv_maxiter)
+            if not err <= self.adv_tol * self.fs * 10:
+                raise ValueError(f"advancement A_{link} (inverse of D_{link[::-1]}) did not converge: "
+                                 f"max update {err / self.fs:.3e} s after {it} iterations")
+            self._adv[link] = a
+            self.adv_info[link] = (int(it), float(err / self.fs))
+        return self._adv[link]
+
+    def shift_samples(self, op: str) -> np.ndarray:
+        """Atomic shift s (samples) with O x(t) = x(t - s(t)) on the grid."""
+        kind, link = split_operator(op)
+        if kind == "D":
+            return self.delay_samples(link)
+        return -self.advancement_samples(link)
+
+    def nested_shift(self, chain: Sequence[str], prefix: np.ndarray | None = None) -> np.ndarray:
+        r"""Total shift :math:`\tau` (samples) of ``chain`` on the grid; NaN where undefined.
+
+        ``prefix`` is the total shift of ``chain[:-1]`` when already known.
+        """
+        chain = parse_chain(chain)
+        if prefix is not None:
+            if not chain:
+                raise ValueError("prefix given for an empty chain")
+            return _nest(prefix, self.shift_samples(chain[-1]), self._h_delay)
+        tau = np.zeros(self.n)
+        for op in chain:
+            tau = _nest(tau, self.shift_samples(op), self._h_delay)
+        return tau
+
+    def sliced(self, sl: slice) -> "DelayModel":
+        """Delay model on a sub-range of the grid (e.g. the valid range of η)."""
+        return DelayModel(self.ltt[:, sl], self.fs, delay_order=self.delay_order,
+                          adv_tol=self.adv_tol, adv_maxiter=self.adv_maxiter)
+
+
+class BandLimitedSeries:
+    """A band-limited series stored at ``fs_sim = fs * oversample``.
+
+    :meth:`sample` evaluates it on the output grid :math:`t_n = t_0 + n/f_s` minus a
+    shift, keeping the integer grid index and the (small) shift apart so the fractional
+    position is exact to ~1e-16 samples (forming ``t - d`` with t ~ 1e4 s would cost a
+    1e-12 s timing error, i.e. 1e-13 m on a 100 m laser phase).
+    """
+
+    def __init__(self, values: np.ndarray, fs: float, oversample: int, offset: int, n_out: int,
+                 order: int = 31):
+        self.values = np.ascontiguousarray(values, dtype=float)
+        self.fs = float(fs)
+        self.oversample = int(oversample)
+        self.offset = int(offset)
+        self.n_out = int(n_out)
+        self.h = (order + 1) // 2
+
+    def sample(self, shift: np.ndarray | float = 0.0) -> np.ndarray:
+        """Values at t_n - shift_n (shift in s, scalar or (n_out,))."""
+        base = self.offset + self.oversample * np.arange(self.n_out, dtype=np.int64)
+        sh = np.broadcast_to(np.asarray(shift, dtype=float) * self.fs * self.oversample, (self.n_out,))
+        out = _interp_shift(self.values, base, np.ascontiguousarray(sh), self.h)
+        if not np.all(np.isfinite(out)):
+            raise ValueError("BandLimitedSeries evaluated outside its support; simulate a longer margin")
+        return out
+
+
+# ----------------------------------------------------------------------------- plans
+
+
+@nb.njit(cache=True)
+def _combine2(hi: np.ndarray, lo: np.ndarray, x: np.ndarray, c: float) -> None:
+    """hi + c*x with TwoSum; the rounding error accumulates in lo (in place)."""
+    for b in range(x.shape[0]):
+        for i in range(x.shape[1]):
+            y = c * x[b, i]
+            h = hi[b, i]
+            s_ = h + y
+            bp = s_ - h
+            lo[b, i] += (h - (s_ - bp)) + (y - bp)
+            hi[b, i] = s_
+
+
+def _combine(series: list[np.ndarray], coefs: np.ndarray) -> np.ndarray:
+    """(2, B, n): hi = fl(sum c_k x_k) and lo = its rounding error (compensated sum)."""
+    out = np.zeros((2,) + series[0].shape)
+    for x, c in zip(series, coefs):
+        _combine2(out[0], out[1], np.ascontiguousarray(x, dtype=float), float(c))
+    return out
+
+
+class ChainPlan:
+    r"""Precomputed shifts for a set of chains over one delay model.
+
+    Every chain's total shift comes from a depth-first walk over the chains sorted
+    lexicographically, so a shared prefix (``D_13 D_31 …``) is nested once.  The valid
+    range is the intersection of every chain's valid samples.  Shifts are kept in memory
+    when they fit in ``max_bytes`` (default 256 MB), else recomputed by :meth:`apply`.
+
+    Parameters
+    ----------
+    chains
+        Operator chains (canonical or any form accepted by ``parse_chain``).
+    delays
+        :class:`DelayModel`.
+    order
+        Odd Lagrange order for the signal interpolation (default 31).
+    """
+
+    def __init__(self, chains: Iterable[Sequence[str]], delays: DelayModel, order: int = 31,
+                 label: str = "combination", max_bytes: int = 256 * 2**20):
+        self.order = _check_order(order)
+        self.h = (self.order + 1) // 2
+        self.delays = delays
+        self.label = label
+        self.chains: list[Chain] = sorted({parse_chain(c) for c in chains})
+        n = delays.n
+        self._store = len(self.chains) * n * 8 <= max_bytes
+        self.tau: dict[Chain, np.ndarray] = {}
+        valid = np.ones(n, dtype=bool)
+        for ch, tau in self._walk(self.chains):
+            if self._store:
+                self.tau[ch] = tau
+            valid &= _valid_mask(tau, n, self.h)
+        idx = np.flatnonzero(valid)
+        if idx.size == 0:
+            longest = max(self.chains, key=len)
+            span = sum(abs(float(np.mean(delays.delay_samples(split_operator(op)[1] if op[0] == "D"
+                                                            else split_operator(op)[1][::-1]))))
+                       for op in longest) / delays.fs
+            need = span + 2 * self.h / delays.fs
+            raise ValueError(
+                f"{label}: measurements of {n} samples ({n / delays.fs:.3f} s) are shorter than the longest "
+                f"chain needs: chain [{', '.join(longest)}] shifts by about {span:.3f} s plus a "
+                f"{2 * self.h}-point Lagrange stencil (about {need:.3f} s); no valid sample is left")
+        start, stop = int(idx[0]), int(idx[-1]) + 1
+        if idx.size != stop - start:
+            raise ValueError(f"{label}: valid samples are not contiguous (do the delays jump?); "
+                             f"{stop - start - idx.size} invalid samples inside [{start}, {stop})")
+        self.valid = slice(start, stop)
+
+    def _walk(self, chains: Sequence[Chain]):
+        """Yield (chain, total shift in samples) for sorted ``chains``, sharing prefixes."""
+        n = self.delays.n
+        hd = self.delays._h_delay
+        stack: list[tuple[Chain, np.ndarray]] = []
+        zero = np.zeros(n)
+        for ch in chains:
+            while stack and stack[-1][0] != ch[: len(stack[-1][0])]:
+                stack.pop()
+            pre, tau = stack[-1] if stack else ((), zero)
+            for l in range(len(pre), len(ch)):
+                tau = _nest(tau, self.delays.shift_samples(ch[l]), hd)
+                stack.append((ch[: l + 1], tau))
+            yield ch, (tau if ch else zero)
+
+    @property
+    def n_valid(self) -> int:
+        """Number of valid samples."""
+        return self.valid.stop - self.valid.start
+
+    def apply(self, chain_terms: Mapping[Chain, Sequence[tuple]], batch: int) -> np.ndarray:
+        r"""Sum over chains of coefficient × shifted signal, on the valid range.
+
+        ``chain_terms[chain]`` lists ``(signal (B, n), coefficient)`` pairs that meet that
+        chain (summed into all ``batch`` output rows, B == batch), or
+        ``(signal (B, n), coefficient, row)`` triples whose B rows go to output rows
+        ``row … row+B-1`` (used to push many regressors through different polynomials in
+        one pass).  Every chain must be one of the plan's.  Returns (batch, n_valid).
+        """
+        start = self.valid.start
+        out = np.zeros((batch, self.n_valid))
+        comp = np.zeros((batch, self.n_valid))
+        terms_by_chain = {parse_chain(ch): list(t) for ch, t in chain_terms.items() if t}
+        unknown = set(terms_by_chain) - set(self.chains)
+        if unknown:
+            raise ValueError(f"{self.label}: chains {sorted(unknown)} are not in this plan")
+        wanted = sorted(terms_by_chain)
+        source = ((ch, self.tau[ch]) for ch in wanted) if self._store else self._walk(wanted)
+        for ch, tau in source:
+            groups: dict[int | None, list[tuple[np.ndarray, float]]] = {}
+            for term in terms_by_chain[ch]:
+                row = term[2] if len(term) > 2 else None
+                groups.setdefault(row, []).append((term[0], float(term[1])))
+            for row, terms in groups.items():
+                if row is None:
+                    o, cp = out, comp
+                else:
+                    bsz = terms[0][0].shape[0]
+                    o, cp = out[row:row + bsz], comp[row:row + bsz]
+                coefs = np.array([t[1] for t in terms], dtype=float)
+                if not ch:
+                    # identity: exact copy, no interpolation
+                    for (x, c) in terms:
+                        _add_identity(np.ascontiguousarray(x), o, cp, float(c), start)
+                    continue
+                if len(terms) == 1:
+                    x = np.ascontiguousarray(terms[0][0])[None]
+                else:
+                    # interpolation is linear: combine the series first (TwoSum-compensated,
+                    # the rounding part travels as a second series), then one pass per chain
+                    x = _combine([t[0] for t in terms], coefs)
+                    coefs = np.ones(2)
+                _accumulate(x, o, cp, coefs, tau, start, self.h)
+        out += comp
+        return out

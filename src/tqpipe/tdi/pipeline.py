@@ -1,0 +1,175 @@
+r"""The ``tdi`` stage: measurements Dataset + orbit delays -> TDI channels Dataset.
+
+Reads (DESIGN §7) ``isi_carrier``, ``tmi_carrier``, ``rfi_carrier`` (mosa, time) in m and,
+for the clock correction, ``isi_sideband`` and ``rfi_sideband`` (mosa, time) m,
+``isi_beatnote_frequency``, ``rfi_beatnote_frequency`` and optionally
+``tmi_beatnote_frequency`` ((mosa,) or (mosa, time), Hz, signed recorded rates) and
+``modulation_frequency`` (mosa) Hz.  Each channel is evaluated from the carriers in one
+pass (η composed into the channel, one interpolation per chain), the clock correction
+from the sidebands; both are cut to their common valid range.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import xarray as xr
+
+from .. import labels
+from .catalogue import DEFAULT_CHANNELS, load_catalogue
+from .clock import ClockInputs, check_validity, clock_correction
+from .combination import Combination
+from .delays import DelayModel
+from .evaluate import evaluate
+from .intervar import on_carriers
+
+_CARRIERS = {"isi": "isi_carrier", "tmi": "tmi_carrier", "rfi": "rfi_carrier"}
+_CLOCK_VARS = ("isi_sideband", "isi_beatnote_frequency", "rfi_beatnote_frequency", "modulation_frequency")
+
+
+def _mosa_rows(ds: xr.Dataset, var: str) -> dict[str, np.ndarray]:
+    da = ds[var]
+    if "mosa" not in da.dims:
+        raise ValueError(f"measurements: variable {var!r} has no 'mosa' dimension (dims {da.dims})")
+    mosas = [str(m) for m in da["mosa"].values]
+    missing = [m for m in labels.MOSAS if m not in mosas]
+    if missing:
+        raise ValueError(f"measurements: variable {var!r} lacks MOSAs {missing}")
+    da = da.transpose("mosa", ...)
+    return {m: np.asarray(da.sel(mosa=m).values, dtype=float) for m in labels.MOSAS}
+
+
+def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
+            channels: Sequence[str] = DEFAULT_CHANNELS, order: int = 31, *,
+            catalogue: dict[str, Combination] | None = None, clock_correction_mode: str = "auto",
+            reduce_modulation: bool = False, delay_order: int = 5) -> xr.Dataset:
+    r"""TDI channels, clock-corrected (``tdi``) and uncorrected (``tdi_uncorrected``).
+
+    Parameters
+    ----------
+    measurements
+        Dataset with the variables listed in the module docstring, ``time`` coordinate.
+    ltt
+        Delays used by TDI (orbit ``ltt`` + ranging biases), (6, n) in ``labels.LINKS``
+        order, on the measurement time grid [s].
+    fs
+        Sampling rate [Hz]; must match the ``time`` coordinate.
+    channels
+        Catalogue names.
+    order
+        Odd Lagrange order (default 31).
+    clock_correction_mode
+        ``"auto"`` (correct when sideband inputs are present, else ``tdi`` equals
+        ``tdi_uncorrected`` and the attribute says so), ``"on"`` (required; missing inputs
+        or a channel failing the validity condition raise), ``"off"``.
+    reduce_modulation
+        Use the RFI sidebands to remove right-MOSA modulation noise (CLOCK.md).
+
+    Returns
+    -------
+    Dataset with ``tdi`` and ``tdi_uncorrected`` (channel, time) in m, ``time`` of the
+    valid range, ``clock_correction_valid`` (channel), and attributes recording the cut.
+    """
+    if clock_correction_mode not in ("auto", "on", "off"):
+        raise ValueError(f"clock_correction_mode must be 'auto', 'on' or 'off', got {clock_correction_mode!r}")
+    if "time" not in measurements.coords:
+        raise ValueError("measurements: no 'time' coordinate")
+    t = np.asarray(measurements["time"].values, dtype=float)
+    n = t.size
+    if n > 1:
+        step = np.diff(t)
+        if not np.allclose(step, 1.0 / fs, rtol=1e-9, atol=1e-12):
+            raise ValueError(f"measurements: time coordinate is not sampled at fs={fs} Hz "
+                             f"(steps {step.min():.9g}…{step.max():.9g} s)")
+    ltt = np.asarray(ltt, dtype=float)
+    if ltt.shape != (6, n):
+        raise ValueError(f"ltt must be shaped (6, {n}) (links {labels.LINKS} x the measurement time grid), "
+                         f"got {ltt.shape}")
+    dm = DelayModel(ltt, fs, delay_order=delay_order)
+    cat = load_catalogue() if catalogue is None else catalogue
+    unknown = [c for c in channels if c not in cat]
+    if unknown:
+        raise ValueError(f"unknown TDI channels {unknown}; catalogue has {sorted(cat)}")
+
+    meas: dict[str, np.ndarray] = {}
+    for kind, var in _CARRIERS.items():
+        if var not in measurements:
+            raise ValueError(f"measurements: required variable {var!r} is missing")
+        for m, v in _mosa_rows(measurements, var).items():
+            meas[f"{kind}_{m}"] = v
+
+    have_clock = all(v in measurements for v in _CLOCK_VARS)
+    if clock_correction_mode == "on" and not have_clock:
+        missing = [v for v in _CLOCK_VARS if v not in measurements]
+        raise ValueError(f"clock correction requested but measurements lack {missing}")
+    do_clock = clock_correction_mode == "on" or (clock_correction_mode == "auto" and have_clock)
+    clk_inputs = None
+    if do_clock:
+        for m, v in _mosa_rows(measurements, "isi_sideband").items():
+            meas[f"isi_sb_{m}"] = v
+        if reduce_modulation:
+            if "rfi_sideband" not in measurements:
+                raise ValueError("reduce_modulation needs 'rfi_sideband'")
+            for m, v in _mosa_rows(measurements, "rfi_sideband").items():
+                meas[f"rfi_sb_{m}"] = v
+        clk_inputs = ClockInputs(
+            isi_frequency=_mosa_rows(measurements, "isi_beatnote_frequency"),
+            rfi_frequency=_mosa_rows(measurements, "rfi_beatnote_frequency"),
+            tmi_frequency=(_mosa_rows(measurements, "tmi_beatnote_frequency")
+                           if "tmi_beatnote_frequency" in measurements else None),
+            modulation_frequency=_mosa_rows(measurements, "modulation_frequency"))
+
+    raw, corr, valid = {}, {}, {}
+    for name in channels:
+        comb = cat[name]
+        raw[name] = evaluate(on_carriers(comb).with_name(name), meas, dm, None, order)
+        ok = check_validity(comb)
+        valid[name] = bool(ok)
+        if do_clock:
+            if not ok:
+                if clock_correction_mode == "on":
+                    raise ValueError(f"channel {name} fails the clock validity condition: {'; '.join(ok.problems)}")
+                continue
+            corr[name] = clock_correction(comb, meas, clk_inputs, dm, None, order,
+                                          reduce_modulation=reduce_modulation, delay_model=dm)
+    slices = [s for _, s in raw.values()] + [s for _, s in corr.values()]
+    start = max(s.start for s in slices)
+    stop = min(s.stop for s in slices)
+    if stop <= start:
+        raise ValueError("TDI channels have no common valid range")
+    unc = np.empty((len(channels), stop - start))
+    cor = np.empty_like(unc)
+    for k, name in enumerate(channels):
+        v, s = raw[name]
+        unc[k] = v[start - s.start: stop - s.start]
+        if name in corr:
+            c, cs = corr[name]
+            cor[k] = unc[k] - c[start - cs.start: stop - cs.start]
+        else:
+            cor[k] = unc[k]
+    applied = "applied" if do_clock else ("off" if clock_correction_mode == "off" else "not applied (no sideband inputs)")
+    coords = {
+        "channel": ("channel", list(channels), {"units": "1", "long_name": "TDI combination (catalogue name)"}),
+        "time": ("time", t[start:stop], {"units": "s", "long_name": "time of the TDI sample (reception at the reference spacecraft)"}),
+    }
+    data = {
+        "tdi": (("channel", "time"), cor, {"units": "m", "long_name": "TDI channel, clock-noise corrected (optical path length)"}),
+        "tdi_uncorrected": (("channel", "time"), unc, {"units": "m", "long_name": "TDI channel without clock-noise correction"}),
+        "clock_correction_valid": (("channel",), np.array([valid[c] for c in channels], dtype=np.int8),
+                                   {"units": "1", "long_name": "1 if the channel passes the clock-correction validity condition"}),
+    }
+    attrs = {
+        "unit": "m",
+        "interpolation": f"Lagrange order {order} (signals), {delay_order} (delays)",
+        "lagrange_order": int(order),
+        "delay_order": int(delay_order),
+        "valid_start_index": int(start),
+        "valid_stop_index": int(stop),
+        "samples_cut_start": int(start),
+        "samples_cut_end": int(n - stop),
+        "clock_correction": applied,
+        "modulation_reduction": int(bool(reduce_modulation)),
+        "sign_convention": "tqpipe/pytdi (eta_ij = D_ij p_j - p_i); catalogue polynomials are the paper's negated",
+    }
+    return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
