@@ -10,6 +10,8 @@ include: "workflow/rules/orbits.smk"
 include: "workflow/rules/jitter.smk"
 include: "workflow/rules/measurements.smk"
 include: "workflow/rules/tdi.smk"
+include: "workflow/rules/estimate.smk"
+include: "workflow/rules/report.smk"
 
 
 rule all:

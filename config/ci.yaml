@@ -4,3 +4,6 @@ duration: 7200.0       # s (2 hours)
 variants:
   modes: [single]
   modulations: ["off"]
+  channels: [C3_14]
+  bands: [hf]
+  dws_bias_check: {enabled: true, mode: single, modulation: "off", channel: C3_14, band: hf}

@@ -49,7 +49,7 @@ noise:                        # paper, section "TDI setup"; NSF knee f_knee = 4 
   readout_tmi_sideband: {enabled: true, level: 2.2e-12}
   readout_rfi_sideband: {enabled: true, level: 2.2e-12}
   testmass:             {enabled: true, level: 1.0e-15}    # m s^-2/Hz^1/2 x sqrt(1+(0.1 mHz/f)^2)
-  backlink:             {enabled: true, level: 3.0e-12}    # m/Hz^1/2, lisainstrument 2.3 default
+  backlink:             {enabled: false, level: 3.0e-12}   # m/Hz^1/2, lisainstrument 2.3 default; not in the paper's list (docs/assumptions.md)
 
 ttl:
   enabled: true
@@ -74,9 +74,20 @@ tdi:
   reduce_modulation: true
   use_ranging_bias: true
 
-variants:
+estimation:
+  bands: {hf: [0.1, 1.0], lf: [0.01, 0.1]}   # Hz
+  filter_order: 8             # zero-phase Butterworth band-pass
+  edge: 300.0                 # s discarded at both ends after filtering
+  smooth_bins: 64             # residual periodogram smoothing for the covariance
+  asd_band: [1.0e-4, 1.0]     # Hz, residual ASDs and pass/fail check
+  requirement: {level: 3.0e-13, f_knee: 4.0e-3}   # 0.3 pm/Hz^1/2 x NSF
+
+variants:                     # the paper's study: every mode x modulation x channel x band
   modes: [symmetric, single]
   modulations: ["off", "on"]
+  channels: [C3_12, C3_14, C28_16]
+  bands: [hf, lf]
+  dws_bias_check: {enabled: true, bias: 1.0e-6, mode: single, modulation: "off", channel: C3_14, band: hf}
 
 figures:
   dpi: 150

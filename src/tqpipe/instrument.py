@@ -97,6 +97,45 @@ def merge(defaults: Mapping[str, Any], cfg: Mapping[str, Any] | None) -> dict:
     return out
 
 
+def _nonnegative(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(value) or value < 0:
+        raise ValueError(f"{key} must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+def _check_instrument(icfg: Mapping[str, Any]) -> None:
+    """Validate the ``instrument:`` section (errors name the key)."""
+    offsets = icfg["laser_offsets"]
+    missing = [m for m in labels.MOSAS if m not in offsets]
+    if missing:
+        raise ValueError(f"instrument.laser_offsets lacks MOSAs {missing}")
+    for side in ("left", "right"):
+        nu = icfg["modulation_frequency"].get(side)
+        if isinstance(nu, bool) or not isinstance(nu, (int, float, np.integer, np.floating)) or not nu > 0:
+            raise ValueError(f"instrument.modulation_frequency.{side} must be > 0 Hz, got {nu!r}")
+    order = icfg["delay_order"]
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1 or order % 2 == 0:
+        raise ValueError(f"instrument.delay_order must be an odd positive integer, got {order!r}")
+
+
+def _require(ds: xr.Dataset, what: str, variables: Mapping[str, tuple[str, ...]]) -> None:
+    """Input check: variables present with the expected dims and finite (names the problem)."""
+    for name, dims in variables.items():
+        if name not in ds:
+            raise ValueError(f"{what}: required variable {name!r} is missing")
+        if set(ds[name].dims) != set(dims):
+            raise ValueError(f"{what}: variable {name!r} has dims {ds[name].dims}, expected {dims}")
+        if "mosa" in dims or "link" in dims:
+            dim = "mosa" if "mosa" in dims else "link"
+            have = [str(v) for v in ds[name][dim].values]
+            lack = [m for m in labels.MOSAS if m not in have]
+            if lack:
+                raise ValueError(f"{what}: variable {name!r} lacks {dim} {lack}")
+        if not np.all(np.isfinite(ds[name].values)):
+            raise ValueError(f"{what}: variable {name!r} contains NaN or inf")
+
+
 def ttl_coefficients(cfg: Mapping[str, Any] | None, seed: int, duration: float) -> np.ndarray:
     """The 48 TTL parameters, shaped (mosa, direction, angle, term).
 
@@ -105,8 +144,10 @@ def ttl_coefficients(cfg: Mapping[str, Any] | None, seed: int, duration: float) 
     c = merge(TTL_DEFAULTS, cfg)
     if c["distribution"] != "uniform":
         raise ValueError(f"ttl.distribution: unknown value {c['distribution']!r}")
-    mag = float(c["magnitude"])
-    frac = float(c["drift_fraction"])
+    if not isinstance(c["enabled"], bool):
+        raise ValueError(f"ttl.enabled must be true or false, got {c['enabled']!r}")
+    mag = _nonnegative(c["magnitude"], "ttl.magnitude")
+    frac = _nonnegative(c["drift_fraction"], "ttl.drift_fraction")
     out = np.zeros((len(labels.MOSAS), 2, 2, 2))
     for m, mosa in enumerate(labels.MOSAS):
         for d, direction in enumerate(DIRECTIONS):
@@ -241,13 +282,18 @@ def simulate_measurements(
     seed: int,
 ) -> xr.Dataset:
     """Measurement product (``results/measurements/{mode}_{modulation}.nc``)."""
+    if "sampling_rate" not in orbits.attrs:
+        raise ValueError("orbits: attribute 'sampling_rate' is missing")
     fs = float(orbits.attrs["sampling_rate"])
+    _require(orbits, "orbits", {"ltt": ("link", "time"), "ltt_rate": ("link", "time")})
+    _require(jitter, "jitter", {"dws_eta": ("mosa", "time"), "dws_phi": ("mosa", "time")})
     t = orbits["time"].values
     n = t.size
     if jitter.sizes.get("time") != n or not np.array_equal(jitter["time"].values, t):
         raise ValueError("jitter and orbit files are not on the same time grid "
                          f"({jitter.sizes.get('time')} vs {n} samples)")
     icfg = merge(INSTRUMENT_DEFAULTS, instrument_cfg)
+    _check_instrument(icfg)
     order = int(icfg["delay_order"])
     ltt = np.ascontiguousarray(orbits["ltt"].sel(link=list(labels.LINKS)).values)
     rate = orbits["ltt_rate"].sel(link=list(labels.LINKS)).values

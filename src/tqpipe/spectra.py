@@ -93,6 +93,31 @@ def log_asd(
     return np.asarray(centres), np.sqrt(np.stack(values, axis=-1))
 
 
+def tdi_asd(
+    x: np.ndarray,
+    fs: float,
+    fmin: float | None = None,
+    fmax: float = 1.0,
+    lowpass: float = 1.2,
+    bins_per_decade: int = 10,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Leakage-safe ASD of TDI outputs on log bins up to ``fmax``.
+
+    TDI series carry interpolation error that grows steeply toward Nyquist, far above the
+    in-band level; a zero-phase 20th-order Butterworth low-pass at ``lowpass`` Hz removes it
+    (edges cropped by 4/lowpass·100 samples) before :func:`log_asd` with the Nuttall window.
+    """
+    x = np.asarray(x, dtype=float)
+    if not 0 < lowpass < fs / 2:
+        raise ValueError(f"tdi_asd: lowpass must be in (0, fs/2), got {lowpass}")
+    sos = signal.butter(20, lowpass, fs=fs, output="sos")
+    crop = int(400 * fs / lowpass)
+    y = signal.sosfiltfilt(sos, x, axis=-1)
+    if y.shape[-1] > 4 * crop:
+        y = y[..., crop:-crop]
+    return log_asd(y, fs, fmin=fmin, fmax=min(fmax, lowpass), bins_per_decade=bins_per_decade)
+
+
 def band_mask(f: np.ndarray, band: tuple[float, float]) -> np.ndarray:
     """Boolean mask of ``f`` inside the closed interval ``band``."""
     lo, hi = band

@@ -49,6 +49,38 @@ def read_orbits(path: PathLike, fs: float | None = None, duration: float | None 
     )
 
 
+def check_variants(config: Mapping[str, Any]) -> None:
+    """Cross-checks the schema cannot express; errors name the key."""
+    from .config import ConfigError
+
+    bands = config["estimation"]["bands"]
+    for k, name in enumerate(config["variants"]["bands"]):
+        if name not in bands:
+            raise ConfigError(f"invalid config key variants.bands.{k}: {name!r} is not defined under "
+                              f"estimation.bands (have {sorted(bands)})")
+    fs = config["fs"]
+    for name, (lo, hi) in bands.items():
+        if not 0 < lo < hi < fs / 2:
+            raise ConfigError(f"invalid config key estimation.bands.{name}: ({lo}, {hi}) Hz must satisfy "
+                              f"0 < low < high < fs/2 = {fs / 2} Hz")
+    catalogue = load_tdi_catalogue(config["tdi"]["catalogue_extra"])
+    from .analysis import channel_rotations
+
+    check = config["variants"]["dws_bias_check"]
+    for key, channel in [*((f"variants.channels.{k}", c) for k, c in enumerate(config["variants"]["channels"])),
+                         *((("variants.dws_bias_check.channel", check["channel"]),) if check["enabled"] else ())]:
+        try:
+            members = channel_rotations(channel, catalogue)
+        except ValueError as exc:
+            raise ConfigError(f"invalid config key {key}: {exc}") from None
+        absent = [m for m in members if m not in config["tdi"]["channels"]]
+        if absent:
+            raise ConfigError(f"invalid config key {key}: {channel!r} needs TDI channels {absent}, "
+                              "which tdi.channels does not compute")
+    if check["enabled"] and check["band"] not in bands:
+        raise ConfigError(f"invalid config key variants.dws_bias_check.band: {check['band']!r} is not in estimation.bands")
+
+
 def jitter_params(config: Mapping[str, Any]) -> dict:
     """The part of a validated config that the closed-loop stage depends on."""
     return {"duration": config["duration"], "fs": config["fs"], "seed": config["seed"],
@@ -172,3 +204,90 @@ def run_tdi_stage(params: Mapping[str, Any], orbits: PathLike, measurements: Pat
 def read_tdi(path: PathLike, fs: float | None = None):
     return io.read_dataset(path, required={"tdi": ("channel", "time"), "tdi_uncorrected": ("channel", "time")},
                            units={"tdi": "m", "tdi_uncorrected": "m"}, fs=fs)
+
+
+def estimate_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the estimation stage depends on."""
+    return {"fs": config["fs"], "duration": config["duration"], "seed": config["seed"],
+            "estimation": dict(config["estimation"]), "tdi": dict(config["tdi"])}
+
+
+def run_estimate(params: Mapping[str, Any], orbits: PathLike, jitter: PathLike, measurements: PathLike,
+                 tdi: PathLike, channel: str, band: str, out: PathLike, dws_bias: float = 0.0) -> None:
+    """Estimation stage: ``results/estimates/{mode}_{modulation}_{channel}_{band}.nc``."""
+    from .analysis import estimate_variant
+
+    if band not in params["estimation"]["bands"]:
+        raise ValueError(f"band {band!r} is not defined under estimation.bands "
+                         f"(have {sorted(params['estimation']['bands'])})")
+    ds = estimate_variant(
+        read_orbits(orbits, fs=params["fs"], duration=params["duration"]),
+        read_jitter(jitter, fs=params["fs"], duration=params["duration"]),
+        read_measurements(measurements, fs=params["fs"]),
+        read_tdi(tdi, fs=params["fs"]),
+        load_tdi_catalogue(params["tdi"]["catalogue_extra"]),
+        channel, band, params["estimation"], params["tdi"], params["seed"], dws_bias=dws_bias)
+    io.write_dataset(ds, out, stage="estimate", title=f"TTL estimation from {channel} ({band}) and subtraction in X, Y, Z",
+                     params={**params, "channel": channel, "band": band, "dws_bias": dws_bias}, seed=params["seed"])
+
+
+def read_estimate(path: PathLike):
+    return io.read_dataset(path, required={"estimate": ("param",), "truth": ("param",),
+                                           "residual_asd": ("channel", "frequency"),
+                                           "requirement_asd": ("frequency",)})
+
+
+#: composite residual figures: name -> list of (mode, modulation, channel, band) panels
+RESIDUAL_FIGURES = {
+    "residual_symmetric_C3_12_hf": [("symmetric", "off", "C3_12", "hf")],                      # fig:doubleRes
+    "residual_single_hf_vs_lf": [("single", "off", "C3_12", "hf"), ("single", "off", "C3_12", "lf")],  # fig:singleRes
+    "residual_C3_12_vs_C3_14": [("symmetric", "off", "C3_12", "hf"), ("symmetric", "off", "C3_14", "hf")],  # fig:C312C314
+    "residual_modulation": [("symmetric", "on", "C3_12", "hf")],                              # fig:Result_modulation
+    "residual_16_link": [("symmetric", "off", "C3_14", "hf"), ("symmetric", "off", "C28_16", "hf")],
+}
+
+
+def residual_figures(available: list[str]) -> dict[str, list[str]]:
+    """Composite figures whose panels are all among the ``available`` estimate stems, plus one
+    figure per available estimate."""
+    have = set(available)
+    out = {}
+    for name, panels in RESIDUAL_FIGURES.items():
+        stems = ["_".join(p) for p in panels]
+        if all(s in have for s in stems):
+            out[name] = stems
+    for stem in available:
+        out[f"residual_{stem}"] = [stem]
+    return out
+
+
+def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], summary: PathLike,
+               claims: PathLike, figures: Mapping[str, PathLike], dpi: int = 150) -> None:
+    """Summary table, claims and residual figures from the estimate products (keyed by stem)."""
+    from .plots.residuals import describe, plot_residuals
+    from .report import Key, claims_markdown, summary_csv
+
+    channels = list(params["channels"])
+    bands = list(params["bands"])
+    data = {stem: read_estimate(path) for stem, path in estimates.items()}
+    keyed = {Key.parse(stem, channels, bands): ds for stem, ds in data.items()}
+    _write_text(summary, summary_csv(keyed))
+    _write_text(claims, claims_markdown(keyed, params["duration"], params["fs"]))
+    layout = residual_figures(list(data))
+    for name, path in figures.items():
+        stems = layout[name]
+        keys = [Key.parse(s, channels, bands) for s in stems]
+        plot_residuals([data[s] for s in stems], [describe(data[s], k.mode, k.modulation) for s, k in zip(stems, keys)],
+                       path, dpi=dpi)
+
+
+def _write_text(path: PathLike, text: str) -> None:
+    import os
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = io.atomic_target(path)
+    with open(tmp, "w") as handle:
+        handle.write(text)
+    os.replace(tmp, path)

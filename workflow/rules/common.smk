@@ -17,9 +17,32 @@ MODES = config["variants"]["modes"]
 MODULATIONS = config["variants"]["modulations"]
 VARIANTS = [f"{m}_{mod}" for m in MODES for mod in MODULATIONS]
 
+CHANNELS = config["variants"]["channels"]
+BANDS = config["variants"]["bands"]
+BIAS_CHECK = config["variants"]["dws_bias_check"]
+BIAS_SUFFIX = "_dwsbias"
+stages.check_variants(config)
+
 wildcard_constraints:
     mode="|".join(stages.MODES),
     modulation="|".join(stages.MODULATIONS),
+    channel="|".join(sorted(set(CHANNELS) | {BIAS_CHECK["channel"]}, key=len, reverse=True)),
+    band="|".join(sorted(config["estimation"]["bands"], key=len, reverse=True)),
+    bias=f"|{BIAS_SUFFIX}",
+
+
+def dws_bias(wildcards):
+    """Constant DWS bias (rad) of an estimate: the claim-7 check or none."""
+    return float(BIAS_CHECK["bias"]) if wildcards.bias == BIAS_SUFFIX else 0.0
+
+
+def estimate_outputs():
+    """Every estimate of the variant grid, plus the DWS-bias check and its reference."""
+    out = [f"{RESULTS}/estimates/{v}_{c}_{b}.nc" for v in VARIANTS for c in CHANNELS for b in BANDS]
+    if BIAS_CHECK["enabled"]:
+        ref = f"{BIAS_CHECK['mode']}_{BIAS_CHECK['modulation']}_{BIAS_CHECK['channel']}_{BIAS_CHECK['band']}"
+        out += [f"{RESULTS}/estimates/{ref}.nc", f"{RESULTS}/estimates/{ref}{BIAS_SUFFIX}.nc"]
+    return sorted(set(out))
 
 
 def jitter_figure_inputs(wildcards=None):
@@ -35,6 +58,24 @@ def jitter_figure_outputs():
     return out
 
 
+def estimate_stems():
+    return [p.rsplit("/", 1)[1][: -len(".nc")] for p in estimate_outputs()]
+
+
+def report_inputs(wildcards=None):
+    return {stem: f"{RESULTS}/estimates/{stem}.nc" for stem in estimate_stems()}
+
+
+def report_figures():
+    return {name: f"{RESULTS}/figures/{name}.png" for name in stages.residual_figures(estimate_stems())}
+
+
+def report_params():
+    channels = sorted(set(CHANNELS) | ({BIAS_CHECK["channel"]} if BIAS_CHECK["enabled"] else set()))
+    bands = sorted(set(BANDS) | ({BIAS_CHECK["band"]} if BIAS_CHECK["enabled"] else set()))
+    return {"duration": config["duration"], "fs": config["fs"], "channels": channels, "bands": bands}
+
+
 def all_outputs():
     """Final targets of the default run."""
     return [
@@ -43,4 +84,8 @@ def all_outputs():
         *[f"{RESULTS}/jitter/{v}.nc" for v in VARIANTS],
         *jitter_figure_outputs().values(),
         *[f"{RESULTS}/tdi/{v}.nc" for v in VARIANTS],
+        *estimate_outputs(),
+        f"{RESULTS}/summary.csv",
+        f"{RESULTS}/claims.md",
+        *report_figures().values(),
     ]

@@ -276,6 +276,39 @@ properties:
       clock_correction: {type: string, enum: [auto, "on", "off"], default: "on"}
       reduce_modulation: {type: boolean, default: true, description: "remove right-MOSA modulation noise with the RFI sidebands (CLOCK.md)"}
       use_ranging_bias: {type: boolean, default: true, description: "TDI uses ltt + ranging bias (the paper's 3 ns knowledge error)"}
+  estimation:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: TTL estimation and subtraction (tqpipe.estimate, tqpipe.subtract)
+    properties:
+      bands:
+        type: object
+        default: {hf: [0.1, 1.0], lf: [0.01, 0.1]}
+        minProperties: 1
+        additionalProperties:
+          type: array
+          items: {type: number, exclusiveMinimum: 0}
+          minItems: 2
+          maxItems: 2
+        description: "fit bands (Hz) by name; zero-phase band-pass of data and regressors"
+      filter_order: {type: integer, minimum: 1, default: 8, description: "Butterworth order of the zero-phase band-pass (per pass)"}
+      edge: {type: number, minimum: 0, default: 300.0, description: "seconds discarded at both ends after band-passing"}
+      smooth_bins: {type: integer, minimum: 1, default: 64, description: "periodogram bins averaged for the residual spectrum in the covariance"}
+      asd_band:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 2
+        maxItems: 2
+        default: [1.0e-4, 1.0]
+        description: "frequency range (Hz) of residual ASDs and of the pass/fail check"
+      requirement:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          level: {type: number, exclusiveMinimum: 0, default: 3.0e-13, description: "single-link requirement (m/Hz^1/2)"}
+          f_knee: {type: number, minimum: 0, default: 4.0e-3, description: "NSF knee of the requirement (Hz); 0 = flat"}
   variants:
     type: object
     default: {}
@@ -293,6 +326,32 @@ properties:
         uniqueItems: true
         items: {type: string, enum: ["off", "on"]}
         default: ["off", "on"]
+      channels:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {type: string, pattern: "^[A-Za-z][A-Za-z0-9_]*$"}
+        default: [C3_12, C3_14, C28_16]
+        description: "null-channel families (rotations r1..r3 combined) or single catalogue entries"
+      bands:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {type: string}
+        default: [hf, lf]
+        description: "names of estimation.bands to fit in"
+      dws_bias_check:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: "claim 7: one variant re-estimated with a constant bias added to every measured DWS angle"
+        properties:
+          enabled: {type: boolean, default: true}
+          bias: {type: number, default: 1.0e-6, description: "rad"}
+          mode: {type: string, enum: [symmetric, single], default: single}
+          modulation: {type: string, enum: ["off", "on"], default: "off"}
+          channel: {type: string, default: C3_14}
+          band: {type: string, default: hf}
   figures:
     type: object
     default: {}

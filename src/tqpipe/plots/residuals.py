@@ -1,0 +1,62 @@
+"""Residual figures of the TTL subtraction (fig:doubleRes, fig:singleRes, fig:C312C314,
+fig:Result_modulation and the 16-link comparison)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+import matplotlib.pyplot as plt
+import numpy as np
+import xarray as xr
+
+from .common import DOUBLE_WIDTH, save_figure
+
+PM = 1e12
+COLOURS = {"X": "tab:blue", "Y": "tab:orange", "Z": "tab:green"}
+
+
+def _panel(ax, ds: xr.Dataset, title: str) -> None:
+    f = ds["frequency"].values
+    for ch in ds["channel"].values:
+        c = COLOURS.get(str(ch), None)
+        ax.loglog(f, ds["ttl_asd"].sel(channel=ch).values * PM, color=c, alpha=0.35, lw=0.8,
+                  label=f"TTL in {ch} (before)")
+        ax.loglog(f, ds["residual_asd"].sel(channel=ch).values * PM, color=c, lw=1.3,
+                  label=f"TTL residual in {ch}")
+    ax.loglog(f, ds["requirement_asd"].values * PM, "k--", lw=1.2, label="requirement (0.3 pm·NSF through X)")
+    ratio = float(ds.attrs["max_residual_ratio"])
+    verdict = "below" if ratio < 1 else "above"
+    ax.set_title(f"{title}\nmax residual/requirement = {ratio:.2g} ({verdict})", fontsize=8)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("ASD [pm/Hz$^{1/2}$]")
+
+
+def plot_residuals(datasets: Sequence[xr.Dataset], titles: Sequence[str], path: str | os.PathLike,
+                   dpi: int = 150):
+    """One panel per estimate: TTL before, TTL residual in X, Y, Z, and the requirement."""
+    if not datasets or len(datasets) != len(titles):
+        raise ValueError("plot_residuals needs one title per dataset (at least one)")
+    n = len(datasets)
+    fig, axes = plt.subplots(n, 1, figsize=(DOUBLE_WIDTH * 0.75, 3.0 * n), squeeze=False)
+    for ax, ds, title in zip(axes[:, 0], datasets, titles):
+        _panel(ax, ds, title)
+    axes[0, 0].legend(ncol=2, fontsize=6, loc="lower left")
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=dpi)
+
+
+def describe(ds: xr.Dataset, mode: str, modulation: str) -> str:
+    """Panel title of an estimate product."""
+    band = ds.attrs["band"]
+    lo, hi = ds.attrs["band_low"], ds.attrs["band_high"]
+    bias = float(ds.attrs.get("dws_bias", 0.0))
+    extra = f", DWS bias {bias:g} rad" if bias else ""
+    return (f"{mode} mode, modulation {modulation}, {ds.attrs['channel_family']} "
+            f"({band}: {lo:g}–{hi:g} Hz){extra}")
+
+
+def coefficient_errors(ds: xr.Dataset) -> np.ndarray:
+    """|estimate − truth| / |truth| of the constant terms (for summaries)."""
+    const = np.array([str(p).endswith("constant") for p in ds["param"].values])
+    return np.abs(ds["error"].values[const]) / np.abs(ds["truth"].values[const])

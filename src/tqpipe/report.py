@@ -1,0 +1,190 @@
+"""``results/summary.csv`` and ``results/claims.md`` from the estimate products (DESIGN §4.6).
+
+Each claim of the paper is checked with the numbers of the run: PASS when the run agrees
+with the claim, FAIL when it does not, and NOT EVALUATED when the config does not contain
+the variants the claim needs. Nothing here is tuned; thresholds are stated in the text.
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+SUMMARY_COLUMNS = ("mode", "modulation", "band", "channel", "condition_number", "coefficient_rms_error",
+                   "max_residual_ratio", "passes", "dws_bias")
+
+
+@dataclass(frozen=True)
+class Key:
+    mode: str
+    modulation: str
+    channel: str
+    band: str
+    bias: bool = False
+
+    @classmethod
+    def parse(cls, stem: str, channels: list[str], bands: list[str]) -> "Key":
+        """``single_off_C3_14_hf[_dwsbias]`` -> Key (channel and band names may hold '_')."""
+        bias = stem.endswith("_dwsbias")
+        if bias:
+            stem = stem[: -len("_dwsbias")]
+        mode, modulation, rest = stem.split("_", 2)
+        for band in sorted(bands, key=len, reverse=True):
+            if rest.endswith("_" + band):
+                channel = rest[: -len(band) - 1]
+                if channel in channels:
+                    return cls(mode, modulation, channel, band, bias)
+        raise ValueError(f"cannot parse estimate name {stem!r}")
+
+
+def summary_rows(estimates: Mapping[Key, xr.Dataset]) -> list[dict]:
+    rows = []
+    for key in sorted(estimates, key=lambda k: (k.mode, k.modulation, k.band, k.channel, k.bias)):
+        ds = estimates[key]
+        rows.append({
+            "mode": key.mode, "modulation": key.modulation, "band": key.band, "channel": key.channel,
+            "condition_number": f"{float(ds.attrs['condition_number_max']):.6g}",
+            "coefficient_rms_error": f"{float(ds.attrs['coefficient_rms_error']):.6g}",
+            "max_residual_ratio": f"{float(ds.attrs['max_residual_ratio']):.6g}",
+            "passes": str(bool(ds.attrs["passes"])).lower(),
+            "dws_bias": f"{float(ds.attrs['dws_bias']):.6g}",
+        })
+    return rows
+
+
+def summary_csv(estimates: Mapping[Key, xr.Dataset]) -> str:
+    buf = _io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(summary_rows(estimates))
+    return buf.getvalue()
+
+
+def _ratio(ds: xr.Dataset) -> float:
+    return float(ds.attrs["max_residual_ratio"])
+
+
+def _peak_frequency(ds: xr.Dataset) -> float:
+    r = ds["residual_ratio"].max(dim="channel")
+    return float(ds["frequency"].values[int(np.argmax(r.values))])
+
+
+def _fmt(ds: xr.Dataset) -> str:
+    return (f"max residual/requirement {_ratio(ds):.3g} (peak at {_peak_frequency(ds):.3g} Hz), "
+            f"coefficient rms error {float(ds.attrs['coefficient_rms_error']):.3g} m/rad "
+            f"(truth rms {float(ds.attrs['coefficient_rms_truth']):.3g}), condition number "
+            f"{float(ds.attrs['condition_number_max']):.3g}")
+
+
+def _rotation_error(ds: xr.Dataset, rotation: int) -> float:
+    const = np.array([str(p).endswith("constant") for p in ds["param"].values])
+    err = ds["rotation_estimate"].values[rotation, const] - ds["truth"].values[const]
+    return float(np.sqrt(np.mean(err**2)))
+
+
+def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[str, str, str]]:
+    """(claim, verdict, evidence) for the seven claims of DESIGN §4.6."""
+    def get(mode, mod, ch, band, bias=False):
+        return estimates.get(Key(mode, mod, ch, band, bias))
+
+    out = []
+
+    def add(text, verdict, evidence):
+        out.append((text, verdict, evidence))
+
+    missing = "NOT EVALUATED"
+    c1 = get("single", "off", "C3_12", "hf")
+    add("1. Single MOSA mode + high-frequency fit (C3^12): residual below the requirement.",
+        missing if c1 is None else ("PASS" if _ratio(c1) < 1 else "FAIL"),
+        "needs single_off_C3_12_hf" if c1 is None else _fmt(c1))
+
+    c2 = get("single", "off", "C3_12", "lf")
+    if c1 is None or c2 is None:
+        add("2. Single MOSA mode + low-frequency fit: worse than high frequency, notably near 0.02 Hz.",
+            missing, "needs single_off_C3_12_hf and _lf")
+    else:
+        worse = _ratio(c2) > _ratio(c1)
+        near = 0.005 <= _peak_frequency(c2) <= 0.08
+        add("2. Single MOSA mode + low-frequency fit: worse than high frequency, notably near 0.02 Hz.",
+            "PASS" if worse and near and _ratio(c2) > 1 else "FAIL",
+            f"lf: {_fmt(c2)}; hf: max ratio {_ratio(c1):.3g}. PASS needs lf > hf, lf above the "
+            "requirement and its worst frequency within 0.005–0.08 Hz.")
+
+    sym = [get("symmetric", "off", "C3_12", b) for b in ("hf", "lf")]
+    if any(s is None for s in sym):
+        add("3. Symmetric mode + C3^12 (hf and lf): partly above the requirement.", missing,
+            "needs symmetric_off_C3_12_hf and _lf")
+    else:
+        add("3. Symmetric mode + C3^12 (hf and lf): partly above the requirement.",
+            "PASS" if all(_ratio(s) > 1 for s in sym) else "FAIL",
+            f"hf: {_fmt(sym[0])}; lf: {_fmt(sym[1])}")
+
+    c4 = get("symmetric", "off", "C3_14", "hf")
+    c4b = get("symmetric", "off", "C3_12", "hf")
+    if c4 is None or c4b is None:
+        add("4. Symmetric mode + C3^14 (IVW over rotations): below the requirement; C3^12 with IVW: no marked gain.",
+            missing, "needs symmetric_off_C3_14_hf and symmetric_off_C3_12_hf")
+    else:
+        ivw, r1 = float(c4b.attrs["coefficient_rms_error"]), _rotation_error(c4b, 0)
+        gain = r1 / ivw if ivw > 0 else np.inf
+        ok = _ratio(c4) < 1 and gain < 1.5
+        add("4. Symmetric mode + C3^14 (IVW over rotations): below the requirement; C3^12 with IVW: no marked gain.",
+            "PASS" if ok else "FAIL",
+            f"C3^14: {_fmt(c4)}. C3^12 coefficient rms error: IVW {ivw:.3g} vs rotation r1 alone {r1:.3g} "
+            f"(gain {gain:.2f}; 'no marked gain' means < 1.5).")
+
+    c5 = get("symmetric", "on", "C3_12", "hf")
+    add("5. Symmetric mode + MOSA modulation + C3^12: below the requirement.",
+        missing if c5 is None else ("PASS" if _ratio(c5) < 1 else "FAIL"),
+        "needs symmetric_on_C3_12_hf" if c5 is None else _fmt(c5))
+
+    sixteen = {k: v for k, v in estimates.items() if k.mode == "symmetric" and k.modulation == "off"
+               and k.band == "hf" and not k.bias and ("16" in k.channel)}
+    if c4 is None or not sixteen:
+        add("6. 16-link null channels: results close to C3^14.", missing,
+            "needs symmetric_off_C3_14_hf and a 16-link channel (e.g. C28_16) in the same variant")
+    else:
+        parts, ok = [], True
+        for k, ds in sorted(sixteen.items(), key=lambda kv: kv[0].channel):
+            factor = _ratio(ds) / _ratio(c4)
+            ok &= 0.5 <= factor <= 2.0
+            parts.append(f"{k.channel}: max ratio {_ratio(ds):.3g} ({factor:.2f}x C3^14's {_ratio(c4):.3g})")
+        add("6. 16-link null channels: results close to C3^14.", "PASS" if ok else "FAIL",
+            "; ".join(parts) + ". 'Close' means within a factor 2 of C3^14's max residual/requirement.")
+
+    biased = [(k, v) for k, v in estimates.items() if k.bias]
+    if not biased:
+        add("7. A constant bias on the DWS readout does not change the estimates.", missing,
+            "needs the dws_bias_check variant")
+    else:
+        k, ds = biased[0]
+        ref = get(k.mode, k.modulation, k.channel, k.band)
+        if ref is None:
+            add("7. A constant bias on the DWS readout does not change the estimates.", missing,
+                "needs the unbiased reference estimate")
+        else:
+            shift = np.abs(ds["estimate"].values - ref["estimate"].values) / ref["sigma"].values
+            add("7. A constant bias on the DWS readout does not change the estimates.",
+                "PASS" if shift.max() < 1e-2 else "FAIL",
+                f"bias {float(ds.attrs['dws_bias']):g} rad on every measured angle ({k.mode}, {k.modulation}, "
+                f"{k.channel}, {k.band}): largest change of an estimate {shift.max():.2g} sigma "
+                "(PASS below 0.01 sigma).")
+    return out
+
+
+def claims_markdown(estimates: Mapping[Key, xr.Dataset], duration: float, fs: float) -> str:
+    lines = ["# Claims of the paper, checked with this run", "",
+             f"Data: {duration / 3600:g} h at {fs:g} Hz per variant. Residual = TTL in X, Y, Z minus its "
+             "estimate from the null channel (eq:deltaX_corr^TTL); requirement = 0.3 pm/Hz^1/2 x NSF "
+             "single-link noise through the same X evaluation. A verdict is PASS when this run agrees "
+             "with the paper's claim.", "",
+             "| # | claim | verdict | evidence |", "|---|---|---|---|"]
+    for n, (text, verdict, evidence) in enumerate(claims(estimates, duration), 1):
+        lines.append(f"| {n} | {text.split('. ', 1)[1]} | **{verdict}** | {evidence} |")
+    lines += ["", "Per-variant numbers: `summary.csv`; spectra: `estimates/*.nc`; figures: `figures/`.", ""]
+    return "\n".join(lines)

@@ -1,0 +1,16 @@
+rule report:
+    input:
+        unpack(report_inputs),
+    output:
+        summary=f"{RESULTS}/summary.csv",
+        claims=f"{RESULTS}/claims.md",
+        **report_figures(),
+    params:
+        stage=report_params(),
+        dpi=config["figures"]["dpi"],
+    log:
+        f"{LOGS}/report.log",
+    conda:
+        "../envs/tqpipe.yaml"
+    script:
+        "../scripts/report.py"
