@@ -1,6 +1,8 @@
 # Helpers shared by the rules. The config is validated (and defaults filled in from
 # workflow/schemas/config.schema.yaml) here, when the DAG is built: an invalid value
 # stops the run before any job starts, naming the key.
+from pathlib import Path
+
 from tqpipe.config import validate_config
 from tqpipe import stages
 
@@ -59,7 +61,7 @@ def jitter_figure_outputs():
 
 
 def estimate_stems():
-    return [p.rsplit("/", 1)[1][: -len(".nc")] for p in estimate_outputs()]
+    return [Path(p).stem for p in estimate_outputs()]
 
 
 def report_inputs(wildcards=None):
