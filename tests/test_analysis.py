@@ -1,0 +1,81 @@
+"""End-to-end estimation physics: the chain orbits -> jitter -> measurements -> TDI -> fit."""
+
+import numpy as np
+import pytest
+
+from tqpipe import noise
+from tqpipe.analysis import estimate_variant
+from tqpipe.closedloop import simulate_jitter
+from tqpipe.config import validate_config
+from tqpipe.instrument import simulate_measurements
+from tqpipe.orbits import simulate_orbits
+from tqpipe.report import Key, claims, summary_csv
+from tqpipe.stages import tdi_delays
+from tqpipe.tdi import load_catalogue, run_tdi
+
+DURATION = 3600.0
+FS = 5.0
+CHANNELS = ["X", "Y", "Z", "C3_14_r1", "C3_14_r2", "C3_14_r3"]
+
+
+@pytest.fixture(scope="module")
+def ttl_only():
+    """TTL as the only signal, noiseless DWS readout."""
+    cfg = validate_config({})
+    orb = simulate_orbits(DURATION, FS, cfg["orbit"], 1)
+    cl = dict(cfg["closed_loop"])
+    cl["dws"] = dict(cl["dws"], enabled=False)
+    jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cl, 1)
+    meas = simulate_measurements(orb, jit, {s: {"enabled": False} for s in noise.SOURCES}, cfg["ttl"],
+                                 cfg["instrument"], 1)
+    td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), FS, CHANNELS, 31, clock_correction_mode="off")
+    return cfg, orb, jit, meas, td
+
+
+def test_noiseless_ttl_is_recovered_and_subtracted(ttl_only):
+    cfg, orb, jit, meas, td = ttl_only
+    ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    rel = np.abs(ds["error"].values) / np.abs(ds["truth"].values)
+    const = np.array([p.endswith("constant") for p in ds["param"].values])
+    assert np.median(rel[const]) < 1e-6
+    assert rel[const].max() < 1e-4
+    assert rel[~const].max() < 2e-2  # drifts are weakly constrained by one hour
+    # residual at the numerical floor, orders of magnitude below the requirement and the TTL
+    assert ds.attrs["max_residual_ratio"] < 1e-4
+    assert np.all(ds["residual_asd"].values < 1e-4 * ds["ttl_asd"].values)
+    assert ds.attrs["passes"] == 1
+
+
+def test_dws_noise_biases_the_fit_and_is_reported(ttl_only):
+    cfg, orb, _, meas, td = ttl_only
+    jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cfg["closed_loop"], 1)
+    ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    nsr = ds["dws_noise_to_signal"].values
+    assert np.all(nsr > 0) and np.all(np.isfinite(nsr))
+    # with real DWS sensing noise the fit is no longer exact
+    assert ds.attrs["max_residual_ratio"] > 1e-3
+
+
+def test_nan_in_dws_and_bad_band_fail_before_fitting(ttl_only):
+    cfg, orb, jit, meas, td = ttl_only
+    bad = jit.copy(deep=True)
+    bad["dws_phi_measured"][2, 100] = np.nan
+    with pytest.raises(ValueError, match="dws_phi_measured.*NaN"):
+        estimate_variant(orb, bad, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    est = dict(cfg["estimation"], bands={"hf": [0.1, 3.0]})
+    with pytest.raises(ValueError, match=r"estimation.bands.hf.*fs/2"):
+        estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", est, cfg["tdi"], 1)
+    with pytest.raises(ValueError, match="C9_99"):
+        estimate_variant(orb, jit, meas, td, load_catalogue(), "C9_99", "hf", cfg["estimation"], cfg["tdi"], 1)
+
+
+def test_report_parses_names_and_marks_missing_claims(ttl_only):
+    cfg, orb, jit, meas, td = ttl_only
+    ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    key = Key.parse("single_off_C3_14_hf", ["C3_14", "C28_16"], ["hf", "lf"])
+    assert key == Key("single", "off", "C3_14", "hf", False)
+    assert Key.parse("single_off_C3_14_hf_dwsbias", ["C3_14"], ["hf"]).bias
+    table = summary_csv({key: ds})
+    assert table.splitlines()[0].startswith("mode,modulation,band,channel,condition_number")
+    verdicts = [v for _, v, _ in claims({key: ds}, DURATION)]
+    assert verdicts.count("NOT EVALUATED") == 7
