@@ -12,6 +12,7 @@ include: "workflow/rules/measurements.smk"
 include: "workflow/rules/tdi.smk"
 include: "workflow/rules/estimate.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/budget.smk"
 
 
 rule all:

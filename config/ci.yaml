@@ -7,3 +7,5 @@ variants:
   channels: [C3_14]
   bands: [hf]
   dws_bias_check: {enabled: true, mode: single, modulation: "off", channel: C3_14, band: hf}
+figures:
+  noise_budget: {variants: [single_off], duration: 3600.0}

@@ -91,3 +91,4 @@ variants:                     # the paper's study: every mode x modulation x cha
 
 figures:
   dpi: 150
+  noise_budget: {variants: [symmetric_off, single_off], duration: 21600.0}   # 6 h per noise source

@@ -166,6 +166,7 @@ def estimate_variant(
         "coefficient_rms_error": float(np.sqrt(np.mean(err[const] ** 2))),
         "coefficient_rms_truth": float(np.sqrt(np.mean(truth[const] ** 2))),
         "condition_number_max": float(max(f.condition_number for f in fits)),
+        "fit_signal_to_noise": float(np.mean([f.signal_rms / f.residual_rms for f in fits])),
         "n_fit_samples": int(fits[0].n_samples),
         "combination": "inverse-variance weighted over rotations (treats them as independent)",
     }

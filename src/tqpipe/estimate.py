@@ -44,6 +44,7 @@ class FitResult:
     fisher_covariance: np.ndarray  # (p, p), Cramér–Rao with the residual spectrum
     condition_number: float
     residual_rms: float
+    signal_rms: float  # rms of the fitted TTL model in the band
     n_samples: int
 
     @property
@@ -148,7 +149,9 @@ def fit(
     inband = (f >= lo) & (f <= hi) & (power > 0)
     fisher = ((spec[:, inband] * (weights[inband] / power[inband])) @ spec[:, inband].conj().T).real / n
     fisher_cov = linalg.pinvh(fisher)
-    return FitResult(theta, cov, naive, fisher_cov, cond, float(np.sqrt(resid @ resid / n)), n)
+    model = y - resid
+    return FitResult(theta, cov, naive, fisher_cov, cond, float(np.sqrt(resid @ resid / n)),
+                     float(np.sqrt(model @ model / n)), n)
 
 
 def combine_ivw(estimates: list[np.ndarray], covariances: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

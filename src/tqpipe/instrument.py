@@ -300,6 +300,10 @@ def simulate_measurements(
     dm = DelayModel(ltt, fs)
 
     ncfg = noise.resolve_config(noise_cfg)
+    # TTL parameters first: every config error is raised before any noise is synthesised
+    tcfg = merge(TTL_DEFAULTS, ttl_cfg)
+    coeffs = ttl_coefficients(tcfg, seed, float(n / fs))
+    t0 = drift_epoch(tcfg, t)
     streams = noise.generate_all(n, fs, seed, ncfg, sources=[s for s in noise.SOURCES if s != "laser"])
     lasers = Lasers(n, fs, seed, ncfg, int(icfg["laser_oversample"]), float(icfg["laser_common_below"]))
 
@@ -314,9 +318,6 @@ def simulate_measurements(
                               ncfg["f_min"], entry.get("f_knee"))
 
     # TTL from the true DWS angles
-    tcfg = merge(TTL_DEFAULTS, ttl_cfg)
-    coeffs = ttl_coefficients(tcfg, seed, float(n / fs))
-    t0 = drift_epoch(tcfg, t)
     eta = jitter["dws_eta"].sel(mosa=list(labels.MOSAS)).values
     phi = jitter["dws_phi"].sel(mosa=list(labels.MOSAS)).values
     rho_rx = rho(coeffs, 0, eta, phi, t - t0)

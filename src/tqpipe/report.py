@@ -78,7 +78,9 @@ def _fmt(ds: xr.Dataset) -> str:
     return (f"max residual/requirement {_ratio(ds):.3g} (peak at {_peak_frequency(ds):.3g} Hz), "
             f"coefficient rms error {float(ds.attrs['coefficient_rms_error']):.3g} m/rad "
             f"(truth rms {float(ds.attrs['coefficient_rms_truth']):.3g}), condition number "
-            f"{float(ds.attrs['condition_number_max']):.3g}")
+            f"{float(ds.attrs['condition_number_max']):.3g}, in-band TTL/noise rms in the null channel "
+            f"{float(ds.attrs.get('fit_signal_to_noise', float('nan'))):.3g}, DWS noise/signal variance "
+            f"{float(ds['dws_noise_to_signal'].median()):.2g} (median)")
 
 
 def _rotation_error(ds: xr.Dataset, rotation: int) -> float:

@@ -77,8 +77,20 @@ def check_variants(config: Mapping[str, Any]) -> None:
         if absent:
             raise ConfigError(f"invalid config key {key}: {channel!r} needs TDI channels {absent}, "
                               "which tdi.channels does not compute")
+    variants = {f"{m}_{mod}" for m in config["variants"]["modes"] for mod in config["variants"]["modulations"]}
+    for k, v in enumerate(config["figures"]["noise_budget"]["variants"]):
+        if v not in variants:
+            raise ConfigError(f"invalid config key figures.noise_budget.variants.{k}: {v!r} is not a run variant "
+                              f"(have {sorted(variants)})")
     if check["enabled"] and check["band"] not in bands:
         raise ConfigError(f"invalid config key variants.dws_bias_check.band: {check['band']!r} is not in estimation.bands")
+
+
+def budget_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the noise-budget figure depends on."""
+    return {"seed": config["seed"], "fs": config["fs"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
+            "instrument": dict(config["instrument"]), "tdi": dict(config["tdi"]),
+            "budget_duration": config["figures"]["noise_budget"]["duration"]}
 
 
 def jitter_params(config: Mapping[str, Any]) -> dict:

@@ -358,3 +358,15 @@ properties:
     additionalProperties: false
     properties:
       dpi: {type: integer, minimum: 50, default: 150}
+      noise_budget:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: "noise-budget figure: X and C3_12_r1 with each source alone (tqpipe.budget)"
+        properties:
+          variants:
+            type: array
+            items: {type: string, pattern: "^(symmetric|single)_(off|on)$"}
+            default: [symmetric_off]
+            description: "mode_modulation variants to draw it for (each must be a run variant)"
+          duration: {type: number, exclusiveMinimum: 0, default: 21600.0, description: "simulated span per source (s)"}

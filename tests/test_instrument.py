@@ -1,0 +1,372 @@
+"""Issue 5 acceptance: measurement model (tqpipe.instrument) through the TDI engine.
+
+Data: 6 h at 5 Hz (orbit + symmetric-mode jitter built once per module), 1-2 h crops for the
+bookkeeping tests. With 6 h the spectra (tqpipe.tdi.toy.residual_asd, long segment n/4)
+resolve down to ~2e-4 Hz; every spectral check is restricted to what the data resolve and
+says so. The requirement curve is 0.3 pm/Hz^1/2 NSF single-link noise in every eta pushed
+through the channel's own polynomials with constant delays (tqpipe.budget.requirement_asd).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from tqpipe import budget, labels, noise
+from tqpipe.closedloop import simulate_jitter
+from tqpipe.instrument import simulate_measurements
+from tqpipe.orbits import simulate_orbits
+from tqpipe.tdi import DEFAULT_CHANNELS, apply_polynomial, evaluate, load_catalogue, run_tdi
+from tqpipe.tdi.toy import residual_asd
+
+FS = 5.0
+T_LONG = 6 * 3600.0
+SEED = 20250101
+ORBIT = {"radius": 1.0e8, "eccentricity": 2.0e-3, "ranging_bias": {"distribution": "uniform", "magnitude": 3.0e-9}}
+FMIN_6H = 2e-4          # lowest bin the 6 h spectra resolve (long Welch segment of 1.5 h)
+MEAS_VARS = ("isi_carrier", "tmi_carrier", "rfi_carrier", "isi_sideband", "tmi_sideband", "rfi_sideband", "ttl_true")
+CAT = load_catalogue()
+
+
+@pytest.fixture(scope="module")
+def inputs():
+    orb = simulate_orbits(T_LONG, FS, ORBIT, SEED)
+    jit = simulate_jitter(orb["psi"], FS, T_LONG, "symmetric", False, None, SEED)
+    return orb, jit
+
+
+@pytest.fixture(scope="module")
+def short(inputs):
+    """First hour of the inputs."""
+    orb, jit = inputs
+    n = int(3600 * FS)
+    return orb.isel(time=slice(0, n)), jit.isel(time=slice(0, n))
+
+
+def only(*sources: str, **levels) -> dict:
+    """noise config with only ``sources`` enabled (default levels unless given)."""
+    cfg = {name: {"enabled": name in sources} for name in noise.SOURCES}
+    for name, level in levels.items():
+        cfg[name]["level"] = level
+    return cfg
+
+
+def measure(orb, jit, ncfg, ttl=False, seed=SEED):
+    return simulate_measurements(orb, jit, ncfg, {"enabled": ttl}, None, seed)
+
+
+def delays(orb, meas, bias):
+    ltt = orb["ltt"].sel(link=list(labels.LINKS), time=meas["time"]).values
+    if bias:
+        ltt = ltt + orb["ranging_bias"].sel(link=list(labels.LINKS)).values[:, None]
+    return ltt
+
+
+def tdi(orb, meas, bias, channels=("X",)):
+    return run_tdi(meas, delays(orb, meas, bias), FS, list(channels), 31, clock_correction_mode="on",
+                   reduce_modulation=True)
+
+
+def asd(ds, channel, var="tdi", fmin=FMIN_6H):
+    return residual_asd(ds[var].sel(channel=channel).values, FS, fmin=fmin)
+
+
+def true_delays(orb):
+    return budget.constant_delays(orb["ltt"].sel(link=list(labels.LINKS)).values)
+
+
+def report(label, f, a):
+    print(f"{label}: " + " ".join(f"{x:.2g}Hz:{y * 1e12:.3g}" for x, y in zip(f, a)) + " pm/Hz^1/2")
+
+
+# --------------------------------------------------------------------------- transfers
+
+def test_generic_transfer_reproduces_equal_arm_closed_forms():
+    """budget's generic |Σ c e^{-2πifτ}| against hand closed forms (independent check)."""
+    f = np.logspace(-4, 0, 200)
+    L = 0.577
+    x = budget.equal_arm_transfer(CAT["X"], f, L)
+    np.testing.assert_allclose(x["eta_12"], 4 * np.abs(np.sin(2 * np.pi * f * L) * np.sin(4 * np.pi * f * L)),
+                               rtol=1e-9, atol=1e-12)
+    c = budget.equal_arm_transfer(CAT["C3_12_r1"], f, L)
+    assert set(c) == {f"eta_{m}" for m in labels.MOSAS}
+    for m in labels.MOSAS:
+        np.testing.assert_allclose(c[f"eta_{m}"], 2 * np.abs(np.sin(np.pi * f * L)), rtol=1e-9, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- laser
+
+def test_laser_only_residual_in_x(inputs):
+    """Laser alone, true delays: X < 0.03 pm/Hz^1/2 over 2e-4-1 Hz (what 6 h resolve).
+    With the ranging bias the residual is measured, reported, and must match the exact
+    constant-delay prediction of the bias (the check that TDI really used the biased delays)."""
+    orb, jit = inputs
+    meas = measure(orb, jit, only("laser"))
+    f, a0 = asd(tdi(orb, meas, bias=False), "X")
+    report("X laser only, bias 0", f, a0)
+    assert f[0] < 2.5e-4 and f[-1] > 0.8
+    assert a0.max() < 0.03e-12, f"laser residual {a0.max() * 1e12:.3g} pm at {f[a0.argmax()]:.3g} Hz"
+
+    fb, ab = asd(tdi(orb, meas, bias=True), "X")
+    report("X laser only, 3 ns ranging bias", fb, ab)
+    bias = orb["ranging_bias"].sel(link=list(labels.LINKS)).values
+    td = true_delays(orb)
+    pred = budget.analytic_source_asd(CAT["X"], ["laser"], fb, {l: td[l] + b for l, b in zip(labels.LINKS, bias)}, td)
+    sel = (fb > 3e-3) & (fb < 0.8)
+    ratio = ab[sel] / pred[sel]
+    print(f"bias residual / constant-delay prediction: median {np.median(ratio):.3f}, range {ratio.min():.2f}-{ratio.max():.2f}")
+    assert abs(np.median(ratio) - 1) < 0.15
+    assert ab.max() > 5 * a0.max()
+
+
+# --------------------------------------------------------------------------- readout
+
+@pytest.mark.parametrize("channel", ["X", "C3_12_r1"])
+def test_readout_only_matches_analytic_transfer(inputs, channel):
+    """Carrier readout alone (isi 0.5, tmi/rfi 0.15 pm NSF) vs the analytic transfer: the
+    combination composed with ξ/η (on_carriers) with constant delays, one term per stream,
+    median ratio over 1e-3-1 Hz within 15 %, uncorrected and corrected."""
+    orb, jit = inputs
+    meas = measure(orb, jit, only(*budget.READOUT_SOURCES))
+    out = tdi(orb, meas, bias=True, channels=[channel])
+    td = true_delays(orb)
+    bias = orb["ranging_bias"].sel(link=list(labels.LINKS)).values
+    tdi_d = {l: td[l] + b for l, b in zip(labels.LINKS, bias)}
+    for var in ("tdi_uncorrected", "tdi"):
+        f, a = asd(out, channel, var, fmin=1e-3)
+        pred = budget.analytic_source_asd(CAT[channel], budget.READOUT_SOURCES, f, tdi_d, td)
+        ratio = a / pred
+        print(f"{channel} {var} readout sim/analytic: median {np.median(ratio):.3f} "
+              f"(bins {ratio.min():.2f}-{ratio.max():.2f})")
+        assert abs(np.median(ratio) - 1) < 0.15
+
+
+# --------------------------------------------------------------------------- TTL
+
+def test_ttl_consistency_between_instrument_and_tdi(short):
+    """TTL alone: every channel of run_tdi equals the catalogue η-level combination of
+    ttl_ij = ρ_RX,ij + D_ij ρ_TX,ji rebuilt here from ttl_coefficients and the true angles."""
+    orb, jit = short
+    meas = measure(orb, jit, only(), ttl=True)
+    coef = meas["ttl_coefficients"].transpose("mosa", "direction", "angle", "term")
+    t0 = float(meas.attrs["ttl_drift_epoch"])
+    t = jit["time"].values
+    ltt = orb["ltt"].sel(link=list(labels.LINKS)).values
+
+    def rho(mosa, direction):
+        c = coef.sel(mosa=mosa, direction=direction)
+        ce = c.sel(angle="eta", term="constant").item() + c.sel(angle="eta", term="drift").item() * (t - t0)
+        cp = c.sel(angle="phi", term="constant").item() + c.sel(angle="phi", term="drift").item() * (t - t0)
+        return ce * jit["dws_eta"].sel(mosa=mosa).values + cp * jit["dws_phi"].sel(mosa=mosa).values
+
+    etas, start, stop = {}, 0, len(t)
+    for ij in labels.MOSAS:
+        tx, sl = apply_polynomial({(f"D_{ij}",): 1.0}, rho(labels.reverse(ij), "tx"), ltt, FS, 31)
+        etas[ij] = (sl, rho(ij, "rx")[sl] + tx)
+        start, stop = max(start, sl.start), min(stop, sl.stop)
+    eta = {f"eta_{m}": etas[m][1][start - etas[m][0].start: stop - etas[m][0].start] for m in labels.MOSAS}
+    tt = t[start:stop]
+    # the stored truth is the same thing
+    ttl_true = meas["ttl_true"].sel(time=tt)
+    for m in labels.MOSAS:
+        np.testing.assert_allclose(ttl_true.sel(mosa=m).values, eta[f"eta_{m}"], rtol=0, atol=1e-12 * np.abs(eta[f"eta_{m}"]).max())
+
+    out = tdi(orb, meas, bias=True, channels=DEFAULT_CHANNELS)
+    ltt_b = delays(orb, xr.Dataset(coords={"time": tt}), bias=True)
+    scale = max(np.abs(v).max() for v in eta.values())
+    worst = {}
+    for ch in DEFAULT_CHANNELS:
+        ref, sl = evaluate(CAT[ch], eta, ltt_b, FS, 31)
+        ref_t = tt[sl]
+        common = np.intersect1d(ref_t, out["time"].values)
+        assert common.size > 0.9 * out.sizes["time"]
+        r = ref[np.searchsorted(ref_t, common)]
+        norm = max(np.sqrt(np.mean(r ** 2)), 1e-3 * scale)  # C28 is ~1e-3 of the η for TianQin
+        for var in ("tdi", "tdi_uncorrected"):
+            got = out[var].sel(channel=ch, time=common).values
+            worst[ch, var] = np.abs(got - r).max() / norm
+    print("TTL consistency, max |run_tdi − direct| / rms(direct): "
+          + ", ".join(f"{c}:{v:.1e}" for (c, var), v in worst.items() if var == "tdi"))
+    bad = {k: v for k, v in worst.items() if not v < 1e-9}
+    assert not bad, f"TTL inconsistency above 1e-9: {bad}"
+
+
+# --------------------------------------------------------------------------- clock
+
+def _constant_beatnotes(orb):
+    """Orbit copy whose ltt_rate (used only for the beatnote Doppler plan and the sideband
+    ḋ factor) is its time mean: constant beatnote frequencies."""
+    out = orb.copy()
+    out["ltt_rate"] = orb["ltt_rate"] * 0 + orb["ltt_rate"].mean("time")
+    return out
+
+
+def test_clock_noise_removed_with_constant_beatnotes(inputs):
+    """Clock alone, modulation disabled, constant beatnotes: corrected X ≤ 10 % of the
+    requirement over 2e-4-0.8 Hz (0.8: below X's zero at 1/(2L) ≈ 0.87 Hz, where the
+    requirement curve vanishes)."""
+    orb, jit = inputs
+    orb_c = _constant_beatnotes(orb)
+    out = tdi(orb_c, measure(orb_c, jit, only("clock")), bias=True)
+    f, a = asd(out, "X")
+    req = budget.requirement_asd(CAT["X"], f, true_delays(orb))
+    sel = f < 0.8
+    ratio = a[sel] / req[sel]
+    print(f"clock-only corrected X / requirement, constant beatnotes: max {ratio.max():.2e} at {f[sel][ratio.argmax()]:.2g} Hz")
+    assert ratio.max() < 0.1
+    fu, au = asd(out, "X", "tdi_uncorrected")
+    assert au[sel].min() > 30 * req[sel].min()  # the test sees clock noise at all
+
+
+def test_clock_noise_with_doppler_beatnotes(inputs):
+    """Clock alone, modulation disabled, Doppler-drifting beatnotes (the pipeline case):
+    uncorrected X matches the analytic clock transfer (time-averaged beatnotes) within 15 %;
+    the correction suppresses it by > 100 in every bin (> 1000 in the median) and reaches ≤ 10 % of the requirement
+    above 1e-2 Hz. Below, the beatnote-drift terms (CLOCK.md) leave up to ~1x the X
+    requirement at 2e-4-1e-3 Hz (reported, not asserted against the requirement)."""
+    orb, jit = inputs
+    meas = measure(orb, jit, only("clock"))
+    out = tdi(orb, meas, bias=True)
+    f, ac = asd(out, "X")
+    _, au = asd(out, "X", "tdi_uncorrected")
+    td = true_delays(orb)
+    bias = orb["ranging_bias"].sel(link=list(labels.LINKS)).values
+    beat = {"isi": meas["isi_beatnote_frequency"].values, "rfi": meas["rfi_beatnote_frequency"].values,
+            "tmi": meas["tmi_beatnote_frequency"].values}
+    pred = budget.analytic_source_asd(CAT["X"], ["clock"], f, {l: td[l] + b for l, b in zip(labels.LINKS, bias)},
+                                      td, beatnotes=beat)
+    req = budget.requirement_asd(CAT["X"], f, td)
+    report("X clock only, uncorrected", f, au)
+    report("X clock only, corrected", f, ac)
+    print("corrected / requirement: " + " ".join(f"{x:.2g}" for x in ac / req))
+    sel = (f > 1e-3) & (f < 0.8)
+    ratio = au[sel] / pred[sel]
+    assert abs(np.median(ratio) - 1) < 0.15, f"uncorrected clock vs analytic: median {np.median(ratio):.3f}"
+    band = f < 0.8
+    assert (au[band] / ac[band]).min() > 100 and np.median(au[band] / ac[band]) > 1000
+    hi = (f > 1e-2) & (f < 0.8)
+    assert (ac[hi] / req[hi]).max() < 0.1
+
+
+def test_clock_with_modulation_reaches_modulation_floor(inputs):
+    """Clock + modulation (paper level 2.7e-14 NSF): corrected X equals the modulation-only
+    corrected floor within 10 % in every bin (clock noise is gone); numbers are reported
+    against the requirement (the 10 %-of-requirement target does not hold at this level)."""
+    orb, jit = inputs
+    both = tdi(orb, measure(orb, jit, only("clock", "modulation")), bias=True)
+    mod = tdi(orb, measure(orb, jit, only("modulation")), bias=True)
+    f, ab = asd(both, "X")
+    _, am = asd(mod, "X")
+    _, au = asd(both, "X", "tdi_uncorrected")
+    req = budget.requirement_asd(CAT["X"], f, true_delays(orb))
+    report("X clock+modulation, corrected", f, ab)
+    report("X modulation only, corrected", f, am)
+    for target in (1e-3, 1e-2, 0.1, 0.5):
+        k = np.argmin(np.abs(np.log(f / target)))
+        print(f"  {f[k]:.3g} Hz: uncorrected {au[k] * 1e12:.3g}, corrected {ab[k] * 1e12:.3g}, "
+              f"modulation floor {am[k] * 1e12:.3g}, requirement {req[k] * 1e12:.3g} pm/Hz^1/2")
+    band = f < 0.8
+    np.testing.assert_allclose(ab[band], am[band], rtol=0.1)
+    assert np.median(au[band] / ab[band]) > 3
+
+
+# --------------------------------------------------------------------------- bookkeeping
+
+def _close(a, b, what):
+    """Equal to float rounding of the summed magnitudes."""
+    for var in MEAS_VARS:
+        x, y = a[var].values, sum(m[var].values for m in b)
+        tol = 16 * np.finfo(float).eps * (np.abs(x) + sum(np.abs(m[var].values) for m in b)).max()
+        err = np.abs(x - y).max()
+        assert err <= tol, f"{what}: {var} off by {err:.3g} m (tolerance {tol:.3g})"
+
+
+def test_switching_one_source_off_changes_no_other_stream(short):
+    """Superposition per stream. (1) all sources == Σ_s (s alone) for every source and TTL:
+    if switching the others off changed any stream of s, its 'alone' run would differ from
+    its part of the full run by O(1), not by rounding. (2) all − (all without s) == s alone
+    for the laser (own synthesis path), the clock (enters every measurement) and TTL."""
+    orb, jit = short
+    full = measure(orb, jit, None, ttl=True)
+    parts = {name: measure(orb, jit, only(name)) for name in noise.SOURCES}
+    parts["ttl"] = measure(orb, jit, only(), ttl=True)
+    for name, part in parts.items():
+        assert any(np.any(part[v].values) for v in MEAS_VARS), f"{name} alone left every measurement zero"
+    _close(full, list(parts.values()), "all vs sum of single sources")
+    for name in ("laser", "clock", "ttl"):
+        cfg = {s: {"enabled": s != name} for s in noise.SOURCES}
+        without = measure(orb, jit, cfg, ttl=name != "ttl")
+        _close(full, [without, parts[name]], f"all vs (all without {name}) + {name} alone")
+    # one stream, bit for bit: readout alone is exactly the generated series (cut)
+    alone = parts["readout_isi_carrier"]
+    n = orb.sizes["time"]
+    start = int(alone.attrs["cut_start"])
+    for k, m in enumerate(labels.MOSAS):
+        x = noise.generate("readout_isi_carrier", n, FS, None, noise.stream_rng(SEED, "readout_isi_carrier", m))
+        assert np.array_equal(alone["isi_carrier"].values[k], x[start:start + alone.sizes["time"]])
+    assert not np.any(alone["tmi_carrier"].values) and not np.any(alone["isi_sideband"].values)
+
+
+def test_determinism(short):
+    orb, jit = short
+    a = measure(orb, jit, None, ttl=True)
+    b = measure(orb, jit, None, ttl=True)
+    for var in a.data_vars:
+        assert np.array_equal(a[var].values, b[var].values), var
+    assert a.attrs == b.attrs
+    c = measure(orb, jit, only("readout_isi_carrier"), ttl=True, seed=SEED + 1)
+    d = measure(orb, jit, only("readout_isi_carrier"), ttl=True)
+    assert not np.array_equal(c["isi_carrier"].values, d["isi_carrier"].values)
+    assert not np.array_equal(c["ttl_coefficients"].values, d["ttl_coefficients"].values)
+
+
+def test_bad_input_names_the_problem(short):
+    orb, jit = short
+    shifted = jit.assign_coords(time=jit["time"].values + 0.2)
+    with pytest.raises(ValueError, match="jitter.*time grid"):
+        measure(orb, shifted, only())
+    with pytest.raises(ValueError, match="jitter.*time grid"):
+        measure(orb, jit.isel(time=slice(0, -5)), only())
+    with pytest.raises(ValueError, match="noise.lazer"):
+        simulate_measurements(orb, jit, {"lazer": {"enabled": True}}, None, None, SEED)
+    with pytest.raises(ValueError, match=r"noise\.readout_isi_carrier\.level"):
+        simulate_measurements(orb, jit, {"readout_isi_carrier": {"level": -1e-12}}, None, None, SEED)
+    with pytest.raises(ValueError, match="ttl.magnitude"):
+        simulate_measurements(orb, jit, None, {"magnitude": -1e-3}, None, SEED)
+    with pytest.raises(ValueError, match="drift_fractoin"):
+        simulate_measurements(orb, jit, None, {"drift_fractoin": 0.1}, None, SEED)
+    with pytest.raises(ValueError, match="laser_oversampel"):
+        simulate_measurements(orb, jit, None, None, {"laser_oversampel": 4}, SEED)
+    with pytest.raises(ValueError, match="modulation_frequency.right"):
+        simulate_measurements(orb, jit, None, None, {"modulation_frequency": {"left": 2.4e9, "right": -1.0}}, SEED)
+    with pytest.raises(ValueError, match="jitter.*dws_eta"):
+        simulate_measurements(orb, jit.drop_vars("dws_eta"), only(), None, None, SEED)
+    bad = jit.copy(deep=True)
+    bad["dws_phi"][2, 10] = np.nan
+    with pytest.raises(ValueError, match="dws_phi.*NaN"):
+        simulate_measurements(orb, bad, only(), None, None, SEED)
+
+
+# --------------------------------------------------------------------------- budget
+
+def test_noise_budget_and_figure(short, tmp_path):
+    """The budget machinery end to end on 1 h (shape, analytic models present where
+    promised and agreeing with the simulation, figure written)."""
+    from tqpipe.plots.budget import plot_noise_budget
+
+    orb, jit = short
+    ds = budget.noise_budget(orb, jit, None, None, None, None, SEED, duration=3600.0)
+    assert ds["asd"].dims == ("case", "channel", "frequency")
+    assert list(ds["case"].values) == list(budget.CASES)
+    assert np.isfinite(ds["asd"].values).all() and (ds["asd"].values > 0).all()
+    with_model = {"laser_bias", "clock_uncorrected", "readout", "optical", "testmass", "backlink"}
+    for case in budget.CASES:
+        has = np.isfinite(ds["analytic_asd"].sel(case=case).values).all()
+        assert has == (case in with_model), case
+    sel = (ds["frequency"] > 1e-2) & (ds["frequency"] < 0.8)
+    for case in ("readout", "optical", "testmass", "backlink"):
+        r = (ds["asd"] / ds["analytic_asd"]).sel(case=case, channel="X").where(sel, drop=True).values
+        assert abs(np.median(r) - 1) < 0.2, (case, np.median(r))
+    png = plot_noise_budget(ds, tmp_path / "budget.png")
+    assert png.stat().st_size > 20_000
