@@ -68,3 +68,13 @@ def test_cli_runs_a_stage_and_lists_stages(tmp_path, capsys):
     assert cli.main(["orbits", "--config", str(bad), "--out", str(tmp_path / "x.nc")]) == 2
     assert "orbit.radius" in capsys.readouterr().err
     assert not (tmp_path / "x.nc").exists()
+
+
+def test_cli_tdi_search_writes_a_loadable_catalogue(tmp_path):
+    from tqpipe.tdi import load_catalogue
+
+    out = tmp_path / "c12.yaml"
+    assert cli.main(["tdi", "search", "--links", "12", "--out", str(out), "--quiet"]) == 0
+    cat = load_catalogue(extra=[out])
+    added = [k for k in cat if k.startswith("vp_")]
+    assert len(added) >= 1

@@ -53,7 +53,9 @@ STAGES = {
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tqpipe",
-        description="Run one tqpipe stage without Snakemake. Stages: " + ", ".join(STAGES),
+        description="Run one tqpipe stage without Snakemake. Stages: " + ", ".join(STAGES)
+        + ". Also: `tqpipe tdi search --links 16 --out FILE` searches second-generation TDI "
+        "combinations (virtual photon paths) and writes a catalogue file.",
     )
     parser.add_argument("--version", action="version", version=f"tqpipe {__version__}")
     sub = parser.add_subparsers(dest="stage", required=True, metavar="STAGE")
@@ -67,6 +69,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:2] == ["tdi", "search"]:
+        # `tqpipe tdi search ...`: virtual-photon-path search for TDI combinations
+        from .tdi.search import main as search_main
+
+        return search_main(argv[2:])
     args = build_parser().parse_args(argv)
     try:
         config = load_config(*args.config)
