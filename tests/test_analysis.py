@@ -20,15 +20,18 @@ CHANNELS = ["X", "Y", "Z", "C3_14_r1", "C3_14_r2", "C3_14_r3"]
 
 @pytest.fixture(scope="module")
 def ttl_only():
-    """TTL as the only signal, noiseless DWS readout."""
-    cfg = validate_config({})
+    """TTL as the only signal, noiseless DWS readout. Interpolation order 51 in the instrument
+    and in TDI: at the default 31 the two interpolation paths of the TX terms (delayed in the
+    instrument, nested in the regressor chains) differ by ~1e-6 of the signal, which is then
+    the recovery floor (measured: constants max 7e-6 at 31, 5.5e-7 at 51)."""
+    cfg = validate_config({"tdi": {"order": 51, "use_ranging_bias": False}, "instrument": {"delay_order": 51}})
     orb = simulate_orbits(DURATION, FS, cfg["orbit"], 1)
     cl = dict(cfg["closed_loop"])
     cl["dws"] = dict(cl["dws"], enabled=False)
     jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cl, 1)
     meas = simulate_measurements(orb, jit, {s: {"enabled": False} for s in noise.SOURCES}, cfg["ttl"],
                                  cfg["instrument"], 1)
-    td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), FS, CHANNELS, 31, clock_correction_mode="off")
+    td = run_tdi(meas, tdi_delays(orb, meas["time"].values, False), FS, CHANNELS, 51, clock_correction_mode="off")
     return cfg, orb, jit, meas, td
 
 
@@ -37,12 +40,13 @@ def test_noiseless_ttl_is_recovered_and_subtracted(ttl_only):
     ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
     rel = np.abs(ds["error"].values) / np.abs(ds["truth"].values)
     const = np.array([p.endswith("constant") for p in ds["param"].values])
-    assert np.median(rel[const]) < 1e-6
-    assert rel[const].max() < 1e-4
-    assert rel[~const].max() < 2e-2  # drifts are weakly constrained by one hour
+    assert rel[const].max() < 1e-6
+    # a drift term changes the TTL by only ~6e-4 of its constant over one hour: same absolute
+    # floor, larger relative error
+    assert rel[~const].max() < 2e-4
     # residual at the numerical floor, orders of magnitude below the requirement and the TTL
-    assert ds.attrs["max_residual_ratio"] < 1e-4
-    assert np.all(ds["residual_asd"].values < 1e-4 * ds["ttl_asd"].values)
+    assert ds.attrs["max_residual_ratio"] < 1e-5
+    assert np.all(ds["residual_asd"].values < 1e-5 * ds["ttl_asd"].values)
     assert ds.attrs["passes"] == 1
 
 
@@ -54,6 +58,8 @@ def test_dws_noise_biases_the_fit_and_is_reported(ttl_only):
     assert np.all(nsr > 0) and np.all(np.isfinite(nsr))
     # with real DWS sensing noise the fit is no longer exact
     assert ds.attrs["max_residual_ratio"] > 1e-3
+    # the inverse-variance combination is never less precise than the best single rotation
+    assert np.all(ds["sigma"].values <= ds["rotation_sigma"].min(dim="rotation").values * (1 + 1e-9))
 
 
 def test_nan_in_dws_and_bad_band_fail_before_fitting(ttl_only):

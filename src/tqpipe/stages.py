@@ -270,13 +270,16 @@ def residual_figures(available: list[str]) -> dict[str, list[str]]:
             out[name] = stems
     for stem in available:
         out[f"residual_{stem}"] = [stem]
+        out[f"coefficients_{stem}"] = [stem]
+    if available:
+        out["condition_numbers"] = sorted(available)
     return out
 
 
 def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], summary: PathLike,
                claims: PathLike, figures: Mapping[str, PathLike], dpi: int = 150) -> None:
     """Summary table, claims and residual figures from the estimate products (keyed by stem)."""
-    from .plots.residuals import describe, plot_residuals
+    from .plots.residuals import describe, plot_coefficients, plot_condition_numbers, plot_residuals
     from .report import Key, claims_markdown, summary_csv
 
     channels = list(params["channels"])
@@ -289,8 +292,13 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], sum
     for name, path in figures.items():
         stems = layout[name]
         keys = [Key.parse(s, channels, bands) for s in stems]
-        plot_residuals([data[s] for s in stems], [describe(data[s], k.mode, k.modulation) for s, k in zip(stems, keys)],
-                       path, dpi=dpi)
+        titles = [describe(data[s], k.mode, k.modulation) for s, k in zip(stems, keys)]
+        if name == "condition_numbers":
+            plot_condition_numbers(stems, [float(data[s].attrs["condition_number_max"]) for s in stems], path, dpi=dpi)
+        elif name.startswith("coefficients_"):
+            plot_coefficients(data[stems[0]], titles[0], path, dpi=dpi)
+        else:
+            plot_residuals([data[s] for s in stems], titles, path, dpi=dpi)
 
 
 def _write_text(path: PathLike, text: str) -> None:

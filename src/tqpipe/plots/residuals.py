@@ -56,7 +56,37 @@ def describe(ds: xr.Dataset, mode: str, modulation: str) -> str:
             f"({band}: {lo:g}–{hi:g} Hz){extra}")
 
 
-def coefficient_errors(ds: xr.Dataset) -> np.ndarray:
-    """|estimate − truth| / |truth| of the constant terms (for summaries)."""
-    const = np.array([str(p).endswith("constant") for p in ds["param"].values])
-    return np.abs(ds["error"].values[const]) / np.abs(ds["truth"].values[const])
+def plot_coefficients(ds: xr.Dataset, title: str, path: str | os.PathLike, dpi: int = 150):
+    """Estimated vs true TTL coefficients with σ (estimator) and Fisher σ (bound)."""
+    names = [str(p) for p in ds["param"].values]
+    fig, axes = plt.subplots(2, 1, figsize=(DOUBLE_WIDTH, 5.0))
+    for ax, term, scale, unit in ((axes[0], "constant", 1e3, "mm/rad"), (axes[1], "drift", 1e3 * 86400, "mm/rad/day")):
+        idx = [k for k, n in enumerate(names) if n.endswith(term)]
+        x = np.arange(len(idx))
+        ax.plot(x, ds["truth"].values[idx] * scale, "k_", ms=10, mew=2, label="truth")
+        ax.errorbar(x - 0.15, ds["estimate"].values[idx] * scale, yerr=ds["sigma"].values[idx] * scale,
+                    fmt="o", ms=3, color="tab:blue", label="estimate ± σ")
+        ax.errorbar(x + 0.15, ds["estimate"].values[idx] * scale, yerr=ds["fisher_sigma"].values[idx] * scale,
+                    fmt="none", color="tab:red", capsize=2, label="± Fisher σ")
+        ax.set_xticks(x)
+        ax.set_xticklabels([names[k].rsplit("_", 1)[0] for k in idx], rotation=90, fontsize=5)
+        ax.set_ylabel(f"{term} [{unit}]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=6, ncol=3)
+    axes[0].set_title(f"{title}\ncondition number {float(ds.attrs['condition_number_max']):.3g}", fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=dpi)
+
+
+def plot_condition_numbers(labels_: Sequence[str], values: Sequence[float], path: str | os.PathLike,
+                           dpi: int = 150):
+    """Condition number of the scaled design matrix per estimation variant."""
+    fig, ax = plt.subplots(figsize=(DOUBLE_WIDTH, 3.2))
+    ax.bar(np.arange(len(values)), values, color="tab:blue")
+    ax.set_yscale("log")
+    ax.set_xticks(np.arange(len(values)))
+    ax.set_xticklabels(labels_, rotation=90, fontsize=6)
+    ax.set_ylabel("condition number")
+    ax.set_title("scaled design matrix of the least-squares fit, per variant", fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=dpi)
