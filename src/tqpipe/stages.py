@@ -77,13 +77,14 @@ def check_variants(config: Mapping[str, Any]) -> None:
         if absent:
             raise ConfigError(f"invalid config key {key}: {channel!r} needs TDI channels {absent}, "
                               "which tdi.channels does not compute")
-    variants = {f"{m}_{mod}" for m in config["variants"]["modes"] for mod in config["variants"]["modulations"]}
-    for k, v in enumerate(config["figures"]["noise_budget"]["variants"]):
-        if v not in variants:
-            raise ConfigError(f"invalid config key figures.noise_budget.variants.{k}: {v!r} is not a run variant "
-                              f"(have {sorted(variants)})")
     if check["enabled"] and check["band"] not in bands:
         raise ConfigError(f"invalid config key variants.dws_bias_check.band: {check['band']!r} is not in estimation.bands")
+
+
+def budget_variants(config: Mapping[str, Any]) -> list[str]:
+    """Noise-budget figures to draw: the configured variants that this run includes."""
+    run = {f"{m}_{mod}" for m in config["variants"]["modes"] for mod in config["variants"]["modulations"]}
+    return [v for v in config["figures"]["noise_budget"]["variants"] if v in run]
 
 
 def budget_params(config: Mapping[str, Any]) -> dict:

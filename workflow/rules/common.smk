@@ -90,5 +90,5 @@ def all_outputs():
         f"{RESULTS}/summary.csv",
         f"{RESULTS}/claims.md",
         *report_figures().values(),
-        *[f"{RESULTS}/figures/noise_budget_{v}.png" for v in config["figures"]["noise_budget"]["variants"]],
+        *[f"{RESULTS}/figures/noise_budget_{v}.png" for v in stages.budget_variants(config)],
     ]

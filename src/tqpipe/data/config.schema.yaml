@@ -368,5 +368,5 @@ properties:
             type: array
             items: {type: string, pattern: "^(symmetric|single)_(off|on)$"}
             default: [symmetric_off]
-            description: "mode_modulation variants to draw it for (each must be a run variant)"
+            description: "mode_modulation variants to draw it for; those the run does not include are skipped"
           duration: {type: number, exclusiveMinimum: 0, default: 21600.0, description: "simulated span per source (s)"}
