@@ -413,8 +413,11 @@ def run_noise_budget(params: Mapping[str, Any], orbits: str, jitter: str, figure
                       params["seed"], duration=float(params.get("budget_duration", DEFAULT_BUDGET_DURATION)),
                       channels=tuple(params.get("channels", ("X", "C3_12_r1"))))
     if out is not None:
-        has = np.isfinite(ds["analytic_asd"]).any(dim=("channel", "frequency"))
-        stored = ds.assign(analytic_asd=ds["analytic_asd"].fillna(0.0),
+        # a source disabled in the config has no curve at all: leave its case out of the file
+        simulated = np.isfinite(ds["asd"]).any(dim=("channel", "frequency")).values
+        ds_out = ds.isel(case=np.flatnonzero(simulated))
+        has = np.isfinite(ds_out["analytic_asd"]).any(dim=("channel", "frequency"))
+        stored = ds_out.assign(analytic_asd=ds_out["analytic_asd"].fillna(0.0),
                            has_analytic=("case", has.values.astype(np.int8),
                                          {"units": "1", "long_name": "1 if analytic_asd holds a model (else 0-filled)"}))
         io.write_dataset(stored, out, stage="budget", title="TDI noise budget per source",

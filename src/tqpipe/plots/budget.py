@@ -60,7 +60,7 @@ def plot_noise_budget(budget: xr.Dataset, path: str | os.PathLike, dpi: int = 15
     fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=4,
                bbox_to_anchor=(0.5, -0.02), frameon=False)
     disabled = str(budget.attrs.get("disabled_cases", ""))
-    fig.suptitle(title or f"Noise budget ({budget.attrs.get('duration', 0) / 3600:.0f} h simulated, "
+    fig.suptitle(title or f"Noise budget ({budget.attrs.get('duration', 0) / 3600:.3g} h simulated, "
                  f"seed {budget.attrs.get('seed', '?')})"
                  + (f" — disabled in config: {disabled.replace(',', ', ')}" if disabled else ""), fontsize=9)
     fig.tight_layout(rect=(0, 0.14, 1, 1))
