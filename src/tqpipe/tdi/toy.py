@@ -198,31 +198,13 @@ def laser_measurements(ltt: np.ndarray, fs: float, rng: np.random.Generator, *,
 
 def default_frequency_plan(n: int, fs: float, ltt: np.ndarray, *, drift: bool = True
                            ) -> dict[str, np.ndarray]:
-    r"""A documented toy beatnote-frequency plan (Hz), signed recorded rates (CLOCK.md).
+    r"""The instrument's default beatnote-frequency plan (Hz, signed recorded rates, CLOCK.md):
+    :func:`tqpipe.instrument.beatnote_frequencies` with the default laser offsets, Doppler
+    from the finite-difference rate of ``ltt`` when ``drift`` (else constant beatnotes)."""
+    from ..instrument import INSTRUMENT_DEFAULTS, beatnote_frequencies
 
-    Carrier offsets of the left lasers relative to laser 12 (laser locking plan):
-    :math:`o_{12}=0, o_{23}=8\,\mathrm{MHz}, o_{31}=-6\,\mathrm{MHz}`; right lasers offset
-    locked to the left one on the same spacecraft: :math:`o_{13}=o_{12}+7\,\mathrm{MHz}`,
-    :math:`o_{21}=o_{23}-9\,\mathrm{MHz}`, :math:`o_{32}=o_{31}+11\,\mathrm{MHz}`.  Then
-    ISI :math:`a_{ij} = o_{ji} - o_{ij} - \nu_0\dot d_{ij}` (Doppler included when
-    ``drift``), RFI :math:`b_{ij} = o_{ik} - o_{ij}` (so :math:`b_{ik} = -b_{ij}`), TMI
-    :math:`c_{ij} = b_{ij}`.  All |a| stay within ~5–25 MHz for |ḋ| ≲ 1e-8.
-    """
-    from ..constants import NU0
-
-    off = {"12": 0.0, "23": 8e6, "31": -6e6}
-    off["13"] = off["12"] + 7e6
-    off["21"] = off["23"] - 9e6
-    off["32"] = off["31"] + 11e6
-    a = np.empty((6, n))
-    b = np.empty((6, n))
-    for k, ij in enumerate(labels.LINKS):
-        ji = labels.reverse(ij)
-        ik = labels.adjacent_mosa(ij)
-        dop = np.gradient(ltt[k], 1 / fs) * NU0 if drift else 0.0
-        a[k] = off[ji] - off[ij] - dop
-        b[k] = off[ik] - off[ij]
-    return {"isi": a, "rfi": b, "tmi": b.copy()}
+    rate = np.gradient(ltt, 1 / fs, axis=1) if drift else np.zeros((len(labels.LINKS), n))
+    return beatnote_frequencies(INSTRUMENT_DEFAULTS["laser_offsets"], rate)
 
 
 #: modulation frequencies (Hz): 2.4 GHz left, 2.401 GHz right (CLOCK.md example)
