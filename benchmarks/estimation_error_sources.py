@@ -19,7 +19,7 @@ from tqpipe.closedloop import simulate_jitter
 from tqpipe.config import load_config
 from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
-from tqpipe.stages import tdi_delays
+from tqpipe.orbits import tdi_delays
 from tqpipe.tdi import load_catalogue, run_tdi
 
 

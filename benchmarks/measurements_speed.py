@@ -38,7 +38,8 @@ def main() -> None:
     from tqpipe.config import load_config
     from tqpipe.instrument import simulate_measurements
     from tqpipe.orbits import simulate_orbits
-    from tqpipe.stages import load_tdi_catalogue, tdi_delays
+    from tqpipe.orbits import tdi_delays
+    from tqpipe.stages import load_tdi_catalogue
     from tqpipe.tdi import run_tdi
 
     cfg = load_config(args.config)

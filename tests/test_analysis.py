@@ -10,7 +10,7 @@ from tqpipe.config import validate_config
 from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
 from tqpipe.report import Key, claims, summary_csv
-from tqpipe.stages import tdi_delays
+from tqpipe.orbits import tdi_delays
 from tqpipe.tdi import load_catalogue, run_tdi
 
 DURATION = 3600.0

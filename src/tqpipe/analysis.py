@@ -15,6 +15,7 @@ import xarray as xr
 
 from . import estimate, labels, noise, subtract
 from .io import cf_attrs
+from .orbits import tdi_delays
 from .spectra import tdi_asd
 from .tdi.delays import DelayModel
 
@@ -59,8 +60,6 @@ def estimate_variant(
     dws_bias: float = 0.0,
 ) -> xr.Dataset:
     """Estimate the 48 TTL parameters from ``channel`` in ``band_name`` and subtract in X, Y, Z."""
-    from .stages import tdi_delays
-
     fs = float(orbits.attrs["sampling_rate"])
     band = estimate.check_band(cfg["bands"][band_name], fs, name=f"estimation.bands.{band_name}")
     order = int(tdi_cfg["order"])

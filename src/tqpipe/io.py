@@ -166,6 +166,21 @@ def read_dataset(
     return ds
 
 
+def write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write a text product atomically (temporary file, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = atomic_target(path)
+    try:
+        with open(tmp, "w") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
 def cf_attrs(units: str, long_name: str, **extra: Any) -> dict[str, Any]:
     """Attribute dict for a variable: ``units``, ``long_name`` and anything extra."""
     return {"units": units, "long_name": long_name, **extra}

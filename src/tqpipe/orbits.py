@@ -249,3 +249,11 @@ def simulate_orbits(duration: float, fs: float, cfg: dict, seed: int) -> xr.Data
         "kepler_solver": "exact (Newton iteration on Kepler's equation)",
     }
     return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
+
+
+def tdi_delays(orbits: xr.Dataset, time: np.ndarray, use_ranging_bias: bool) -> np.ndarray:
+    """Delays TDI uses on the grid ``time`` of an orbit product: ltt (+ ranging bias), (6, n) s."""
+    ltt = orbits["ltt"].sel(link=list(labels.LINKS), time=time).values
+    if use_ranging_bias:
+        ltt = ltt + orbits["ranging_bias"].sel(link=list(labels.LINKS)).values[:, None]
+    return ltt

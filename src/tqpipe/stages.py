@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from . import io
-from .orbits import simulate_orbits
+from .orbits import simulate_orbits, tdi_delays
 
 MODES = ("symmetric", "single")
 MODULATIONS = ("off", "on")
@@ -182,16 +182,6 @@ def tdi_params(config: Mapping[str, Any]) -> dict:
     return {"fs": config["fs"], "tdi": dict(config["tdi"])}
 
 
-def tdi_delays(orb, time, use_ranging_bias: bool):
-    """Delays TDI uses on the given time grid: ltt (+ ranging bias), (6, n) s."""
-    from . import labels
-
-    ltt = orb["ltt"].sel(link=list(labels.LINKS), time=time).values
-    if use_ranging_bias:
-        ltt = ltt + orb["ranging_bias"].sel(link=list(labels.LINKS)).values[:, None]
-    return ltt
-
-
 def load_tdi_catalogue(extra):
     from .tdi import load_catalogue
 
@@ -287,8 +277,8 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], sum
     bands = list(params["bands"])
     data = {stem: read_estimate(path) for stem, path in estimates.items()}
     keyed = {Key.parse(stem, channels, bands): ds for stem, ds in data.items()}
-    _write_text(summary, summary_csv(keyed))
-    _write_text(claims, claims_markdown(keyed, params["duration"], params["fs"]))
+    io.write_text(summary, summary_csv(keyed))
+    io.write_text(claims, claims_markdown(keyed, params["duration"], params["fs"]))
     layout = residual_figures(list(data))
     for name, path in figures.items():
         stems = layout[name]
@@ -301,14 +291,3 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], sum
         else:
             plot_residuals([data[s] for s in stems], titles, path, dpi=dpi)
 
-
-def _write_text(path: PathLike, text: str) -> None:
-    import os
-    from pathlib import Path
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = io.atomic_target(path)
-    with open(tmp, "w") as handle:
-        handle.write(text)
-    os.replace(tmp, path)
