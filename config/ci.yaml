@@ -4,8 +4,13 @@ duration: 7200.0       # s (2 hours)
 variants:
   modes: [single]
   modulations: ["off"]
-  channels: [C3_14]
+  channels: [C3_14, vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231]   # a search-found 16-link null too
   bands: [hf]
   dws_bias_check: {enabled: true, mode: single, modulation: "off", channel: C3_14, band: hf}
 figures:
   noise_budget: {variants: [single_off], duration: 3600.0}
+  channel_comparisons:
+    residual_ci_16_link:
+      variant: single_off
+      band: hf
+      channels: [C3_14, vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231]

@@ -68,8 +68,30 @@ instrument:
 tdi:
   order: 31                   # odd Lagrange order (signals)
   delay_order: 5              # nested delay evaluation
-  channels: [X, Y, Z, C3_12_r1, C3_12_r2, C3_12_r3, C3_14_r1, C3_14_r2, C3_14_r3, C28_16_r1, C28_16_r2, C28_16_r3]
-  catalogue_extra: []         # your own combinations: YAML files in the catalogue format
+  channels:
+    - X
+    - Y
+    - Z
+    - C3_12_r1
+    - C3_12_r2
+    - C3_12_r3
+    - C3_14_r1
+    - C3_14_r2
+    - C3_14_r3
+    - C28_16_r1
+    - C28_16_r2
+    - C28_16_r3
+    - vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231_r1
+    - vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231_r2
+    - vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231_r3
+    - vp_12121_-13_32_-21_13_-32123_31_-12_23_-31_r1
+    - vp_12121_-13_32_-21_13_-32123_31_-12_23_-31_r2
+    - vp_12121_-13_32_-21_13_-32123_31_-12_23_-31_r3
+    - vp_12132_-21_13_-32_21_-13123_31_-12_23_-31_r1
+    - vp_12132_-21_13_-32_21_-13123_31_-12_23_-31_r2
+    - vp_12132_-21_13_-32_21_-13123_31_-12_23_-31_r3
+  # the other 16-link null channels of the combination search (issue 8), named by path string
+  catalogue_extra: [config/tdi_search_16.yaml]   # written by: tqpipe tdi search --links 16 --rotations --out config/tdi_search_16.yaml
   clock_correction: "on"
   reduce_modulation: true
   use_ranging_bias: true
@@ -85,10 +107,26 @@ estimation:
 variants:                     # the paper's study: every mode x modulation x channel x band
   modes: [symmetric, single]
   modulations: ["off", "on"]
-  channels: [C3_12, C3_14, C28_16]
+  channels:                   # null-channel families; vp_…: the other 16-link nulls (path strings)
+    - C3_12
+    - C3_14
+    - C28_16
+    - vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231
+    - vp_12121_-13_32_-21_13_-32123_31_-12_23_-31
+    - vp_12132_-21_13_-32_21_-13123_31_-12_23_-31
   bands: [hf, lf]
   dws_bias_check: {enabled: true, bias: 1.0e-6, mode: single, modulation: "off", channel: C3_14, band: hf}
 
 figures:
   dpi: 150
   noise_budget: {variants: [symmetric_off, single_off], duration: 21600.0}   # 6 h per noise source
+  channel_comparisons:        # the 16-link family against C3_14 (the paper: "close to C3_14")
+    residual_16_link_family:
+      variant: symmetric_off
+      band: hf
+      channels:
+        - C3_14
+        - C28_16
+        - vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231
+        - vp_12121_-13_32_-21_13_-32123_31_-12_23_-31
+        - vp_12132_-21_13_-32_21_-13123_31_-12_23_-31

@@ -20,10 +20,11 @@ CHANNELS = ["X", "Y", "Z", "C3_14_r1", "C3_14_r2", "C3_14_r3"]
 
 @pytest.fixture(scope="module")
 def ttl_only():
-    """TTL as the only signal, noiseless DWS readout. Interpolation order 51 in the instrument
-    and in TDI: at the default 31 the two interpolation paths of the TX terms (delayed in the
-    instrument, nested in the regressor chains) differ by ~1e-6 of the signal, which is then
-    the recovery floor (measured: constants max 7e-6 at 31, 5.5e-7 at 51)."""
+    """TTL as the only signal, noiseless DWS readout, interpolation order 51 in the instrument
+    and in TDI (the two interpolation paths of the TX terms: delayed in the instrument, nested
+    in the regressor chains). Measured: constants 3e-12, drifts 5e-9 relative, residual 3e-12
+    of the requirement. (An unscaled pseudo-inverse in the rotation average once set a false
+    floor of 1e-6 here: it dropped the drift directions, whose variances are ~1e10 smaller.)"""
     cfg = validate_config({"tdi": {"order": 51, "use_ranging_bias": False}, "instrument": {"delay_order": 51}})
     orb = simulate_orbits(DURATION, FS, cfg["orbit"], 1)
     cl = dict(cfg["closed_loop"])
@@ -40,13 +41,13 @@ def test_noiseless_ttl_is_recovered_and_subtracted(ttl_only):
     ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
     rel = np.abs(ds["error"].values) / np.abs(ds["truth"].values)
     const = np.array([p.endswith("constant") for p in ds["param"].values])
-    assert rel[const].max() < 1e-6
+    assert rel[const].max() < 1e-10
     # a drift term changes the TTL by only ~6e-4 of its constant over one hour: same absolute
     # floor, larger relative error
-    assert rel[~const].max() < 2e-4
+    assert rel[~const].max() < 1e-7
     # residual at the numerical floor, orders of magnitude below the requirement and the TTL
-    assert ds.attrs["max_residual_ratio"] < 1e-5
-    assert np.all(ds["residual_asd"].values < 1e-5 * ds["ttl_asd"].values)
+    assert ds.attrs["max_residual_ratio"] < 1e-9
+    assert np.all(ds["residual_asd"].values < 1e-9 * ds["ttl_asd"].values)
     assert ds.attrs["passes"] == 1
 
 
@@ -85,3 +86,18 @@ def test_report_parses_names_and_marks_missing_claims(ttl_only):
     assert table.splitlines()[0].startswith("mode,modulation,band,channel,condition_number")
     verdicts = [v for _, v, _ in claims({key: ds}, DURATION)]
     assert verdicts.count("NOT EVALUATED") == 7
+
+
+def test_both_bands_from_one_job_equal_separate_estimates(ttl_only):
+    """estimate_channel shares regressors and band-independent products between the bands."""
+    from tqpipe.analysis import estimate_channel
+
+    cfg, orb, _, meas, td = ttl_only
+    jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cfg["closed_loop"], 1)
+    both = estimate_channel(orb, jit, meas, td, load_catalogue(), "C3_14", ["hf", "lf"], cfg["estimation"],
+                            cfg["tdi"], 1)
+    for band in ("hf", "lf"):
+        one = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", band, cfg["estimation"], cfg["tdi"], 1)
+        assert both[band].attrs == one.attrs
+        for var in one.data_vars:
+            np.testing.assert_array_equal(both[band][var].values, one[var].values, err_msg=f"{band} {var}")

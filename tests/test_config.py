@@ -47,3 +47,18 @@ def test_override_files_deep_merge(tmp_path):
 def test_missing_config_file_is_named(tmp_path):
     with pytest.raises(ConfigError, match="nope.yaml does not exist"):
         load_config(tmp_path / "nope.yaml")
+
+
+def test_channel_comparison_names_its_key():
+    from tqpipe.stages import check_variants
+
+    comp = {"figures": {"channel_comparisons": {"cmp": {"variant": "single_off", "band": "hf",
+                                                        "channels": ["C3_14", "C9_99"]}}}}
+    with pytest.raises(ConfigError, match=r"figures.channel_comparisons.cmp.channels.1: .*C9_99"):
+        check_variants(validate_config(comp))
+    comp["figures"]["channel_comparisons"]["cmp"].update(channels=["C3_14", "C28_16"], band="mid")
+    with pytest.raises(ConfigError, match=r"figures.channel_comparisons.cmp.band"):
+        check_variants(validate_config(comp))
+    comp["figures"]["channel_comparisons"]["cmp"].update(band="hf", variant="diagonal_off")
+    with pytest.raises(ConfigError, match=r"figures.channel_comparisons.cmp.variant"):
+        validate_config(comp)

@@ -82,3 +82,23 @@ def test_nan_in_regressors_is_rejected_before_fitting():
     a[1, 777] = np.nan
     with pytest.raises(ValueError, match=r"regressors contains NaN.*\(1, 777\)"):
         estimate.fit(np.zeros(5000), a, FS, BAND)
+
+
+def test_weighted_regressors_are_the_fitted_model_through_the_channel():
+    """build_regressors(weights=θ) — one pass per η — equals θ·(48 regressors), exactly as linear."""
+    from tqpipe.tdi import load_catalogue
+
+    n = 4000
+    rng = stream_rng(5, "test", "weighted")
+    eta, phi = rng.standard_normal((2, 6, n)) * 1e-8
+    dt = np.arange(n) / FS - n / (2 * FS)
+    ltt = np.full((6, n), 0.5777) + 1e-6 * rng.standard_normal((6, 1))
+    theta = rng.uniform(-3e-3, 3e-3, 48)
+    for name in ("C3_14_r2", "X"):
+        comb = load_catalogue()[name]
+        reg, sl = estimate.build_regressors(comb, eta, phi, dt, ltt, FS, 31)
+        model, sl_w = estimate.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=theta)
+        assert sl_w == sl and model.shape == (1, reg.shape[1])
+        np.testing.assert_allclose(model[0], theta @ reg, rtol=0, atol=1e-12 * np.abs(theta @ reg).max())
+    with pytest.raises(ValueError, match="weights must have shape"):
+        estimate.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=theta[:3])

@@ -41,3 +41,17 @@ def test_bad_input():
         log_asd(np.full(100, np.nan), FS)
     with pytest.raises(ValueError, match="at least 16"):
         log_asd(np.ones(4), FS)
+
+
+@pytest.mark.parametrize("nseg, window", [(16, "nuttall"), (17, "nuttall"), (1023, ("kaiser", 30.0)), (4096, "hann")])
+def test_vectorised_welch_equals_scipy(nseg, window):
+    """The segment-vectorised Welch is scipy's estimate (linear detrend, 50 % overlap)."""
+    from scipy import signal
+
+    from tqpipe.spectra import welch
+
+    x = np.cumsum(stream_rng(3, "spectra", "welch").standard_normal((2, 20001)), axis=1)
+    f0, p0 = signal.welch(x, fs=FS, window=window, nperseg=nseg, noverlap=nseg // 2, detrend="linear", axis=-1)
+    f1, p1 = welch(x, FS, nseg, window)
+    np.testing.assert_array_equal(f0, f1)
+    np.testing.assert_allclose(p1, p0, rtol=1e-10)

@@ -10,6 +10,7 @@ import yaml
 
 sp = pytest.importorskip("sympy")
 
+from tqpipe import analysis  # noqa: E402
 from tqpipe.tdi import Combination, load_catalogue  # noqa: E402
 from tqpipe.tdi import search as S  # noqa: E402
 from test_tdi_symbolic import laser_content  # noqa: E402  (the engine's symbolic laser test)
@@ -218,7 +219,7 @@ def test_rotations_of_a_class_share_the_residual(cat):
 def test_write_catalogue_roundtrip(r12, tmp_path):
     path = tmp_path / "found.yaml"
     names = S.write_catalogue(r12, path, kinds=None, rotations=True)
-    assert len(names) == 3 * len(r12.found)
+    assert len(names) == 4 * len(r12.found)
     cat = load_catalogue(extra=[path])
     raw = yaml.safe_load(path.read_text())["combinations"]
     for f in r12.found:
@@ -227,6 +228,12 @@ def test_write_catalogue_roundtrip(r12, tmp_path):
         assert raw[f.name]["kind"] == f.kind
     assert raw[r12.known()["C3_12"].name]["known_as"] == "C3_12"
     assert "C28_16_r1" in cat and "X" in cat  # base catalogue untouched
+    # the rotation family is an estimation channel, r1 the class itself
+    f = r12.found[0]
+    assert cat[f"{f.name}_r1"] == f.combination
+    assert analysis.channel_rotations(f.name, cat) == [f"{f.name}_r{k}" for k in (1, 2, 3)]
+    for k in (2, 3):
+        assert laser_content(cat[f"{f.name}_r{k}"]) == 0
 
 
 def test_main_writes_a_loadable_catalogue(tmp_path):
@@ -249,3 +256,20 @@ def test_path_string_roundtrip():
     with pytest.raises(ValueError):
         S.enumerate_walks(13)
     assert list(itertools.islice(S.enumerate_walks(4), 1)) == []  # no 4-link laser-free walk
+
+
+def test_shipped_16_link_catalogue_is_what_the_search_writes(tmp_path):
+    """config/tdi_search_16.yaml (the pipeline's path-string channels) is reproducible from
+    `tqpipe tdi search --links 16 --rotations`, byte for byte."""
+    from pathlib import Path
+
+    shipped = Path(__file__).resolve().parents[1] / "config" / "tdi_search_16.yaml"
+    out = tmp_path / "again.yaml"
+    assert S.main(["--links", "16", "--rotations", "--out", str(out), "--quiet"]) == 0
+    assert out.read_bytes() == shipped.read_bytes()
+    cat = load_catalogue(extra=[shipped])
+    nulls = {k for k, v in yaml.safe_load(shipped.read_text())["combinations"].items() if "rotation_of" not in v}
+    assert len(nulls) == 4
+    for name in nulls:
+        for member in analysis.channel_rotations(name, cat):
+            assert not S.commuting_laser_content(cat[member]), member

@@ -1,13 +1,15 @@
-"""One estimation variant end to end: regressors, fits per rotation, combination, subtraction.
+"""One estimation channel end to end: regressors, fits per rotation, combination, subtraction.
 
-``estimate_variant`` takes the products of the earlier stages as Datasets and returns the
-estimate product (``results/estimates/{mode}_{modulation}_{channel}_{band}.nc``, DESIGN §7).
+``estimate_channel`` takes the products of the earlier stages as Datasets and returns the
+estimate products of one channel, one per band
+(``results/estimates/{mode}_{modulation}_{channel}_{band}.nc``, DESIGN §7);
+``estimate_variant`` is the single-band form.
 The numerics live in :mod:`tqpipe.estimate` and :mod:`tqpipe.subtract`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -46,22 +48,36 @@ def dws_noise_to_signal(jitter: xr.Dataset, fs: float, band: tuple[float, float]
     return out
 
 
-def estimate_variant(
+def estimate_variant(orbits: xr.Dataset, jitter: xr.Dataset, measurements: xr.Dataset, tdi: xr.Dataset,
+                     catalogue: Mapping, channel: str, band_name: str, cfg: Mapping[str, Any],
+                     tdi_cfg: Mapping[str, Any], seed: int, dws_bias: float = 0.0) -> xr.Dataset:
+    """Estimate the 48 TTL parameters from ``channel`` in ``band_name`` and subtract in X, Y, Z."""
+    return estimate_channel(orbits, jitter, measurements, tdi, catalogue, channel, [band_name], cfg, tdi_cfg,
+                            seed, dws_bias)[band_name]
+
+
+def estimate_channel(
     orbits: xr.Dataset,
     jitter: xr.Dataset,
     measurements: xr.Dataset,
     tdi: xr.Dataset,
     catalogue: Mapping,
     channel: str,
-    band_name: str,
+    bands: Sequence[str],
     cfg: Mapping[str, Any],
     tdi_cfg: Mapping[str, Any],
     seed: int,
     dws_bias: float = 0.0,
-) -> xr.Dataset:
-    """Estimate the 48 TTL parameters from ``channel`` in ``band_name`` and subtract in X, Y, Z."""
+) -> dict[str, xr.Dataset]:
+    """One estimate product per band in ``bands`` from the same channel.
+
+    Everything that does not depend on the band is computed once: the regressors of the
+    channel's rotations, the true TTL, the channel before subtraction and the requirement
+    curve (and their ASDs). The estimated TTL in X, Y, Z is the fitted model pushed through
+    each channel in one pass (:func:`estimate.build_regressors` with ``weights``).
+    """
     fs = float(orbits.attrs["sampling_rate"])
-    band = estimate.check_band(cfg["bands"][band_name], fs, name=f"estimation.bands.{band_name}")
+    checked = {b: estimate.check_band(cfg["bands"][b], fs, name=f"estimation.bands.{b}") for b in bands}
     order = int(tdi_cfg["order"])
     t_all = orbits["time"].values
     delays = DelayModel(tdi_delays(orbits, t_all, tdi_cfg["use_ranging_bias"]), fs,
@@ -72,69 +88,75 @@ def estimate_variant(
     for name, arr in (("dws_eta_measured", eta_m), ("dws_phi_measured", phi_m)):
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"jitter variable {name!r} contains NaN or inf; no fit attempted")
-    t0 = float(measurements.attrs["ttl_drift_epoch"])
-    dt = t_all - t0
+    dt = t_all - float(measurements.attrs["ttl_drift_epoch"])
     truth = measurements["ttl_coefficients"].sel(mosa=mosas).values.reshape(-1)
-    names = estimate.parameter_names()
 
-    # data: clock-corrected null-channel rotations, on the TDI time grid
+    # data: clock-corrected null-channel rotations on the TDI time grid, with their regressors
     t_tdi = tdi["time"].values
     offset = int(np.searchsorted(t_all, t_tdi[0]))
     rotations = channel_rotations(channel, catalogue)
     missing = [r for r in rotations if r not in tdi["channel"].values]
     if missing:
         raise ValueError(f"TDI file lacks channels {missing}; add them to tdi.channels")
-    fits = []
+    design = []
     for rot in rotations:
         reg, sl = estimate.build_regressors(catalogue[rot], eta_m, phi_m, dt, delays, fs, order)
         lo, hi = max(sl.start, offset), min(sl.stop, offset + t_tdi.size)
-        y = tdi["tdi"].sel(channel=rot).values[lo - offset: hi - offset]
-        a = reg[:, lo - sl.start: hi - sl.start]
-        fits.append(estimate.fit(y, a, fs, band, edge=float(cfg["edge"]), filter_order=int(cfg["filter_order"]),
-                                 smooth_bins=int(cfg["smooth_bins"])))
-    theta, cov = estimate.combine_ivw([f.estimate for f in fits], [f.covariance for f in fits])
-    fisher = estimate.combine_ivw([f.estimate for f in fits], [f.fisher_covariance for f in fits])[1]
+        design.append((tdi["tdi"].sel(channel=rot).values[lo - offset: hi - offset], reg[:, lo - sl.start: hi - sl.start]))
+        del reg
 
-    # subtraction in X, Y, Z: estimated TTL from measured angles, true TTL from ttl_true
+    # band-independent subtraction products: true TTL (from ttl_true), data before, requirement
     xyz = {ch: catalogue[ch] for ch in MICHELSON}
-    est_ttl = {}
-    for ch, comb in xyz.items():
-        reg, sl = estimate.build_regressors(comb, eta_m, phi_m, dt, delays, fs, order)
-        est_ttl[ch] = (theta @ reg, sl)
     m_off = int(np.searchsorted(t_all, measurements["time"].values[0]))
     meas_delays = delays.sliced(slice(m_off, m_off + measurements.sizes["time"]))
     true_ttl = subtract.tdi_of_eta(xyz, measurements["ttl_true"].sel(mosa=mosas).values, meas_delays, fs, order)
-    true_ttl = {k: (v, slice(s.start + m_off, s.stop + m_off)) for k, (v, s) in true_ttl.items()}
     req_cfg = cfg["requirement"]
     req_eta = subtract.requirement_eta(t_all.size, fs, seed, float(req_cfg["level"]), float(req_cfg["f_knee"]),
                                        noise.F_MIN)
-    req = subtract.tdi_of_eta({"X": catalogue["X"]}, req_eta, delays, fs, order)["X"]
-    before = {ch: (tdi["tdi"].sel(channel=ch).values, slice(offset, offset + t_tdi.size)) for ch in MICHELSON}
-    series = {**{f"est_{c}": est_ttl[c] for c in MICHELSON}, **{f"true_{c}": true_ttl[c] for c in MICHELSON},
-              **{f"before_{c}": before[c] for c in MICHELSON}, "req": req}
-    common, _ = subtract.align(series)
+    series = {f"true_{c}": (v, slice(s.start + m_off, s.stop + m_off)) for c, (v, s) in true_ttl.items()}
+    series |= {f"before_{c}": (tdi["tdi"].sel(channel=c).values, slice(offset, offset + t_tdi.size)) for c in MICHELSON}
+    series["req"] = subtract.tdi_of_eta({"X": catalogue["X"]}, req_eta, delays, fs, order)["X"]
+    asd_kw = {"fmin": float(cfg["asd_band"][0]), "fmax": float(cfg["asd_band"][1])}
 
-    fmin = float(cfg["asd_band"][0])
-    fmax = float(cfg["asd_band"][1])
-    f, req_asd = tdi_asd(common["req"], fs, fmin=fmin, fmax=fmax)
-    asds = {k: [] for k in ("residual", "ttl", "before", "after")}
-    for ch in MICHELSON:
-        resid = common[f"true_{ch}"] - common[f"est_{ch}"]
-        for key, x in (("residual", resid), ("ttl", common[f"true_{ch}"]), ("before", common[f"before_{ch}"]),
-                       ("after", common[f"before_{ch}"] - common[f"est_{ch}"])):
-            asds[key].append(tdi_asd(x, fs, fmin=fmin, fmax=fmax)[1])
-    residual = np.array(asds["residual"])
-    ratio = residual / req_asd[None, :]
+    out = {}
+    fixed = None
+    for band_name, band in checked.items():
+        fits = [estimate.fit(y, a, fs, band, edge=float(cfg["edge"]), filter_order=int(cfg["filter_order"]),
+                             smooth_bins=int(cfg["smooth_bins"])) for y, a in design]
+        theta, cov = estimate.combine_ivw([f.estimate for f in fits], [f.covariance for f in fits])
+        fisher = estimate.combine_ivw([f.estimate for f in fits], [f.fisher_covariance for f in fits])[1]
+        est = {}
+        for c in MICHELSON:
+            model, sl = estimate.build_regressors(xyz[c], eta_m, phi_m, dt, delays, fs, order, weights=theta)
+            est[f"est_{c}"] = (model[0], sl)
+        common, _ = subtract.align({**series, **est})
+        if fixed is None:  # the same common range for every band: same channels, same delays
+            f, req_asd = tdi_asd(common["req"], fs, **asd_kw)
+            fixed = {"frequency": f, "requirement": req_asd,
+                     "ttl": np.array([tdi_asd(common[f"true_{c}"], fs, **asd_kw)[1] for c in MICHELSON]),
+                     "before": np.array([tdi_asd(common[f"before_{c}"], fs, **asd_kw)[1] for c in MICHELSON])}
+        residual = np.array([tdi_asd(common[f"true_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
+        after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
+        nsr = dws_noise_to_signal(jitter, fs, band, int(cfg["filter_order"]), int(float(cfg["edge"]) * fs))
+        out[band_name] = _estimate_dataset(channel, band_name, band, rotations, fits, theta, cov, fisher, truth,
+                                           fixed, residual, after, nsr, dws_bias)
+    return out
+
+
+def _estimate_dataset(channel, band_name, band, rotations, fits, theta, cov, fisher, truth, fixed, residual, after,
+                      nsr, dws_bias) -> xr.Dataset:
+    """The estimate product of one band (DESIGN §7)."""
+    mosas = list(labels.MOSAS)
+    names = estimate.parameter_names()
+    ratio = residual / fixed["requirement"][None, :]
     sigma = np.sqrt(np.diag(cov))
     err = theta - truth
     const = np.array([n.endswith("constant") for n in names])
-    nsr = dws_noise_to_signal(jitter, fs, band, int(cfg["filter_order"]), int(float(cfg["edge"]) * fs))
-
     coords = {
         "param": ("param", names, cf_attrs("1", "TTL parameter {mosa}_{direction}_{angle}_{term}")),
         "rotation": ("rotation", rotations, cf_attrs("1", "rotation of the null channel used in the fit")),
         "channel": ("channel", list(MICHELSON), cf_attrs("1", "Michelson channel of the subtraction")),
-        "frequency": ("frequency", f, cf_attrs("Hz", "log-bin centre frequency")),
+        "frequency": ("frequency", fixed["frequency"], cf_attrs("Hz", "log-bin centre frequency")),
         "mosa": ("mosa", mosas, cf_attrs("1", "MOSA label")),
         "angle": ("angle", ["eta", "phi"], cf_attrs("1", "DWS angle")),
     }
@@ -151,10 +173,10 @@ def estimate_variant(
                              cf_attrs("1", "condition number of the column-scaled design matrix")),
         "dws_noise_to_signal": (("mosa", "angle"), nsr, cf_attrs("1", "band-limited variance of DWS sensing noise / true angle")),
         "residual_asd": (("channel", "frequency"), residual, cf_attrs("m Hz-1/2", "ASD of the TTL residual X_TTL - X_TTL_hat")),
-        "ttl_asd": (("channel", "frequency"), np.array(asds["ttl"]), cf_attrs("m Hz-1/2", "ASD of the true TTL in the channel")),
-        "before_asd": (("channel", "frequency"), np.array(asds["before"]), cf_attrs("m Hz-1/2", "ASD of the channel before TTL subtraction")),
-        "after_asd": (("channel", "frequency"), np.array(asds["after"]), cf_attrs("m Hz-1/2", "ASD of the channel after TTL subtraction")),
-        "requirement_asd": (("frequency",), req_asd, cf_attrs("m Hz-1/2", "0.3 pm/Hz^1/2 x NSF single-link noise through X")),
+        "ttl_asd": (("channel", "frequency"), fixed["ttl"], cf_attrs("m Hz-1/2", "ASD of the true TTL in the channel")),
+        "before_asd": (("channel", "frequency"), fixed["before"], cf_attrs("m Hz-1/2", "ASD of the channel before TTL subtraction")),
+        "after_asd": (("channel", "frequency"), after, cf_attrs("m Hz-1/2", "ASD of the channel after TTL subtraction")),
+        "requirement_asd": (("frequency",), fixed["requirement"], cf_attrs("m Hz-1/2", "0.3 pm/Hz^1/2 x NSF single-link noise through X")),
         "residual_ratio": (("channel", "frequency"), ratio, cf_attrs("1", "residual_asd / requirement_asd")),
     }
     attrs = {

@@ -24,6 +24,21 @@ Procedure:
 
 The inverse-variance-weighted combination of several estimates (the paper's average over
 the three rotations of a channel) uses the full covariances.
+
+Beyond plain LS (:func:`linear_estimate`, on band-passed, edge-cut inputs from :func:`prepare`),
+every estimator is linear, :math:`\hat\theta = M^\top y`, so one frequency-domain sandwich
+:math:`M^\top\Sigma M` serves all of them:
+
+* errors in variables: the regressors are built from measured angles, :math:`A = A_\mathrm{true}
+  + E`, and LS converges to :math:`(A_\mathrm{true}^\top A_\mathrm{true} + G)^{-1}
+  A_\mathrm{true}^\top A_\mathrm{true}\,\theta` with :math:`G = E[E^\top E]`. The corrected
+  estimator :math:`(A^\top A - G)^{-1}A^\top y` removes that with G from simulated sensing
+  noise; instrumental variables :math:`(Z A)^{-1} Z y` with regressors Z from an independent
+  DWS readout need no G;
+* the three rotations of a null channel share one noise realisation: :func:`combine_joint`
+  is the GLS of the stacked estimates with the cross-covariances :math:`M_r^\top\Sigma_{rs}M_s`
+  from cross-periodograms of the residuals, where :func:`combine_ivw` (independence) would
+  understate the error by up to :math:`\sqrt3`.
 """
 
 from __future__ import annotations
@@ -78,13 +93,128 @@ def _check_finite(name: str, x: np.ndarray) -> None:
         raise ValueError(f"{name} contains NaN or inf (first at index {tuple(int(i) for i in bad)})")
 
 
-def residual_psd_bins(residual: np.ndarray, smooth_bins: int) -> np.ndarray:
-    """Smoothed periodogram |R_k|^2 (rFFT bins, unnormalised) of the fit residual."""
-    power = np.abs(np.fft.rfft(residual)) ** 2
+def _smooth_bins(x: np.ndarray, smooth_bins: int) -> np.ndarray:
+    """Boxcar average over ``smooth_bins`` neighbouring Fourier bins (real or complex)."""
     if smooth_bins > 1:
         kernel = np.ones(smooth_bins) / smooth_bins
-        power = np.convolve(power, kernel, mode="same")
-    return power
+        x = np.convolve(x, kernel, mode="same")
+    return x
+
+
+def residual_psd_bins(residual: np.ndarray, smooth_bins: int) -> np.ndarray:
+    """Smoothed periodogram |R_k|^2 (rFFT bins, unnormalised) of the fit residual."""
+    return _smooth_bins(np.abs(np.fft.rfft(residual)) ** 2, smooth_bins)
+
+
+def _two_sided_weights(n_bins: int, n: int) -> np.ndarray:
+    """rFFT-bin weights turning a one-sided sum into the full two-sided DFT sum."""
+    weights = np.full(n_bins, 2.0)
+    weights[0] = 1.0
+    if n % 2 == 0:
+        weights[-1] = 1.0  # Nyquist bin has no negative-frequency partner
+    return weights
+
+
+def _spectral_meat(spec_left: np.ndarray, spec_right: np.ndarray, power: np.ndarray, n: int) -> np.ndarray:
+    r"""Frequency-domain :math:`X^\top \Sigma Z` for stationary (cross-)covariance :math:`\Sigma`.
+
+    ``spec_left`` (p, m) and ``spec_right`` (q, m) are rFFTs of the rows of X and Z;
+    ``power`` (m,) is :math:`S_k = \langle R^{(l)}_k R^{(r)*}_k\rangle / n`, real for an auto
+    spectrum, complex for a cross spectrum. With :math:`\Sigma_{tu} = c(t-u)` (circulant
+    approximation) :math:`X^\top\Sigma Z = \frac1n\sum_k X_k^* S_k Z_k^\top` over all n bins;
+    bins k and −k are complex conjugates for real inputs, hence the real part of the weighted
+    one-sided sum (written here in its conjugate, equal-real-part form
+    :math:`\sum_k X_k S_k^* Z_k^{*\top}`).
+    """
+    weights = _two_sided_weights(spec_left.shape[1], n)
+    w = weights * (np.conj(power) if np.iscomplexobj(power) else power)
+    # Re[(X w) Z^H] in real arithmetic: two or four real GEMMs, much faster than the complex
+    # product with a conjugated transpose
+    xr, xi = spec_left.real, spec_left.imag
+    zr, zi = spec_right.real, spec_right.imag
+    if np.iscomplexobj(w):
+        wr, wi = w.real, w.imag
+        return ((xr * wr - xi * wi) @ zr.T + (xr * wi + xi * wr) @ zi.T) / n
+    return ((xr * w) @ zr.T + (xi * w) @ zi.T) / n
+
+
+def prepare(
+    data: np.ndarray,
+    regressors: np.ndarray,
+    fs: float,
+    band: tuple[float, float],
+    edge: float = 200.0,
+    filter_order: int = 8,
+    prefiltered: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Validated, band-passed (unless ``prefiltered``) and edge-cut ``(y, a)`` as ``fit`` uses them.
+
+    These are the inputs of :func:`linear_estimate`; instruments (or a simulated regressor-noise
+    realisation for the noise Gram matrix) go through the same call, ``prepare(data, z, ...)[1]``.
+    """
+    y = np.asarray(data, dtype=float)
+    a = np.asarray(regressors, dtype=float)
+    if y.ndim != 1 or a.ndim != 2 or a.shape[1] != y.shape[0]:
+        raise ValueError(f"data must be (n,) and regressors (p, n); got {y.shape} and {a.shape}")
+    _check_finite("data", y)
+    _check_finite("regressors", a)
+    lo, hi = check_band(band, fs)
+    if not prefiltered:
+        y = bandpass(y, fs, (lo, hi), filter_order)
+        a = bandpass(a, fs, (lo, hi), filter_order)
+    cut = int(round(edge * fs))
+    if 2 * cut >= y.size - a.shape[0]:
+        raise ValueError(f"edge = {edge} s leaves too few samples ({y.size} in all) for {a.shape[0]} parameters")
+    return y[cut: y.size - cut], a[:, cut: a.shape[1] - cut]
+
+
+def _row_scale(a: np.ndarray, name: str = "regressor") -> np.ndarray:
+    """Row norms for unit-norm column scaling of the design; zero rows are an error."""
+    scale = np.linalg.norm(a, axis=1)
+    if np.any(scale == 0):
+        raise ValueError(f"{name}(s) {np.flatnonzero(scale == 0).tolist()} are identically zero in the band")
+    return scale
+
+
+#: condition number of the scaled design up to which least squares uses its normal equations
+GRAM_MAX_CONDITION = 1.0e4
+
+
+@dataclass(frozen=True)
+class _LSCore:
+    scale: np.ndarray  # (p,) row norms of a
+    design: np.ndarray  # (n, p) unit columns
+    s: np.ndarray  # singular values of design
+    vt: np.ndarray
+    theta: np.ndarray  # parameter units
+    resid: np.ndarray
+    ata_inv: np.ndarray  # (A^T A)^{-1}, parameter units
+
+    @property
+    def condition_number(self) -> float:
+        return float(self.s[0] / self.s[-1])
+
+
+def _ls_core(y: np.ndarray, a: np.ndarray) -> _LSCore:
+    """Least squares by SVD of the unit-column design (shared by ``fit`` and ``linear_estimate``)."""
+    scale = _row_scale(a)
+    design = (a / scale[:, None]).T  # (n, p), unit columns
+    # Normal equations of the unit-column design (one GEMM, ~10x cheaper than a tall SVD):
+    # their rounding error grows as cond², harmless below GRAM_MAX_CONDITION; beyond it the
+    # SVD of the design itself is used.
+    lam, v = linalg.eigh(design.T @ design)
+    if lam[0] > 0 and lam[-1] / lam[0] < GRAM_MAX_CONDITION**2:
+        s, vt = np.sqrt(lam[::-1]), v[:, ::-1].T
+        theta_scaled = vt.T @ ((vt @ (design.T @ y)) / s**2)
+    else:
+        u, s, vt = linalg.svd(design, full_matrices=False, lapack_driver="gesdd")
+        theta_scaled = vt.T @ ((u.T @ y) / s)
+    theta = theta_scaled / scale
+    resid = y - design @ theta_scaled
+    # (A^T A)^{-1} in parameter units
+    v_over_s2 = vt.T / s**2
+    ata_inv = (v_over_s2 @ vt) / np.outer(scale, scale)
+    return _LSCore(scale, design, s, vt, theta, resid, ata_inv)
 
 
 def fit(
@@ -102,55 +232,29 @@ def fit(
     ``prefiltered``: data and regressors already band-passed (the caller shares one filtering
     between fits); the ``edge`` cut is applied in either case.
     """
-    y = np.asarray(data, dtype=float)
-    a = np.asarray(regressors, dtype=float)
-    if y.ndim != 1 or a.ndim != 2 or a.shape[1] != y.shape[0]:
-        raise ValueError(f"data must be (n,) and regressors (p, n); got {y.shape} and {a.shape}")
-    _check_finite("data", y)
-    _check_finite("regressors", a)
+    y, a = prepare(data, regressors, fs, band, edge, filter_order, prefiltered)
     lo, hi = check_band(band, fs)
-    if not prefiltered:
-        y = bandpass(y, fs, (lo, hi), filter_order)
-        a = bandpass(a, fs, (lo, hi), filter_order)
-    cut = int(round(edge * fs))
-    if 2 * cut >= y.size - a.shape[0]:
-        raise ValueError(f"edge = {edge} s leaves too few samples ({y.size} in all) for {a.shape[0]} parameters")
-    y, a = y[cut: y.size - cut], a[:, cut: a.shape[1] - cut]
     n, p = y.size, a.shape[0]
 
-    scale = np.linalg.norm(a, axis=1)
-    if np.any(scale == 0):
-        raise ValueError(f"regressor(s) {np.flatnonzero(scale == 0).tolist()} are identically zero in the band")
-    design = (a / scale[:, None]).T  # (n, p), unit columns
-    u, s, vt = linalg.svd(design, full_matrices=False, lapack_driver="gesdd")
-    cond = float(s[0] / s[-1])
-    theta_scaled = vt.T @ ((u.T @ y) / s)
-    theta = theta_scaled / scale
-    resid = y - design @ theta_scaled
-
-    # (A^T A)^{-1} in parameter units
-    v_over_s2 = vt.T / s**2
-    ata_inv = (v_over_s2 @ vt) / np.outer(scale, scale)
+    core = _ls_core(y, a)
+    theta, resid, ata_inv = core.theta, core.resid, core.ata_inv
     dof = max(n - p, 1)
     naive = ata_inv * (resid @ resid / dof)
 
     # frequency-domain sandwich: A^T Σ A = (1/n) Σ_k A_k^* A_k^T |R_k|^2 / n (two-sided sum)
     power = residual_psd_bins(resid, smooth_bins) / n
     spec = np.fft.rfft(a, axis=1)  # (p, n//2+1)
-    weights = np.full(spec.shape[1], 2.0)
-    weights[0] = 1.0
-    if n % 2 == 0:
-        weights[-1] = 1.0
-    meat = ((spec * (weights * power)) @ spec.conj().T).real / n
+    meat = _spectral_meat(spec, spec, power, n)
     cov = ata_inv @ meat @ ata_inv
 
     # Fisher with the same residual spectrum, restricted to the pass band
+    weights = _two_sided_weights(spec.shape[1], n)
     f = np.fft.rfftfreq(n, 1 / fs)
     inband = (f >= lo) & (f <= hi) & (power > 0)
     fisher = ((spec[:, inband] * (weights[inband] / power[inband])) @ spec[:, inband].conj().T).real / n
     fisher_cov = linalg.pinvh(fisher)
     model = y - resid
-    return FitResult(theta, cov, naive, fisher_cov, cond, float(np.sqrt(resid @ resid / n)),
+    return FitResult(theta, cov, naive, fisher_cov, core.condition_number, float(np.sqrt(resid @ resid / n)),
                      float(np.sqrt(model @ model / n)), n)
 
 
@@ -165,12 +269,239 @@ def combine_ivw(estimates: list[np.ndarray], covariances: list[np.ndarray]) -> t
         raise ValueError("combine_ivw needs as many covariances as estimates (at least one)")
     info = np.zeros_like(covariances[0])
     weighted = np.zeros_like(estimates[0])
-    for theta, cov in zip(estimates, covariances):
-        inv = linalg.pinvh(cov)
+    # scaled pseudo-inverses: constants and drifts differ by ~1e10 in variance, and an unscaled
+    # cut-off would drop the drift directions
+    for k, (theta, cov) in enumerate(zip(estimates, covariances)):
+        inv = _scaled_pinvh(cov, JOINT_RCOND, f"covariance {k}")
         info += inv
         weighted += inv @ theta
-    cov = linalg.pinvh(info)
+    cov = _scaled_pinvh(info, JOINT_RCOND, "summed information")
     return cov @ weighted, cov
+
+
+# ----------------------------------------------------------------------------- linear estimators
+
+#: methods of :func:`linear_estimate`
+METHODS = ("ls", "corrected", "iv")
+
+#: default relative eigenvalue cut-off of the pseudo-inverse in :func:`combine_joint`
+JOINT_RCOND = 1e-10
+
+
+@dataclass(frozen=True)
+class LinearEstimate:
+    r"""A linear estimate :math:`\hat\theta = M^\top y` with what its covariance needs.
+
+    :math:`M^\top = B\,X` with the p×p ``bread`` B (parameter units) and the basis X (p, n):
+    the regressors for ``ls`` and ``corrected``, the instruments for ``iv``. Only the rFFT of
+    X is kept (``basis_spectrum``), so the sandwich :math:`M^\top\Sigma M = B\,X^\top\Sigma X\,B^\top`
+    costs O(p² n) and needs nothing n×n.
+    """
+
+    estimate: np.ndarray  # (p,)
+    residual: np.ndarray  # (n,), y - a^T theta
+    bread: np.ndarray  # (p, p)
+    basis_spectrum: np.ndarray  # (p, n//2+1), rfft of the basis rows
+    condition_number: float  # of the unit-column design a^T
+    normal_condition: float  # of the scaled p×p matrix actually inverted
+    n_samples: int
+    method: str
+
+    def covariance(self, smooth_bins: int = 64) -> np.ndarray:
+        r"""Sandwich :math:`M^\top\Sigma M` with :math:`\Sigma` from the smoothed residual periodogram."""
+        power = residual_psd_bins(self.residual, smooth_bins) / self.n_samples
+        meat = _spectral_meat(self.basis_spectrum, self.basis_spectrum, power, self.n_samples)
+        return self.bread @ meat @ self.bread.T
+
+    def sigma(self, smooth_bins: int = 64) -> np.ndarray:
+        return np.sqrt(np.diag(self.covariance(smooth_bins)))
+
+    @property
+    def transfer_spectrum(self) -> np.ndarray:
+        """rFFT of the rows of :math:`M^\\top` (p, n//2+1); O(p² n) to form."""
+        return self.bread @ self.basis_spectrum
+
+
+def _inverse_by_svd(mat: np.ndarray, what: str, argument: str) -> tuple[np.ndarray, float]:
+    """Inverse of a small, already scaled square matrix by SVD, with its condition number."""
+    u, s, vt = linalg.svd(mat)
+    if not s[-1] > s[0] * mat.shape[0] * np.finfo(float).eps:
+        raise ValueError(f"{argument}: {what} is singular (condition number {s[0] / s[-1] if s[-1] else np.inf:.3g})")
+    return (vt.T / s) @ u.T, float(s[0] / s[-1])
+
+
+def linear_estimate(
+    y: np.ndarray,
+    a: np.ndarray,
+    method: str = "ls",
+    noise_gram: np.ndarray | None = None,
+    instruments: np.ndarray | None = None,
+) -> LinearEstimate:
+    r"""Linear estimate of θ in :math:`y = A_\mathrm{true}^\top\theta + n` from measured regressors ``a``.
+
+    ``y`` (n,) and ``a`` (p, n) are already band-passed and edge-cut (:func:`prepare`);
+    :math:`a = A_\mathrm{true} + E` with regressor (DWS sensing) noise E. Rows of ``a`` are
+    scaled to unit norm before any factorisation; the condition number of that scaled design is
+    reported. With A the n×p design :math:`a^\top`:
+
+    * ``"ls"``: :math:`M = A(A^\top A)^{-1}` (SVD, identical to :func:`fit`). Biased towards
+      zero by :math:`(A^\top A)^{-1}G\theta` to first order, :math:`G = E[E^\top E]`;
+    * ``"corrected"``: :math:`M = A(A^\top A - G)^{-1}` with ``noise_gram`` G (p, p), the
+      expected Gram matrix of the regressor noise in the same filtered, edge-cut space (e.g.
+      from an independent simulated sensing-noise realisation propagated like the regressors).
+      Requires :math:`A^\top A - G` positive definite;
+    * ``"iv"``: instrumental variables :math:`\hat\theta = (Z A)^{-1} Z y`, :math:`M^\top =
+      (Z A)^{-1} Z`, with ``instruments`` Z (p, n) shaped like ``a``: regressors built from an
+      independent measurement of the same angles (correlated with :math:`A_\mathrm{true}`, not
+      with E).
+
+    ``noise_gram`` and ``instruments`` are ignored by the methods that do not use them (so one
+    call signature serves a loop over methods).
+
+    The covariance (:meth:`LinearEstimate.covariance`) treats M as fixed. For ``"corrected"``
+    that leaves out the scatter of :math:`E^\top E - G` and of the estimated G itself (second
+    order in E, not negligible at noise-to-signal ~0.3), so its σ is somewhat optimistic.
+    """
+    y = np.asarray(y, dtype=float)
+    a = np.asarray(a, dtype=float)
+    if y.ndim != 1 or a.ndim != 2 or a.shape[1] != y.shape[0]:
+        raise ValueError(f"y must be (n,) and a (p, n); got y {y.shape} and a {a.shape}")
+    _check_finite("y", y)
+    _check_finite("a", a)
+    n, p = y.size, a.shape[0]
+    if n <= p:
+        raise ValueError(f"a: {p} parameters need more than {n} samples")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+
+    core = _ls_core(y, a)  # scaled SVD; also gives the design condition number for every method
+    scale = core.scale
+    if method == "ls":
+        theta, bread, basis, normal_cond = core.theta, core.ata_inv, a, core.condition_number**2
+    elif method == "corrected":
+        if noise_gram is None:
+            raise ValueError("noise_gram (p, p) is required for method='corrected'")
+        g = np.asarray(noise_gram, dtype=float)
+        if g.shape != (p, p):
+            raise ValueError(f"noise_gram must be ({p}, {p}) for {p} regressors, got {g.shape}")
+        _check_finite("noise_gram", g)
+        if not np.allclose(g, g.T, rtol=1e-8, atol=1e-8 * np.max(np.abs(g))):
+            raise ValueError("noise_gram must be symmetric (a Gram matrix E^T E)")
+        g_scaled = (g + g.T) / 2 / np.outer(scale, scale)
+        normal = (core.vt.T * core.s**2) @ core.vt - g_scaled  # scaled A^T A - G
+        w, v = linalg.eigh(normal)
+        if not w[0] > w[-1] * p * np.finfo(float).eps:
+            raise ValueError(
+                "noise_gram: A^T A - G is not positive definite (smallest scaled eigenvalue "
+                f"{w[0]:.3g}, largest {w[-1]:.3g}): the noise Gram matrix is as large as the signal "
+                "in some direction of parameter space; the bias correction does not apply")
+        normal_inv = (v / w) @ v.T
+        theta = normal_inv @ (core.design.T @ y) / scale
+        bread, basis, normal_cond = normal_inv / np.outer(scale, scale), a, float(w[-1] / w[0])
+    else:
+        if instruments is None:
+            raise ValueError("instruments (p, n), shaped like a, are required for method='iv'")
+        z = np.asarray(instruments, dtype=float)
+        if z.shape != a.shape:
+            raise ValueError(f"instruments must have the shape of a {a.shape}, got {z.shape}")
+        _check_finite("instruments", z)
+        z_scale = _row_scale(z, "instrument")
+        z_unit = z / z_scale[:, None]
+        # (Z A)^{-1} in scaled units; non-symmetric, so SVD rather than Cholesky
+        k_inv, normal_cond = _inverse_by_svd(z_unit @ core.design, "the instrument-regressor cross "
+                                             "product Z A (instruments uncorrelated with a?)", "instruments")
+        theta = k_inv @ (z_unit @ y) / scale
+        bread, basis = k_inv / np.outer(scale, z_scale), z
+    resid = y - a.T @ theta
+    return LinearEstimate(theta, resid, bread, np.fft.rfft(basis, axis=1), core.condition_number,
+                          float(normal_cond), n, method)
+
+
+def _check_rotations(estimates: list[LinearEstimate]) -> tuple[int, int]:
+    if not estimates or not all(isinstance(e, LinearEstimate) for e in estimates):
+        raise ValueError("estimates must be a non-empty list of LinearEstimate")
+    ns = {e.n_samples for e in estimates}
+    ps = {e.estimate.size for e in estimates}
+    if len(ns) != 1:
+        raise ValueError(f"estimates: all rotations must have the same number of samples, got {sorted(ns)}")
+    if len(ps) != 1:
+        raise ValueError(f"estimates: all rotations must have the same number of parameters, got {sorted(ps)}")
+    return ns.pop(), ps.pop()
+
+
+def combine_ivw_estimates(estimates: list[LinearEstimate], smooth_bins: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """Naive :func:`combine_ivw` of LinearEstimates with their own covariances (assumes independence)."""
+    _check_rotations(estimates)
+    return combine_ivw([e.estimate for e in estimates], [e.covariance(smooth_bins) for e in estimates])
+
+
+def stacked_covariance(estimates: list[LinearEstimate], smooth_bins: int = 64) -> np.ndarray:
+    r"""Covariance (Rp, Rp) of the stacked estimates, blocks :math:`C_{rs} = M_r^\top\Sigma_{rs}M_s`.
+
+    :math:`\Sigma_{rs}` is the stationary cross-covariance of the residuals r and s, from their
+    smoothed cross-periodogram :math:`\langle R^{(r)}_k R^{(s)*}_k\rangle/n`; the diagonal blocks
+    are the individual sandwiches. The per-bin R×R cross-spectral matrices are averages of
+    rank-one Hermitian terms, so C is positive semi-definite by construction. The residuals
+    must be time-aligned (see :func:`combine_joint`).
+    """
+    n, p = _check_rotations(estimates)
+    spectra = [np.fft.rfft(e.residual) for e in estimates]
+    cov = np.zeros((len(estimates) * p,) * 2)
+    for r, er in enumerate(estimates):
+        for s in range(r, len(estimates)):
+            es = estimates[s]
+            if r == s:  # the auto case exactly as LinearEstimate.covariance
+                power = residual_psd_bins(er.residual, smooth_bins) / n
+            else:
+                power = _smooth_bins(spectra[r] * spectra[s].conj(), smooth_bins) / n
+            block = er.bread @ _spectral_meat(er.basis_spectrum, es.basis_spectrum, power, n) @ es.bread.T
+            cov[r * p:(r + 1) * p, s * p:(s + 1) * p] = block
+            cov[s * p:(s + 1) * p, r * p:(r + 1) * p] = block.T
+    return (cov + cov.T) / 2  # exact symmetry: the diagonal blocks carry rounding asymmetry
+
+
+def _scaled_pinvh(mat: np.ndarray, rcond: float, what: str) -> np.ndarray:
+    """Pseudo-inverse after scaling to unit diagonal, so ``rcond`` does not depend on parameter units."""
+    diag = np.diag(mat)
+    if not np.all(diag > 0):
+        raise ValueError(f"{what} has non-positive diagonal element(s) {np.flatnonzero(~(diag > 0)).tolist()}")
+    d = np.sqrt(diag)
+    return linalg.pinvh(mat / np.outer(d, d), rtol=rcond) / np.outer(d, d)
+
+
+def combine_joint(
+    estimates: list[LinearEstimate], smooth_bins: int = 64, rcond: float = JOINT_RCOND,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""Joint (GLS) estimate over rotations that share one noise realisation.
+
+    With the stack :math:`\hat\Theta = (\hat\theta_1; \dots; \hat\theta_R)`, its covariance C
+    (:func:`stacked_covariance`) and :math:`H = (I; \dots; I)`:
+    :math:`\hat\theta = (H^\top C^{+} H)^{-1} H^\top C^{+}\hat\Theta`, covariance
+    :math:`(H^\top C^{+} H)^{-1}`. Strongly correlated rotations make C nearly singular, hence
+    the pseudo-inverse: C is first scaled to unit diagonal (a correlation matrix, so the cut is
+    unit-free) and eigenvalues below ``rcond`` times the largest are dropped. The default 1e-10
+    only removes numerically null directions (eigenvalue rounding is ~Rp·eps): exactly shared
+    noise carries no extra information and must be dropped, not amplified. It is not a
+    statistical regularisation — small but resolved eigenvalues are kept, and they are where
+    the gain over a single rotation comes from; raise ``rcond`` if C is poorly estimated.
+
+    The rotations must be fitted on the same time samples (same window after the edge cut):
+    the cross-periodogram pairs sample t of one residual with sample t of the other. Equal n
+    is checked; the alignment cannot be.
+
+    Returns ``(theta, covariance, stacked_covariance)``.
+    """
+    _, p = _check_rotations(estimates)
+    c = stacked_covariance(estimates, smooth_bins)
+    c_inv = _scaled_pinvh(c, rcond, "the stacked covariance C")
+    stack = np.concatenate([e.estimate for e in estimates])
+    # H^T C^+ H and H^T C^+ stack: sums of blocks
+    r = len(estimates)
+    info = c_inv.reshape(r, p, r, p).sum(axis=(0, 2))
+    cov = _scaled_pinvh((info + info.T) / 2, rcond,
+                        f"the joint information H^T C^+ H (is rcond = {rcond:g} below the rounding level?)")
+    theta = cov @ (c_inv @ stack).reshape(r, p).sum(axis=0)
+    return theta, cov, c
 
 
 # ----------------------------------------------------------------------------- regressors
@@ -189,7 +520,7 @@ def parameter_names() -> list[str]:
 
 
 def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarray, delays,
-                     fs: float, order: int = 31) -> tuple[np.ndarray, slice]:
+                     fs: float, order: int = 31, weights: np.ndarray | None = None) -> tuple[np.ndarray, slice]:
     r"""The 48 TTL regressors of ``combination`` (an η-level TDI combination), shape (48, n_valid).
 
     A parameter (MOSA m, direction N, angle α, term τ) multiplies the signal
@@ -198,6 +529,10 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     :math:`\eta_{ij}` after :math:`D_{ij}` and meets :math:`P_{ij}D_{ij}`. Each η polynomial
     is applied once to its batch of four signals. ``delays`` is a DelayModel (or ltt array)
     with the delays the data TDI used.
+
+    With ``weights`` (48,) the model :math:`\sum_p w_p r_p` is returned instead, shape
+    (1, n_valid): TDI is linear, so each η polynomial is applied to one weighted signal — the
+    TTL estimate in a channel at 1/4 of the cost of its regressors.
     """
     from .labels import MOSAS, reverse
     from .tdi.evaluate import apply_polynomial, as_delay_model
@@ -212,9 +547,19 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     dm = as_delay_model(delays, fs)
     index = {m: k for k, m in enumerate(MOSAS)}
 
-    def signals(m: str) -> np.ndarray:
+    n_par = len(parameter_names())
+    if weights is not None:
+        weights = np.asarray(weights, dtype=float)
+        if weights.shape != (n_par,):
+            raise ValueError(f"weights must have shape ({n_par},), got {weights.shape}")
+
+    def signals(m: str, direction: str) -> np.ndarray:
         k = index[m]
-        return np.stack([eta[k], eta[k] * dt, phi[k], phi[k] * dt])  # (angle, term) order
+        s = np.stack([eta[k], eta[k] * dt, phi[k], phi[k] * dt])  # (angle, term) order
+        if weights is None:
+            return s
+        base = (k * 2 + DIRECTIONS.index(direction)) * 4
+        return (weights[base: base + 4] @ s)[None]
 
     pieces: dict[tuple[str, str], tuple[np.ndarray, slice]] = {}
     for ij in MOSAS:
@@ -222,16 +567,19 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
         if name not in combination.measurements:
             continue
         poly = combination.polynomial(name)
-        pieces[(ij, "rx")] = apply_polynomial(poly, signals(ij), dm, fs, order)
-        pieces[(reverse(ij), "tx")] = apply_polynomial(poly, signals(reverse(ij)), dm, fs, order,
+        pieces[(ij, "rx")] = apply_polynomial(poly, signals(ij, "rx"), dm, fs, order)
+        pieces[(reverse(ij), "tx")] = apply_polynomial(poly, signals(reverse(ij), "tx"), dm, fs, order,
                                                        append=[f"D_{ij}"])
     if not pieces:
         raise ValueError(f"{combination.name}: no eta_ij measurement in the combination")
     start = max(sl.start for _, sl in pieces.values())
     stop = min(sl.stop for _, sl in pieces.values())
-    out = np.zeros((len(parameter_names()), stop - start))
+    out = np.zeros((1 if weights is not None else n_par, stop - start))
     for (m, direction), (vals, sl) in pieces.items():
-        d = DIRECTIONS.index(direction)
-        base = (index[m] * 2 + d) * 4
-        out[base: base + 4] = vals[:, start - sl.start: stop - sl.start]
+        cut = vals[:, start - sl.start: stop - sl.start]
+        if weights is not None:
+            out += cut
+            continue
+        base = (index[m] * 2 + DIRECTIONS.index(direction)) * 4
+        out[base: base + 4] = cut
     return out, slice(start, stop)

@@ -68,8 +68,7 @@ def log_asd(
     estimates = []
     nseg = nseg_max
     while nseg >= 16:
-        f, p = signal.welch(x, fs=fs, window=window, nperseg=nseg, noverlap=nseg // 2,
-                            detrend="linear", axis=-1)
+        f, p = welch(x, fs, nseg, window)
         if prewhiten:
             with np.errstate(divide="ignore"):
                 p = p / (2 * np.sin(np.pi * f / fs)) ** (2 * prewhiten)
@@ -91,6 +90,25 @@ def log_asd(
     if not centres:
         raise ValueError("log_asd: no frequency bin between fmin and fmax is resolved by the data")
     return np.asarray(centres), np.sqrt(np.stack(values, axis=-1))
+
+
+def welch(x: np.ndarray, fs: float, nseg: int, window: str | tuple = "nuttall") -> tuple[np.ndarray, np.ndarray]:
+    """One-sided Welch PSD along the last axis: 50 % overlap, linear detrend per segment.
+
+    Same estimate as ``scipy.signal.welch(..., detrend="linear")``, vectorised over the
+    segments: scipy detrends each segment in its own call, which dominated the pipeline's
+    cost for short segments (hundreds of thousands of calls per ASD).
+    """
+    step = nseg - nseg // 2  # noverlap = nseg // 2, as scipy
+    segs = np.lib.stride_tricks.sliding_window_view(x, nseg, axis=-1)[..., ::step, :]
+    t = np.arange(nseg) - (nseg - 1) / 2
+    slope = (segs @ t) / (t @ t)
+    w = signal.get_window(window, nseg)
+    detrended = segs - segs.mean(axis=-1, keepdims=True) - slope[..., None] * t
+    power = np.abs(np.fft.rfft(detrended * w, axis=-1)) ** 2
+    p = power.mean(axis=-2) / (fs * (w @ w))
+    p[..., 1:(nseg + 1) // 2] *= 2  # one-sided: double all but DC and (even nseg) Nyquist
+    return np.fft.rfftfreq(nseg, 1 / fs), p
 
 
 def tdi_asd(

@@ -77,6 +77,16 @@ def check_variants(config: Mapping[str, Any]) -> None:
         if absent:
             raise ConfigError(f"invalid config key {key}: {channel!r} needs TDI channels {absent}, "
                               "which tdi.channels does not compute")
+    # a comparison figure is drawn when the run estimates all its panels (a reduced run skips it)
+    for name, comp in config["figures"]["channel_comparisons"].items():
+        key = f"figures.channel_comparisons.{name}"
+        if comp["band"] not in bands:
+            raise ConfigError(f"invalid config key {key}.band: {comp['band']!r} is not defined under estimation.bands")
+        for k, ch in enumerate(comp["channels"]):
+            try:
+                channel_rotations(ch, catalogue)
+            except ValueError as exc:
+                raise ConfigError(f"invalid config key {key}.channels.{k}: {exc}") from None
     if check["enabled"] and check["band"] not in bands:
         raise ConfigError(f"invalid config key variants.dws_bias_check.band: {check['band']!r} is not in estimation.bands")
 
@@ -216,22 +226,27 @@ def estimate_params(config: Mapping[str, Any]) -> dict:
 
 
 def run_estimate(params: Mapping[str, Any], orbits: PathLike, jitter: PathLike, measurements: PathLike,
-                 tdi: PathLike, channel: str, band: str, out: PathLike, dws_bias: float = 0.0) -> None:
-    """Estimation stage: ``results/estimates/{mode}_{modulation}_{channel}_{band}.nc``."""
-    from .analysis import estimate_variant
+                 tdi: PathLike, channel: str, outputs: Mapping[str, PathLike], dws_bias: float = 0.0) -> None:
+    """Estimation stage: ``results/estimates/{mode}_{modulation}_{channel}_{band}.nc`` for every
+    band of ``outputs`` (band name -> path), sharing the regressors between the bands."""
+    from .analysis import estimate_channel
 
-    if band not in params["estimation"]["bands"]:
-        raise ValueError(f"band {band!r} is not defined under estimation.bands "
+    unknown = [b for b in outputs if b not in params["estimation"]["bands"]]
+    if unknown:
+        raise ValueError(f"band(s) {unknown} are not defined under estimation.bands "
                          f"(have {sorted(params['estimation']['bands'])})")
-    ds = estimate_variant(
+    products = estimate_channel(
         read_orbits(orbits, fs=params["fs"], duration=params["duration"]),
         read_jitter(jitter, fs=params["fs"], duration=params["duration"]),
         read_measurements(measurements, fs=params["fs"]),
         read_tdi(tdi, fs=params["fs"]),
         load_tdi_catalogue(params["tdi"]["catalogue_extra"]),
-        channel, band, params["estimation"], params["tdi"], params["seed"], dws_bias=dws_bias)
-    io.write_dataset(ds, out, stage="estimate", title=f"TTL estimation from {channel} ({band}) and subtraction in X, Y, Z",
-                     params={**params, "channel": channel, "band": band, "dws_bias": dws_bias}, seed=params["seed"])
+        channel, list(outputs), params["estimation"], params["tdi"], params["seed"], dws_bias=dws_bias)
+    for band, out in outputs.items():
+        io.write_dataset(products[band], out, stage="estimate",
+                         title=f"TTL estimation from {channel} ({band}) and subtraction in X, Y, Z",
+                         params={**params, "channel": channel, "band": band, "dws_bias": dws_bias},
+                         seed=params["seed"])
 
 
 def read_estimate(path: PathLike):
@@ -250,13 +265,22 @@ RESIDUAL_FIGURES = {
 }
 
 
-def residual_figures(available: list[str]) -> dict[str, list[str]]:
-    """Composite figures whose panels are all among the ``available`` estimate stems, plus one
-    figure per available estimate."""
+def comparison_stems(comparisons: Mapping[str, Mapping[str, Any]]) -> dict[str, list[str]]:
+    """``figures.channel_comparisons`` -> figure name -> estimate stems, in the listed order."""
+    return {name: [f"{c['variant']}_{ch}_{c['band']}" for ch in c["channels"]] for name, c in comparisons.items()}
+
+
+def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str, Any]] | None = None
+                     ) -> dict[str, list[str]]:
+    """Composite figures whose panels are all among the ``available`` estimate stems, the
+    configured channel comparisons, and one figure per available estimate."""
     have = set(available)
     out = {}
     for name, panels in RESIDUAL_FIGURES.items():
         stems = ["_".join(p) for p in panels]
+        if all(s in have for s in stems):
+            out[name] = stems
+    for name, stems in comparison_stems(comparisons or {}).items():
         if all(s in have for s in stems):
             out[name] = stems
     for stem in available:
@@ -270,7 +294,8 @@ def residual_figures(available: list[str]) -> dict[str, list[str]]:
 def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], summary: PathLike,
                claims: PathLike, figures: Mapping[str, PathLike], dpi: int = 150) -> None:
     """Summary table, claims and residual figures from the estimate products (keyed by stem)."""
-    from .plots.residuals import describe, plot_coefficients, plot_condition_numbers, plot_residuals
+    from .plots.residuals import (describe, plot_channel_comparison, plot_coefficients, plot_condition_numbers,
+                                  plot_residuals)
     from .report import Key, claims_markdown, summary_csv
 
     channels = list(params["channels"])
@@ -279,12 +304,17 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], sum
     keyed = {Key.parse(stem, channels, bands): ds for stem, ds in data.items()}
     io.write_text(summary, summary_csv(keyed))
     io.write_text(claims, claims_markdown(keyed, params["duration"], params["fs"]))
-    layout = residual_figures(list(data))
+    comparisons = params.get("channel_comparisons", {})
+    layout = residual_figures(list(data), comparisons)
     for name, path in figures.items():
         stems = layout[name]
         keys = [Key.parse(s, channels, bands) for s in stems]
         titles = [describe(data[s], k.mode, k.modulation) for s, k in zip(stems, keys)]
-        if name == "condition_numbers":
+        if name in comparisons:
+            k = keys[0]
+            plot_channel_comparison([data[s] for s in stems], [key.channel for key in keys],
+                                    f"{k.mode} mode, modulation {k.modulation}, band {k.band}", path, dpi=dpi)
+        elif name == "condition_numbers":
             plot_condition_numbers(stems, [float(data[s].attrs["condition_number_max"]) for s in stems], path, dpi=dpi)
         elif name.startswith("coefficients_"):
             plot_coefficients(data[stems[0]], titles[0], path, dpi=dpi)

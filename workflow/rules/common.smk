@@ -1,6 +1,7 @@
 # Helpers shared by the rules. The config is validated (and defaults filled in from
 # workflow/schemas/config.schema.yaml) here, when the DAG is built: an invalid value
 # stops the run before any job starts, naming the key.
+import re
 from pathlib import Path
 
 from tqpipe.config import validate_config
@@ -11,6 +12,8 @@ config.clear()
 config.update(_validated)
 
 RESULTS = "results"
+# user TDI catalogue files: inputs of the rules that read them, so that an edit reruns them
+CATALOGUE_EXTRA = list(config["tdi"]["catalogue_extra"])
 LOGS = "logs"
 BENCH = "benchmarks/out"
 
@@ -24,18 +27,15 @@ BANDS = config["variants"]["bands"]
 BIAS_CHECK = config["variants"]["dws_bias_check"]
 BIAS_SUFFIX = "_dwsbias"
 stages.check_variants(config)
+# bands each estimate job fits: the grid's, plus the band of the DWS-bias reference
+ESTIMATE_BANDS = sorted(set(BANDS) | ({BIAS_CHECK["band"]} if BIAS_CHECK["enabled"] else set()))
 
 wildcard_constraints:
     mode="|".join(stages.MODES),
     modulation="|".join(stages.MODULATIONS),
-    channel="|".join(sorted(set(CHANNELS) | {BIAS_CHECK["channel"]}, key=len, reverse=True)),
+    # channel names may be path strings of the combination search (vp_121_-13_…): escaped
+    channel="|".join(re.escape(c) for c in sorted(set(CHANNELS) | {BIAS_CHECK["channel"]}, key=len, reverse=True)),
     band="|".join(sorted(config["estimation"]["bands"], key=len, reverse=True)),
-    bias=f"|{BIAS_SUFFIX}",
-
-
-def dws_bias(wildcards):
-    """Constant DWS bias (rad) of an estimate: the claim-7 check or none."""
-    return float(BIAS_CHECK["bias"]) if wildcards.bias == BIAS_SUFFIX else 0.0
 
 
 def estimate_outputs():
@@ -69,13 +69,15 @@ def report_inputs(wildcards=None):
 
 
 def report_figures():
-    return {name: f"{RESULTS}/figures/{name}.png" for name in stages.residual_figures(estimate_stems())}
+    layout = stages.residual_figures(estimate_stems(), config["figures"]["channel_comparisons"])
+    return {name: f"{RESULTS}/figures/{name}.png" for name in layout}
 
 
 def report_params():
     channels = sorted(set(CHANNELS) | ({BIAS_CHECK["channel"]} if BIAS_CHECK["enabled"] else set()))
     bands = sorted(set(BANDS) | ({BIAS_CHECK["band"]} if BIAS_CHECK["enabled"] else set()))
-    return {"duration": config["duration"], "fs": config["fs"], "channels": channels, "bands": bands}
+    return {"duration": config["duration"], "fs": config["fs"], "channels": channels, "bands": bands,
+            "channel_comparisons": config["figures"]["channel_comparisons"]}
 
 
 def all_outputs():

@@ -2,6 +2,7 @@ rule tdi:
     input:
         orbits=f"{RESULTS}/orbits.nc",
         measurements=f"{RESULTS}/measurements/{{mode}}_{{modulation}}.nc",
+        catalogue=CATALOGUE_EXTRA,
     output:
         nc=f"{RESULTS}/tdi/{{mode}}_{{modulation}}.nc",
     params:

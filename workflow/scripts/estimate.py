@@ -7,7 +7,7 @@ from tqpipe.stages import run_estimate
 def main(snakemake) -> None:
     inp = snakemake.input
     run_estimate(snakemake.params.stage, inp.orbits, inp.jitter, inp.measurements, inp.tdi,
-                 snakemake.wildcards.channel, snakemake.wildcards.band, snakemake.output.nc,
+                 snakemake.wildcards.channel, dict(zip(snakemake.params.bands, snakemake.output)),
                  dws_bias=snakemake.params.dws_bias)
 
 

@@ -330,7 +330,7 @@ properties:
         type: array
         minItems: 1
         uniqueItems: true
-        items: {type: string, pattern: "^[A-Za-z][A-Za-z0-9_]*$"}
+        items: {type: string, pattern: "^[A-Za-z][A-Za-z0-9_-]*$"}
         default: [C3_12, C3_14, C28_16]
         description: "null-channel families (rotations r1..r3 combined) or single catalogue entries"
       bands:
@@ -370,3 +370,15 @@ properties:
             default: [symmetric_off]
             description: "mode_modulation variants to draw it for; those the run does not include are skipped"
           duration: {type: number, exclusiveMinimum: 0, default: 21600.0, description: "simulated span per source (s)"}
+      channel_comparisons:
+        type: object
+        default: {}
+        description: "figure name -> residual ASDs of several channels' estimates overlaid (one variant and band)"
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          required: [variant, band, channels]
+          properties:
+            variant: {type: string, pattern: "^(symmetric|single)_(off|on)$"}
+            band: {type: string}
+            channels: {type: array, minItems: 2, uniqueItems: true, items: {type: string}}

@@ -46,6 +46,37 @@ def plot_residuals(datasets: Sequence[xr.Dataset], titles: Sequence[str], path: 
     return save_figure(fig, path, dpi=dpi)
 
 
+def channel_label(name: str) -> str:
+    """Legend label of a channel family: search-found ``vp_121_-13_…`` as its path string."""
+    return name[3:].replace("_", " ") if name.startswith("vp_") else name
+
+
+def plot_channel_comparison(datasets: Sequence[xr.Dataset], names: Sequence[str], title: str,
+                            path: str | os.PathLike, dpi: int = 150):
+    """TTL residual in X, Y, Z (one panel each) of estimates from several channels, overlaid;
+    the first channel is the reference (drawn black). Legend: max residual/requirement in X, Y, Z."""
+    if len(datasets) < 2 or len(datasets) != len(names):
+        raise ValueError("plot_channel_comparison needs one name per dataset (at least two)")
+    fig, axes = plt.subplots(1, 3, figsize=(DOUBLE_WIDTH, 3.2 + 0.18 * len(names)), sharey=True)
+    colours = plt.get_cmap("tab10")
+    for ax, ch in zip(axes, ("X", "Y", "Z")):
+        for k, (ds, name) in enumerate(zip(datasets, names)):
+            ratios = "/".join(f"{float(ds['residual_ratio'].sel(channel=c).max()):.2g}" for c in ("X", "Y", "Z"))
+            ax.loglog(ds["frequency"].values, ds["residual_asd"].sel(channel=ch).values * PM,
+                      color="k" if k == 0 else colours(k - 1), lw=1.6 if k == 0 else 1.0,
+                      label=f"{channel_label(name)}  (max residual/requirement in X/Y/Z: {ratios})")
+        ref = datasets[0]
+        ax.loglog(ref["frequency"].values, ref["requirement_asd"].values * PM, "k--", lw=1.0, label="requirement")
+        ax.set_title(f"TTL residual in {ch}", fontsize=8)
+        ax.set_xlabel("frequency [Hz]")
+    axes[0].set_ylabel("ASD [pm/Hz$^{1/2}$]")
+    handles, labels_ = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels_, loc="lower center", ncol=1, fontsize=6, frameon=False)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout(rect=(0, 0.06 * (len(names) + 1) / 2 + 0.04, 1, 1))
+    return save_figure(fig, path, dpi=dpi)
+
+
 def describe(ds: xr.Dataset, mode: str, modulation: str) -> str:
     """Panel title of an estimate product."""
     band = ds.attrs["band"]
@@ -81,7 +112,8 @@ def plot_coefficients(ds: xr.Dataset, title: str, path: str | os.PathLike, dpi: 
 def plot_condition_numbers(labels_: Sequence[str], values: Sequence[float], path: str | os.PathLike,
                            dpi: int = 150):
     """Condition number of the scaled design matrix per estimation variant."""
-    fig, ax = plt.subplots(figsize=(DOUBLE_WIDTH, 3.2))
+    longest = max((len(s) for s in labels_), default=0)
+    fig, ax = plt.subplots(figsize=(DOUBLE_WIDTH, 2.4 + 0.055 * longest))  # room for rotated path-string names
     ax.bar(np.arange(len(values)), values, color="tab:blue")
     ax.set_yscale("log")
     ax.set_xticks(np.arange(len(values)))

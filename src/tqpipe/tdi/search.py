@@ -763,8 +763,9 @@ def write_catalogue(results: SearchResult | Iterable[SearchResult] | Iterable[Fo
     (``shift_residual_vs_X1``), ``links``, ``kind``, ``known_as``/``match`` when matched
     to a known definition, and the symmetric-arm factor of null channels.  ``kinds``
     filters (None: all; ``equal_arm:zeta`` etc. select by :func:`equal_arm_kind`); ``max_residual`` drops classes above that residual; with
-    ``rotations`` the two other rotations are written too (each named by its own path,
-    with ``rotation_of``).  Returns the entry names.  Writes atomically.
+    ``rotations`` the family ``{name}_r1``, ``_r2``, ``_r3`` is written too (the class rotated by
+    0, 1, 2 spacecraft, with ``rotation_of``), so that the name is an estimation channel like
+    ``C3_14``.  Returns the entry names.  Writes atomically.
     """
     import os
     import tempfile
@@ -798,14 +799,13 @@ def write_catalogue(results: SearchResult | Iterable[SearchResult] | Iterable[Fo
         if f.factor:
             e["symmetric_arm_factor"] = f.factor
         entries[f.name] = e
-        if rotations:
-            for n in (1, 2):
+        if rotations:  # the channel family {name}_r1..r3, as C3_14_r1..r3 in the base catalogue
+            for n in (0, 1, 2):
                 w = relabel_walk(f.walk, {s: labels.rotate(s, n) for s in SC})
-                p = path_string(w)
-                entries[path_label(p)] = {"paths": p, "half_way_shift": True, "links": f.links, "kind": f.kind,
-                                          "rotation_of": f.name, "n": n,
-                                          "description": f"rotation {n} of {f.name}",
-                                          "laser_residual_vs_X1": _sci(f.residual)}
+                entries[f"{f.name}_r{n + 1}"] = {"paths": path_string(w), "half_way_shift": True, "links": f.links,
+                                                 "kind": f.kind, "rotation_of": f.name, "n": n,
+                                                 "description": f"rotation {n} of {f.name} (reference spacecraft {n + 1})",
+                                                 "laser_residual_vs_X1": _sci(f.residual)}
     doc = {"combinations": entries}
     header = ("# TDI combinations found by tqpipe.tdi.search (virtual photon paths).\n"
               "# Load with tqpipe.tdi.load_catalogue(extra=[this file]).  laser_residual_vs_X1: median\n"
@@ -839,7 +839,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                         "equal_arm:zeta|zero|michelson|other, or 'all' (default null)")
     p.add_argument("--max-residual", type=float, default=None,
                    help="write only classes with laser residual relative to X1 below this")
-    p.add_argument("--rotations", action="store_true", help="also write the two rotations of each class")
+    p.add_argument("--rotations", action="store_true",
+                   help="also write each class's rotations NAME_r1..r3 (an estimation channel family)")
     p.add_argument("--duration", type=float, default=ResidualSetup.duration,
                    help="toy laser data length for the residual [s] (default 7200)")
     p.add_argument("--seed", type=int, default=ResidualSetup.seed, help="seed of the toy lasers")
