@@ -1,6 +1,7 @@
 # tqpipe — TianQin tilt-to-length study. Thin entry point: rules live in workflow/rules/.
 #   snakemake --cores 2                                  # full reproduction
 #   snakemake --cores 2 --configfile config/ci.yaml      # reduced DAG (CI)
+#   snakemake --cores 2 --configfile config/sensitivity.yaml   # 6 h study + parameter sweep
 
 configfile: "config/config.yaml"
 
@@ -13,9 +14,11 @@ include: "workflow/rules/tdi.smk"
 include: "workflow/rules/estimate.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/budget.smk"
+include: "workflow/rules/sweep.smk"
 
 
 rule all:
     input:
         all_outputs(),
+        sensitivity_outputs(),
     default_target: True

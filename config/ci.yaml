@@ -1,6 +1,8 @@
 # Reduced DAG for CI: deep-merged onto config/config.yaml by
 #   snakemake --cores 2 --configfile config/ci.yaml
 duration: 7200.0       # s (2 hours)
+estimation:
+  estimators: [ls, corrected, iv]   # every estimator through the DAG (estimator_comparison.png)
 variants:
   modes: [single]
   modulations: ["off"]
@@ -14,3 +16,8 @@ figures:
       variant: single_off
       band: hf
       channels: [C3_14, vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231]
+sweep:                 # a one-point sweep: exercises the sweep DAG and results/sensitivity.*
+  enabled: true
+  estimates: [single_off_C3_14]
+  parameters:
+    - {name: isi_readout, paths: [noise.readout_isi_carrier.level, noise.readout_isi_sideband.level], factors: [0.2]}

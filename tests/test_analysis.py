@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tqpipe import noise
-from tqpipe.analysis import estimate_variant
+from tqpipe.analysis import estimate_channel, estimate_variant
 from tqpipe.closedloop import simulate_jitter
 from tqpipe.config import validate_config
 from tqpipe.instrument import simulate_measurements
@@ -90,8 +90,6 @@ def test_report_parses_names_and_marks_missing_claims(ttl_only):
 
 def test_both_bands_from_one_job_equal_separate_estimates(ttl_only):
     """estimate_channel shares regressors and band-independent products between the bands."""
-    from tqpipe.analysis import estimate_channel
-
     cfg, orb, _, meas, td = ttl_only
     jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cfg["closed_loop"], 1)
     both = estimate_channel(orb, jit, meas, td, load_catalogue(), "C3_14", ["hf", "lf"], cfg["estimation"],
@@ -101,3 +99,59 @@ def test_both_bands_from_one_job_equal_separate_estimates(ttl_only):
         assert both[band].attrs == one.attrs
         for var in one.data_vars:
             np.testing.assert_array_equal(both[band][var].values, one[var].values, err_msg=f"{band} {var}")
+
+
+def test_corrected_and_iv_estimators_reduce_the_errors_in_variables_bias(ttl_only):
+    """End to end with DWS sensing noise in the loop: plain LS shrinks the constants (measured
+    0.6 at 1-2 h); bias-corrected LS (noise-only loop simulation) and IV (redundant DWS
+    readout) bring the projection on the truth much closer to 1."""
+    cfg, orb, _, meas, td = ttl_only
+    jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cfg["closed_loop"], 1)
+    est_cfg = dict(cfg["estimation"], estimators=["ls", "corrected", "iv"])
+    ds = estimate_channel(
+        orb, jit, meas, td, load_catalogue(), "C3_14", ["hf"], est_cfg, cfg["tdi"], 1,
+        closed_loop=cfg["closed_loop"])["hf"]
+    assert list(ds["estimator"].values) == ["ls", "corrected", "iv"] and ds.attrs["estimators_not_applicable"] == ""
+    const = np.array([p.endswith("constant") for p in ds["param"].values])
+    t = ds["truth"].values[const]
+    shrink = {m: float(ds["method_estimate"].sel(estimator=m, combination="ivw").values[const] @ t / (t @ t))
+              for m in ("ls", "corrected", "iv")}
+    print(shrink)
+    assert shrink["ls"] < 0.8
+    assert shrink["corrected"] > shrink["ls"] + 0.1 and shrink["iv"] > shrink["ls"] + 0.1
+    # the primary estimate is LS, IVW
+    np.testing.assert_array_equal(ds["estimate"].values, ds["method_estimate"].sel(estimator="ls", combination="ivw").values)
+    assert np.all(np.abs(ds["rx_tx_correlation"].values) <= 1) and ds["regressor_noise_to_signal"].shape == (3, 48)
+
+
+def test_channel_links_of_catalogue_and_path_string_names():
+    from tqpipe.report import channel_links
+
+    assert channel_links("C28_16") == 16 and channel_links("C3_14") == 14 and channel_links("X") is None
+    assert channel_links("vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231") == 16
+    assert channel_links("vp_121_-13_32_-21_13_-323_31_-12_23_-31") == 12
+
+
+def test_sensitivity_table_claims_and_figure_from_estimates(ttl_only, tmp_path):
+    """The sensitivity summary keys rows by point, says where a claim holds, and plots."""
+    from tqpipe import sensitivity
+    from tqpipe.sweep import Point
+
+    cfg, orb, jit, meas, td = ttl_only
+    ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    worse = ds.copy()
+    worse.attrs = dict(ds.attrs, max_residual_ratio=3.0, passes=0)
+    key = Key("symmetric", "off", "C3_14", "hf")
+    pts = {"dws_noise=x0.1": Point("dws_noise=x0.1", "dws_noise", 1e-9, 0.1, (("closed_loop.dws.asd", 1e-9),))}
+    est = {"base": {key: worse}, "dws_noise=x0.1": {key: ds}}
+    table = sensitivity.sensitivity_csv(est, pts).splitlines()
+    assert table[0].startswith("point,parameter,value,factor,mode") and "ls_ivw_max_residual_ratio" in table[0]
+    assert table[1].startswith("base,,,1,symmetric,off,C3_14,hf,3,false")
+    assert table[2].startswith("dws_noise=x0.1,dws_noise,1e-09,0.1,symmetric,off,C3_14,hf")
+    md = sensitivity.sensitivity_markdown(est, pts, {"base": DURATION, "dws_noise=x0.1": DURATION})
+    # claim 4 needs C3_12 too: not evaluated; the table lists both points
+    assert "| `dws_noise=x0.1` |" in md and "NOT EVALUATED" in md
+    series = sensitivity.claim_variant_series(est, pts)
+    assert series["claim 4: symmetric off C3_14 hf"]["dws_noise"] == [(0.1, ds.attrs["max_residual_ratio"]), (1.0, 3.0)]
+    sensitivity.plot_sensitivity(series, tmp_path / "s.png")
+    assert (tmp_path / "s.png").stat().st_size > 1000

@@ -102,3 +102,11 @@ def test_weighted_regressors_are_the_fitted_model_through_the_channel():
         np.testing.assert_allclose(model[0], theta @ reg, rtol=0, atol=1e-12 * np.abs(theta @ reg).max())
     with pytest.raises(ValueError, match="weights must have shape"):
         estimate.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=theta[:3])
+    # several angle sets in one pass, several models in one pass: the same numbers
+    sets, _ = estimate.build_regressors(comb, np.stack([eta, 2 * phi]), np.stack([phi, eta]), dt, ltt, FS, 31)
+    np.testing.assert_allclose(sets[0], reg, rtol=0, atol=1e-12 * np.abs(reg).max())
+    second, _ = estimate.build_regressors(comb, 2 * phi, eta, dt, ltt, FS, 31)
+    np.testing.assert_allclose(sets[1], second, rtol=0, atol=1e-12 * np.abs(second).max())
+    models, _ = estimate.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=np.stack([theta, -theta / 3]))
+    np.testing.assert_allclose(models, np.stack([theta @ reg, -theta @ reg / 3]), rtol=0,
+                               atol=1e-12 * np.abs(theta @ reg).max())

@@ -110,6 +110,39 @@ def test_corrected_ls_and_iv_are_unbiased(eiv_run, method):
     assert np.all(np.abs(z) < bound), (z, bound)
 
 
+def test_corrected_ls_with_loop_feedback_needs_the_cross_product_gram():
+    """A control loop feeds the sensing noise into the true angles (A_true = S + L E): the bias
+    is E[A^T E] = E[E^T E] + E[(L E)^T E], non-symmetric. G from an independent noise-only
+    simulation of the loop removes it; E'^T E' alone does not."""
+    p, seeds = 3, 20
+    s_true = _regressors(stream_rng(20, "loop", "design"), p, N)
+    theta = np.array([2.0, -1.0, 1.5]) * 1e-3
+    amp = 0.5 * np.std(_prefilter(s_true), axis=1, keepdims=True) / np.sqrt(FS / 2)
+    coupling = np.array([[1.0, 0.6, 0.0], [0.0, 1.0, 0.6], [0.6, 0.0, 1.0]])  # one angle's noise moves another
+
+    def noise(seed, name):
+        e = amp * stream_rng(seed, "loop", name).standard_normal((p, N))
+        # loop response: the actuator follows the noisy reading one sample later
+        return e, -0.8 * coupling @ signal.lfilter([0.0, 1.0], [1.0], e, axis=1)
+
+    full, noise_only = [], []
+    for seed in range(seeds):
+        e, le = noise(seed, "sensing")
+        a_true = s_true + le
+        y = _prefilter(a_true.T @ theta)
+        a = _prefilter(a_true + e)
+        e2, le2 = noise(seed, "gram")  # noise-only simulation of the loop, independent realisation
+        g_full = _prefilter(le2 + e2) @ _prefilter(e2).T
+        g_noise = _prefilter(e2) @ _prefilter(e2).T
+        assert not np.allclose(g_full, g_full.T, rtol=0.05, atol=0)
+        full.append(estimate.linear_estimate(y, a, "corrected", noise_gram=g_full).estimate)
+        noise_only.append(estimate.linear_estimate(y, a, "corrected", noise_gram=g_noise).estimate)
+    for name, est, ok in (("E[A^T E]", np.array(full), True), ("E[E^T E]", np.array(noise_only), False)):
+        shrink, z = _shrinkage_z(theta, est)
+        print(f"loop, corrected with {name}: shrinkage {shrink:.4f} ({z:.1f} σ)")
+        assert (abs(z) < 2.0) == ok, (name, z)
+
+
 # ----------------------------------------------------------------------------- joint rotations
 
 JOINT_P = 4
@@ -230,7 +263,8 @@ def test_ls_covariance_equals_fit_sandwich():
     y_f, a_f = estimate.bandpass(y_raw, FS, BAND), estimate.bandpass(a_raw, FS, BAND)
     ref = estimate.fit(y_f, a_f, FS, BAND, edge=EDGE, prefiltered=True)
     y, a = estimate.prepare(y_f, a_f, FS, BAND, edge=EDGE, prefiltered=True)
-    assert y.size == y_f.size - 2 * CUT
+    # the window after the edge cut, shortened to a fast FFT length (13-smooth)
+    assert 0.997 * (y_f.size - 2 * CUT) <= y.size <= y_f.size - 2 * CUT
     le = estimate.linear_estimate(y, a, "ls")
     np.testing.assert_allclose(le.estimate, ref.estimate, rtol=1e-10)
     np.testing.assert_allclose(le.covariance(), ref.covariance, rtol=1e-8)
@@ -274,8 +308,6 @@ def _bad_cases():
         ("corrected without gram", dict(y=y, a=a, method="corrected"), r"noise_gram .* required"),
         ("corrected wrong shape", dict(y=y, a=a, method="corrected", noise_gram=np.zeros((2, 2))),
          r"noise_gram must be \(3, 3\)"),
-        ("corrected asymmetric", dict(y=y, a=a, method="corrected", noise_gram=np.triu(np.ones((3, 3)))),
-         r"noise_gram must be symmetric"),
         ("corrected gram as large as signal", dict(y=y, a=a, method="corrected", noise_gram=1.01 * a @ a.T),
          r"noise_gram: A\^T A - G is not positive definite.*as large as the signal"),
     ]

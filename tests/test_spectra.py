@@ -55,3 +55,18 @@ def test_vectorised_welch_equals_scipy(nseg, window):
     f1, p1 = welch(x, FS, nseg, window)
     np.testing.assert_array_equal(f0, f1)
     np.testing.assert_allclose(p1, p0, rtol=1e-10)
+
+
+def test_fast_length_is_13_smooth_and_close():
+    from tqpipe.spectra import fast_length
+
+    for n in (428911, 216000, 20000, 17, 1):
+        m = fast_length(n)
+        r = m
+        for p in (2, 3, 5, 7, 11, 13):
+            while r % p == 0:
+                r //= p
+        assert r == 1 and m <= n and (n < 100 or m >= 0.998 * n), (n, m)
+    assert fast_length(428911) < 428911  # 7 * 71 * 863 is not smooth
+    with pytest.raises(ValueError):
+        fast_length(0)

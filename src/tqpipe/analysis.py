@@ -18,10 +18,13 @@ import xarray as xr
 from . import estimate, labels, noise, subtract
 from .io import cf_attrs
 from .orbits import tdi_delays
+from .rng import stream_rng
 from .spectra import tdi_asd
 from .tdi.delays import DelayModel
 
 MICHELSON = ("X", "Y", "Z")
+#: combinations of the rotation estimates: the paper's inverse-variance mean, the joint GLS
+COMBINATIONS = ("ivw", "joint")
 
 
 def channel_rotations(channel: str, catalogue: Mapping) -> list[str]:
@@ -56,6 +59,48 @@ def estimate_variant(orbits: xr.Dataset, jitter: xr.Dataset, measurements: xr.Da
                             seed, dws_bias)[band_name]
 
 
+def noise_only_jitter(jitter: xr.Dataset, psi: np.ndarray, closed_loop: Mapping[str, Any], seed: int) -> xr.Dataset:
+    """An independent closed-loop realisation driven by the DWS sensing noise alone.
+
+    What the instrument model knows about the sensing noise (its level and the loop that feeds
+    it into the true angles), without the realisation in the data: the bias-corrected
+    estimator takes :math:`G = E[A^\top E]` from it.
+    """
+    from .closedloop import simulate_jitter
+
+    cfg = dict(closed_loop)
+    cfg["thruster"] = dict(cfg["thruster"], enabled=False)
+    cfg["mosa_torque"] = dict(cfg["mosa_torque"], enabled=False)
+    fs = float(jitter.attrs["fs"])
+    sub_seed = int(stream_rng(seed, "noise_gram", jitter.attrs["mode"]).integers(2**31))
+    return simulate_jitter(psi, fs, jitter.sizes["time"] / fs, jitter.attrs["mode"], False, cfg, sub_seed,
+                           diagnostics=False)
+
+
+def _angles(jitter: xr.Dataset, kind: str, bias: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(eta, phi) (6, n) of ``dws_{angle}{kind}`` in MOSA order, checked finite."""
+    out = []
+    for angle in ("eta", "phi"):
+        name = f"dws_{angle}{kind}"
+        if name not in jitter:
+            raise ValueError(f"jitter file lacks variable {name!r} (needed by the configured estimators)")
+        arr = jitter[name].sel(mosa=list(labels.MOSAS)).values + bias
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"jitter variable {name!r} contains NaN or inf; no fit attempted")
+        out.append(arr)
+    return out[0], out[1]
+
+
+def rx_tx_correlation(cov: np.ndarray) -> np.ndarray:
+    """Correlation of the RX and TX estimate of each (MOSA, angle, term), (24,) in
+    ``parameter_names`` order of the RX entries."""
+    names = estimate.parameter_names()
+    rx = [k for k, n in enumerate(names) if "_rx_" in n]
+    tx = [names.index(names[k].replace("_rx_", "_tx_")) for k in rx]
+    d = np.sqrt(np.diag(cov))
+    return np.array([cov[i, j] / (d[i] * d[j]) for i, j in zip(rx, tx)])
+
+
 def estimate_channel(
     orbits: xr.Dataset,
     jitter: xr.Dataset,
@@ -68,6 +113,7 @@ def estimate_channel(
     tdi_cfg: Mapping[str, Any],
     seed: int,
     dws_bias: float = 0.0,
+    closed_loop: Mapping[str, Any] | None = None,
 ) -> dict[str, xr.Dataset]:
     """One estimate product per band in ``bands`` from the same channel.
 
@@ -75,35 +121,69 @@ def estimate_channel(
     channel's rotations, the true TTL, the channel before subtraction and the requirement
     curve (and their ASDs). The estimated TTL in X, Y, Z is the fitted model pushed through
     each channel in one pass (:func:`estimate.build_regressors` with ``weights``).
+
+    Every estimator of ``cfg["estimators"]`` (:data:`estimate.METHODS`) is combined over the
+    rotations both ways (``ivw``: the paper's inverse-variance mean; ``joint``: GLS with the
+    shared noise); ``cfg["estimators"][0]`` with ``cfg["combination"]`` is the estimate
+    used for the subtraction and the headline numbers. ``closed_loop`` (the validated config
+    section) is needed by ``corrected`` for its noise-only loop simulation.
     """
     fs = float(orbits.attrs["sampling_rate"])
     checked = {b: estimate.check_band(cfg["bands"][b], fs, name=f"estimation.bands.{b}") for b in bands}
+    methods = list(cfg.get("estimators", ["ls"]))
+    unknown = [m for m in methods if m not in estimate.METHODS]
+    if unknown or not methods:
+        raise ValueError(f"estimation.estimators: {unknown or methods} not among {estimate.METHODS}")
+    primary, combination = methods[0], cfg.get("combination", "ivw")
+    if combination not in COMBINATIONS:
+        raise ValueError(f"estimation.combination must be one of {COMBINATIONS}, got {combination!r}")
     order = int(tdi_cfg["order"])
+    filt = {"edge": float(cfg["edge"]), "filter_order": int(cfg["filter_order"])}
+    smooth = int(cfg["smooth_bins"])
     t_all = orbits["time"].values
     delays = DelayModel(tdi_delays(orbits, t_all, tdi_cfg["use_ranging_bias"]), fs,
                         delay_order=int(tdi_cfg["delay_order"]))
     mosas = list(labels.MOSAS)
-    eta_m = jitter["dws_eta_measured"].sel(mosa=mosas).values + dws_bias
-    phi_m = jitter["dws_phi_measured"].sel(mosa=mosas).values + dws_bias
-    for name, arr in (("dws_eta_measured", eta_m), ("dws_phi_measured", phi_m)):
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"jitter variable {name!r} contains NaN or inf; no fit attempted")
+    angles = {"measured": _angles(jitter, "_measured", dws_bias), "true": _angles(jitter, "")}
+    if "iv" in methods:
+        angles["redundant"] = _angles(jitter, "_redundant", dws_bias)
+    if "corrected" in methods:
+        if closed_loop is None:
+            raise ValueError("estimator 'corrected' needs the closed_loop config (its noise-only loop simulation)")
+        sim = noise_only_jitter(jitter, orbits["psi"].values, closed_loop, seed)
+        sim_m, sim_t = _angles(sim, "_measured"), _angles(sim, "")
+        angles["sim_measured"] = sim_m
+        angles["sim_noise"] = (sim_m[0] - sim_t[0], sim_m[1] - sim_t[1])
     dt = t_all - float(measurements.attrs["ttl_drift_epoch"])
     truth = measurements["ttl_coefficients"].sel(mosa=mosas).values.reshape(-1)
 
-    # data: clock-corrected null-channel rotations on the TDI time grid, with their regressors
+    # data: clock-corrected null-channel rotations on the TDI time grid, with their regressors,
+    # on one window common to all rotations (the joint combination pairs their samples)
     t_tdi = tdi["time"].values
     offset = int(np.searchsorted(t_all, t_tdi[0]))
     rotations = channel_rotations(channel, catalogue)
     missing = [r for r in rotations if r not in tdi["channel"].values]
     if missing:
         raise ValueError(f"TDI file lacks channels {missing}; add them to tdi.channels")
+    kinds = list(angles)
+    eta_sets = np.stack([angles[k][0] for k in kinds])
+    phi_sets = np.stack([angles[k][1] for k in kinds])
+    built = {}
+    for rot in rotations:  # every angle set of a rotation in one pass (shared interpolation weights)
+        regs, sl = estimate.build_regressors(catalogue[rot], eta_sets, phi_sets, dt, delays, fs, order)
+        # the true-angle regressors feed a diagnostic only: float32 is plenty
+        built[rot] = {k: ((regs[i].astype(np.float32) if k == "true" else regs[i].copy()), sl)
+                      for i, k in enumerate(kinds)}
+        del regs
+    del eta_sets, phi_sets
+    lo = max(offset, *(r["measured"][1].start for r in built.values()))
+    hi = min(offset + t_tdi.size, *(r["measured"][1].stop for r in built.values()))
     design = []
     for rot in rotations:
-        reg, sl = estimate.build_regressors(catalogue[rot], eta_m, phi_m, dt, delays, fs, order)
-        lo, hi = max(sl.start, offset), min(sl.stop, offset + t_tdi.size)
-        design.append((tdi["tdi"].sel(channel=rot).values[lo - offset: hi - offset], reg[:, lo - sl.start: hi - sl.start]))
-        del reg
+        arrays = {k: reg[:, lo - sl.start: hi - sl.start] for k, (reg, sl) in built[rot].items()}
+        arrays["y"] = tdi["tdi"].sel(channel=rot).values[lo - offset: hi - offset]
+        design.append(arrays)
+    del built
 
     # band-independent subtraction products: true TTL (from ttl_true), data before, requirement
     xyz = {ch: catalogue[ch] for ch in MICHELSON}
@@ -117,41 +197,101 @@ def estimate_channel(
     series |= {f"before_{c}": (tdi["tdi"].sel(channel=c).values, slice(offset, offset + t_tdi.size)) for c in MICHELSON}
     series["req"] = subtract.tdi_of_eta({"X": catalogue["X"]}, req_eta, delays, fs, order)["X"]
     asd_kw = {"fmin": float(cfg["asd_band"][0]), "fmax": float(cfg["asd_band"][1])}
+    eta_m, phi_m = angles["measured"]
+
+    fits = {}
+    for band_name, band in checked.items():
+        prepared, nsr_regressor = [], []
+        for arrays in design:
+            y, a = estimate.prepare(arrays["y"], arrays["measured"], fs, band, **filt)
+            true = estimate.prepare(arrays["y"], arrays["true"], fs, band, **filt)[1]
+            nsr_regressor.append(np.var(a - true, axis=1) / np.var(true, axis=1))
+            del true
+            p = {"y": y, "a": a}
+            if "redundant" in arrays:
+                p["z"] = estimate.prepare(arrays["y"], arrays["redundant"], fs, band, **filt)[1]
+            if "sim_measured" in arrays:
+                sim_a = estimate.prepare(arrays["y"], arrays["sim_measured"], fs, band, **filt)[1]
+                sim_e = estimate.prepare(arrays["y"], arrays["sim_noise"], fs, band, **filt)[1]
+                p["gram"] = sim_a @ sim_e.T  # E[A^T E] from the independent noise-only realisation
+                del sim_a, sim_e
+            prepared.append(p)
+        results, failed = {}, {}
+        for method in methods:
+            try:
+                ests = [estimate.linear_estimate(p["y"], p["a"], method, noise_gram=p.get("gram"),
+                                                 instruments=p.get("z")) for p in prepared]
+            except ValueError as exc:  # e.g. the noise Gram as large as the signal: reported, not fatal
+                if method == primary:
+                    raise
+                failed[method] = str(exc)
+                continue
+            covs = [e.covariance(smooth) for e in ests]
+            results[method] = {"ests": ests, "covs": covs,
+                               "ivw": estimate.combine_ivw([e.estimate for e in ests], covs),
+                               "joint": estimate.combine_joint(ests, smooth)[:2]}
+        ls_like = results[primary]["ests"] if primary != "iv" else \
+            [estimate.linear_estimate(p["y"], p["a"], "ls") for p in prepared]
+        fishers = [estimate.fisher_covariance(e, fs, band, smooth) for e in ls_like]
+        diag = {
+            "nsr_regressor": np.array(nsr_regressor),
+            "nsr_angle": dws_noise_to_signal(jitter, fs, band, int(cfg["filter_order"]), int(float(cfg["edge"]) * fs)),
+            "signal_to_noise": float(np.mean([np.std(p["y"] - e.residual) / np.std(e.residual)
+                                               for p, e in zip(prepared, results[primary]["ests"])])),
+            "fisher": estimate.combine_ivw([e.estimate for e in ls_like], fishers)[1],
+            "failed": failed,
+        }
+        for r in results.values():  # keep what the product needs, free the spectra
+            r["ests"] = [(e.estimate, e.condition_number, e.n_samples) for e in r["ests"]]
+        fits[band_name] = (band, results, diag)
+        del prepared, ls_like
+
+    # the fitted models of every band, estimator and combination through X, Y, Z in one pass each
+    order_keys = [(b, m, c) for b, (_, results, _) in fits.items() for m in results for c in COMBINATIONS]
+    thetas = np.array([fits[b][1][m][c][0] for b, m, c in order_keys])
+    models = {}
+    for ch in MICHELSON:
+        vals, sl = estimate.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, fs, order, weights=thetas)
+        models[ch] = (vals, sl)
 
     out = {}
     fixed = None
-    for band_name, band in checked.items():
-        fits = [estimate.fit(y, a, fs, band, edge=float(cfg["edge"]), filter_order=int(cfg["filter_order"]),
-                             smooth_bins=int(cfg["smooth_bins"])) for y, a in design]
-        theta, cov = estimate.combine_ivw([f.estimate for f in fits], [f.covariance for f in fits])
-        fisher = estimate.combine_ivw([f.estimate for f in fits], [f.fisher_covariance for f in fits])[1]
-        est = {}
-        for c in MICHELSON:
-            model, sl = estimate.build_regressors(xyz[c], eta_m, phi_m, dt, delays, fs, order, weights=theta)
-            est[f"est_{c}"] = (model[0], sl)
-        common, _ = subtract.align({**series, **est})
+    for band_name, (band, results, diag) in fits.items():
+        summary = {}
+        for method in results:
+            for comb in COMBINATIONS:
+                k = order_keys.index((band_name, method, comb))
+                theta, cov = results[method][comb]
+                est = {f"est_{c}": (models[c][0][k], models[c][1]) for c in MICHELSON}
+                common = subtract.align({**series, **est})[0]
+                resid = np.array([tdi_asd(common[f"true_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1]
+                                  for c in MICHELSON])
+                summary[(method, comb)] = (theta, cov, resid, common)
+        theta, cov, residual, common = summary[(primary, combination)]
         if fixed is None:  # the same common range for every band: same channels, same delays
             f, req_asd = tdi_asd(common["req"], fs, **asd_kw)
             fixed = {"frequency": f, "requirement": req_asd,
                      "ttl": np.array([tdi_asd(common[f"true_{c}"], fs, **asd_kw)[1] for c in MICHELSON]),
                      "before": np.array([tdi_asd(common[f"before_{c}"], fs, **asd_kw)[1] for c in MICHELSON])}
-        residual = np.array([tdi_asd(common[f"true_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
-        nsr = dws_noise_to_signal(jitter, fs, band, int(cfg["filter_order"]), int(float(cfg["edge"]) * fs))
-        out[band_name] = _estimate_dataset(channel, band_name, band, rotations, fits, theta, cov, fisher, truth,
-                                           fixed, residual, after, nsr, dws_bias)
+        diag["rx_tx"] = rx_tx_correlation(cov)
+        out[band_name] = _estimate_dataset(channel, band_name, band, rotations, results, summary, primary,
+                                           combination, theta, cov, diag["fisher"], truth, fixed, residual, after,
+                                           diag, dws_bias, diag["failed"])
     return out
 
 
-def _estimate_dataset(channel, band_name, band, rotations, fits, theta, cov, fisher, truth, fixed, residual, after,
-                      nsr, dws_bias) -> xr.Dataset:
+def _estimate_dataset(channel, band_name, band, rotations, results, summary, primary, combination, theta, cov,
+                      fisher, truth, fixed, residual, after, diag, dws_bias, failed) -> xr.Dataset:
     """The estimate product of one band (DESIGN §7)."""
     mosas = list(labels.MOSAS)
     names = estimate.parameter_names()
+    methods = list(results)
     ratio = residual / fixed["requirement"][None, :]
     sigma = np.sqrt(np.diag(cov))
     err = theta - truth
     const = np.array([n.endswith("constant") for n in names])
+    rx_names = [n.replace("_rx_", "_") for n in names if "_rx_" in n]
     coords = {
         "param": ("param", names, cf_attrs("1", "TTL parameter {mosa}_{direction}_{angle}_{term}")),
         "rotation": ("rotation", rotations, cf_attrs("1", "rotation of the null channel used in the fit")),
@@ -159,24 +299,51 @@ def _estimate_dataset(channel, band_name, band, rotations, fits, theta, cov, fis
         "frequency": ("frequency", fixed["frequency"], cf_attrs("Hz", "log-bin centre frequency")),
         "mosa": ("mosa", mosas, cf_attrs("1", "MOSA label")),
         "angle": ("angle", ["eta", "phi"], cf_attrs("1", "DWS angle")),
+        "estimator": ("estimator", methods, cf_attrs("1", "estimator (tqpipe.estimate.METHODS)")),
+        "combination": ("combination", list(COMBINATIONS), cf_attrs("1", "combination over rotations: ivw, joint")),
+        "pair": ("pair", rx_names, cf_attrs("1", "RX/TX parameter pair {mosa}_{angle}_{term}")),
     }
     punit = "m rad-1 (constant); m rad-1 s-1 (drift)"
+    grid = [[summary[(m, c)] for c in COMBINATIONS] for m in methods]
+    req = fixed["requirement"]
+    prim = results[primary]
     data = {
-        "estimate": (("param",), theta, cf_attrs(punit, "estimated TTL parameters (inverse-variance mean over rotations)")),
+        "estimate": (("param",), theta, cf_attrs(punit, f"estimated TTL parameters ({primary}, {combination} over rotations)")),
         "truth": (("param",), truth, cf_attrs(punit, "true TTL parameters")),
         "error": (("param",), err, cf_attrs(punit, "estimate - truth")),
-        "sigma": (("param",), sigma, cf_attrs(punit, "1-sigma of the combined estimate (residual-spectrum sandwich, IVW)")),
+        "sigma": (("param",), sigma, cf_attrs(punit, "1-sigma of the estimate (residual-spectrum sandwich)")),
         "fisher_sigma": (("param",), np.sqrt(np.diag(fisher)), cf_attrs(punit, "Cramer-Rao bound, same data and band (IVW)")),
-        "rotation_estimate": (("rotation", "param"), np.array([f.estimate for f in fits]), cf_attrs(punit, "estimate per rotation")),
-        "rotation_sigma": (("rotation", "param"), np.array([f.sigma for f in fits]), cf_attrs(punit, "1-sigma per rotation")),
-        "condition_number": (("rotation",), np.array([f.condition_number for f in fits]),
+        "rotation_estimate": (("rotation", "param"), np.array([e[0] for e in prim["ests"]]),
+                              cf_attrs(punit, f"{primary} estimate per rotation")),
+        "rotation_sigma": (("rotation", "param"), np.array([np.sqrt(np.diag(c)) for c in prim["covs"]]),
+                           cf_attrs(punit, "1-sigma per rotation")),
+        "condition_number": (("rotation",), np.array([e[1] for e in prim["ests"]]),
                              cf_attrs("1", "condition number of the column-scaled design matrix")),
-        "dws_noise_to_signal": (("mosa", "angle"), nsr, cf_attrs("1", "band-limited variance of DWS sensing noise / true angle")),
+        "dws_noise_to_signal": (("mosa", "angle"), diag["nsr_angle"],
+                                cf_attrs("1", "band-limited variance of DWS sensing noise / true angle")),
+        "regressor_noise_to_signal": (("rotation", "param"), diag["nsr_regressor"],
+                                      cf_attrs("1", "band-passed variance of (measured - true) regressor / true regressor")),
+        "rx_tx_correlation": (("pair",), diag["rx_tx"], cf_attrs("1", "correlation of the RX and TX estimates of one MOSA, angle, term")),
+        "method_estimate": (("estimator", "combination", "param"), np.array([[g[0] for g in row] for row in grid]),
+                            cf_attrs(punit, "estimate per estimator and combination")),
+        "method_sigma": (("estimator", "combination", "param"),
+                         np.array([[np.sqrt(np.diag(g[1])) for g in row] for row in grid]),
+                         cf_attrs(punit, "1-sigma per estimator and combination (ivw: treats rotations as independent)")),
+        "method_residual_asd": (("estimator", "combination", "channel", "frequency"),
+                                np.array([[g[2] for g in row] for row in grid]),
+                                cf_attrs("m Hz-1/2", "TTL residual ASD per estimator and combination")),
+        "method_max_residual_ratio": (("estimator", "combination"),
+                                      np.array([[float((g[2] / req[None, :]).max()) for g in row] for row in grid]),
+                                      cf_attrs("1", "max residual/requirement per estimator and combination")),
+        "method_coefficient_rms_error": (("estimator", "combination"),
+                                         np.array([[float(np.sqrt(np.mean((g[0] - truth)[const] ** 2))) for g in row]
+                                                   for row in grid]),
+                                         cf_attrs("m rad-1", "rms error of the 24 constants per estimator and combination")),
         "residual_asd": (("channel", "frequency"), residual, cf_attrs("m Hz-1/2", "ASD of the TTL residual X_TTL - X_TTL_hat")),
         "ttl_asd": (("channel", "frequency"), fixed["ttl"], cf_attrs("m Hz-1/2", "ASD of the true TTL in the channel")),
         "before_asd": (("channel", "frequency"), fixed["before"], cf_attrs("m Hz-1/2", "ASD of the channel before TTL subtraction")),
         "after_asd": (("channel", "frequency"), after, cf_attrs("m Hz-1/2", "ASD of the channel after TTL subtraction")),
-        "requirement_asd": (("frequency",), fixed["requirement"], cf_attrs("m Hz-1/2", "0.3 pm/Hz^1/2 x NSF single-link noise through X")),
+        "requirement_asd": (("frequency",), req, cf_attrs("m Hz-1/2", "0.3 pm/Hz^1/2 x NSF single-link noise through X")),
         "residual_ratio": (("channel", "frequency"), ratio, cf_attrs("1", "residual_asd / requirement_asd")),
     }
     attrs = {
@@ -186,9 +353,14 @@ def _estimate_dataset(channel, band_name, band, rotations, fits, theta, cov, fis
         "passes": int(ratio.max() < 1.0),
         "coefficient_rms_error": float(np.sqrt(np.mean(err[const] ** 2))),
         "coefficient_rms_truth": float(np.sqrt(np.mean(truth[const] ** 2))),
-        "condition_number_max": float(max(f.condition_number for f in fits)),
-        "fit_signal_to_noise": float(np.mean([f.signal_rms / f.residual_rms for f in fits])),
-        "n_fit_samples": int(fits[0].n_samples),
-        "combination": "inverse-variance weighted over rotations (treats them as independent)",
+        "condition_number_max": float(max(e[1] for e in prim["ests"])),
+        "fit_signal_to_noise": diag["signal_to_noise"],
+        "regressor_noise_to_signal_median": float(np.median(diag["nsr_regressor"])),
+        "rx_tx_correlation_max_abs": float(np.abs(diag["rx_tx"]).max()),
+        "n_fit_samples": int(prim["ests"][0][2]),
+        "estimator": primary,
+        "estimators_not_applicable": "; ".join(f"{m}: {why}" for m, why in failed.items()),
+        "combination": {"ivw": "inverse-variance weighted over rotations (treats them as independent)",
+                        "joint": "joint GLS over rotations with their shared noise"}[combination],
     }
     return xr.Dataset(data, coords=coords, attrs=attrs)

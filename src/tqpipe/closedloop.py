@@ -776,7 +776,7 @@ def _attrs(long_name: str, units: str) -> dict:
 
 
 def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modulation: bool,
-                    cfg: Mapping[str, Any] | None, seed: int) -> xr.Dataset:
+                    cfg: Mapping[str, Any] | None, seed: int, diagnostics: bool = True) -> xr.Dataset:
     """Closed-loop jitter of the three satellites (product ``results/jitter/{mode}_{modulation}.nc``).
 
     ``psi`` (mosa, time) are the beam opening angles from the orbit stage on the output time
@@ -785,7 +785,8 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
     (missing keys from :data:`DEFAULTS`). A transient of ``cfg['transient']`` s is simulated
     before t = 0 (set-points extrapolated with the first breathing acceleration) and
     discarded. Same inputs ⇒ bit-identical output; the disturbance realisations do not depend
-    on ``mode`` or ``modulation``.
+    on ``mode`` or ``modulation``. ``diagnostics=False`` skips the loop margins, spectral radius
+    and DWS correlation attributes (for auxiliary simulations that only need the series).
     """
     mode = _check_mode(mode)
     fs = _check_fs(fs)
@@ -825,7 +826,8 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
         return x * std
 
     out = {k: np.empty((3, n)) for k in ("roll", "pitch", "yaw")}
-    mosa = {k: np.empty((6, n)) for k in ("yaw", "eta", "phi", "eta_m", "phi_m", "torque", "setpoint")}
+    mosa = {k: np.empty((6, n)) for k in ("yaw", "eta", "phi", "eta_m", "phi_m", "eta_r", "phi_r", "torque",
+                                          "setpoint")}
     trq = {k: np.empty((3, n)) for k in ("roll", "pitch", "yaw")}
     stroke = np.zeros(6)
     jit_rms = np.zeros(6)
@@ -876,6 +878,9 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
             mosa["phi"][idx] = pv
             mosa["eta_m"][idx] = ev + ne
             mosa["phi_m"][idx] = pv + npv
+            # redundant quadrant photodiode: same angles, own sensing noise, not in the loop
+            mosa["eta_r"][idx] = ev + draw(std_dws, "dws_redundant", labels.MOSAS[idx], "eta")[keep]
+            mosa["phi_r"][idx] = pv + draw(std_dws, "dws_redundant", labels.MOSAS[idx], "phi")[keep]
             mosa["setpoint"][idx] = sp
         trq["roll"][s_i], trq["pitch"][s_i] = ua[0], ua[1]
         trq["yaw"][s_i] = ua[2] + (ff_b[0] + ff_m[0])[keep]
@@ -891,11 +896,13 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
         jit_rms[il] = np.sqrt(np.mean((dyn1 - dyn1.mean()) ** 2))
         jit_rms[ir] = np.sqrt(np.mean((dyn2 - dyn2.mean()) ** 2))
         corr[s_i] = band_correlation(mosa["phi_m"][il], mosa["phi_m"][ir], fs, cfg["correlation_band"]) \
-            if n > 8 * fs / float(cfg["correlation_band"][0]) else float("nan")
-        for j in (0, -1):
+            if diagnostics and n > 8 * fs / float(cfg["correlation_band"][0]) else float("nan")
+        for j in ((0, -1) if diagnostics else ()):
             radius = max(radius, spectral_radius(mode, cfg, fs, float(a1[j]), float(a2[j])))
 
-    margins = loop_margins(mode, cfg, fs)
+    margins = loop_margins(mode, cfg, fs) if diagnostics else {}
+    if not diagnostics:
+        radius = float("nan")
     actuated = [labels.MOSAS.index(labels.left_mosa(s)) for s in labels.SPACECRAFT]
     if mode == "symmetric":
         actuated += [labels.MOSAS.index(labels.right_mosa(s)) for s in labels.SPACECRAFT]
@@ -940,6 +947,8 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
         "dws_phi": (mosa_dims, mosa["phi"], _attrs("true DWS yaw phi^DWS (eq:jitter2DWS)", "rad")),
         "dws_eta_measured": (mosa_dims, mosa["eta_m"], _attrs("measured DWS pitch (true + sensing noise)", "rad")),
         "dws_phi_measured": (mosa_dims, mosa["phi_m"], _attrs("measured DWS yaw (true + sensing noise)", "rad")),
+        "dws_eta_redundant": (mosa_dims, mosa["eta_r"], _attrs("DWS pitch from the redundant photodiode (true + independent sensing noise; not used by the loop)", "rad")),
+        "dws_phi_redundant": (mosa_dims, mosa["phi_r"], _attrs("DWS yaw from the redundant photodiode (true + independent sensing noise; not used by the loop)", "rad")),
         "torque_sc_roll": (sc_dims, trq["roll"], _attrs("satellite roll control torque", "N m")),
         "torque_sc_pitch": (sc_dims, trq["pitch"], _attrs("satellite pitch control torque", "N m")),
         "torque_sc_yaw": (sc_dims, trq["yaw"], _attrs("satellite yaw control torque (paper sign, incl. feed-forward)", "N m")),

@@ -46,7 +46,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import fft as sp_fft
 from scipy import linalg, signal
+
+from .spectra import fast_length
 
 
 @dataclass(frozen=True)
@@ -103,7 +106,7 @@ def _smooth_bins(x: np.ndarray, smooth_bins: int) -> np.ndarray:
 
 def residual_psd_bins(residual: np.ndarray, smooth_bins: int) -> np.ndarray:
     """Smoothed periodogram |R_k|^2 (rFFT bins, unnormalised) of the fit residual."""
-    return _smooth_bins(np.abs(np.fft.rfft(residual)) ** 2, smooth_bins)
+    return _smooth_bins(np.abs(sp_fft.rfft(residual)) ** 2, smooth_bins)
 
 
 def _two_sided_weights(n_bins: int, n: int) -> np.ndarray:
@@ -130,8 +133,13 @@ def _spectral_meat(spec_left: np.ndarray, spec_right: np.ndarray, power: np.ndar
     w = weights * (np.conj(power) if np.iscomplexobj(power) else power)
     # Re[(X w) Z^H] in real arithmetic: two or four real GEMMs, much faster than the complex
     # product with a conjugated transpose
-    xr, xi = spec_left.real, spec_left.imag
-    zr, zi = spec_right.real, spec_right.imag
+    # contiguous copies: the real/imag views of a complex array have stride 2, which numpy's
+    # matmul cannot hand to BLAS (it then falls back to a loop ~10x slower)
+    xr, xi = np.ascontiguousarray(spec_left.real), np.ascontiguousarray(spec_left.imag)
+    if spec_right is spec_left:
+        zr, zi = xr, xi
+    else:
+        zr, zi = np.ascontiguousarray(spec_right.real), np.ascontiguousarray(spec_right.imag)
     if np.iscomplexobj(w):
         wr, wi = w.real, w.imag
         return ((xr * wr - xi * wi) @ zr.T + (xr * wi + xi * wr) @ zi.T) / n
@@ -165,7 +173,10 @@ def prepare(
     cut = int(round(edge * fs))
     if 2 * cut >= y.size - a.shape[0]:
         raise ValueError(f"edge = {edge} s leaves too few samples ({y.size} in all) for {a.shape[0]} parameters")
-    return y[cut: y.size - cut], a[:, cut: a.shape[1] - cut]
+    # the covariance works on FFTs of the fit window: shorten it by a few samples (~0.1 %) to a
+    # length with small prime factors, which is up to ~6x faster to transform
+    stop = cut + fast_length(y.size - 2 * cut)
+    return y[cut: stop], a[:, cut: stop]
 
 
 def _row_scale(a: np.ndarray, name: str = "regressor") -> np.ndarray:
@@ -217,6 +228,27 @@ def _ls_core(y: np.ndarray, a: np.ndarray) -> _LSCore:
     return _LSCore(scale, design, s, vt, theta, resid, ata_inv)
 
 
+def _fisher_covariance(spec: np.ndarray, power: np.ndarray, n: int, fs: float, band: tuple[float, float]
+                       ) -> np.ndarray:
+    r"""Cramér–Rao covariance :math:`F^{-1}`, :math:`F = \sum_k \hat r_k^* \hat r_k^\top / S_n(f_k)`
+    over the pass band's Fourier bins (regressor rFFTs ``spec``, residual power per bin)."""
+    weights = _two_sided_weights(spec.shape[1], n)
+    f = sp_fft.rfftfreq(n, 1 / fs)
+    inband = (f >= band[0]) & (f <= band[1]) & (power > 0)
+    sr, si, w = spec.real[:, inband], spec.imag[:, inband], weights[inband] / power[inband]  # fancy index: copies
+    fisher = ((sr * w) @ sr.T + (si * w) @ si.T) / n
+    return _scaled_pinvh(fisher, JOINT_RCOND, "Fisher matrix")
+
+
+def fisher_covariance(est: "LinearEstimate", fs: float, band: tuple[float, float], smooth_bins: int = 64
+                      ) -> np.ndarray:
+    """Cramér–Rao bound of a least-squares :class:`LinearEstimate` (its basis is the regressors)."""
+    if est.method == "iv":
+        raise ValueError("fisher_covariance needs the regressors as basis (method 'ls' or 'corrected'), got 'iv'")
+    power = residual_psd_bins(est.residual, smooth_bins) / est.n_samples
+    return _fisher_covariance(est.basis_spectrum, power, est.n_samples, fs, check_band(band, fs))
+
+
 def fit(
     data: np.ndarray,
     regressors: np.ndarray,
@@ -243,16 +275,11 @@ def fit(
 
     # frequency-domain sandwich: A^T Σ A = (1/n) Σ_k A_k^* A_k^T |R_k|^2 / n (two-sided sum)
     power = residual_psd_bins(resid, smooth_bins) / n
-    spec = np.fft.rfft(a, axis=1)  # (p, n//2+1)
+    spec = sp_fft.rfft(a, axis=1)  # (p, n//2+1)
     meat = _spectral_meat(spec, spec, power, n)
     cov = ata_inv @ meat @ ata_inv
 
-    # Fisher with the same residual spectrum, restricted to the pass band
-    weights = _two_sided_weights(spec.shape[1], n)
-    f = np.fft.rfftfreq(n, 1 / fs)
-    inband = (f >= lo) & (f <= hi) & (power > 0)
-    fisher = ((spec[:, inband] * (weights[inband] / power[inband])) @ spec[:, inband].conj().T).real / n
-    fisher_cov = linalg.pinvh(fisher)
+    fisher_cov = _fisher_covariance(spec, power, n, fs, (lo, hi))
     model = y - resid
     return FitResult(theta, cov, naive, fisher_cov, core.condition_number, float(np.sqrt(resid @ resid / n)),
                      float(np.sqrt(model @ model / n)), n)
@@ -346,10 +373,14 @@ def linear_estimate(
 
     * ``"ls"``: :math:`M = A(A^\top A)^{-1}` (SVD, identical to :func:`fit`). Biased towards
       zero by :math:`(A^\top A)^{-1}G\theta` to first order, :math:`G = E[E^\top E]`;
-    * ``"corrected"``: :math:`M = A(A^\top A - G)^{-1}` with ``noise_gram`` G (p, p), the
-      expected Gram matrix of the regressor noise in the same filtered, edge-cut space (e.g.
-      from an independent simulated sensing-noise realisation propagated like the regressors).
-      Requires :math:`A^\top A - G` positive definite;
+    * ``"corrected"``: :math:`\hat\theta = (A^\top A - G)^{-1}A^\top y` with ``noise_gram``
+      G (p, p) :math:`= E[A^\top E]`, the expected product of the measured regressors with
+      their noise in the same filtered, edge-cut space (e.g. from an independent simulated
+      sensing-noise realisation propagated like the regressors). :math:`E[A^\top y] =
+      (A^\top A - E[A^\top E])\theta`, so this removes the errors-in-variables bias; G is
+      :math:`E[E^\top E]` for noise alone and non-symmetric when a control loop feeds the
+      noise into the true angles. Requires the symmetric part of :math:`A^\top A - G`
+      positive definite;
     * ``"iv"``: instrumental variables :math:`\hat\theta = (Z A)^{-1} Z y`, :math:`M^\top =
       (Z A)^{-1} Z`, with ``instruments`` Z (p, n) shaped like ``a``: regressors built from an
       independent measurement of the same angles (correlated with :math:`A_\mathrm{true}`, not
@@ -385,19 +416,19 @@ def linear_estimate(
         if g.shape != (p, p):
             raise ValueError(f"noise_gram must be ({p}, {p}) for {p} regressors, got {g.shape}")
         _check_finite("noise_gram", g)
-        if not np.allclose(g, g.T, rtol=1e-8, atol=1e-8 * np.max(np.abs(g))):
-            raise ValueError("noise_gram must be symmetric (a Gram matrix E^T E)")
-        g_scaled = (g + g.T) / 2 / np.outer(scale, scale)
+        g_scaled = g / np.outer(scale, scale)
         normal = (core.vt.T * core.s**2) @ core.vt - g_scaled  # scaled A^T A - G
-        w, v = linalg.eigh(normal)
+        # G = E[A^T E] is symmetric for sensing noise alone (E^T E) and not when the loop feeds
+        # the noise into the true angles; the check is on the symmetric part either way
+        w = linalg.eigvalsh((normal + normal.T) / 2)
         if not w[0] > w[-1] * p * np.finfo(float).eps:
             raise ValueError(
                 "noise_gram: A^T A - G is not positive definite (smallest scaled eigenvalue "
                 f"{w[0]:.3g}, largest {w[-1]:.3g}): the noise Gram matrix is as large as the signal "
                 "in some direction of parameter space; the bias correction does not apply")
-        normal_inv = (v / w) @ v.T
+        normal_inv, normal_cond = _inverse_by_svd(normal, "A^T A - G", "noise_gram")
         theta = normal_inv @ (core.design.T @ y) / scale
-        bread, basis, normal_cond = normal_inv / np.outer(scale, scale), a, float(w[-1] / w[0])
+        bread, basis = normal_inv / np.outer(scale, scale), a
     else:
         if instruments is None:
             raise ValueError("instruments (p, n), shaped like a, are required for method='iv'")
@@ -413,7 +444,7 @@ def linear_estimate(
         theta = k_inv @ (z_unit @ y) / scale
         bread, basis = k_inv / np.outer(scale, z_scale), z
     resid = y - a.T @ theta
-    return LinearEstimate(theta, resid, bread, np.fft.rfft(basis, axis=1), core.condition_number,
+    return LinearEstimate(theta, resid, bread, sp_fft.rfft(basis, axis=1), core.condition_number,
                           float(normal_cond), n, method)
 
 
@@ -445,7 +476,7 @@ def stacked_covariance(estimates: list[LinearEstimate], smooth_bins: int = 64) -
     must be time-aligned (see :func:`combine_joint`).
     """
     n, p = _check_rotations(estimates)
-    spectra = [np.fft.rfft(e.residual) for e in estimates]
+    spectra = [sp_fft.rfft(e.residual) for e in estimates]
     cov = np.zeros((len(estimates) * p,) * 2)
     for r, er in enumerate(estimates):
         for s in range(r, len(estimates)):
@@ -526,60 +557,62 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     A parameter (MOSA m, direction N, angle α, term τ) multiplies the signal
     :math:`s = \alpha_m\,(t-t_0)^{\tau}` (τ = 0 constant, 1 drift). An RX signal of MOSA ij
     enters :math:`\eta_{ij}` and meets only :math:`P_{ij}`; a TX signal of MOSA ji enters
-    :math:`\eta_{ij}` after :math:`D_{ij}` and meets :math:`P_{ij}D_{ij}`. Each η polynomial
-    is applied once to its batch of four signals. ``delays`` is a DelayModel (or ltt array)
-    with the delays the data TDI used.
+    :math:`\eta_{ij}` after :math:`D_{ij}` and meets :math:`P_{ij}D_{ij}`. All signals go
+    through the channel's chains in one pass. ``delays`` is a DelayModel (or ltt array) with
+    the delays the data TDI used.
 
-    With ``weights`` (48,) the model :math:`\sum_p w_p r_p` is returned instead, shape
-    (1, n_valid): TDI is linear, so each η polynomial is applied to one weighted signal — the
-    TTL estimate in a channel at 1/4 of the cost of its regressors.
+    ``eta``/``phi`` may carry a leading axis of S angle sets (S, 6, n) — e.g. measured, true
+    and redundant readouts — which share the interpolation weights; the result is then
+    (S, 48, n_valid). With ``weights`` (48,) or (K, 48) the models :math:`\sum_p w_p r_p` are
+    returned instead, (1, n_valid) or (K, n_valid): TDI is linear, so each η polynomial meets
+    one weighted signal per model (the TTL estimate in a channel).
     """
     from .labels import MOSAS, reverse
-    from .tdi.evaluate import apply_polynomial, as_delay_model
+    from .tdi.evaluate import apply_regressors, as_delay_model
 
     eta = np.asarray(eta, dtype=float)
     phi = np.asarray(phi, dtype=float)
-    n = eta.shape[1]
+    single_set = eta.ndim == 2
+    eta, phi = (eta[None], phi[None]) if single_set else (eta, phi)
+    n = eta.shape[-1]
     for name, arr in (("eta", eta), ("phi", phi)):
-        if arr.shape != (len(MOSAS), n):
-            raise ValueError(f"DWS {name} angles must be (6, n), got {arr.shape}")
+        if arr.ndim != 3 or arr.shape[1:] != (len(MOSAS), n) or arr.shape[0] != eta.shape[0]:
+            raise ValueError(f"DWS {name} angles must be (6, n) or (S, 6, n), got {arr.shape}")
         _check_finite(f"DWS {name} angles", arr)
+    n_sets = eta.shape[0]
     dm = as_delay_model(delays, fs)
     index = {m: k for k, m in enumerate(MOSAS)}
 
     n_par = len(parameter_names())
     if weights is not None:
         weights = np.asarray(weights, dtype=float)
-        if weights.shape != (n_par,):
-            raise ValueError(f"weights must have shape ({n_par},), got {weights.shape}")
+        one_model = weights.ndim == 1
+        weights = weights[None] if one_model else weights
+        if weights.ndim != 2 or weights.shape[1] != n_par or n_sets != 1:
+            raise ValueError(f"weights must have shape ({n_par},) or (K, {n_par}) with one angle set, "
+                             f"got {weights.shape} and {n_sets} set(s)")
 
     def signals(m: str, direction: str) -> np.ndarray:
         k = index[m]
-        s = np.stack([eta[k], eta[k] * dt, phi[k], phi[k] * dt])  # (angle, term) order
+        e, f = eta[:, k], phi[:, k]
+        s = np.stack([e, e * dt, f, f * dt], axis=1)  # (S, 4 (angle, term), n)
         if weights is None:
-            return s
+            return s.reshape(4 * n_sets, n)
         base = (k * 2 + DIRECTIONS.index(direction)) * 4
-        return (weights[base: base + 4] @ s)[None]
+        return weights[:, base: base + 4] @ s[0]  # (K, n)
 
-    pieces: dict[tuple[str, str], tuple[np.ndarray, slice]] = {}
-    for ij in MOSAS:
-        name = f"eta_{ij}"
-        if name not in combination.measurements:
-            continue
-        poly = combination.polynomial(name)
-        pieces[(ij, "rx")] = apply_polynomial(poly, signals(ij, "rx"), dm, fs, order)
-        pieces[(reverse(ij), "tx")] = apply_polynomial(poly, signals(reverse(ij), "tx"), dm, fs, order,
-                                                       append=[f"D_{ij}"])
-    if not pieces:
+    # one pass over the union of the channel's chains (one cached plan, one kernel per chain)
+    rx = {ij: signals(ij, "rx") for ij in MOSAS if f"eta_{ij}" in combination.measurements}
+    tx = {reverse(ij): signals(reverse(ij), "tx") for ij in rx}
+    if not rx:
         raise ValueError(f"{combination.name}: no eta_ij measurement in the combination")
-    start = max(sl.start for _, sl in pieces.values())
-    stop = min(sl.stop for _, sl in pieces.values())
-    out = np.zeros((1 if weights is not None else n_par, stop - start))
-    for (m, direction), (vals, sl) in pieces.items():
-        cut = vals[:, start - sl.start: stop - sl.start]
-        if weights is not None:
-            out += cut
-            continue
+    vals, valid = apply_regressors(combination, rx, tx, dm, fs, order)
+    if weights is not None:
+        total = np.sum(list(vals.values()), axis=0)
+        return total, valid
+    out = np.zeros((n_sets, n_par, valid.stop - valid.start))
+    for name, v in vals.items():
+        direction, m = name.split("_")
         base = (index[m] * 2 + DIRECTIONS.index(direction)) * 4
-        out[base: base + 4] = cut
-    return out, slice(start, stop)
+        out[:, base: base + 4] = v.reshape(n_sets, 4, -1)
+    return (out[0] if single_set else out), valid

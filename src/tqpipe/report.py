@@ -42,6 +42,15 @@ class Key:
         raise ValueError(f"cannot parse estimate name {stem!r}")
 
 
+def channel_links(channel: str) -> int | None:
+    """Link count of a channel family: ``C28_16`` -> 16, a search-found ``vp_<path string>`` from
+    its virtual photon paths (a path of k spacecraft has k-1 links), else None."""
+    if channel.startswith("vp_"):
+        return sum(len(tok.lstrip("-")) - 1 for tok in channel[3:].split("_"))
+    tail = channel.rsplit("_", 1)[-1]
+    return int(tail) if tail.isdigit() and channel[0] == "C" else None
+
+
 def summary_rows(estimates: Mapping[Key, xr.Dataset]) -> list[dict]:
     rows = []
     for key in sorted(estimates, key=lambda k: (k.mode, k.modulation, k.band, k.channel, k.bias)):
@@ -146,7 +155,7 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
         "needs symmetric_on_C3_12_hf" if c5 is None else _fmt(c5))
 
     sixteen = {k: v for k, v in estimates.items() if k.mode == "symmetric" and k.modulation == "off"
-               and k.band == "hf" and not k.bias and ("16" in k.channel)}
+               and k.band == "hf" and not k.bias and channel_links(k.channel) == 16}
     if c4 is None or not sixteen:
         add("6. 16-link null channels: results close to C3^14.", missing,
             "needs symmetric_off_C3_14_hf and a 16-link channel (e.g. C28_16) in the same variant")

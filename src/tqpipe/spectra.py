@@ -18,12 +18,30 @@ flattens red spectra by f^2 each so that a steep low-frequency excess cannot lea
 from __future__ import annotations
 
 import numpy as np
+from scipy import fft as sp_fft
 from scipy import signal
 
 #: settings for TDI residuals and other series with a large out-of-band excess (e.g. the
 #: interpolation error near Nyquist): a Kaiser window (β = 30, sidelobes far below −200 dB)
 #: whose wide main lobe needs a larger guard from DC.
 HIGH_DYNAMIC_RANGE: dict = {"window": ("kaiser", 30.0), "guard": 12.0}
+
+
+def fast_length(n: int, max_prime: int = 13) -> int:
+    """Largest m <= n whose prime factors are all <= ``max_prime``: pocketfft transforms such
+    lengths several times faster than lengths with a large prime factor (measured 0.3 s
+    against 1.9 s for 48 rows of ~4.3e5 samples), and they lie within ~0.1 % of n."""
+    if n < 1:
+        raise ValueError(f"fast_length: n must be positive, got {n}")
+    primes = [p for p in (2, 3, 5, 7, 11, 13) if p <= max_prime]
+    for m in range(n, 0, -1):
+        r = m
+        for p in primes:
+            while r % p == 0:
+                r //= p
+        if r == 1:
+            return m
+    return 1
 
 
 def log_asd(
@@ -58,7 +76,8 @@ def log_asd(
     n = x.shape[-1]
     nyq = fs / 2
     fmax = nyq if fmax is None else min(fmax, nyq)
-    nseg_max = n // 2 if n >= 64 else n
+    # segment lengths with small prime factors: FFT cost
+    nseg_max = fast_length(n // 2) if n >= 64 else n
     fmin = (guard * fs / nseg_max) if fmin is None else fmin
     edges = 10.0 ** np.arange(np.log10(fmin), np.log10(fmax) + 1e-9, 1.0 / bins_per_decade)
     if edges[-1] < fmax:
@@ -73,7 +92,7 @@ def log_asd(
             with np.errstate(divide="ignore"):
                 p = p / (2 * np.sin(np.pi * f / fs)) ** (2 * prewhiten)
         estimates.append((nseg, f, p))
-        nseg //= 4
+        nseg = fast_length(nseg // 4) if nseg // 4 >= 16 else nseg // 4
 
     centres, values = [], []
     for lo, hi in zip(edges[:-1], edges[1:]):
@@ -105,10 +124,10 @@ def welch(x: np.ndarray, fs: float, nseg: int, window: str | tuple = "nuttall") 
     slope = (segs @ t) / (t @ t)
     w = signal.get_window(window, nseg)
     detrended = segs - segs.mean(axis=-1, keepdims=True) - slope[..., None] * t
-    power = np.abs(np.fft.rfft(detrended * w, axis=-1)) ** 2
+    power = np.abs(sp_fft.rfft(detrended * w, axis=-1)) ** 2
     p = power.mean(axis=-2) / (fs * (w @ w))
     p[..., 1:(nseg + 1) // 2] *= 2  # one-sided: double all but DC and (even nseg) Nyquist
-    return np.fft.rfftfreq(nseg, 1 / fs), p
+    return sp_fft.rfftfreq(nseg, 1 / fs), p
 
 
 def tdi_asd(

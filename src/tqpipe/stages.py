@@ -222,7 +222,8 @@ def read_tdi(path: PathLike, fs: float | None = None):
 def estimate_params(config: Mapping[str, Any]) -> dict:
     """The part of a validated config that the estimation stage depends on."""
     return {"fs": config["fs"], "duration": config["duration"], "seed": config["seed"],
-            "estimation": dict(config["estimation"]), "tdi": dict(config["tdi"])}
+            "estimation": dict(config["estimation"]), "tdi": dict(config["tdi"]),
+            "closed_loop": dict(config["closed_loop"])}
 
 
 def run_estimate(params: Mapping[str, Any], orbits: PathLike, jitter: PathLike, measurements: PathLike,
@@ -241,7 +242,8 @@ def run_estimate(params: Mapping[str, Any], orbits: PathLike, jitter: PathLike, 
         read_measurements(measurements, fs=params["fs"]),
         read_tdi(tdi, fs=params["fs"]),
         load_tdi_catalogue(params["tdi"]["catalogue_extra"]),
-        channel, list(outputs), params["estimation"], params["tdi"], params["seed"], dws_bias=dws_bias)
+        channel, list(outputs), params["estimation"], params["tdi"], params["seed"], dws_bias=dws_bias,
+        closed_loop=params["closed_loop"])
     for band, out in outputs.items():
         io.write_dataset(products[band], out, stage="estimate",
                          title=f"TTL estimation from {channel} ({band}) and subtraction in X, Y, Z",
@@ -270,12 +272,19 @@ def comparison_stems(comparisons: Mapping[str, Mapping[str, Any]]) -> dict[str, 
     return {name: [f"{c['variant']}_{ch}_{c['band']}" for ch in c["channels"]] for name, c in comparisons.items()}
 
 
-def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str, Any]] | None = None
-                     ) -> dict[str, list[str]]:
+#: panels of the estimator comparison (drawn when several estimators are configured)
+ESTIMATOR_FIGURE_PANELS = ("single_off_C3_12_hf", "symmetric_off_C3_14_hf", "symmetric_on_C3_12_hf")
+
+
+def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str, Any]] | None = None,
+                     estimators: list[str] | None = None) -> dict[str, list[str]]:
     """Composite figures whose panels are all among the ``available`` estimate stems, the
-    configured channel comparisons, and one figure per available estimate."""
+    configured channel comparisons, the estimator comparison, and one figure per estimate."""
     have = set(available)
     out = {}
+    panels = [s for s in ESTIMATOR_FIGURE_PANELS if s in have] or sorted(s for s in have if "dwsbias" not in s)[:1]
+    if estimators and len(estimators) > 1 and panels:
+        out["estimator_comparison"] = panels
     for name, panels in RESIDUAL_FIGURES.items():
         stems = ["_".join(p) for p in panels]
         if all(s in have for s in stems):
@@ -292,7 +301,8 @@ def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str
 
 
 def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], summary: PathLike,
-               claims: PathLike, figures: Mapping[str, PathLike], dpi: int = 150) -> None:
+               claims: PathLike, figures: Mapping[str, PathLike], dpi: int = 150,
+               sensitivity_md: PathLike | None = None) -> None:
     """Summary table, claims and residual figures from the estimate products (keyed by stem)."""
     from .plots.residuals import (describe, plot_channel_comparison, plot_coefficients, plot_condition_numbers,
                                   plot_residuals)
@@ -303,14 +313,22 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], sum
     data = {stem: read_estimate(path) for stem, path in estimates.items()}
     keyed = {Key.parse(stem, channels, bands): ds for stem, ds in data.items()}
     io.write_text(summary, summary_csv(keyed))
-    io.write_text(claims, claims_markdown(keyed, params["duration"], params["fs"]))
+    text = claims_markdown(keyed, params["duration"], params["fs"])
+    if sensitivity_md is not None:
+        with open(sensitivity_md, encoding="utf-8") as fh:
+            text += "\n" + fh.read()
+    io.write_text(claims, text)
     comparisons = params.get("channel_comparisons", {})
-    layout = residual_figures(list(data), comparisons)
+    layout = residual_figures(list(data), comparisons, params.get("estimators"))
     for name, path in figures.items():
         stems = layout[name]
         keys = [Key.parse(s, channels, bands) for s in stems]
         titles = [describe(data[s], k.mode, k.modulation) for s, k in zip(stems, keys)]
-        if name in comparisons:
+        if name == "estimator_comparison":
+            from .sensitivity import plot_estimator_comparison
+
+            plot_estimator_comparison({t: data[s] for s, t in zip(stems, titles)}, path, dpi=dpi)
+        elif name in comparisons:
             k = keys[0]
             plot_channel_comparison([data[s] for s in stems], [key.channel for key in keys],
                                     f"{k.mode} mode, modulation {k.modulation}, band {k.band}", path, dpi=dpi)
@@ -321,3 +339,58 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], sum
         else:
             plot_residuals([data[s] for s in stems], titles, path, dpi=dpi)
 
+
+
+def sweep_variants(config: Mapping[str, Any]) -> dict[str, list]:
+    """Estimates of every sweep point: ``{"estimates": [(mode, modulation, channel)], "bands": [...]}``.
+    They must lie inside the run's grid (the baseline point is the main run)."""
+    from .config import ConfigError
+
+    main = config["variants"]
+    bands = list(config["sweep"]["bands"] or main["bands"])
+    outside = [b for b in bands if b not in main["bands"]]
+    if outside:
+        raise ConfigError(f"invalid config key sweep.bands: {outside} not in variants.bands")
+    estimates = []
+    for k, name in enumerate(config["sweep"]["estimates"]):
+        mode, modulation, channel = name.split("_", 2)
+        if mode not in main["modes"] or modulation not in main["modulations"] or channel not in main["channels"]:
+            raise ConfigError(f"invalid config key sweep.estimates.{k}: {name!r} is not in the run's variant grid "
+                              "(variants.modes/modulations/channels; the baseline point is the main run)")
+        estimates.append((mode, modulation, channel))
+    return {"estimates": estimates, "bands": bands}
+
+
+def sensitivity_params(config: Mapping[str, Any]) -> dict:
+    """What the sensitivity summary needs: the sweep points and the durations per point."""
+    from . import sweep
+
+    pts = sweep.points(config)
+    durations = {sweep.BASE: float(config["duration"])}
+    durations.update({label: float(sweep.point_config(config, p)["duration"]) for label, p in pts.items()})
+    channels = sorted(set(config["variants"]["channels"]))
+    return {"points": {label: {"parameter": p.parameter, "value": p.value, "factor": p.factor,
+                               "overrides": [list(o) for o in p.overrides]} for label, p in pts.items()},
+            "durations": durations, "channels": channels, "bands": sorted(config["estimation"]["bands"])}
+
+
+def run_sensitivity(params: Mapping[str, Any], entries, paths, csv_out: PathLike, md_out: PathLike,
+                    figure: PathLike, dpi: int = 150) -> None:
+    """``results/sensitivity.csv``, ``sensitivity.md`` and ``figures/sensitivity.png`` from the
+    estimates of every sweep point (``entries``: (point, stem) pairs in the order of ``paths``)."""
+    from . import sensitivity
+    from .report import Key
+    from .sweep import Point
+
+    entries = [tuple(e) for e in entries]
+    if len(entries) != len(paths):
+        raise ValueError(f"run_sensitivity: {len(entries)} entries for {len(paths)} estimate files")
+    pts = {label: Point(label, p["parameter"], p["value"], p["factor"], tuple(map(tuple, p["overrides"])))
+           for label, p in params["points"].items()}
+    estimates: dict[str, dict] = {}
+    for (label, stem), path in zip(entries, paths):
+        key = Key.parse(stem, params["channels"], params["bands"])
+        estimates.setdefault(label, {})[key] = read_estimate(path)
+    io.write_text(csv_out, sensitivity.sensitivity_csv(estimates, pts))
+    io.write_text(md_out, sensitivity.sensitivity_markdown(estimates, pts, params["durations"]))
+    sensitivity.plot_sensitivity(sensitivity.claim_variant_series(estimates, pts), figure, dpi=dpi)

@@ -1,11 +1,19 @@
 # Helpers shared by the rules. The config is validated (and defaults filled in from
 # workflow/schemas/config.schema.yaml) here, when the DAG is built: an invalid value
 # stops the run before any job starts, naming the key.
+import os
 import re
 from pathlib import Path
 
+# Script jobs inherit this environment. Every rule runs single-threaded (no `threads:`), so
+# BLAS must too: with --cores 2 two jobs run side by side, and a multithreaded BLAS in each
+# oversubscribes the cores (measured: a 48x48 covariance product from 0.04 s to 4 s).
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
+             "NUMEXPR_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 from tqpipe.config import validate_config
-from tqpipe import stages
+from tqpipe import stages, sweep
 
 _validated = validate_config(config)
 config.clear()
@@ -65,11 +73,15 @@ def estimate_stems():
 
 
 def report_inputs(wildcards=None):
-    return {stem: f"{RESULTS}/estimates/{stem}.nc" for stem in estimate_stems()}
+    out = {stem: f"{RESULTS}/estimates/{stem}.nc" for stem in estimate_stems()}
+    if config["sweep"]["enabled"]:  # claims.md gets the sensitivity section
+        out["sensitivity_md"] = f"{RESULTS}/sensitivity.md"
+    return out
 
 
 def report_figures():
-    layout = stages.residual_figures(estimate_stems(), config["figures"]["channel_comparisons"])
+    layout = stages.residual_figures(estimate_stems(), config["figures"]["channel_comparisons"],
+                                     config["estimation"]["estimators"])
     return {name: f"{RESULTS}/figures/{name}.png" for name in layout}
 
 
@@ -77,7 +89,8 @@ def report_params():
     channels = sorted(set(CHANNELS) | ({BIAS_CHECK["channel"]} if BIAS_CHECK["enabled"] else set()))
     bands = sorted(set(BANDS) | ({BIAS_CHECK["band"]} if BIAS_CHECK["enabled"] else set()))
     return {"duration": config["duration"], "fs": config["fs"], "channels": channels, "bands": bands,
-            "channel_comparisons": config["figures"]["channel_comparisons"]}
+            "channel_comparisons": config["figures"]["channel_comparisons"],
+            "estimators": config["estimation"]["estimators"]}
 
 
 def all_outputs():
@@ -94,3 +107,51 @@ def all_outputs():
         *report_figures().values(),
         *[f"{RESULTS}/figures/noise_budget_{v}.png" for v in stages.budget_variants(config)],
     ]
+
+
+# ---- one-at-a-time parameter sweep (config `sweep:`, tqpipe.sweep; rules in sweep.smk)
+SWEEP = config["sweep"]
+SWEEP_DIR = f"{RESULTS}/sweeps/{SWEEP['name']}"
+SWEEP_POINTS = sweep.points(config) if SWEEP["enabled"] else {}
+SWEEP_VARIANTS = stages.sweep_variants(config) if SWEEP["enabled"] else {"estimates": [], "bands": []}
+SWEEP_BANDS = SWEEP_VARIANTS["bands"]
+_sweep_configs = {}
+
+
+def sweep_config(key):
+    """Validated config of a point (cached: the DAG asks for it once per job)."""
+    if key not in _sweep_configs:
+        _sweep_configs[key] = sweep.point_config(config, SWEEP_POINTS[key])
+    return _sweep_configs[key]
+
+
+def sweep_product(stage, key, name=""):
+    """Path of the ``stage`` product that a job with point ``key`` reads (main run if unaffected)."""
+    k = sweep.upstream_key(SWEEP_POINTS, key, stage)
+    main = {"orbits": f"{RESULTS}/orbits.nc", "jitter": f"{RESULTS}/jitter/{name}.nc",
+            "measurements": f"{RESULTS}/measurements/{name}.nc", "tdi": f"{RESULTS}/tdi/{name}.nc",
+            "estimate": f"{RESULTS}/estimates/{name}.nc"}
+    if k == sweep.BASE:
+        return main[stage]
+    sub = {"orbits": "orbits.nc", "estimate": f"estimates/{name}.nc"}.get(stage, f"{stage}/{name}.nc")
+    return f"{SWEEP_DIR}/{k}/{sub}"
+
+
+def sweep_estimate_stems():
+    return [f"{m}_{mod}_{c}_{b}" for m, mod, c in SWEEP_VARIANTS["estimates"] for b in SWEEP_BANDS]
+
+
+def sensitivity_entries():
+    """(point label, estimate stem) of every estimate of every point, the baseline first."""
+    return [(label, stem) for label in [sweep.BASE, *SWEEP_POINTS] for stem in sweep_estimate_stems()]
+
+
+def sensitivity_inputs(wildcards=None):
+    """Paths of ``sensitivity_entries`` in the same order; the baseline's from the main run."""
+    return [f"{RESULTS}/estimates/{stem}.nc" if label == sweep.BASE else sweep_product("estimate", label, stem)
+            for label, stem in sensitivity_entries()]
+
+
+def sensitivity_outputs():
+    return [f"{RESULTS}/sensitivity.csv", f"{RESULTS}/sensitivity.md", f"{RESULTS}/figures/sensitivity.png"] \
+        if SWEEP["enabled"] else []

@@ -26,6 +26,8 @@ rule jitter_figures:
         dpi=config["figures"]["dpi"],
     log:
         f"{LOGS}/jitter_figures.log",
+    benchmark:
+        f"{BENCH}/jitter_figures.tsv"
     conda:
         "../envs/tqpipe.yaml"
     script:

@@ -10,6 +10,8 @@ rule report:
         dpi=config["figures"]["dpi"],
     log:
         f"{LOGS}/report.log",
+    benchmark:
+        f"{BENCH}/report.tsv"
     conda:
         "../envs/tqpipe.yaml"
     script:

@@ -7,8 +7,10 @@ from tqpipe.stages import run_report
 def main(snakemake) -> None:
     out = dict(snakemake.output.items())
     summary, claims = out.pop("summary"), out.pop("claims")
-    run_report(snakemake.params.stage, dict(snakemake.input.items()), summary, claims, out,
-               dpi=snakemake.params.dpi)
+    estimates = dict(snakemake.input.items())
+    sensitivity = estimates.pop("sensitivity_md", None)
+    run_report(snakemake.params.stage, estimates, summary, claims, out, dpi=snakemake.params.dpi,
+               sensitivity_md=sensitivity)
 
 
 if __name__ == "__main__":

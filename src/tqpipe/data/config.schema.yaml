@@ -295,6 +295,14 @@ properties:
       filter_order: {type: integer, minimum: 1, default: 8, description: "Butterworth order of the zero-phase band-pass (per pass)"}
       edge: {type: number, minimum: 0, default: 300.0, description: "seconds discarded at both ends after band-passing"}
       smooth_bins: {type: integer, minimum: 1, default: 64, description: "periodogram bins averaged for the residual spectrum in the covariance"}
+      estimators:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {type: string, enum: [ls, corrected, iv]}
+        default: [ls]
+        description: "ls: plain least squares (the paper); corrected: LS with E[A^T E] of a noise-only loop simulation removed from the normal matrix; iv: instrumental variables from the redundant DWS readout. The first one is used for the subtraction"
+      combination: {type: string, enum: [ivw, joint], default: ivw, description: "rotation average used for the subtraction: ivw (the paper) or joint GLS with the shared noise"}
       asd_band:
         type: array
         items: {type: number, exclusiveMinimum: 0}
@@ -352,6 +360,33 @@ properties:
           modulation: {type: string, enum: ["off", "on"], default: "off"}
           channel: {type: string, default: C3_14}
           band: {type: string, default: hf}
+  sweep:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: "one-at-a-time parameter sweep around this config (tqpipe.sweep); results/sensitivity.csv"
+    properties:
+      enabled: {type: boolean, default: false}
+      name: {type: string, pattern: "^[A-Za-z][A-Za-z0-9_-]*$", default: sensitivity, description: "results/sweeps/{name}/"}
+      parameters:
+        type: array
+        default: []
+        items:
+          type: object
+          additionalProperties: false
+          required: [name, paths]
+          properties:
+            name: {type: string, pattern: "^[A-Za-z][A-Za-z0-9_]*$", description: "label of the parameter in paths and tables"}
+            paths: {type: array, minItems: 1, items: {type: string}, description: "dotted config paths moved together"}
+            values: {type: array, minItems: 1, items: {type: number}, description: "absolute values (single path)"}
+            factors: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}, description: "multiples of the baseline value"}
+      estimates:
+        type: array
+        uniqueItems: true
+        items: {type: string, pattern: "^(symmetric|single)_(off|on)_[A-Za-z][A-Za-z0-9_-]*$"}
+        default: [single_off_C3_12, symmetric_off_C3_12, symmetric_off_C3_14, symmetric_off_C28_16, symmetric_on_C3_12]
+        description: "{mode}_{modulation}_{channel} estimated at every point (default: the variants the paper's claims are judged on)"
+      bands: {type: array, uniqueItems: true, items: {type: string}, default: [], description: "fit bands at every point (default: variants.bands)"}
   figures:
     type: object
     default: {}

@@ -72,7 +72,9 @@ def _denominators(h: int) -> np.ndarray:
     return out
 
 
-@nb.njit(cache=True, fastmath={"reassoc", "contract", "arcp", "nsz"})
+# error_model="numpy": plain IEEE division, no per-division zero check (which blocked
+# vectorisation: 2.6x faster weights, bit-identical); eps = 0 never reaches this function
+@nb.njit(cache=True, fastmath={"reassoc", "contract", "arcp", "nsz"}, error_model="numpy")
 def _weights_fast(eps: float, h: int, invden: np.ndarray, w: np.ndarray) -> None:
     r"""Lagrange weights at ``eps`` in (0, 1): :math:`w_j = c_j \prod_l(\epsilon-l)/(\epsilon-l_j)`.
 

@@ -1,0 +1,129 @@
+# One-at-a-time parameter sweep (config `sweep:`, tqpipe.sweep). A product is keyed by the
+# point's label only if the swept parameter can change it; otherwise the main run's file is
+# used, so a readout-level sweep reruns no orbits or jitter.
+if SWEEP_POINTS:
+
+    wildcard_constraints:
+        key="|".join(re.escape(k) for k in sorted(SWEEP_POINTS, key=len, reverse=True)),
+
+    rule sweep_orbits:
+        output:
+            nc=f"{SWEEP_DIR}/{{key}}/orbits.nc",
+            figure=f"{SWEEP_DIR}/{{key}}/orbits.png",
+        params:
+            stage=lambda wildcards: stages.orbit_params(sweep_config(wildcards.key)),
+            dpi=config["figures"]["dpi"],
+        log:
+            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/orbits.log",
+        benchmark:
+            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/orbits.tsv"
+        conda:
+            "../envs/tqpipe.yaml"
+        script:
+            "../scripts/orbits.py"
+
+    rule sweep_jitter:
+        input:
+            orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
+        output:
+            nc=f"{SWEEP_DIR}/{{key}}/jitter/{{mode}}_{{modulation}}.nc",
+        params:
+            stage=lambda wildcards: stages.jitter_params(sweep_config(wildcards.key)),
+        log:
+            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_{{modulation}}.log",
+        benchmark:
+            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_{{modulation}}.tsv"
+        resources:
+            mem_mb=3000,
+        conda:
+            "../envs/tqpipe.yaml"
+        script:
+            "../scripts/jitter.py"
+
+    rule sweep_measurements:
+        input:
+            orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
+            jitter=lambda wildcards: sweep_product("jitter", wildcards.key, f"{wildcards.mode}_{wildcards.modulation}"),
+        output:
+            nc=f"{SWEEP_DIR}/{{key}}/measurements/{{mode}}_{{modulation}}.nc",
+        params:
+            stage=lambda wildcards: stages.measurement_params(sweep_config(wildcards.key)),
+        log:
+            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/measurements/{{mode}}_{{modulation}}.log",
+        benchmark:
+            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/measurements/{{mode}}_{{modulation}}.tsv"
+        resources:
+            mem_mb=4000,
+        conda:
+            "../envs/tqpipe.yaml"
+        script:
+            "../scripts/measurements.py"
+
+    rule sweep_tdi:
+        input:
+            orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
+            measurements=lambda wildcards: sweep_product("measurements", wildcards.key,
+                                                         f"{wildcards.mode}_{wildcards.modulation}"),
+            catalogue=CATALOGUE_EXTRA,
+        output:
+            nc=f"{SWEEP_DIR}/{{key}}/tdi/{{mode}}_{{modulation}}.nc",
+        params:
+            stage=lambda wildcards: stages.tdi_params(sweep_config(wildcards.key)),
+        log:
+            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/tdi/{{mode}}_{{modulation}}.log",
+        benchmark:
+            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/tdi/{{mode}}_{{modulation}}.tsv"
+        resources:
+            mem_mb=4000,
+        conda:
+            "../envs/tqpipe.yaml"
+        script:
+            "../scripts/tdi.py"
+
+    rule sweep_estimate:
+        input:
+            orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
+            jitter=lambda wildcards: sweep_product("jitter", wildcards.key, f"{wildcards.mode}_{wildcards.modulation}"),
+            measurements=lambda wildcards: sweep_product("measurements", wildcards.key,
+                                                         f"{wildcards.mode}_{wildcards.modulation}"),
+            tdi=lambda wildcards: sweep_product("tdi", wildcards.key, f"{wildcards.mode}_{wildcards.modulation}"),
+            catalogue=CATALOGUE_EXTRA,
+        output:
+            [f"{SWEEP_DIR}/{{key}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in SWEEP_BANDS],
+        params:
+            stage=lambda wildcards: stages.estimate_params(sweep_config(wildcards.key)),
+            bands=SWEEP_BANDS,
+            dws_bias=0.0,
+        log:
+            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/estimates/{{mode}}_{{modulation}}_{{channel}}.log",
+        benchmark:
+            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/estimates/{{mode}}_{{modulation}}_{{channel}}.tsv"
+        resources:
+            mem_mb=4000,
+        conda:
+            "../envs/tqpipe.yaml"
+        script:
+            "../scripts/estimate.py"
+
+
+if SWEEP["enabled"]:
+
+    rule sensitivity:
+        input:
+            sensitivity_inputs(),
+        output:
+            csv=f"{RESULTS}/sensitivity.csv",
+            md=f"{RESULTS}/sensitivity.md",
+            figure=f"{RESULTS}/figures/sensitivity.png",
+        params:
+            stage=stages.sensitivity_params(config),
+            entries=sensitivity_entries(),
+            dpi=config["figures"]["dpi"],
+        log:
+            f"{LOGS}/sensitivity.log",
+        benchmark:
+            f"{BENCH}/sensitivity.tsv"
+        conda:
+            "../envs/tqpipe.yaml"
+        script:
+            "../scripts/sensitivity.py"
