@@ -25,7 +25,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REDUCED = """duration: {duration}
 tdi:
   channels: [X, Y, Z, C3_14_r1, C3_14_r2, C3_14_r3]
-  catalogue_extra: []
 variants:
   modes: [single]
   modulations: ["off"]
@@ -34,7 +33,6 @@ variants:
   dws_bias_check: {{enabled: false}}
 figures:
   noise_budget: {{variants: []}}
-  channel_comparisons: {{}}
 """
 
 

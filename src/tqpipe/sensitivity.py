@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import io as _io
+import textwrap
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -111,7 +112,8 @@ def sensitivity_markdown(estimates: Mapping[str, Mapping[Key, xr.Dataset]], poin
         if by["PASS"] and not by["FAIL"]:
             where = "holds at every evaluated point"
         elif not by["PASS"]:
-            where = "holds nowhere in the swept space" if by["FAIL"] else "not evaluated"
+            where = "holds nowhere in the swept space" if by["FAIL"] else \
+                "not evaluated by the sweep's estimates (see the main claims table)"
         else:
             where = "holds at " + ", ".join(f"`{lb}`" for lb in by["PASS"])
         lines.append(f"- **{text}** — {where}" + (f"; fails at {', '.join(f'`{lb}`' for lb in by['FAIL'])}"
@@ -190,7 +192,7 @@ def plot_estimator_comparison(datasets: Mapping[str, xr.Dataset], path, dpi: int
     if not datasets:
         raise ValueError("plot_estimator_comparison: no estimate with several estimators")
     n = len(datasets)
-    fig, axes = plt.subplots(1, n, figsize=(DOUBLE_WIDTH, 3.3), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, n, figsize=(DOUBLE_WIDTH, 3.6), squeeze=False, sharey=True)
     colours = {"ls": "tab:blue", "corrected": "tab:orange", "iv": "tab:green"}
     for ax, (title, ds) in zip(axes[0], datasets.items()):
         f = ds["frequency"].values
@@ -201,7 +203,7 @@ def plot_estimator_comparison(datasets: Mapping[str, xr.Dataset], path, dpi: int
                 ax.loglog(f, r * 1e12, ls, color=colours.get(str(m), "k"), lw=1.1,
                           label=f"{m} {comb} (max {ratio:.2g}x)")
         ax.loglog(f, ds["requirement_asd"].values * 1e12, "k--", lw=1.0, label="requirement")
-        ax.set_title(title, fontsize=7)
+        ax.set_title(textwrap.fill(title, 38), fontsize=7)
         ax.set_xlabel("frequency [Hz]")
         ax.legend(fontsize=5, loc="lower left")
     axes[0, 0].set_ylabel("TTL residual in X [pm/Hz$^{1/2}$]")
