@@ -260,13 +260,22 @@ def test_path_string_roundtrip():
 
 def test_shipped_16_link_catalogue_is_what_the_search_writes(tmp_path):
     """config/tdi_search_16.yaml (the pipeline's path-string channels) is reproducible from
-    `tqpipe tdi search --links 16 --rotations`, byte for byte."""
+    `tqpipe tdi search --links 16 --rotations`: the same entries, paths and classes exactly,
+    the measured residuals to their printed 4 digits (a value at a rounding boundary may flip
+    the last digit with BLAS threading)."""
     from pathlib import Path
 
     shipped = Path(__file__).resolve().parents[1] / "config" / "tdi_search_16.yaml"
     out = tmp_path / "again.yaml"
     assert S.main(["--links", "16", "--rotations", "--out", str(out), "--quiet"]) == 0
-    assert out.read_bytes() == shipped.read_bytes()
+    again, ship = (yaml.safe_load(p.read_text())["combinations"] for p in (out, shipped))
+    assert list(again) == list(ship)
+    for name, entry in ship.items():
+        for key, value in entry.items():
+            if isinstance(value, float):
+                assert again[name][key] == pytest.approx(value, rel=3e-4), (name, key)
+            else:
+                assert again[name][key] == value, (name, key)
     cat = load_catalogue(extra=[shipped])
     nulls = {k for k, v in yaml.safe_load(shipped.read_text())["combinations"].items() if "rotation_of" not in v}
     assert len(nulls) == 4
