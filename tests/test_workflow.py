@@ -78,3 +78,16 @@ def test_cli_tdi_search_writes_a_loadable_catalogue(tmp_path):
     cat = load_catalogue(extra=[out])
     added = [k for k in cat if k.startswith("vp_")]
     assert len(added) >= 1
+
+
+def test_jobs_get_single_threaded_blas_unless_the_user_chose(monkeypatch):
+    import os
+
+    from tqpipe.scripting import THREAD_VARIABLES, single_threaded_jobs
+
+    for var in THREAD_VARIABLES:
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "4")
+    single_threaded_jobs()
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1" and os.environ["OMP_NUM_THREADS"] == "1"
+    assert os.environ["MKL_NUM_THREADS"] == "4"

@@ -1,19 +1,14 @@
 # Helpers shared by the rules. The config is validated (and defaults filled in from
 # workflow/schemas/config.schema.yaml) here, when the DAG is built: an invalid value
 # stops the run before any job starts, naming the key.
-import os
 import re
 from pathlib import Path
 
-# Script jobs inherit this environment. Every rule runs single-threaded (no `threads:`), so
-# BLAS must too: with --cores 2 two jobs run side by side, and a multithreaded BLAS in each
-# oversubscribes the cores (measured: a 48x48 covariance product from 0.04 s to 4 s).
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
-             "NUMEXPR_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
 from tqpipe.config import validate_config
 from tqpipe import stages, sweep
+from tqpipe.scripting import single_threaded_jobs
+
+single_threaded_jobs()  # BLAS in each job single-threaded: jobs run side by side
 
 _validated = validate_config(config)
 config.clear()
