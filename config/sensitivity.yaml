@@ -21,6 +21,7 @@ figures:
 sweep:
   enabled: true
   name: sensitivity
+  estimators: [ls]                  # the points run the paper's LS; the baseline compares all three
   parameters:
     - {name: dws_noise, paths: [closed_loop.dws.asd], factors: [0.1, 0.3, 1.0]}
     - {name: isi_readout, paths: [noise.readout_isi_carrier.level, noise.readout_isi_sideband.level], factors: [0.2, 1.0]}

@@ -31,6 +31,10 @@ def test_points_labels_values_and_the_baseline_left_out():
     assert pc["closed_loop"]["dws"]["asd"] == pytest.approx(1e-9)
     assert pc["sweep"]["enabled"] is False  # a point does not sweep again
     assert cfg["closed_loop"]["dws"]["asd"] == 1e-8  # the base config is not modified
+    # points may run fewer estimators than the baseline
+    cfg2 = validate_config({"sweep": dict(SWEEP, estimators=["ls"]), "estimation": {"estimators": ["ls", "iv"]}})
+    assert sweep.point_config(cfg2, sweep.points(cfg2)["dws_noise=x0.1"])["estimation"]["estimators"] == ["ls"]
+    assert sweep.point_config(cfg2, None)["estimation"]["estimators"] == ["ls", "iv"]
 
 
 def test_stage_keys_reuse_what_a_parameter_does_not_touch():

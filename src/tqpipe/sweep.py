@@ -102,12 +102,16 @@ def points(config: Mapping[str, Any]) -> dict[str, Point]:
 
 
 def point_config(config: Mapping[str, Any], point: Point | None) -> dict:
-    """The validated config of a point (the baseline for ``None``), without its sweep section."""
+    """The validated config of a point (the baseline for ``None``), without its sweep section.
+
+    A point uses ``sweep.estimators`` when given (the baseline keeps ``estimation.estimators``)."""
     cfg = copy.deepcopy(dict(config))
-    cfg.pop("sweep", None)
+    sweep_cfg = cfg.pop("sweep", None) or {}
     if point is not None:
         for path, value in point.overrides:
             _set(cfg, path, value)
+        if sweep_cfg.get("estimators"):
+            cfg["estimation"] = dict(cfg["estimation"], estimators=list(sweep_cfg["estimators"]))
     try:
         return validate_config(cfg)
     except ConfigError as exc:

@@ -387,6 +387,12 @@ properties:
         default: [single_off_C3_12, symmetric_off_C3_12, symmetric_off_C3_14, symmetric_off_C28_16, symmetric_on_C3_12]
         description: "{mode}_{modulation}_{channel} estimated at every point (default: the variants the paper's claims are judged on)"
       bands: {type: array, uniqueItems: true, items: {type: string}, default: [], description: "fit bands at every point (default: variants.bands)"}
+      estimators:
+        type: array
+        uniqueItems: true
+        items: {type: string, enum: [ls, corrected, iv]}
+        default: []
+        description: "estimators at the sweep points (default: estimation.estimators); the baseline keeps estimation.estimators"
   figures:
     type: object
     default: {}
