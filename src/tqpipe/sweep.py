@@ -64,8 +64,9 @@ def _set(config: dict, path: str, value: float) -> None:
     node = config
     for part in parts[:-1]:
         node = node[part]
-    node[parts[-1]] = type(node[parts[-1]])(value) if isinstance(node[parts[-1]], int) and float(value).is_integer() \
-        else float(value)
+    old = node[parts[-1]]
+    # an integer key (e.g. an order) stays an integer when the swept value is integral
+    node[parts[-1]] = int(value) if isinstance(old, int) and float(value).is_integer() else float(value)
 
 
 def _fmt(x: float) -> str:
