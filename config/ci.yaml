@@ -7,7 +7,7 @@ variants:
   modes: [single]
   modulations: ["off"]
   channels: [C3_14, vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231]   # a search-found 16-link null too
-  bands: [hf]
+  bands: [hf, lf]        # lf: the band whose edges used to ring (0.01-0.1 Hz, 1034 s settling edge)
   dws_bias_check: {enabled: true, mode: single, modulation: "off", channel: C3_14, band: hf}
 figures:
   noise_budget: {variants: [single_off], duration: 3600.0}

@@ -64,9 +64,10 @@ instrument:
   delay_order: 31
   laser_oversample: 4
   laser_common_below: 5.0e-5   # Hz, see docs/assumptions.md (float64 dynamic range)
+  anti_aliasing: {pass_band: 1.1, stop_band: 1.5, attenuation: 200.0}   # Hz, Hz, dB; phasemeter FIR at laser_oversample x fs
 
 tdi:
-  order: 31                   # odd Lagrange order (signals)
+  order: 41                   # odd Lagrange order (signals); 31 leaves 0.05-0.1 pm/Hz^1/2 of laser in X at 1 Hz
   delay_order: 5              # nested delay evaluation
   channels:
     - X
@@ -99,7 +100,7 @@ tdi:
 estimation:
   bands: {hf: [0.1, 1.0], lf: [0.01, 0.1]}   # Hz
   filter_order: 8             # zero-phase Butterworth band-pass
-  edge: 300.0                 # s discarded at both ends after filtering
+  edge_tolerance: 1.0e-6      # edge discarded = band-pass settling time to this fraction of its impulse-response peak
   smooth_bins: 64             # residual periodogram smoothing for the covariance
   asd_band: [1.0e-4, 1.0]     # Hz, residual ASDs and pass/fail check
   requirement: {level: 3.0e-13, f_knee: 4.0e-3}   # 0.3 pm/Hz^1/2 x NSF

@@ -88,6 +88,25 @@ def test_report_parses_names_and_marks_missing_claims(ttl_only):
     assert verdicts.count("NOT EVALUATED") == 7
 
 
+def test_claims_on_failed_fits_are_unreliable_with_the_reason(ttl_only):
+    """Claim 1 reads single_off_C3_12_hf: PASS when its fit is good and below the flat 0.3 pm
+    (the noiseless fit is; a C3_14 product stands in for it here), UNRELIABLE naming the failed
+    checks when it is not."""
+    cfg, orb, jit, meas, td = ttl_only
+    ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    key = Key("single", "off", "C3_12", "hf")
+    assert ds.attrs["fit_ok"] == 1 and ds.attrs["failed_checks"] == ""
+    text, verdict, evidence = claims({key: ds}, DURATION)[0]
+    assert verdict == "PASS" and "flat 0.3 pm" in evidence
+    bad = ds.copy()
+    bad.attrs = dict(ds.attrs, fit_ok=0, failed_checks="stationarity;subtraction_gain")
+    text, verdict, evidence = claims({key: bad}, DURATION)[0]
+    assert verdict == "UNRELIABLE"
+    assert "single_off_C3_12_hf: stationarity, subtraction_gain" in evidence
+    row = summary_csv({key: bad}).splitlines()
+    assert "fit_ok" in row[0] and "max_residual_ratio_flat" in row[0] and ",false,stationarity;subtraction_gain," in row[1]
+
+
 def test_both_bands_from_one_job_equal_separate_estimates(ttl_only):
     """estimate_channel shares regressors and band-independent products between the bands."""
     cfg, orb, _, meas, td = ttl_only
@@ -96,7 +115,10 @@ def test_both_bands_from_one_job_equal_separate_estimates(ttl_only):
                             cfg["tdi"], 1)
     for band in ("hf", "lf"):
         one = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", band, cfg["estimation"], cfg["tdi"], 1)
-        assert both[band].attrs == one.attrs
+        # NaN-aware: chi2 is not applicable (NaN) without instrument noise
+        assert set(both[band].attrs) == set(one.attrs)
+        for key, value in one.attrs.items():
+            np.testing.assert_equal(both[band].attrs[key], value, err_msg=key)
         for var in one.data_vars:
             np.testing.assert_array_equal(both[band][var].values, one[var].values, err_msg=f"{band} {var}")
 
@@ -140,7 +162,7 @@ def test_sensitivity_table_claims_and_figure_from_estimates(ttl_only, tmp_path):
     cfg, orb, jit, meas, td = ttl_only
     ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
     worse = ds.copy()
-    worse.attrs = dict(ds.attrs, max_residual_ratio=3.0, passes=0)
+    worse.attrs = dict(ds.attrs, max_residual_ratio=3.0, passes=0, max_residual_ratio_flat=3.0, passes_flat=0)
     key = Key("symmetric", "off", "C3_14", "hf")
     pts = {"dws_noise=x0.1": Point("dws_noise=x0.1", "dws_noise", 1e-9, 0.1, (("closed_loop.dws.asd", 1e-9),))}
     est = {"base": {key: worse}, "dws_noise=x0.1": {key: ds}}
@@ -152,6 +174,30 @@ def test_sensitivity_table_claims_and_figure_from_estimates(ttl_only, tmp_path):
     # claim 4 needs C3_12 too: not evaluated; the table lists both points
     assert "| `dws_noise=x0.1` |" in md and "NOT EVALUATED" in md
     series = sensitivity.claim_variant_series(est, pts)
-    assert series["claim 4: symmetric off C3_14 hf"]["dws_noise"] == [(0.1, ds.attrs["max_residual_ratio"]), (1.0, 3.0)]
+    assert series["claim 4: symmetric off C3_14 hf"]["dws_noise"] == [(0.1, ds.attrs["max_residual_ratio_flat"]), (1.0, 3.0)]
     sensitivity.plot_sensitivity(series, tmp_path / "s.png")
     assert (tmp_path / "s.png").stat().st_size > 1000
+
+
+def test_lf_fit_on_the_reduced_chain_does_not_ring():
+    """The reduced chain (2 h, single/off, C3_14, every noise of the paper, seed of the config):
+    the lf (0.01-0.1 Hz) fit leaves at most 60x the requirement in X and passes its
+    stationarity check. Before the anti-aliasing stage and the settled band-pass edge the
+    same chain gave 6.9e3x (coefficient error 74 mm/rad): the laser interpolation residual
+    near Nyquist rang through a fixed 300 s edge into the fit."""
+    cfg = validate_config({"duration": 7200.0})
+    seed = cfg["seed"]
+    orb = simulate_orbits(7200.0, FS, cfg["orbit"], seed)
+    jit = simulate_jitter(orb["psi"], FS, 7200.0, "single", False, cfg["closed_loop"], seed)
+    meas = simulate_measurements(orb, jit, cfg["noise"], cfg["ttl"], cfg["instrument"], seed)
+    channels = ["X", "Y", "Z", "C3_14_r1", "C3_14_r2", "C3_14_r3"]
+    td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), FS, channels, cfg["tdi"]["order"],
+                 clock_correction_mode="on", reduce_modulation=True)
+    ds = estimate_channel(orb, jit, meas, td, load_catalogue(), "C3_14", ["lf"], cfg["estimation"], cfg["tdi"],
+                          seed, closed_loop=cfg["closed_loop"])["lf"]
+    a = ds.attrs
+    print({k: a[k] for k in ("max_residual_ratio", "max_residual_ratio_flat", "coefficient_rms_error", "edge",
+                             "check_stationarity", "check_chi2", "failed_checks")})
+    assert a["max_residual_ratio"] <= 60
+    assert a["check_stationarity"] < cfg["estimation"]["self_checks"]["stationarity_max"]
+    assert 900 < a["edge"] < 1200

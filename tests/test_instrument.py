@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from tqpipe import budget, labels, noise
+from tqpipe import budget, labels, noise, phasemeter
 from tqpipe.closedloop import simulate_jitter
 from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
@@ -120,6 +120,32 @@ def test_laser_only_residual_in_x(inputs):
     assert ab.max() > 5 * a0.max()
 
 
+def test_laser_only_x_across_the_whole_band_with_the_anti_aliasing_stage(inputs):
+    """Laser alone, bias 0, the pipeline's TDI order (41) and its one ASD estimator
+    (spectra.tdi_asd): X <= 0.03 pm/Hz^1/2 over 1e-3-1 Hz; below 1e-3 Hz at most 1 % of the
+    flat 0.3 pm/Hz^1/2 (breathing leaves a real second-order residual there); total rms over
+    the whole spectrum (edges cut) <= 10 pm. Without the anti-aliasing stage X carried
+    1.7 um/Hz^1/2 at 2-2.5 Hz and 0.5 um rms; with order 31 it is 0.046 pm/Hz^1/2 at 0.8-1 Hz."""
+    from tqpipe.config import validate_config
+    from tqpipe.spectra import tdi_asd
+
+    orb, jit = inputs
+    meas = measure(orb, jit, only("laser"))
+    order = validate_config({})["tdi"]["order"]
+    x = run_tdi(meas, delays(orb, meas, bias=False), FS, ["X"], order, clock_correction_mode="on",
+                reduce_modulation=True)["tdi"].sel(channel="X").values
+    f, a = tdi_asd(x, FS, fmin=1e-4, fmax=1.0)
+    report("X laser only, AA stage, whole band", f, a)
+    inband = f >= 1e-3
+    assert a[inband].max() < 0.03e-12, f"{a[inband].max() * 1e12:.3g} pm at {f[inband][a[inband].argmax()]:.3g} Hz"
+    assert f[0] < 1e-3 and a[~inband].max() < 0.01 * 0.3e-12  # 6 h resolve down to ~7e-4 Hz
+    edge = int(200 * FS)
+    rms = np.std(x[edge:-edge])
+    print(f"X laser-only rms {rms * 1e12:.3g} pm")
+    assert rms < 10e-12
+    assert meas.attrs["aa_stop_attenuation_db"] > 190 and meas.attrs["aa_pass_ripple"] < 1e-9
+
+
 # --------------------------------------------------------------------------- readout
 
 @pytest.mark.parametrize("channel", ["X", "C3_12_r1"])
@@ -165,8 +191,10 @@ def test_ttl_consistency_between_instrument_and_tdi(short):
         tx, sl = apply_polynomial({(f"D_{ij}",): 1.0}, rho(labels.reverse(ij), "tx"), ltt, FS, 31)
         etas[ij] = (sl, rho(ij, "rx")[sl] + tx)
         start, stop = max(start, sl.start), min(stop, sl.stop)
-    eta = {f"eta_{m}": etas[m][1][start - etas[m][0].start: stop - etas[m][0].start] for m in labels.MOSAS}
-    tt = t[start:stop]
+    # the measurements passed the phasemeter's anti-aliasing filter: so does the rebuilt TTL
+    aa = phasemeter.from_taps(meas["phasemeter_filter_taps"].values, meas.attrs["laser_oversample"], FS)
+    eta = {f"eta_{m}": aa.apply(etas[m][1][start - etas[m][0].start: stop - etas[m][0].start]) for m in labels.MOSAS}
+    tt = t[start + aa.half_length: stop - aa.half_length]
     # the stored truth is the same thing
     ttl_true = meas["ttl_true"].sel(time=tt)
     for m in labels.MOSAS:
@@ -302,9 +330,12 @@ def test_switching_one_source_off_changes_no_other_stream(short):
     alone = parts["readout_isi_carrier"]
     n = orb.sizes["time"]
     start = int(alone.attrs["cut_start"])
+    aa = phasemeter.from_taps(alone["phasemeter_filter_taps"].values, alone.attrs["laser_oversample"], FS)
     for k, m in enumerate(labels.MOSAS):
         x = noise.generate("readout_isi_carrier", n, FS, None, noise.stream_rng(SEED, "readout_isi_carrier", m))
-        assert np.array_equal(alone["isi_carrier"].values[k], x[start:start + alone.sizes["time"]])
+        # the generated series through the phasemeter filter (half its length lost per end)
+        lo, hi = start - aa.half_length, start + alone.sizes["time"] + aa.half_length
+        assert np.array_equal(alone["isi_carrier"].values[k], aa.apply(x[None, lo:hi])[0])
     assert not np.any(alone["tmi_carrier"].values) and not np.any(alone["isi_sideband"].values)
 
 

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import estimate, labels, noise, subtract
+from . import estimate, labels, noise, phasemeter, selfcheck, subtract
 from .io import cf_attrs
 from .orbits import tdi_delays
 from .rng import stream_rng
@@ -45,10 +45,20 @@ def dws_noise_to_signal(jitter: xr.Dataset, fs: float, band: tuple[float, float]
     for a, angle in enumerate(("eta", "phi")):
         true = jitter[f"dws_{angle}"].sel(mosa=list(labels.MOSAS)).values
         meas = jitter[f"dws_{angle}_measured"].sel(mosa=list(labels.MOSAS)).values
-        sig = estimate.bandpass(true, fs, band, order)[:, edge:-edge]
-        err = estimate.bandpass(meas - true, fs, band, order)[:, edge:-edge]
+        sig = estimate.bandpass(true, fs, band, order, pad=edge)[:, edge:-edge]
+        err = estimate.bandpass(meas - true, fs, band, order, pad=edge)[:, edge:-edge]
         out[:, a] = err.var(axis=1) / sig.var(axis=1)
     return out
+
+
+def phasemeter_filter(measurements: xr.Dataset) -> phasemeter.PhasemeterFilter:
+    """The anti-aliasing filter the measurements went through (the DWS readout shares it)."""
+    if "phasemeter_filter_taps" not in measurements:
+        raise ValueError("measurements file lacks 'phasemeter_filter_taps' (made by an older tqpipe? rerun the "
+                         "measurements stage)")
+    return phasemeter.from_taps(measurements["phasemeter_filter_taps"].values,
+                                int(measurements.attrs["laser_oversample"]),
+                                float(measurements.attrs["sampling_rate"]))
 
 
 def estimate_variant(orbits: xr.Dataset, jitter: xr.Dataset, measurements: xr.Dataset, tdi: xr.Dataset,
@@ -138,7 +148,7 @@ def estimate_channel(
     if combination not in COMBINATIONS:
         raise ValueError(f"estimation.combination must be one of {COMBINATIONS}, got {combination!r}")
     order = int(tdi_cfg["order"])
-    filt = {"edge": float(cfg["edge"]), "filter_order": int(cfg["filter_order"])}
+    filt = {"edge_tolerance": float(cfg["edge_tolerance"]), "filter_order": int(cfg["filter_order"])}
     smooth = int(cfg["smooth_bins"])
     t_all = orbits["time"].values
     delays = DelayModel(tdi_delays(orbits, t_all, tdi_cfg["use_ranging_bias"]), fs,
@@ -156,6 +166,8 @@ def estimate_channel(
         angles["sim_noise"] = (sim_m[0] - sim_t[0], sim_m[1] - sim_t[1])
     dt = t_all - float(measurements.attrs["ttl_drift_epoch"])
     truth = measurements["ttl_coefficients"].sel(mosa=mosas).values.reshape(-1)
+    prior = float(measurements.attrs["ttl_magnitude"])
+    aa = phasemeter_filter(measurements)
 
     # data: clock-corrected null-channel rotations on the TDI time grid, with their regressors,
     # on one window common to all rotations (the joint combination pairs their samples)
@@ -170,26 +182,34 @@ def estimate_channel(
     phi_sets = np.stack([angles[k][1] for k in kinds])
     built = {}
     for rot in rotations:  # every angle set of a rotation in one pass (shared interpolation weights)
-        regs, sl = estimate.build_regressors(catalogue[rot], eta_sets, phi_sets, dt, delays, fs, order)
+        regs, sl = estimate.build_regressors(catalogue[rot], eta_sets, phi_sets, dt, delays, fs, order,
+                                             prefilter=aa)
         # the true-angle regressors feed a diagnostic only: float32 is plenty
         built[rot] = {k: ((regs[i].astype(np.float32) if k == "true" else regs[i].copy()), sl)
                       for i, k in enumerate(kinds)}
         del regs
     del eta_sets, phi_sets
-    lo = max(offset, *(r["measured"][1].start for r in built.values()))
-    hi = min(offset + t_tdi.size, *(r["measured"][1].stop for r in built.values()))
+    # the noise the null channel carries: the channel minus its true TTL (the self-checks' model)
+    m_off = int(np.searchsorted(t_all, measurements["time"].values[0]))
+    meas_delays = delays.sliced(slice(m_off, m_off + measurements.sizes["time"]))
+    ttl_eta = measurements["ttl_true"].sel(mosa=mosas).values
+    ttl_null = subtract.tdi_of_eta({r: catalogue[r] for r in rotations}, ttl_eta, meas_delays, fs, order)
+    lo = max(offset, *(r["measured"][1].start for r in built.values()),
+             *(sl.start + m_off for _, sl in ttl_null.values()))
+    hi = min(offset + t_tdi.size, *(r["measured"][1].stop for r in built.values()),
+             *(sl.stop + m_off for _, sl in ttl_null.values()))
     design = []
     for rot in rotations:
         arrays = {k: reg[:, lo - sl.start: hi - sl.start] for k, (reg, sl) in built[rot].items()}
         arrays["y"] = tdi["tdi"].sel(channel=rot).values[lo - offset: hi - offset]
+        vals, sl = ttl_null[rot]
+        arrays["noise"] = arrays["y"] - vals[lo - m_off - sl.start: hi - m_off - sl.start]
         design.append(arrays)
-    del built
+    del built, ttl_null
 
     # band-independent subtraction products: true TTL (from ttl_true), data before, requirement
     xyz = {ch: catalogue[ch] for ch in MICHELSON}
-    m_off = int(np.searchsorted(t_all, measurements["time"].values[0]))
-    meas_delays = delays.sliced(slice(m_off, m_off + measurements.sizes["time"]))
-    true_ttl = subtract.tdi_of_eta(xyz, measurements["ttl_true"].sel(mosa=mosas).values, meas_delays, fs, order)
+    true_ttl = subtract.tdi_of_eta(xyz, ttl_eta, meas_delays, fs, order)
     req_cfg = cfg["requirement"]
     req_eta = subtract.requirement_eta(t_all.size, fs, seed, float(req_cfg["level"]), float(req_cfg["f_knee"]),
                                        noise.F_MIN)
@@ -207,7 +227,8 @@ def estimate_channel(
             true = estimate.prepare(arrays["y"], arrays["true"], fs, band, **filt)[1]
             nsr_regressor.append(np.var(a - true, axis=1) / np.var(true, axis=1))
             del true
-            p = {"y": y, "a": a}
+            p = {"y": y, "a": a, "noise": estimate.prepare(arrays["noise"], arrays["measured"][:1], fs, band,
+                                                          **filt)[0]}
             if "redundant" in arrays:
                 p["z"] = estimate.prepare(arrays["y"], arrays["redundant"], fs, band, **filt)[1]
             if "sim_measured" in arrays:
@@ -233,9 +254,16 @@ def estimate_channel(
         ls_like = results[primary]["ests"] if primary != "iv" else \
             [estimate.linear_estimate(p["y"], p["a"], "ls") for p in prepared]
         fishers = [estimate.fisher_covariance(e, fs, band, smooth) for e in ls_like]
+        edge = estimate.filter_edge(fs, band, int(cfg["filter_order"]), float(cfg["edge_tolerance"]))
+        theta_primary = results[primary][combination][0]
+        fit_residuals = [p["y"] - theta_primary @ p["a"] for p in prepared]
         diag = {
+            "edge": edge,
+            "chi2": max(selfcheck.chi2_dof(r, p["noise"], fs, band, smooth, data_rms=float(np.std(p["y"])))
+                        for r, p in zip(fit_residuals, prepared)),
+            "stationarity": max(selfcheck.stationarity(r) for r in fit_residuals),
             "nsr_regressor": np.array(nsr_regressor),
-            "nsr_angle": dws_noise_to_signal(jitter, fs, band, int(cfg["filter_order"]), int(float(cfg["edge"]) * fs)),
+            "nsr_angle": dws_noise_to_signal(jitter, fs, band, int(cfg["filter_order"]), int(np.ceil(edge * fs))),
             "signal_to_noise": float(np.mean([np.std(p["y"] - e.residual) / np.std(e.residual)
                                                for p, e in zip(prepared, results[primary]["ests"])])),
             "fisher": estimate.combine_ivw([e.estimate for e in ls_like], fishers)[1],
@@ -251,7 +279,8 @@ def estimate_channel(
     thetas = np.array([fits[b][1][m][c][0] for b, m, c in order_keys])
     models = {}
     for ch in MICHELSON:
-        vals, sl = estimate.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, fs, order, weights=thetas)
+        vals, sl = estimate.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, fs, order, weights=thetas,
+                                             prefilter=aa)
         models[ch] = (vals, sl)
 
     out = {}
@@ -271,14 +300,31 @@ def estimate_channel(
         if fixed is None:  # the same common range for every band: same channels, same delays
             f, req_asd = tdi_asd(common["req"], fs, **asd_kw)
             fixed = {"frequency": f, "requirement": req_asd,
+                     "requirement_flat": np.full_like(req_asd, float(req_cfg["flat_level"])),
                      "ttl": np.array([tdi_asd(common[f"true_{c}"], fs, **asd_kw)[1] for c in MICHELSON]),
                      "before": np.array([tdi_asd(common[f"before_{c}"], fs, **asd_kw)[1] for c in MICHELSON])}
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
         diag["rx_tx"] = rx_tx_correlation(cov)
+        diag["checks"] = _self_checks(diag, fixed, residual, cov, results[primary], prior, cfg["self_checks"])
         out[band_name] = _estimate_dataset(channel, band_name, band, rotations, results, summary, primary,
                                            combination, theta, cov, diag["fisher"], truth, fixed, residual, after,
                                            diag, dws_bias, diag["failed"])
     return out
+
+
+def _self_checks(diag: Mapping[str, Any], fixed: Mapping[str, np.ndarray], residual: np.ndarray, cov: np.ndarray,
+                 primary: Mapping[str, Any], prior: float, bounds: Mapping[str, float]) -> dict[str, Any]:
+    """The :mod:`tqpipe.selfcheck` values of the subtracting estimate and their verdict."""
+    const = np.array([n.endswith("constant") for n in estimate.parameter_names()])
+    values = {
+        "chi2": diag["chi2"],
+        "stationarity": diag["stationarity"],
+        "subtraction_gain": selfcheck.subtraction_gain(fixed["frequency"], fixed["ttl"], residual),
+        "sigma_prior": float(np.sqrt(np.diag(cov))[const].max() / prior) if prior > 0 else float("inf"),
+        "condition": float(max(e[1] for e in primary["ests"])),
+    }
+    ok, failed = selfcheck.verdict(values, bounds)
+    return {"values": values, "ok": ok, "failed": failed}
 
 
 def _estimate_dataset(channel, band_name, band, rotations, results, summary, primary, combination, theta, cov,
@@ -288,6 +334,7 @@ def _estimate_dataset(channel, band_name, band, rotations, results, summary, pri
     names = estimate.parameter_names()
     methods = list(results)
     ratio = residual / fixed["requirement"][None, :]
+    ratio_flat = residual / fixed["requirement_flat"][None, :]
     sigma = np.sqrt(np.diag(cov))
     err = theta - truth
     const = np.array([n.endswith("constant") for n in names])
@@ -344,13 +391,33 @@ def _estimate_dataset(channel, band_name, band, rotations, results, summary, pri
         "before_asd": (("channel", "frequency"), fixed["before"], cf_attrs("m Hz-1/2", "ASD of the channel before TTL subtraction")),
         "after_asd": (("channel", "frequency"), after, cf_attrs("m Hz-1/2", "ASD of the channel after TTL subtraction")),
         "requirement_asd": (("frequency",), req, cf_attrs("m Hz-1/2", "0.3 pm/Hz^1/2 x NSF single-link noise through X")),
+        "requirement_flat_asd": (("frequency",), fixed["requirement_flat"],
+                                 cf_attrs("m Hz-1/2", "flat 0.3 pm/Hz^1/2 in X (the paper's stated threshold)")),
         "residual_ratio": (("channel", "frequency"), ratio, cf_attrs("1", "residual_asd / requirement_asd")),
+        "residual_ratio_flat": (("channel", "frequency"), ratio_flat,
+                                cf_attrs("1", "residual_asd / requirement_flat_asd")),
+        "method_max_residual_ratio_flat": (("estimator", "combination"),
+                                           np.array([[float((g[2] / fixed["requirement_flat"][None, :]).max())
+                                                      for g in row] for row in grid]),
+                                           cf_attrs("1", "max residual / flat requirement per estimator and combination")),
     }
+    checks = diag["checks"]
+    nsr_const = diag["nsr_regressor"][:, const]
+    data["expected_attenuation"] = (("rotation", "param"), 1.0 / (1.0 + diag["nsr_regressor"]),
+                                    cf_attrs("1", "expected least-squares attenuation 1/(1 + regressor_noise_to_signal)"))
     attrs = {
         "channel_family": channel, "band": band_name, "band_low": band[0], "band_high": band[1],
         "dws_bias": float(dws_bias),
         "max_residual_ratio": float(ratio.max()),
         "passes": int(ratio.max() < 1.0),
+        "max_residual_ratio_flat": float(ratio_flat.max()),
+        "passes_flat": int(ratio_flat.max() < 1.0),
+        "fit_ok": int(checks["ok"]),
+        "failed_checks": ";".join(checks["failed"]),
+        **{f"check_{name}": float(value) for name, value in checks["values"].items()},
+        "edge": float(diag["edge"]),
+        "expected_attenuation_median": float(np.median(1.0 / (1.0 + nsr_const))),
+        "observed_attenuation": float(np.dot(theta[const], truth[const]) / np.dot(truth[const], truth[const])),
         "coefficient_rms_error": float(np.sqrt(np.mean(err[const] ** 2))),
         "coefficient_rms_truth": float(np.sqrt(np.mean(truth[const] ** 2))),
         "condition_number_max": float(max(e[1] for e in prim["ests"])),

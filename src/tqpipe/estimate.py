@@ -6,9 +6,13 @@ propagated through the channel as RX or TX contributions) and noise :math:`n`.
 
 Procedure:
 
-1. the same zero-phase band-pass (Butterworth, ``sosfiltfilt``) on data and regressors;
-   ``edge`` seconds at both ends are discarded because the filter's start-up transients
-   live there;
+1. the same zero-phase band-pass (Butterworth, ``sosfiltfilt``) on data and regressors,
+   each series first extended at both ends by its odd reflection (no step, no kink for the
+   filter to ring on); then ``edge`` seconds are discarded at both ends, where ``edge`` is
+   the settling time of that band and order: the last lag at which the filter's impulse
+   response exceeds ``edge_tolerance`` of its peak (:func:`filter_edge`; 1e-6 gives ~1030 s
+   for 0.01-0.1 Hz and ~100 s for 0.1-1 Hz at order 8). A fixed cut shorter than that lets
+   out-of-band content ring into the fit window;
 2. columns scaled to unit norm; least squares by SVD; the condition number of the scaled
    design matrix is reported;
 3. covariance of the estimate from the fit residual. The residual is band-limited and
@@ -44,6 +48,7 @@ every estimator is linear, :math:`\hat\theta = M^\top y`, so one frequency-domai
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import fft as sp_fft
@@ -83,11 +88,34 @@ def check_band(band: tuple[float, float], fs: float, name: str = "band") -> tupl
     return lo, hi
 
 
-def bandpass(x: np.ndarray, fs: float, band: tuple[float, float], order: int = 8) -> np.ndarray:
-    """Zero-phase Butterworth band-pass along the last axis (``order`` per pass)."""
+def bandpass(x: np.ndarray, fs: float, band: tuple[float, float], order: int = 8, pad: int | None = None
+             ) -> np.ndarray:
+    """Zero-phase Butterworth band-pass along the last axis (``order`` per pass), the series
+    extended by ``pad`` samples of odd reflection at both ends (scipy's short default if None)."""
     lo, hi = check_band(band, fs)
     sos = signal.butter(order, [lo, hi], btype="bandpass", fs=fs, output="sos")
-    return signal.sosfiltfilt(sos, x, axis=-1)
+    if pad is None:
+        return signal.sosfiltfilt(sos, x, axis=-1)
+    return signal.sosfiltfilt(sos, x, axis=-1, padtype="odd", padlen=min(int(pad), np.shape(x)[-1] - 1))
+
+
+@lru_cache(maxsize=64)
+def filter_edge(fs: float, band: tuple[float, float], order: int, tolerance: float) -> float:
+    """Settling time (s) of :func:`bandpass`: the largest lag at which its (symmetric) impulse
+    response exceeds ``tolerance`` times its peak."""
+    lo, hi = check_band(band, fs)
+    if not 0 < tolerance < 1:
+        raise ValueError(f"edge tolerance must be in (0, 1), got {tolerance!r}")
+    sos = signal.butter(order, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    half = int(np.ceil(20.0 / lo * fs))
+    while True:
+        x = np.zeros(2 * half + 1)
+        x[half] = 1.0
+        h = signal.sosfilt(sos, signal.sosfilt(sos, x)[::-1])[::-1]
+        above = np.flatnonzero(np.abs(h) > tolerance * np.abs(h).max())
+        if above[-1] < 2 * half - 1:
+            return float(above[-1] - half) / fs
+        half *= 2
 
 
 def _check_finite(name: str, x: np.ndarray) -> None:
@@ -151,11 +179,14 @@ def prepare(
     regressors: np.ndarray,
     fs: float,
     band: tuple[float, float],
-    edge: float = 200.0,
+    edge: float | None = None,
     filter_order: int = 8,
     prefiltered: bool = False,
+    edge_tolerance: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Validated, band-passed (unless ``prefiltered``) and edge-cut ``(y, a)`` as ``fit`` uses them.
+
+    ``edge`` (s) defaults to the band's settling time :func:`filter_edge` at ``edge_tolerance``.
 
     These are the inputs of :func:`linear_estimate`; instruments (or a simulated regressor-noise
     realisation for the noise Gram matrix) go through the same call, ``prepare(data, z, ...)[1]``.
@@ -167,10 +198,12 @@ def prepare(
     _check_finite("data", y)
     _check_finite("regressors", a)
     lo, hi = check_band(band, fs)
+    if edge is None:
+        edge = filter_edge(float(fs), (lo, hi), int(filter_order), float(edge_tolerance))
+    cut = int(np.ceil(edge * fs))
     if not prefiltered:
-        y = bandpass(y, fs, (lo, hi), filter_order)
-        a = bandpass(a, fs, (lo, hi), filter_order)
-    cut = int(round(edge * fs))
+        y = bandpass(y, fs, (lo, hi), filter_order, pad=cut)
+        a = bandpass(a, fs, (lo, hi), filter_order, pad=cut)
     if 2 * cut >= y.size - a.shape[0]:
         raise ValueError(f"edge = {edge} s leaves too few samples ({y.size} in all) for {a.shape[0]} parameters")
     # the covariance works on FFTs of the fit window: shorten it by a few samples (~0.1 %) to a
@@ -254,17 +287,18 @@ def fit(
     regressors: np.ndarray,
     fs: float,
     band: tuple[float, float],
-    edge: float = 200.0,
+    edge: float | None = None,
     filter_order: int = 8,
     smooth_bins: int = 64,
     prefiltered: bool = False,
+    edge_tolerance: float = 1e-6,
 ) -> FitResult:
     """Band-passed least squares of ``data`` (n,) on ``regressors`` (p, n).
 
     ``prefiltered``: data and regressors already band-passed (the caller shares one filtering
     between fits); the ``edge`` cut is applied in either case.
     """
-    y, a = prepare(data, regressors, fs, band, edge, filter_order, prefiltered)
+    y, a = prepare(data, regressors, fs, band, edge, filter_order, prefiltered, edge_tolerance)
     lo, hi = check_band(band, fs)
     n, p = y.size, a.shape[0]
 
@@ -551,7 +585,8 @@ def parameter_names() -> list[str]:
 
 
 def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarray, delays,
-                     fs: float, order: int = 31, weights: np.ndarray | None = None) -> tuple[np.ndarray, slice]:
+                     fs: float, order: int = 31, weights: np.ndarray | None = None,
+                     prefilter=None) -> tuple[np.ndarray, slice]:
     r"""The 48 TTL regressors of ``combination`` (an η-level TDI combination), shape (48, n_valid).
 
     A parameter (MOSA m, direction N, angle α, term τ) multiplies the signal
@@ -566,6 +601,11 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     (S, 48, n_valid). With ``weights`` (48,) or (K, 48) the models :math:`\sum_p w_p r_p` are
     returned instead, (1, n_valid) or (K, n_valid): TDI is linear, so each η polynomial meets
     one weighted signal per model (the TTL estimate in a channel).
+
+    ``prefilter`` (a :class:`tqpipe.phasemeter.PhasemeterFilter`) is the phasemeter's
+    anti-aliasing filter: the measurements carry it, so each signal :math:`\alpha (t-t_0)^\tau`
+    passes it before the channel (it loses ``half_length`` samples at each end; the returned
+    slice still indexes the input grid).
     """
     from .labels import MOSAS, reverse
     from .tdi.evaluate import apply_regressors, as_delay_model
@@ -581,6 +621,12 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
         _check_finite(f"DWS {name} angles", arr)
     n_sets = eta.shape[0]
     dm = as_delay_model(delays, fs)
+    lost = 0
+    if prefilter is not None:
+        lost = prefilter.half_length
+        if n <= 2 * lost:
+            raise ValueError(f"{n} samples are too few for the phasemeter filter ({2 * lost + 1} taps)")
+        dm = dm.sliced(slice(lost, n - lost))
     index = {m: k for k, m in enumerate(MOSAS)}
 
     n_par = len(parameter_names())
@@ -597,9 +643,11 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
         e, f = eta[:, k], phi[:, k]
         s = np.stack([e, e * dt, f, f * dt], axis=1)  # (S, 4 (angle, term), n)
         if weights is None:
-            return s.reshape(4 * n_sets, n)
-        base = (k * 2 + DIRECTIONS.index(direction)) * 4
-        return weights[:, base: base + 4] @ s[0]  # (K, n)
+            s = s.reshape(4 * n_sets, n)
+        else:
+            base = (k * 2 + DIRECTIONS.index(direction)) * 4
+            s = weights[:, base: base + 4] @ s[0]  # (K, n)
+        return s if prefilter is None else prefilter.apply(s)
 
     # one pass over the union of the channel's chains (one cached plan, one kernel per chain)
     rx = {ij: signals(ij, "rx") for ij in MOSAS if f"eta_{ij}" in combination.measurements}
@@ -607,6 +655,7 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     if not rx:
         raise ValueError(f"{combination.name}: no eta_ij measurement in the combination")
     vals, valid = apply_regressors(combination, rx, tx, dm, fs, order)
+    valid = slice(valid.start + lost, valid.stop + lost)
     if weights is not None:
         total = np.sum(list(vals.values()), axis=0)
         return total, valid

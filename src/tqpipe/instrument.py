@@ -37,13 +37,16 @@ from the *true* DWS angles. Sidebands (``CLOCK.md``, ν the GHz modulation frequ
    \mathrm{tmi}^{\rm sb}_{ij} = \mathrm{tmi}_{ij}\big|_{\rm sb\ readout}
        + \lambda\,(\nu_{ik} M_{ik} - \nu_{ij} M_{ij}).
 
-Delayed terms use the *true* light travel times. The lasers carry eight orders of magnitude
-more phase than the requirement, so they are synthesised band-limited to fs/2 on a grid
-``laser_oversample`` times finer (an ideal anti-aliasing stage) and evaluated at the delayed
-times there, where 31st-order Lagrange interpolation is exact to ~1e-16; every other delayed
-term (TX TTL, distant clock and modulation, all small) uses the TDI engine's interpolation
-at fs. Samples whose delayed values would need data before the start or after the end are
-cut (the product is a few seconds shorter than the orbit grid), never padded.
+Delayed terms use the *true* light travel times. Every measurement passes the phasemeter's
+anti-aliasing stage (:mod:`tqpipe.phasemeter`): the lasers, which carry eight orders of
+magnitude more phase than the requirement, are simulated at the physics rate
+``laser_oversample`` × fs with their full spectrum, read there at the delayed times (31st-order
+Lagrange interpolation at that rate is exact to ~1e-16 below the stop band), filtered and
+decimated; every other term is simulated band-limited at fs and filtered there by the
+filter's polyphase branch, which is the same operation for such a series. The delayed small
+terms (TX TTL, distant clock and modulation) use the TDI engine's interpolation at fs.
+Samples whose delayed or filtered values would need data before the start or after the end
+are cut (the product is a few tens of seconds shorter than the orbit grid), never padded.
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import labels, noise
+from . import labels, noise, phasemeter
 from .constants import NU0, WAVELENGTH
 from .io import cf_attrs
 from .rng import stream_rng
@@ -82,9 +85,10 @@ INSTRUMENT_DEFAULTS: dict[str, Any] = {
     "delay_order": 31,
     "laser_oversample": 4,
     "laser_common_below": 5.0e-5,
+    "anti_aliasing": {"pass_band": 1.1, "stop_band": 1.5, "attenuation": 200.0},
 }
 
-#: seconds of laser simulated before the first and after the last sample (covers d + stencil)
+#: seconds of laser simulated beyond the filter window at both ends (covers d + stencil)
 LASER_MARGIN = 8.0
 
 
@@ -214,7 +218,7 @@ class Lasers:
     GAUSS = np.polynomial.legendre.leggauss(4)
 
     def __init__(self, n: int, fs: float, seed: int, ncfg: Mapping[str, Any], oversample: int,
-                 common_below: float = 0.0):
+                 common_below: float = 0.0, margin: float = LASER_MARGIN):
         entry = ncfg["laser"]
         self.enabled = bool(entry["enabled"])
         self.n = n
@@ -224,10 +228,11 @@ class Lasers:
             raise ValueError(f"instrument.laser_oversample must be >= 2, got {oversample}")
         if common_below < 0:
             raise ValueError(f"instrument.laser_common_below must be >= 0, got {common_below}")
-        pad = int(np.ceil(LASER_MARGIN * fs)) * oversample
+        pad = int(np.ceil(margin * fs)) * oversample
         n_sim = n * oversample + 2 * pad
         args = ("laser", n_sim, fs * oversample, entry["level"])
-        kwargs = {"f_min": ncfg["f_min"], "f_knee": entry.get("f_knee"), "band_limit": fs / 2}
+        # the full spectrum up to the physics rate's Nyquist: the anti-aliasing filter acts later
+        kwargs = {"f_min": ncfg["f_min"], "f_knee": entry.get("f_knee")}
         fc = float(common_below)
         w_high = None
         self.common_rate = None
@@ -245,20 +250,43 @@ class Lasers:
                                                         weight=w_high, **kwargs), fs, oversample, pad, n)
                     for m in labels.MOSAS}
 
-    def local(self, mosa: str) -> np.ndarray:
-        """Own (independent) part of laser ``mosa`` at the sample times."""
-        return self.own[mosa].sample() if self.enabled else np.zeros(self.n)
-
-    def received(self, mosa: str, delay: np.ndarray) -> np.ndarray:
-        """D p_mosa − (shared part at the receiver): what laser ``mosa`` adds to a distant ISI."""
+    def local(self, mosa: str, start: int, count: int) -> np.ndarray:
+        """Own (independent) part of laser ``mosa`` on ``count`` fine-grid samples from ``start``."""
         if not self.enabled:
-            return np.zeros(self.n)
-        out = self.own[mosa].sample(delay)
+            return np.zeros(count)
+        return self.own[mosa].sample_fine(start, count)
+
+    def received(self, mosa: str, start: int, count: int, delay: np.ndarray) -> np.ndarray:
+        """D p_mosa − (shared part at the receiver) on the fine grid: what laser ``mosa`` adds
+        to a distant ISI (``delay`` in s on the same samples)."""
+        if not self.enabled:
+            return np.zeros(count)
+        out = self.own[mosa].sample_fine(start, count, delay)
         if self.common_rate is not None:
             nodes, weights = self.GAUSS
             for x, w in zip(0.5 * (nodes + 1.0), 0.5 * weights):
-                out -= w * delay * self.common_rate.sample(x * delay)
+                out -= w * delay * self.common_rate.sample_fine(start, count, x * delay)
         return out
+
+
+def _laser_terms(lasers: Lasers, ltt: np.ndarray, out: slice, aa: "phasemeter.PhasemeterFilter"
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Laser parts of the ISI (D p_ji − p_ij) and of the local beats (p_ik − p_ij), (mosa, m),
+    simulated at the physics rate, anti-alias filtered and decimated onto the samples ``out``."""
+    k, c = aa.oversample, aa.half_physics
+    m = out.stop - out.start
+    start, count = k * out.start - c, k * (m - 1) + 2 * c + 1
+    pos = (start + np.arange(count)) / k  # fine samples in output-sample units
+    grid = np.arange(ltt.shape[1])
+    isi = np.empty((6, m))
+    beat = np.empty((6, m))
+    local = {mosa: lasers.local(mosa, start, count) for mosa in labels.MOSAS}
+    for idx, ij in enumerate(labels.MOSAS):
+        # d varies on orbital time scales: linear interpolation is exact to ~1e-15 s
+        delay = np.interp(pos, grid, ltt[labels.LINKS.index(ij)])
+        isi[idx] = aa.decimate(lasers.received(labels.reverse(ij), start, count, delay) - local[ij])
+        beat[idx] = aa.decimate(local[labels.adjacent_mosa(ij)] - local[ij])
+    return isi, beat
 
 
 def _delayed(signals: np.ndarray, ltt: DelayModel, fs: float, order: int) -> tuple[np.ndarray, slice]:
@@ -304,8 +332,11 @@ def simulate_measurements(
     tcfg = merge(TTL_DEFAULTS, ttl_cfg)
     coeffs = ttl_coefficients(tcfg, seed, float(n / fs))
     t0 = drift_epoch(tcfg, t)
+    oversample = int(icfg["laser_oversample"])
+    aa = phasemeter.design(fs, oversample, icfg["anti_aliasing"])
     streams = noise.generate_all(n, fs, seed, ncfg, sources=[s for s in noise.SOURCES if s != "laser"])
-    lasers = Lasers(n, fs, seed, ncfg, int(icfg["laser_oversample"]), float(icfg["laser_common_below"]))
+    lasers = Lasers(n, fs, seed, ncfg, oversample, float(icfg["laser_common_below"]),
+                    margin=LASER_MARGIN + aa.half_physics / (oversample * fs))
 
     def stream(source: str, label: str) -> np.ndarray:
         return streams[source][label] if source in streams else np.zeros(n)
@@ -332,7 +363,6 @@ def simulate_measurements(
     freq = beatnote_frequencies(icfg["laser_offsets"], rate)
     q = np.stack([stream("clock", s) for s in labels.SPACECRAFT])
     mod = np.stack([stream("modulation", m) for m in labels.MOSAS])
-    laser = np.stack([lasers.local(m) for m in labels.MOSAS])
 
     # what travels from the distant MOSA ji to MOSA ij: TX TTL, distant clock+modulation
     far = np.empty((6, 3, n))
@@ -343,9 +373,13 @@ def simulate_measurements(
         far[k, 2] = nu[ji] * (q[j] + mod[ji])
     delayed, valid = _delayed(far[:, 1:], dm, fs, order)
     delayed = np.concatenate([np.zeros((6, 1, delayed.shape[-1])), delayed], axis=1)
-    for k, ij in enumerate(labels.LINKS):
-        delayed[k, 0] = lasers.received(labels.reverse(ij), ltt[k])[valid]
     sl = valid
+    # the filter consumes half its length at both ends of the fs-rate terms
+    final = slice(valid.start + aa.half_length, valid.stop - aa.half_length)
+    if final.stop - final.start < 2:
+        raise ValueError(f"duration {n / fs:g} s is too short for the anti-aliasing filter "
+                         f"({2 * aa.half_length / fs:g} s) and the delays")
+    laser_isi, laser_beat = _laser_terms(lasers, ltt, final, aa)
 
     def cut(x: np.ndarray) -> np.ndarray:
         return x[..., sl]
@@ -357,28 +391,33 @@ def simulate_measurements(
         ik = mosa_index[labels.adjacent_mosa(ij)]
         ttl = cut(rho_rx[k]) + delayed[k, 1]
         lam_q = WAVELENGTH * cut(q[i])
-        common_isi = delayed[k, 0] - cut(laser[k]) + ttl + cut(stream("optical", ij))
-        local_beat = cut(laser[ik]) - cut(laser[k])
+        # laser parts are added after the filter (physics-rate path), see _laser_terms
+        common_isi = ttl + cut(stream("optical", ij))
         tm = -2.0 * cut(stream("testmass", ij))
         bl = cut(stream("backlink", ij))
         opt_tmi = cut(extra_stream("optical", "tmi", ij))
         opt_rfi = cut(extra_stream("optical", "rfi", ij))
         out["ttl_true"][k] = ttl
         out["isi_carrier"][k] = common_isi + cut(stream("readout_isi_carrier", ij)) - cut(freq["isi"][k]) * lam_q
-        out["tmi_carrier"][k] = (local_beat + tm + bl + opt_tmi + cut(stream("readout_tmi_carrier", ij))
+        out["tmi_carrier"][k] = (tm + bl + opt_tmi + cut(stream("readout_tmi_carrier", ij))
                                  - cut(freq["tmi"][k]) * lam_q)
-        out["rfi_carrier"][k] = (local_beat + bl + opt_rfi + cut(stream("readout_rfi_carrier", ij))
+        out["rfi_carrier"][k] = (bl + opt_rfi + cut(stream("readout_rfi_carrier", ij))
                                  - cut(freq["rfi"][k]) * lam_q)
         sb_isi_clock = WAVELENGTH * (delayed[k, 2] - nu[k] * (cut(q[i]) + cut(mod[k]))
                                      - (nu[mosa_index[labels.reverse(ij)]] * (1 - cut(rate[k])) - nu[k]) * cut(q[i]))
         out["isi_sideband"][k] = (common_isi + cut(stream("readout_isi_sideband", ij))
                                   - cut(freq["isi"][k]) * lam_q + sb_isi_clock)
         sb_local = WAVELENGTH * (nu[ik] * cut(mod[ik]) - nu[k] * cut(mod[k]))
-        out["tmi_sideband"][k] = (local_beat + tm + bl + opt_tmi + cut(stream("readout_tmi_sideband", ij))
+        out["tmi_sideband"][k] = (tm + bl + opt_tmi + cut(stream("readout_tmi_sideband", ij))
                                   - cut(freq["tmi"][k]) * lam_q + sb_local)
-        out["rfi_sideband"][k] = (local_beat + bl + opt_rfi + cut(stream("readout_rfi_sideband", ij))
+        out["rfi_sideband"][k] = (bl + opt_rfi + cut(stream("readout_rfi_sideband", ij))
                                   - cut(freq["rfi"][k]) * lam_q + sb_local)
 
+    laser_part = {"isi_carrier": laser_isi, "isi_sideband": laser_isi, "tmi_carrier": laser_beat,
+                  "tmi_sideband": laser_beat, "rfi_carrier": laser_beat, "rfi_sideband": laser_beat}
+    for name in out:
+        out[name] = aa.apply(out[name]) + laser_part.get(name, 0.0)
+    sl = final
     tt = t[sl]
     coords = {
         "time": ("time", tt, cf_attrs("s", "time since start (geocentric coordinate time)")),
@@ -404,7 +443,10 @@ def simulate_measurements(
     data["rfi_beatnote_frequency"] = (("mosa", "time"), freq["rfi"][:, sl], cf_attrs("Hz", "signed RFI beatnote frequency b_ij"))
     data["tmi_beatnote_frequency"] = (("mosa", "time"), freq["tmi"][:, sl], cf_attrs("Hz", "signed TMI beatnote frequency c_ij"))
     data["modulation_frequency"] = (("mosa",), nu, cf_attrs("Hz", "sideband modulation frequency nu_ij"))
-    attrs = {"sampling_rate": fs, "delay_order": order, "laser_oversample": int(icfg["laser_oversample"]), "cut_start": int(sl.start),
-             "cut_stop": int(n - sl.stop), "ttl_drift_epoch": t0,
-             "sign_convention": "LISA/pytdi: isi_ij = D_ij p_ji - p_ij (distant minus local), metres"}
+    data["phasemeter_filter_taps"] = (("tap",), aa.taps_physics,
+                                      cf_attrs("1", "anti-aliasing FIR at the physics rate (zero phase, centre-stamped)"))
+    attrs = {"sampling_rate": fs, "delay_order": order, "laser_oversample": oversample, "cut_start": int(sl.start),
+             "cut_stop": int(n - sl.stop), "ttl_drift_epoch": t0, "ttl_magnitude": float(tcfg["magnitude"]),
+             "sign_convention": "LISA/pytdi: isi_ij = D_ij p_ji - p_ij (distant minus local), metres",
+             **aa.attrs(float(icfg["anti_aliasing"]["pass_band"]), float(icfg["anti_aliasing"]["stop_band"]))}
     return xr.Dataset(data, coords=coords, attrs=attrs)

@@ -16,7 +16,15 @@ import numpy as np
 import xarray as xr
 
 SUMMARY_COLUMNS = ("mode", "modulation", "band", "channel", "condition_number", "coefficient_rms_error",
-                   "max_residual_ratio", "passes", "dws_bias")
+                   "max_residual_ratio", "passes", "max_residual_ratio_flat", "passes_flat", "fit_ok",
+                   "failed_checks", "chi2_dof", "stationarity", "subtraction_gain", "sigma_prior_ratio",
+                   "regressor_noise_to_signal", "expected_attenuation", "observed_attenuation", "edge", "dws_bias")
+
+#: the convention every verdict uses, and why it is the paper's reading
+CONVENTION = ("flat 0.3 pm/Hz^1/2 in X (`max_residual_ratio_flat`): the paper states its criterion as the "
+              "level of the TTL residual noise in X itself (\"ensure that the TTL residual noise within the X "
+              "combination remains below 0.3 pm/Hz^1/2\", and a 0.3 pm/Hz^1/2 reference threshold in its "
+              "residual figures), with no transfer function or NSF")
 
 
 @dataclass(frozen=True)
@@ -61,6 +69,18 @@ def summary_rows(estimates: Mapping[Key, xr.Dataset]) -> list[dict]:
             "coefficient_rms_error": f"{float(ds.attrs['coefficient_rms_error']):.6g}",
             "max_residual_ratio": f"{float(ds.attrs['max_residual_ratio']):.6g}",
             "passes": str(bool(ds.attrs["passes"])).lower(),
+            "max_residual_ratio_flat": f"{float(ds.attrs['max_residual_ratio_flat']):.6g}",
+            "passes_flat": str(bool(ds.attrs["passes_flat"])).lower(),
+            "fit_ok": str(bool(ds.attrs["fit_ok"])).lower(),
+            "failed_checks": ds.attrs["failed_checks"],
+            "chi2_dof": f"{float(ds.attrs['check_chi2']):.6g}",
+            "stationarity": f"{float(ds.attrs['check_stationarity']):.6g}",
+            "subtraction_gain": f"{float(ds.attrs['check_subtraction_gain']):.6g}",
+            "sigma_prior_ratio": f"{float(ds.attrs['check_sigma_prior']):.6g}",
+            "regressor_noise_to_signal": f"{float(ds.attrs['regressor_noise_to_signal_median']):.6g}",
+            "expected_attenuation": f"{float(ds.attrs['expected_attenuation_median']):.6g}",
+            "observed_attenuation": f"{float(ds.attrs['observed_attenuation']):.6g}",
+            "edge": f"{float(ds.attrs['edge']):.6g}",
             "dws_bias": f"{float(ds.attrs['dws_bias']):.6g}",
         })
     return rows
@@ -75,21 +95,41 @@ def summary_csv(estimates: Mapping[Key, xr.Dataset]) -> str:
 
 
 def _ratio(ds: xr.Dataset) -> float:
-    return float(ds.attrs["max_residual_ratio"])
+    """The verdict statistic: max residual over the flat 0.3 pm/Hz^1/2 in X (:data:`CONVENTION`)."""
+    return float(ds.attrs["max_residual_ratio_flat"])
 
 
 def _peak_frequency(ds: xr.Dataset) -> float:
-    r = ds["residual_ratio"].max(dim="channel")
+    r = ds["residual_ratio_flat"].max(dim="channel")
     return float(ds["frequency"].values[int(np.argmax(r.values))])
 
 
 def _fmt(ds: xr.Dataset) -> str:
-    return (f"max residual/requirement {_ratio(ds):.3g} (peak at {_peak_frequency(ds):.3g} Hz), "
-            f"coefficient rms error {float(ds.attrs['coefficient_rms_error']):.3g} m/rad "
-            f"(truth rms {float(ds.attrs['coefficient_rms_truth']):.3g}), condition number "
-            f"{float(ds.attrs['condition_number_max']):.3g}, in-band TTL/noise rms in the null channel "
-            f"{float(ds.attrs.get('fit_signal_to_noise', float('nan'))):.3g}, DWS noise/signal variance "
-            f"{float(ds['dws_noise_to_signal'].median()):.2g} (median)")
+    a = ds.attrs
+    return (f"max residual / flat 0.3 pm {_ratio(ds):.3g} (peak at {_peak_frequency(ds):.3g} Hz; "
+            f"/ 0.3 pm x NSF per link through X: {float(a['max_residual_ratio']):.3g}), "
+            f"coefficient rms error {float(a['coefficient_rms_error']):.3g} m/rad "
+            f"(truth rms {float(a['coefficient_rms_truth']):.3g}), regressor noise/signal after the null channel "
+            f"{float(a['regressor_noise_to_signal_median']):.2g} (median) -> expected LS attenuation "
+            f"{float(a['expected_attenuation_median']):.2f}, observed estimate/truth {float(a['observed_attenuation']):.2f}; "
+            f"self-checks: chi2/dof {float(a['check_chi2']):.3g}, stationarity {float(a['check_stationarity']):.3g}, "
+            f"subtraction gain {float(a['check_subtraction_gain']):.3g}, sigma/prior {float(a['check_sigma_prior']):.3g}, "
+            f"condition {float(a['check_condition']):.3g}")
+
+
+def _unreliable(named: Mapping[str, xr.Dataset]) -> str | None:
+    """Why a claim resting on these estimates cannot be judged (None if every fit passed its checks)."""
+    bad = [f"{name}: {ds.attrs['failed_checks'].replace(';', ', ')}" for name, ds in named.items()
+           if not int(ds.attrs["fit_ok"])]
+    return ("fit self-checks failed (" + "; ".join(bad) + ")") if bad else None
+
+
+def _judge(named: Mapping[str, xr.Dataset], holds: bool, evidence: str) -> tuple[str, str]:
+    """PASS/FAIL, or UNRELIABLE with the failed checks put before the evidence."""
+    why = _unreliable(named)
+    if why:
+        return "UNRELIABLE", f"{why}. Measured: {evidence}"
+    return ("PASS" if holds else "FAIL"), evidence
 
 
 def _rotation_error(ds: xr.Dataset, rotation: int) -> float:
@@ -110,9 +150,11 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
 
     missing = "NOT EVALUATED"
     c1 = get("single", "off", "C3_12", "hf")
-    add("1. Single MOSA mode + high-frequency fit (C3^12): residual below the requirement.",
-        missing if c1 is None else ("PASS" if _ratio(c1) < 1 else "FAIL"),
-        "needs single_off_C3_12_hf" if c1 is None else _fmt(c1))
+    text = "1. Single MOSA mode + high-frequency fit (C3^12): residual below the requirement."
+    if c1 is None:
+        add(text, missing, "needs single_off_C3_12_hf")
+    else:
+        add(text, *_judge({"single_off_C3_12_hf": c1}, _ratio(c1) < 1, _fmt(c1)))
 
     c2 = get("single", "off", "C3_12", "lf")
     if c1 is None or c2 is None:
@@ -122,9 +164,9 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
         worse = _ratio(c2) > _ratio(c1)
         near = 0.005 <= _peak_frequency(c2) <= 0.08
         add("2. Single MOSA mode + low-frequency fit: worse than high frequency, notably near 0.02 Hz.",
-            "PASS" if worse and near and _ratio(c2) > 1 else "FAIL",
-            f"lf: {_fmt(c2)}; hf: max ratio {_ratio(c1):.3g}. PASS needs lf > hf, lf above the "
-            "requirement and its worst frequency within 0.005–0.08 Hz.")
+            *_judge({"single_off_C3_12_lf": c2, "single_off_C3_12_hf": c1}, worse and near and _ratio(c2) > 1,
+                    f"lf: {_fmt(c2)}; hf: max ratio {_ratio(c1):.3g}. PASS needs lf > hf, lf above the "
+                    "requirement and its worst frequency within 0.005–0.08 Hz."))
 
     sym = [get("symmetric", "off", "C3_12", b) for b in ("hf", "lf")]
     if any(s is None for s in sym):
@@ -132,8 +174,8 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
             "needs symmetric_off_C3_12_hf and _lf")
     else:
         add("3. Symmetric mode + C3^12 (hf and lf): partly above the requirement.",
-            "PASS" if all(_ratio(s) > 1 for s in sym) else "FAIL",
-            f"hf: {_fmt(sym[0])}; lf: {_fmt(sym[1])}")
+            *_judge({"symmetric_off_C3_12_hf": sym[0], "symmetric_off_C3_12_lf": sym[1]},
+                    all(_ratio(s) > 1 for s in sym), f"hf: {_fmt(sym[0])}; lf: {_fmt(sym[1])}"))
 
     c4 = get("symmetric", "off", "C3_14", "hf")
     c4b = get("symmetric", "off", "C3_12", "hf")
@@ -145,14 +187,16 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
         gain = r1 / ivw if ivw > 0 else np.inf
         ok = _ratio(c4) < 1 and gain < 1.5
         add("4. Symmetric mode + C3^14 (IVW over rotations): below the requirement; C3^12 with IVW: no marked gain.",
-            "PASS" if ok else "FAIL",
-            f"C3^14: {_fmt(c4)}. C3^12 coefficient rms error: IVW {ivw:.3g} vs rotation r1 alone {r1:.3g} "
-            f"(gain {gain:.2f}; 'no marked gain' means < 1.5).")
+            *_judge({"symmetric_off_C3_14_hf": c4, "symmetric_off_C3_12_hf": c4b}, ok,
+                    f"C3^14: {_fmt(c4)}. C3^12 coefficient rms error: IVW {ivw:.3g} vs rotation r1 alone {r1:.3g} "
+                    f"(gain {gain:.2f}; 'no marked gain' means < 1.5)."))
 
     c5 = get("symmetric", "on", "C3_12", "hf")
-    add("5. Symmetric mode + MOSA modulation + C3^12: below the requirement.",
-        missing if c5 is None else ("PASS" if _ratio(c5) < 1 else "FAIL"),
-        "needs symmetric_on_C3_12_hf" if c5 is None else _fmt(c5))
+    text = "5. Symmetric mode + MOSA modulation + C3^12: below the requirement."
+    if c5 is None:
+        add(text, missing, "needs symmetric_on_C3_12_hf")
+    else:
+        add(text, *_judge({"symmetric_on_C3_12_hf": c5}, _ratio(c5) < 1, _fmt(c5)))
 
     sixteen = {k: v for k, v in estimates.items() if k.mode == "symmetric" and k.modulation == "off"
                and k.band == "hf" and not k.bias and channel_links(k.channel) == 16}
@@ -165,8 +209,9 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
             factor = _ratio(ds) / _ratio(c4)
             ok &= 0.5 <= factor <= 2.0
             parts.append(f"{k.channel}: max ratio {_ratio(ds):.3g} ({factor:.2f}x C3^14's {_ratio(c4):.3g})")
-        add("6. 16-link null channels: results close to C3^14.", "PASS" if ok else "FAIL",
-            "; ".join(parts) + ". 'Close' means within a factor 2 of C3^14's max residual/requirement.")
+        named = {"symmetric_off_C3_14_hf": c4} | {f"symmetric_off_{k.channel}_hf": v for k, v in sixteen.items()}
+        add("6. 16-link null channels: results close to C3^14.",
+            *_judge(named, ok, "; ".join(parts) + ". 'Close' means within a factor 2 of C3^14's max residual/requirement."))
 
     biased = [(k, v) for k, v in estimates.items() if k.bias]
     if not biased:
@@ -180,20 +225,24 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
                 "needs the unbiased reference estimate")
         else:
             shift = np.abs(ds["estimate"].values - ref["estimate"].values) / ref["sigma"].values
+            stem = f"{k.mode}_{k.modulation}_{k.channel}_{k.band}"
             add("7. A constant bias on the DWS readout does not change the estimates.",
-                "PASS" if shift.max() < 1e-2 else "FAIL",
-                f"bias {float(ds.attrs['dws_bias']):g} rad on every measured angle ({k.mode}, {k.modulation}, "
-                f"{k.channel}, {k.band}): largest change of an estimate {shift.max():.2g} sigma "
-                "(PASS below 0.01 sigma).")
+                *_judge({stem: ref, f"{stem}_dwsbias": ds}, shift.max() < 1e-2,
+                        f"bias {float(ds.attrs['dws_bias']):g} rad on every measured angle ({k.mode}, {k.modulation}, "
+                        f"{k.channel}, {k.band}): largest change of an estimate {shift.max():.2g} sigma "
+                        "(PASS below 0.01 sigma)."))
     return out
 
 
 def claims_markdown(estimates: Mapping[Key, xr.Dataset], duration: float, fs: float) -> str:
     lines = ["# Claims of the paper, checked with this run", "",
              f"Data: {duration / 3600:g} h at {fs:g} Hz per variant. Residual = TTL in X, Y, Z minus its "
-             "estimate from the null channel (eq:deltaX_corr^TTL); requirement = 0.3 pm/Hz^1/2 x NSF "
-             "single-link noise through the same X evaluation. A verdict is PASS when this run agrees "
-             "with the paper's claim.", "",
+             "estimate from the null channel (eq:deltaX_corr^TTL). Every verdict uses the requirement as a "
+             f"{CONVENTION}. The stricter reading, 0.3 pm/Hz^1/2 x NSF single-link noise pushed through the "
+             "same X evaluation, is quoted beside it. A verdict is PASS when this run agrees with the paper's "
+             "claim, FAIL when it does not, and UNRELIABLE when an estimate it rests on fails a fit self-check "
+             "(chi2/dof against the channel's own noise, stationarity of the fit residual, subtraction gain, "
+             "sigma against the TTL prior, condition number; bounds in estimation.self_checks).", "",
              "| # | claim | verdict | evidence |", "|---|---|---|---|"]
     for n, (text, verdict, evidence) in enumerate(claims(estimates, duration), 1):
         lines.append(f"| {n} | {text.split('. ', 1)[1]} | **{verdict}** | {evidence} |")

@@ -31,8 +31,10 @@ CLAIM_VARIANTS = {
 }
 
 BASE_COLUMNS = ["point", "parameter", "value", "factor", "mode", "modulation", "channel", "band",
-                "max_residual_ratio", "passes", "coefficient_rms_error", "coefficient_rms_truth",
-                "condition_number", "regressor_noise_to_signal_median", "rx_tx_correlation_max_abs"]
+                "max_residual_ratio", "passes", "max_residual_ratio_flat", "passes_flat", "fit_ok", "failed_checks",
+                "coefficient_rms_error", "coefficient_rms_truth",
+                "condition_number", "regressor_noise_to_signal_median", "expected_attenuation", "observed_attenuation",
+                "rx_tx_correlation_max_abs"]
 
 
 def _point_info(label: str, points: Mapping[str, Point]) -> tuple[str, str, str]:
@@ -51,7 +53,8 @@ def sensitivity_rows(estimates: Mapping[str, Mapping[Key, xr.Dataset]], points: 
             for m in ds["estimator"].values if "estimator" in ds else []:
                 if str(m) not in methods:
                     methods.append(str(m))
-    extra = [f"{m}_{c}_{q}" for m in methods for c in ("ivw", "joint") for q in ("max_residual_ratio", "coefficient_rms_error")]
+    extra = [f"{m}_{c}_{q}" for m in methods for c in ("ivw", "joint")
+             for q in ("max_residual_ratio", "max_residual_ratio_flat", "coefficient_rms_error")]
     rows = []
     for label in [BASE, *sorted(set(estimates) - {BASE})]:
         if label not in estimates:
@@ -63,6 +66,12 @@ def sensitivity_rows(estimates: Mapping[str, Mapping[Key, xr.Dataset]], points: 
                    "modulation": key.modulation, "channel": key.channel, "band": key.band,
                    "max_residual_ratio": f"{float(ds.attrs['max_residual_ratio']):.6g}",
                    "passes": "true" if int(ds.attrs["passes"]) else "false",
+                   "max_residual_ratio_flat": f"{float(ds.attrs['max_residual_ratio_flat']):.6g}",
+                   "passes_flat": "true" if int(ds.attrs["passes_flat"]) else "false",
+                   "fit_ok": "true" if int(ds.attrs["fit_ok"]) else "false",
+                   "failed_checks": ds.attrs["failed_checks"],
+                   "expected_attenuation": f"{float(ds.attrs['expected_attenuation_median']):.6g}",
+                   "observed_attenuation": f"{float(ds.attrs['observed_attenuation']):.6g}",
                    "coefficient_rms_error": f"{float(ds.attrs['coefficient_rms_error']):.6g}",
                    "coefficient_rms_truth": f"{float(ds.attrs['coefficient_rms_truth']):.6g}",
                    "condition_number": f"{float(ds.attrs['condition_number_max']):.6g}",
@@ -72,6 +81,7 @@ def sensitivity_rows(estimates: Mapping[str, Mapping[Key, xr.Dataset]], points: 
                 m, c, q = col.split("_", 2)
                 have = "estimator" in ds and m in ds["estimator"].values
                 var = {"max_residual_ratio": "method_max_residual_ratio",
+                       "max_residual_ratio_flat": "method_max_residual_ratio_flat",
                        "coefficient_rms_error": "method_coefficient_rms_error"}[q]
                 row[col] = f"{float(ds[var].sel(estimator=m, combination=c)):.6g}" if have else ""
             rows.append(row)
@@ -108,7 +118,8 @@ def sensitivity_markdown(estimates: Mapping[str, Mapping[Key, xr.Dataset]], poin
              "`sensitivity.csv`.", ""]
     for c in range(n_claims):
         text = verdicts[labels[0]][c][0]
-        by = {v: [lb for lb in labels if verdicts[lb][c][1] == v] for v in ("PASS", "FAIL", "NOT EVALUATED")}
+        by = {v: [lb for lb in labels if verdicts[lb][c][1] == v]
+              for v in ("PASS", "FAIL", "UNRELIABLE", "NOT EVALUATED")}
         if by["PASS"] and not by["FAIL"]:
             where = "holds at every evaluated point"
         elif not by["PASS"]:
@@ -119,7 +130,9 @@ def sensitivity_markdown(estimates: Mapping[str, Mapping[Key, xr.Dataset]], poin
         lines.append(f"- **{text}** — {where}" + (f"; fails at {', '.join(f'`{lb}`' for lb in by['FAIL'])}"
                                                     if by["PASS"] and by["FAIL"] else "")
                      + (f"; not evaluated at {len(by['NOT EVALUATED'])} point(s)" if by["NOT EVALUATED"] and
-                        (by["PASS"] or by["FAIL"]) else "") + ".")
+                        (by["PASS"] or by["FAIL"]) else "")
+                     + (f"; unreliable (a fit failed its self-checks) at {', '.join(f'`{lb}`' for lb in by['UNRELIABLE'])}"
+                        if by["UNRELIABLE"] else "") + ".")
     lines += ["", "| point | " + " | ".join(str(c + 1) for c in range(n_claims)) + " |",
               "|---|" + "---|" * n_claims]
     for lb in labels:
@@ -144,10 +157,10 @@ def claim_variant_series(estimates: Mapping[str, Mapping[Key, xr.Dataset]], poin
     for title, key in panels.items():
         series = {}
         for par in params:
-            pts = [(p.factor, float(estimates[lb][key].attrs["max_residual_ratio"]))
+            pts = [(p.factor, float(estimates[lb][key].attrs["max_residual_ratio_flat"]))
                    for lb, p in points.items() if p.parameter == par and lb in estimates and key in estimates[lb]]
             if pts:
-                series[par] = sorted(pts + [(1.0, float(base[key].attrs["max_residual_ratio"]))])
+                series[par] = sorted(pts + [(1.0, float(base[key].attrs["max_residual_ratio_flat"]))])
         out[title] = series
     return out
 
@@ -174,7 +187,7 @@ def plot_sensitivity(series: Mapping[str, Mapping[str, Sequence[tuple[float, flo
         ax.axhline(1.0, color="k", ls="--", lw=0.8)
         ax.set_title(title, fontsize=8)
         ax.set_xlabel("parameter / baseline", fontsize=7)
-        ax.set_ylabel("max residual / requirement", fontsize=7)
+        ax.set_ylabel("max residual / flat 0.3 pm/Hz$^{1/2}$", fontsize=7)
         ax.tick_params(labelsize=6)
     for ax in list(axes.flat)[n:]:
         ax.axis("off")

@@ -254,13 +254,22 @@ properties:
       delay_order: {type: integer, minimum: 1, default: 31, description: "odd Lagrange order of the small delayed terms (TX TTL, distant clock)"}
       laser_oversample: {type: integer, minimum: 2, default: 4, description: "lasers are synthesised band-limited to fs/2 on a grid this much finer and read there at the delayed times"}
       laser_common_below: {type: number, minimum: 0, default: 5.0e-5, description: "lasers share one component below this frequency (Hz) and are independent above; 0 = fully independent"}
+      anti_aliasing:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: "phasemeter anti-aliasing FIR (Kaiser window) at the physics rate laser_oversample x fs, before decimation to fs"
+        properties:
+          pass_band: {type: number, exclusiveMinimum: 0, default: 1.1, description: "Hz; flat to the ripple below (covers the 0.1-1 Hz fit band)"}
+          stop_band: {type: number, exclusiveMinimum: 0, default: 1.5, description: "Hz; must be <= fs/2. Above it the lasers are attenuated by `attenuation`, where Lagrange interpolation in TDI is no longer exact"}
+          attenuation: {type: number, exclusiveMinimum: 20, default: 200.0, description: "dB in the stop band (and 10^(-dB/20) pass-band ripple)"}
   tdi:
     type: object
     default: {}
     additionalProperties: false
     description: TDI stage (tqpipe.tdi)
     properties:
-      order: {type: integer, minimum: 1, default: 31, description: "odd Lagrange order of the signal interpolation"}
+      order: {type: integer, minimum: 1, default: 41, description: "odd Lagrange order of the signal interpolation (41: fractional-delay error 3e-11 at 1 Hz for fs = 5 Hz, so laser noise leaves < 0.03 pm/Hz^1/2 in X up to 1 Hz)"}
       delay_order: {type: integer, minimum: 1, default: 5, description: "odd Lagrange order of the nested delay evaluation"}
       channels:
         type: array
@@ -293,7 +302,7 @@ properties:
           maxItems: 2
         description: "fit bands (Hz) by name; zero-phase band-pass of data and regressors"
       filter_order: {type: integer, minimum: 1, default: 8, description: "Butterworth order of the zero-phase band-pass (per pass)"}
-      edge: {type: number, minimum: 0, default: 300.0, description: "seconds discarded at both ends after band-passing"}
+      edge_tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 1.0e-6, description: "the seconds discarded at both ends after band-passing are the band-pass's settling time: the last lag where its impulse response exceeds this fraction of its peak (order 8: ~1030 s for 0.01-0.1 Hz, ~100 s for 0.1-1 Hz)"}
       smooth_bins: {type: integer, minimum: 1, default: 64, description: "periodogram bins averaged for the residual spectrum in the covariance"}
       estimators:
         type: array
@@ -317,6 +326,18 @@ properties:
         properties:
           level: {type: number, exclusiveMinimum: 0, default: 3.0e-13, description: "single-link requirement (m/Hz^1/2)"}
           f_knee: {type: number, minimum: 0, default: 4.0e-3, description: "NSF knee of the requirement (Hz); 0 = flat"}
+          flat_level: {type: number, exclusiveMinimum: 0, default: 3.0e-13, description: "the second convention: a flat level in X itself (m/Hz^1/2), the paper's literal 0.3 pm/Hz^1/2"}
+      self_checks:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: "bounds of the fit self-checks (tqpipe.selfcheck); a fit outside any is fit_ok = false and the claims resting on it UNRELIABLE"
+        properties:
+          chi2_max: {type: number, exclusiveMinimum: 0, default: 100.0, description: "residual power over the channel's own noise power in the fit band (10x in amplitude)"}
+          stationarity_max: {type: number, exclusiveMinimum: 1, default: 3.0, description: "rms of the worst tenth of the fit residual over the median tenth"}
+          subtraction_gain_min: {type: number, exclusiveMinimum: 0, default: 1.0, description: "rms of the TTL in X, Y, Z over the rms of its residual, over the ASD band"}
+          sigma_prior_max: {type: number, exclusiveMinimum: 0, default: 1.0, description: "largest 1-sigma of a TTL constant over the prior half range ttl.magnitude"}
+          condition_max: {type: number, exclusiveMinimum: 1, default: 1.0e+8, description: "condition number of the column-scaled design"}
   variants:
     type: object
     default: {}

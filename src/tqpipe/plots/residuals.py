@@ -24,10 +24,13 @@ def _panel(ax, ds: xr.Dataset, title: str) -> None:
                   label=f"TTL in {ch} (before)")
         ax.loglog(f, ds["residual_asd"].sel(channel=ch).values * PM, color=c, lw=1.3,
                   label=f"TTL residual in {ch}")
-    ax.loglog(f, ds["requirement_asd"].values * PM, "k--", lw=1.2, label="requirement (0.3 pm·NSF through X)")
-    ratio = float(ds.attrs["max_residual_ratio"])
+    ax.loglog(f, ds["requirement_flat_asd"].values * PM, "k-", lw=1.0, label="requirement: flat 0.3 pm in X")
+    ax.loglog(f, ds["requirement_asd"].values * PM, "k--", lw=1.0, label="0.3 pm·NSF per link through X")
+    ratio = float(ds.attrs["max_residual_ratio_flat"])
     verdict = "below" if ratio < 1 else "above"
-    ax.set_title(f"{title}\nmax residual/requirement = {ratio:.2g} ({verdict})", fontsize=8)
+    flag = "" if int(ds.attrs["fit_ok"]) else f"; fit self-checks failed: {ds.attrs['failed_checks']}"
+    ax.set_title(f"{title}\nmax residual / 0.3 pm = {ratio:.2g} ({verdict}); / NSF through X = "
+                 f"{float(ds.attrs['max_residual_ratio']):.2g}{flag}", fontsize=8)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("ASD [pm/Hz$^{1/2}$]")
 
@@ -54,19 +57,22 @@ def channel_label(name: str) -> str:
 def plot_channel_comparison(datasets: Sequence[xr.Dataset], names: Sequence[str], title: str,
                             path: str | os.PathLike, dpi: int = 150):
     """TTL residual in X, Y, Z (one panel each) of estimates from several channels, overlaid;
-    the first channel is the reference (drawn black). Legend: max residual/requirement in X, Y, Z."""
+    the first channel is the reference (drawn black). Legend: max residual / flat 0.3 pm in X, Y, Z."""
     if len(datasets) < 2 or len(datasets) != len(names):
         raise ValueError("plot_channel_comparison needs one name per dataset (at least two)")
     fig, axes = plt.subplots(1, 3, figsize=(DOUBLE_WIDTH, 3.2 + 0.18 * len(names)), sharey=True)
     colours = plt.get_cmap("tab10")
     for ax, ch in zip(axes, ("X", "Y", "Z")):
         for k, (ds, name) in enumerate(zip(datasets, names)):
-            ratios = "/".join(f"{float(ds['residual_ratio'].sel(channel=c).max()):.2g}" for c in ("X", "Y", "Z"))
+            ratios = "/".join(f"{float(ds['residual_ratio_flat'].sel(channel=c).max()):.2g}" for c in ("X", "Y", "Z"))
             ax.loglog(ds["frequency"].values, ds["residual_asd"].sel(channel=ch).values * PM,
                       color="k" if k == 0 else colours(k - 1), lw=1.6 if k == 0 else 1.0,
-                      label=f"{channel_label(name)}  (max residual/requirement in X/Y/Z: {ratios})")
+                      label=f"{channel_label(name)}  (max residual / 0.3 pm in X/Y/Z: {ratios})")
         ref = datasets[0]
-        ax.loglog(ref["frequency"].values, ref["requirement_asd"].values * PM, "k--", lw=1.0, label="requirement")
+        ax.loglog(ref["frequency"].values, ref["requirement_flat_asd"].values * PM, "k-", lw=0.8,
+                  label="requirement: flat 0.3 pm")
+        ax.loglog(ref["frequency"].values, ref["requirement_asd"].values * PM, "k--", lw=0.8,
+                  label="0.3 pm·NSF per link through X")
         ax.set_title(f"TTL residual in {ch}", fontsize=8)
         ax.set_xlabel("frequency [Hz]")
     axes[0].set_ylabel("ASD [pm/Hz$^{1/2}$]")

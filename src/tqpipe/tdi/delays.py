@@ -362,9 +362,14 @@ class DelayModel:
         return tau
 
     def sliced(self, sl: slice) -> "DelayModel":
-        """Delay model on a sub-range of the grid (e.g. the valid range of η)."""
-        return DelayModel(self.ltt[:, sl], self.fs, delay_order=self.delay_order,
-                          adv_tol=self.adv_tol, adv_maxiter=self.adv_maxiter)
+        """Delay model on a sub-range of the grid (e.g. the valid range of η); the same range
+        gives the same model, so its advancements are solved once."""
+        key = sl.indices(self.ltt.shape[1])
+        cache = self.__dict__.setdefault("_sliced", {})
+        if key not in cache:
+            cache[key] = DelayModel(self.ltt[:, sl], self.fs, delay_order=self.delay_order,
+                                    adv_tol=self.adv_tol, adv_maxiter=self.adv_maxiter)
+        return cache[key]
 
 
 class BandLimitedSeries:
@@ -389,7 +394,17 @@ class BandLimitedSeries:
         """Values at t_n - shift_n (shift in s, scalar or (n_out,))."""
         base = self.offset + self.oversample * np.arange(self.n_out, dtype=np.int64)
         sh = np.broadcast_to(np.asarray(shift, dtype=float) * self.fs * self.oversample, (self.n_out,))
-        out = _interp_shift(self.values, base, np.ascontiguousarray(sh), self.h)
+        return self._interp(base, sh)
+
+    def sample_fine(self, start: int, count: int, shift: np.ndarray | float = 0.0) -> np.ndarray:
+        """Values on the fine grid, ``count`` samples from fine index ``start`` (fine index
+        ``oversample * n`` is output sample n), minus a shift (s, scalar or (count,))."""
+        base = self.offset + int(start) + np.arange(int(count), dtype=np.int64)
+        sh = np.broadcast_to(np.asarray(shift, dtype=float) * self.fs * self.oversample, (int(count),))
+        return self._interp(base, sh)
+
+    def _interp(self, base: np.ndarray, shift: np.ndarray) -> np.ndarray:
+        out = _interp_shift(self.values, base, np.ascontiguousarray(shift), self.h)
         if not np.all(np.isfinite(out)):
             raise ValueError("BandLimitedSeries evaluated outside its support; simulate a longer margin")
         return out

@@ -1,0 +1,115 @@
+r"""Self-checks of a fit: is the estimate one whose numbers can be trusted?
+
+Five checks, each a number and a bound (``estimation.self_checks``), computed for the
+estimate that drives the subtraction:
+
+``chi2``
+    :math:`\chi^2/\mathrm{dof} = \frac1K\sum_{k\in\mathrm{band}} |R_k|^2 / \hat S_k`, the fit
+    residual's periodogram over the smoothed periodogram :math:`\hat S` of the noise the
+    channel actually carries (the null channel minus its true TTL, band-passed and cut like
+    the data), over the K Fourier bins of the fit band. 1 for an efficient fit; a residual
+    dominated by something that is not the channel's noise — ringing, unmodelled signal,
+    a broken design — shows up as its power ratio.
+``stationarity``
+    the rms of each tenth of the fit residual over the rms of the median tenth (largest
+    ratio). Edge transients and drifts make it large; a stationary residual gives ~1.
+``subtraction_gain``
+    :math:`\sqrt{\int S_{\rm TTL}\,df / \int S_{\delta X}\,df}` over the ASD band, for X, Y
+    and Z (smallest): below 1 the subtraction put more TTL into the channel than it removed.
+``sigma_prior``
+    the largest 1σ of a TTL constant over the prior half-range ``ttl.magnitude``: above 1 the
+    data constrain that coefficient less than the prior already does.
+``condition``
+    the largest condition number of the column-scaled design over the rotations.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+
+import numpy as np
+from scipy import fft as sp_fft
+from scipy.integrate import trapezoid
+
+from .spectra import band_mask
+
+log = logging.getLogger(__name__)
+
+#: check name -> (config key of its bound, True if the value must stay below the bound)
+CHECKS: dict[str, tuple[str, bool]] = {
+    "chi2": ("chi2_max", True),
+    "stationarity": ("stationarity_max", True),
+    "subtraction_gain": ("subtraction_gain_min", False),
+    "sigma_prior": ("sigma_prior_max", True),
+    "condition": ("condition_max", True),
+}
+
+
+def _smoothed(power: np.ndarray, bins: int) -> np.ndarray:
+    if bins > 1:
+        power = np.convolve(power, np.ones(bins) / bins, mode="same")
+    return power
+
+
+#: a channel whose noise rms is below this fraction of the data's carries no noise to compare with
+NOISELESS = 1e-12
+
+
+def chi2_dof(residual: np.ndarray, noise: np.ndarray, fs: float, band: tuple[float, float],
+             smooth_bins: int = 64, data_rms: float | None = None) -> float:
+    """Mean over the band's Fourier bins of the residual periodogram over the smoothed noise one.
+
+    NaN (not applicable) for a noiseless simulation: noise rms below :data:`NOISELESS` × ``data_rms``.
+    """
+    residual = np.asarray(residual, dtype=float)
+    noise = np.asarray(noise, dtype=float)
+    if residual.shape != noise.shape or residual.ndim != 1:
+        raise ValueError(f"residual and noise must be equal-length 1-d series, got {residual.shape} and {noise.shape}")
+    if data_rms is not None and np.sqrt(np.mean(noise**2)) <= NOISELESS * data_rms:
+        return float("nan")
+    f = sp_fft.rfftfreq(residual.size, 1.0 / fs)
+    p_res = np.abs(sp_fft.rfft(residual)) ** 2
+    s_noise = _smoothed(np.abs(sp_fft.rfft(noise)) ** 2, smooth_bins)
+    sel = band_mask(f, band) & (s_noise > 0)
+    if not sel.any():
+        raise ValueError(f"no Fourier bin with noise power in the band {band} Hz")
+    return float(np.mean(p_res[sel] / s_noise[sel]))
+
+
+def stationarity(residual: np.ndarray, parts: int = 10) -> float:
+    """Largest rms of one of ``parts`` equal pieces over the median piece's rms."""
+    residual = np.asarray(residual, dtype=float)
+    if residual.size < parts:
+        raise ValueError(f"a residual of {residual.size} samples cannot be split in {parts}")
+    rms = np.array([np.sqrt(np.mean(p**2)) for p in np.array_split(residual, parts)])
+    med = np.median(rms)
+    return float(np.inf if med == 0 else rms.max() / med)
+
+
+def subtraction_gain(f: np.ndarray, ttl_asd: np.ndarray, residual_asd: np.ndarray) -> float:
+    """Smallest over channels of rms(TTL) / rms(TTL residual), integrating ASD² over ``f``."""
+    f = np.asarray(f, dtype=float)
+    ttl = np.atleast_2d(ttl_asd)
+    res = np.atleast_2d(residual_asd)
+    before = trapezoid(ttl**2, f, axis=-1)
+    after = trapezoid(res**2, f, axis=-1)
+    with np.errstate(divide="ignore"):
+        gain = np.sqrt(np.where(after > 0, before / after, np.inf))
+    return float(gain.min())
+
+
+def verdict(values: Mapping[str, float], bounds: Mapping[str, float]) -> tuple[bool, list[str]]:
+    """(fit_ok, names of the failed checks in :data:`CHECKS` order). A NaN chi2 (noiseless
+    channel) is not applicable and passes; any other NaN fails."""
+    failed = []
+    for name, (key, below) in CHECKS.items():
+        value, bound = float(values[name]), float(bounds[key])
+        if name == "chi2" and np.isnan(value):
+            continue
+        ok = value <= bound if below else value >= bound
+        if not ok:
+            failed.append(name)
+    if failed:
+        log.info("self-checks failed: %s", ", ".join(f"{n}={values[n]:.3g}" for n in failed))
+    return not failed, failed
