@@ -73,8 +73,10 @@ def _denominators(h: int) -> np.ndarray:
 
 
 # error_model="numpy": plain IEEE division, no per-division zero check (which blocked
-# vectorisation: 2.6x faster weights, bit-identical); eps = 0 never reaches this function
-@nb.njit(cache=True, fastmath={"reassoc", "contract", "arcp", "nsz"}, error_model="numpy")
+# vectorisation: 2.6x faster weights, bit-identical); eps = 0 never reaches this function.
+# No fastmath: with reassociation/contraction the bits depended on whether the caller was
+# freshly compiled or loaded from numba's cache (stored products must not depend on that).
+@nb.njit(cache=True, error_model="numpy")
 def _weights_fast(eps: float, h: int, invden: np.ndarray, w: np.ndarray) -> None:
     r"""Lagrange weights at ``eps`` in (0, 1): :math:`w_j = c_j \prod_l(\epsilon-l)/(\epsilon-l_j)`.
 
@@ -151,21 +153,34 @@ def _valid_mask(tau: np.ndarray, n_data: int, h: int) -> np.ndarray:
     return out
 
 
-@nb.njit(cache=True, fastmath=True, boundscheck=False)
+@nb.njit(cache=True, boundscheck=False)
 def _dots(x: np.ndarray, c: int, base: int, ki: int, w: np.ndarray, vals: np.ndarray) -> None:
-    """vals[b] = sum_j w_j (x[c, b, base + j] - x[c, b, ki]) for every row b (vectorised).
+    """vals[b] = sum_j w_j (x[c, b, base + j] - x[c, b, ki]) for every row b.
 
-    Only this reduction is compiled with fastmath; the compensated accumulation lives in
-    the caller, compiled without it (reassociation would cancel the TwoSum error term).
+    Strict IEEE (no fastmath): the summation order is written out -- eight partial sums
+    over j mod 8, combined pairwise -- so the compiler may not reorder it and the bits are
+    the same however the kernel was compiled (fresh or from the cache); eight independent
+    chains recover part of the speed of the former reassociated reduction (measured: this
+    kernel 1.6x slower than with fastmath, 2x slower with a single chain).
     """
     nt = w.shape[0]
+    n8 = nt - nt % 8
     for b in range(x.shape[1]):
         ref = x[c, b, ki]
-        seg = x[c, b, base:base + nt]  # non-negative loop index: no wraparound, vectorises
-        acc = 0.0
-        for j in range(nt):
-            acc += w[j] * (seg[j] - ref)
-        vals[b] = acc
+        seg = x[c, b, base:base + nt]  # non-negative loop index: no wraparound
+        s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
+        for j in range(0, n8, 8):
+            s0 += w[j] * (seg[j] - ref)
+            s1 += w[j + 1] * (seg[j + 1] - ref)
+            s2 += w[j + 2] * (seg[j + 2] - ref)
+            s3 += w[j + 3] * (seg[j + 3] - ref)
+            s4 += w[j + 4] * (seg[j + 4] - ref)
+            s5 += w[j + 5] * (seg[j + 5] - ref)
+            s6 += w[j + 6] * (seg[j + 6] - ref)
+            s7 += w[j + 7] * (seg[j + 7] - ref)
+        for j in range(n8, nt):
+            s0 += w[j] * (seg[j] - ref)
+        vals[b] = ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))
 
 
 @nb.njit(cache=True)
