@@ -1,6 +1,7 @@
 """Data contract of netCDF products (DESIGN §3.4)."""
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -85,3 +86,18 @@ def test_orbit_reader_on_a_real_orbit_file(tmp_path):
     ds.drop_vars("psi").to_netcdf(tmp_path / "nopsi.nc")
     with pytest.raises(io.DataContractError, match=r"nopsi.nc: required variable 'psi' is missing"):
         stages.read_orbits(tmp_path / "nopsi.nc")
+
+
+def test_stale_temporaries_of_a_killed_write_are_removed(tmp_path):
+    from tqpipe.io import atomic_target, remove_stale_temporaries, stale_temporaries
+
+    target = tmp_path / "a.nc"
+    stale = Path(atomic_target(target))  # as a kill -9 during the write would leave it
+    other = Path(atomic_target(tmp_path / "b.nc"))
+    keep = tmp_path / ".notes.tmp"  # not a temporary of ours: kept
+    keep.write_text("x")
+    assert stale_temporaries(tmp_path) == sorted([stale, other])
+    fresh = Path(atomic_target(target))  # the rerun's write of a.nc removes a.nc's leftover only
+    assert not stale.exists() and other.exists() and fresh.exists()
+    assert remove_stale_temporaries(tmp_path) == sorted([fresh, other])
+    assert stale_temporaries(tmp_path) == [] and keep.exists()

@@ -16,9 +16,12 @@ Readers call :func:`read_dataset` with what they need; any mismatch raises
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import json
+import logging
 import os
+import re
 import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -28,6 +31,8 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
+
+log = logging.getLogger(__name__)
 
 CONVENTIONS = "CF-1.8"
 REFERENCES = (
@@ -54,8 +59,42 @@ def _jsonable(obj: Any) -> Any:
     raise TypeError(f"parameter value of type {type(obj).__name__} is not JSON-serialisable")
 
 
+#: temporaries of :func:`atomic_target`: ``.{name}.{8 mkstemp characters}.tmp``
+_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp$")
+
+
+def stale_temporaries(root: str | os.PathLike) -> list[Path]:
+    """Temporaries of :func:`atomic_target` under ``root`` (left by a killed write), sorted."""
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    return sorted(p for p in root.rglob(".*.tmp") if p.is_file() and _TEMPORARY.match(p.name))
+
+
+def remove_stale_temporaries(root: str | os.PathLike) -> list[Path]:
+    """Delete what :func:`stale_temporaries` finds; returns the removed paths.
+
+    Only safe when nothing is writing under ``root`` (the workflow calls it before its first
+    job; a write in progress would lose its temporary and fail, never corrupt a product)."""
+    removed = []
+    for p in stale_temporaries(root):
+        p.unlink(missing_ok=True)
+        removed.append(p)
+    if removed:
+        log.info("removed %d stale temporary file(s) under %s", len(removed), root)
+    return removed
+
+
 def atomic_target(path: Path) -> str:
-    """A temporary file beside ``path`` with the permissions a plain ``open`` would give."""
+    """A temporary file beside ``path`` with the permissions a plain ``open`` would give.
+
+    Temporaries of an earlier, killed write of the same ``path`` are removed first: only the
+    job that makes ``path`` writes it, so they cannot belong to a write in progress."""
+    for old in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
+        m = _TEMPORARY.match(old.name)
+        if m and m["name"] == path.name:
+            old.unlink(missing_ok=True)
+            log.info("removed stale temporary %s", old)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     umask = os.umask(0)
