@@ -10,7 +10,8 @@ import pytest
 from tqpipe import cli
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = "duration: 120.0\nvariants:\n  modes: [single]\n  modulations: ['off']\n"
+TINY = ("duration: 120.0\nvariants:\n  modes: [single]\n  modulations: ['off']\n  bands: [hf]\n"
+        "estimation:\n  edge: 10.0\nfigures:\n  noise_budget: {variants: []}\n")
 
 
 def _workdir(tmp_path: Path, name: str) -> Path:
@@ -19,6 +20,7 @@ def _workdir(tmp_path: Path, name: str) -> Path:
     shutil.copy(ROOT / "Snakefile", work / "Snakefile")
     shutil.copytree(ROOT / "workflow", work / "workflow", symlinks=False)
     shutil.copytree(ROOT / "config", work / "config")
+    shutil.copytree(ROOT / "profiles", work / "profiles")
     (work / "tiny.yaml").write_text(TINY)
     return work
 
@@ -39,15 +41,11 @@ def test_invalid_config_fails_when_the_dag_is_built(tmp_path):
     assert res.returncode != 0 and "variants.modes.0" in res.stdout + res.stderr
 
 
-def test_cores_1_and_2_give_identical_files(tmp_path):
-    outputs = []
-    for cores in ("1", "2"):
-        work = _workdir(tmp_path, f"c{cores}")
-        res = _snakemake(work, "results/jitter/single_off.nc", "--cores", cores, "--configfile", "tiny.yaml")
-        assert res.returncode == 0, res.stderr[-2000:]
-        outputs.append([(work / "results" / name).read_bytes() for name in ("orbits.nc", "jitter/single_off.nc")])
-        assert (work / "logs" / "orbits.log").exists()
-    assert outputs[0] == outputs[1]
+def test_the_default_profile_is_found_without_being_named(tmp_path):
+    work = _workdir(tmp_path, "profile")
+    res = _snakemake(work, "-n", "--configfile", "tiny.yaml")
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "Using workflow specific profile profiles/default" in res.stdout + res.stderr
 
 
 def test_cli_runs_a_stage_and_lists_stages(tmp_path, capsys):

@@ -1,5 +1,5 @@
 # Cluster profile (requires the snakemake-executor-plugin-slurm package):
-#   snakemake --profile workflow/profiles/slurm
+#   snakemake --profile profiles/slurm
 executor: slurm
 jobs: 50
 rerun-incomplete: true
