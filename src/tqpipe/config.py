@@ -8,6 +8,7 @@ single source of defaults. Validation errors name the offending key as a dotted 
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -71,11 +72,27 @@ def _key_path(error: jsonschema.ValidationError) -> str:
     return ".".join(str(p) for p in error.absolute_path) or "<top level>"
 
 
+def check_finite(value: Any, key: str = "") -> None:
+    """Refuse NaN and +-inf anywhere in ``value`` (nested mappings and lists), naming the key.
+
+    Needed before the schema: every JSON-schema comparison with NaN is false, so ``.nan``
+    would pass ``minimum``/``exclusiveMinimum`` and fail (or not) deep inside a job."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"invalid config key {key or '<top level>'}: {value!r} is not a finite number")
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            check_finite(v, f"{key}.{k}" if key else str(k))
+    elif isinstance(value, (list, tuple)):
+        for k, v in enumerate(value):
+            check_finite(v, f"{key}.{k}" if key else str(k))
+
+
 def validate_config(config: Mapping[str, Any]) -> dict:
     """Validate ``config`` and return a copy with every schema default filled in.
 
     Raises :class:`ConfigError` naming the first offending key (dotted path).
     """
+    check_finite(config)
     data = copy.deepcopy(dict(config))
     errors = sorted(_Validator(load_schema()).iter_errors(data), key=lambda e: list(e.absolute_path))
     if errors:

@@ -1,16 +1,17 @@
 # Helpers shared by the rules. The config is validated (and defaults filled in from
-# workflow/schemas/config.schema.yaml) here, when the DAG is built: an invalid value
-# stops the run before any job starts, naming the key.
+# workflow/schemas/config.schema.yaml) and cross-checked here, when the DAG is built: an
+# invalid value stops the run before any job starts, naming the key.
 import re
 from pathlib import Path
 
-from tqpipe.config import validate_config
+from tqpipe.checks import build_config
 from tqpipe import stages, sweep
 from tqpipe.scripting import single_threaded_jobs
 
 single_threaded_jobs()  # BLAS in each job single-threaded: jobs run side by side
 
-_validated = validate_config(config)
+# schema + defaults, cross-checks, variant grid and every sweep point (tqpipe.checks)
+_validated = build_config(config)
 config.clear()
 config.update(_validated)
 
@@ -21,6 +22,14 @@ LOGS = "logs"
 BENCH = "benchmarks/out"
 
 
+onstart:
+    # a kill -9 during a write leaves a .{name}.XXXXXXXX.tmp beside the product; no job runs
+    # yet, so every such file is stale
+    from tqpipe.io import remove_stale_temporaries
+
+    remove_stale_temporaries(RESULTS)
+
+
 MODES = config["variants"]["modes"]
 MODULATIONS = config["variants"]["modulations"]
 VARIANTS = [f"{m}_{mod}" for m in MODES for mod in MODULATIONS]
@@ -29,7 +38,6 @@ CHANNELS = config["variants"]["channels"]
 BANDS = config["variants"]["bands"]
 BIAS_CHECK = config["variants"]["dws_bias_check"]
 BIAS_SUFFIX = "_dwsbias"
-stages.check_variants(config)
 # bands each estimate job fits: the grid's, plus the band of the DWS-bias reference
 ESTIMATE_BANDS = sorted(set(BANDS) | ({BIAS_CHECK["band"]} if BIAS_CHECK["enabled"] else set()))
 

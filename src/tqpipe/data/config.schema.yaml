@@ -20,6 +20,7 @@ properties:
   seed:
     type: integer
     minimum: 0
+    maximum: 9223372036854775807  # stored as a netCDF int64 attribute
     default: 20250101
     description: root seed; every random stream derives from it by name
   orbit:
@@ -34,7 +35,7 @@ properties:
       source_latitude: {type: number, minimum: -90, maximum: 90, default: -4.7, description: "ecliptic latitude of RX J0806.3+1527 (deg)"}
       initial_phase: {type: number, default: 0.0, description: "kappa_0, mean longitude of spacecraft 1 at t = 0 (deg)"}
       t0: {type: number, default: 0.0, description: "epoch offset of t = 0 (s)"}
-      ltt_tolerance: {type: number, exclusiveMinimum: 0, default: 1.0e-15, description: "convergence of the light-travel-time iteration (s)"}
+      ltt_tolerance: {type: number, minimum: 2.3e-16, default: 1.0e-15, description: "convergence of the light-travel-time iteration (s)"}
       ranging_bias:
         type: object
         default: {}
@@ -251,8 +252,8 @@ properties:
         properties:
           left: {type: number, exclusiveMinimum: 0, default: 2.4e+9, description: "GHz sideband of the left MOSAs (Hz)"}
           right: {type: number, exclusiveMinimum: 0, default: 2.401e+9, description: "GHz sideband of the right MOSAs (Hz)"}
-      delay_order: {type: integer, minimum: 1, default: 31, description: "odd Lagrange order of the small delayed terms (TX TTL, distant clock)"}
-      laser_oversample: {type: integer, minimum: 2, default: 4, description: "lasers are synthesised band-limited to fs/2 on a grid this much finer and read there at the delayed times"}
+      delay_order: {type: integer, minimum: 1, maximum: 169, default: 31, description: "odd Lagrange order of the small delayed terms (TX TTL, distant clock)"}
+      laser_oversample: {type: integer, minimum: 2, maximum: 64, default: 4, description: "lasers are synthesised band-limited to fs/2 on a grid this much finer and read there at the delayed times"}
       laser_common_below: {type: number, minimum: 0, default: 5.0e-5, description: "lasers share one component below this frequency (Hz) and are independent above; 0 = fully independent"}
   tdi:
     type: object
@@ -260,8 +261,8 @@ properties:
     additionalProperties: false
     description: TDI stage (tqpipe.tdi)
     properties:
-      order: {type: integer, minimum: 1, default: 31, description: "odd Lagrange order of the signal interpolation"}
-      delay_order: {type: integer, minimum: 1, default: 5, description: "odd Lagrange order of the nested delay evaluation"}
+      order: {type: integer, minimum: 1, maximum: 169, default: 31, description: "odd Lagrange order of the signal interpolation"}
+      delay_order: {type: integer, minimum: 1, maximum: 169, default: 5, description: "odd Lagrange order of the nested delay evaluation"}
       channels:
         type: array
         minItems: 1
@@ -398,7 +399,7 @@ properties:
     default: {}
     additionalProperties: false
     properties:
-      dpi: {type: integer, minimum: 50, default: 150}
+      dpi: {type: integer, minimum: 50, maximum: 1200, default: 150}
       noise_budget:
         type: object
         default: {}

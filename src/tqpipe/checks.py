@@ -1,0 +1,219 @@
+"""Cross-checks of a validated config that the JSON schema cannot express.
+
+:func:`build_config` is what the workflow runs when the DAG is built (``common.smk``): schema
+validation with defaults, the checks below, the variant-grid checks of
+:func:`tqpipe.stages.check_variants`, and the same again for every sweep point. Every error is
+a :class:`~tqpipe.config.ConfigError` whose message starts ``invalid config key <dotted.key>:``
+and says which bound was broken and why it exists (docs/assumptions.md lists them all).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from .config import ConfigError, validate_config
+
+log = logging.getLogger(__name__)
+
+#: relative tolerance for "a whole number of samples" (duration * fs): float noise of a
+#: product of two decimal numbers, far below half a sample for any duration < 1e6 s
+WHOLE_SAMPLES_RTOL = 1e-9
+#: shortest span (in periods of a band's low edge) left for a fit after the filter edges
+MIN_FIT_PERIODS = 10.0
+#: jobs need at least this many samples (closed-loop stage minimum)
+MIN_SAMPLES = 16
+#: the slowest loop settles in ~300 s (crossover / integrator_ratio = 5 mHz); a day is ~300x that
+MAX_TRANSIENT = 86400.0
+#: peak memory model of the largest job (an estimate job), fitted to measured peak RSS: 3.12 GB
+#: at 432 000 samples (1 day at 5 Hz), 9.4 GB at 1 296 000 (3 days): ~7.2 kB per sample
+MEMORY_BASE = 0.5e9
+MEMORY_PER_SAMPLE = 7.5e3
+#: the closed-loop stage keeps ~100 float64 series of (transient + duration) * fs samples
+JITTER_MEMORY_PER_SAMPLE = 1.0e3
+#: noise budget: spectra from fmin = 8 / duration up to 1 Hz; at least one decade -> 80 s
+MIN_BUDGET_DURATION = 80.0
+MIN_BUDGET_SAMPLES = 64
+
+
+def _err(key: str, text: str) -> ConfigError:
+    return ConfigError(f"invalid config key {key}: {text}")
+
+
+def physical_memory() -> float | None:
+    """Bytes of RAM of this machine (None where the OS does not tell)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _whole_samples(key: str, seconds: float, fs: float) -> int:
+    n = seconds * fs
+    if abs(n - round(n)) > WHOLE_SAMPLES_RTOL * max(1.0, abs(n)):
+        raise _err(key, f"{seconds!r} s at fs = {fs!r} Hz is {n!r} samples, not a whole number "
+                        "(it would be rounded silently); give a multiple of 1/fs")
+    return int(round(n))
+
+
+def _below_nyquist(key: str, f: float, fs: float, inclusive: bool = False) -> None:
+    nyq = fs / 2
+    if f > nyq or (f == nyq and not inclusive):
+        raise _err(key, f"{f!r} Hz is {'above' if f > nyq else 'at'} the Nyquist frequency fs/2 = {nyq!r} Hz: "
+                        "a sampled signal at this frequency aliases to a lower one")
+
+
+def _odd(key: str, order: int) -> None:
+    if order % 2 == 0:
+        raise _err(key, f"{order} is even; the Lagrange stencils are centred and need an odd order")
+
+
+def fitted_bands(config: Mapping[str, Any]) -> list[str]:
+    """Names of the estimation bands some job of the run fits."""
+    names = set(config["variants"]["bands"]) | set(config["sweep"]["bands"] if config["sweep"]["enabled"] else ())
+    check = config["variants"]["dws_bias_check"]
+    if check["enabled"]:
+        names.add(check["band"])
+    return sorted(n for n in names if n in config["estimation"]["bands"])
+
+
+def check_catalogue_files(config: Mapping[str, Any]) -> None:
+    """Every ``tdi.catalogue_extra`` file exists and is a readable TDI catalogue."""
+    from .tdi import load_catalogue
+
+    for k, name in enumerate(config["tdi"]["catalogue_extra"]):
+        key = f"tdi.catalogue_extra.{k}"
+        path = Path(name)
+        if not path.is_file():
+            raise _err(key, f"catalogue file {name!r} does not exist (relative to {Path.cwd()})")
+        try:
+            load_catalogue(extra=[path])
+        except (OSError, ValueError, TypeError, KeyError) as exc:
+            raise _err(key, f"catalogue file {name!r} cannot be loaded: {exc}") from None
+
+
+def check_config(config: Mapping[str, Any]) -> None:
+    """Cross-checks of a validated config (defaults filled in); raises ConfigError naming the key."""
+    fs = float(config["fs"])
+    duration = float(config["duration"])
+    n = _whole_samples("duration", duration, fs)
+    if n < MIN_SAMPLES:
+        raise _err("duration", f"{duration!r} s at fs = {fs!r} Hz is {n} samples; the stages need at least "
+                               f"{MIN_SAMPLES}")
+
+    # Lagrange orders: odd (centred stencils)
+    for key, order in (("tdi.order", config["tdi"]["order"]), ("tdi.delay_order", config["tdi"]["delay_order"]),
+                       ("instrument.delay_order", config["instrument"]["delay_order"])):
+        _odd(key, order)
+
+    # closed loop
+    cl = config["closed_loop"]
+    transient = float(cl["transient"])
+    if transient > MAX_TRANSIENT:
+        raise _err("closed_loop.transient", f"{transient!r} s exceeds {MAX_TRANSIENT:g} s; the slowest loop "
+                                            "settles in a few hundred seconds, a longer transient only costs memory")
+    n_tr = _whole_samples("closed_loop.transient", transient, fs)
+    f_loop = max(float(cl["crossover_sc"]), float(cl["crossover_mosa"]))
+    for key in ("crossover_sc", "crossover_mosa"):
+        _below_nyquist(f"closed_loop.{key}", float(cl[key]), fs)
+    max_delay = int(math.floor(fs / f_loop))
+    if cl["computation_delay"] > max_delay:
+        raise _err("closed_loop.computation_delay",
+                   f"{cl['computation_delay']} samples ({cl['computation_delay'] / fs:g} s) exceeds one period of "
+                   f"the fastest loop crossover ({f_loop:g} Hz): {max_delay} samples. The phase lag there would "
+                   "be over 360 deg (no stable loop), and the dense delay state matrix grows as the square")
+    inertia = cl["inertia_sc"]
+    if float(inertia[2]) <= 2 * float(cl["inertia_mosa"]):
+        raise _err("closed_loop.inertia_sc.2", f"yaw inertia {inertia[2]!r} kg m^2 must exceed twice "
+                                               f"closed_loop.inertia_mosa = {cl['inertia_mosa']!r} (the satellite "
+                                               "includes both MOSAs)")
+    _below_nyquist("closed_loop.modulation.frequency", float(cl["modulation"]["frequency"]), fs)
+    lo, hi = (float(x) for x in cl["correlation_band"])
+    if not lo < hi:
+        raise _err("closed_loop.correlation_band", f"[{lo!r}, {hi!r}] Hz needs low < high")
+    _below_nyquist("closed_loop.correlation_band.1", hi, fs, inclusive=True)
+
+    # noise and instrument frequencies that are sampled at fs
+    _below_nyquist("noise.f_min", float(config["noise"]["f_min"]), fs)
+    _below_nyquist("instrument.laser_common_below", float(config["instrument"]["laser_common_below"]), fs)
+
+    # estimation
+    est = config["estimation"]
+    lo, hi = (float(x) for x in est["asd_band"])
+    if not lo < hi:
+        raise _err("estimation.asd_band", f"[{lo!r}, {hi!r}] Hz needs low < high")
+    _below_nyquist("estimation.asd_band.1", hi, fs, inclusive=True)
+    edge = float(est["edge"])
+    span = duration - 2 * edge
+    if span <= 0:
+        raise _err("duration", f"{duration!r} s is not longer than the filter edges discarded at both ends "
+                               f"(2 x estimation.edge = {2 * edge!r} s)")
+    for name in fitted_bands(config):
+        f_low = float(est["bands"][name][0])
+        need = MIN_FIT_PERIODS / f_low
+        if span < need:
+            raise _err("duration", f"{duration!r} s leaves {span!r} s after the filter edges (2 x estimation.edge "
+                                   f"= {2 * edge!r} s); band {name!r} ({f_low!r} Hz low edge) needs "
+                                   f"{MIN_FIT_PERIODS:g} periods = {need!r} s")
+    n_fit = int(span * fs)
+    if est["smooth_bins"] > n_fit // 2:
+        raise _err("estimation.smooth_bins", f"{est['smooth_bins']} bins exceed the {n_fit // 2} frequency bins "
+                                             "of the fitted span")
+
+    # TDI channel names
+    from .stages import load_tdi_catalogue
+
+    check_catalogue_files(config)
+    catalogue = load_tdi_catalogue(config["tdi"]["catalogue_extra"])
+    for k, name in enumerate(config["tdi"]["channels"]):
+        if name not in catalogue:
+            raise _err(f"tdi.channels.{k}", f"{name!r} is not a TDI catalogue entry "
+                                            f"(known: {', '.join(sorted(catalogue)[:12])}, ...)")
+
+    # noise-budget figure
+    from .stages import budget_variants
+
+    nb = config["figures"]["noise_budget"]
+    b_dur = float(nb["duration"])
+    n_b = _whole_samples("figures.noise_budget.duration", b_dur, fs)
+    if b_dur < MIN_BUDGET_DURATION or n_b < MIN_BUDGET_SAMPLES:
+        raise _err("figures.noise_budget.duration",
+                   f"{b_dur!r} s is too short: the budget spectra start at 8/duration and end at 1 Hz (one decade "
+                   f"needs >= {MIN_BUDGET_DURATION:g} s) and need >= {MIN_BUDGET_SAMPLES} samples")
+    if budget_variants(config) and b_dur > duration:
+        raise _err("figures.noise_budget.duration", f"{b_dur!r} s is longer than the run (duration = {duration!r} s); "
+                                                    "the budget reuses the run's orbits and jitter")
+
+    # memory, before anything is allocated
+    ram = physical_memory()
+    if ram is not None:
+        jobs = [("duration", MEMORY_BASE + MEMORY_PER_SAMPLE * n),
+                ("closed_loop.transient", MEMORY_BASE + JITTER_MEMORY_PER_SAMPLE * (n + n_tr))]
+        for key, need in jobs:
+            if need > ram:
+                raise _err(key, f"the largest job would need about {need / 1e9:.3g} GB (estimated from measured "
+                                f"peak memory), more than this machine's {ram / 1e9:.3g} GB")
+
+
+def build_config(config: Mapping[str, Any]) -> dict:
+    """Validate ``config`` (schema and defaults), cross-check it and every sweep point.
+
+    What the workflow runs when the DAG is built: any bad value stops the run before the first
+    job. Returns the validated config."""
+    from . import stages, sweep
+
+    cfg = validate_config(config)
+    check_config(cfg)
+    stages.check_variants(cfg)
+    if cfg["sweep"]["enabled"]:
+        stages.sweep_variants(cfg)
+        for label, point in sweep.points(cfg).items():
+            try:
+                check_config(sweep.point_config(cfg, point))
+            except ConfigError as exc:
+                raise ConfigError(f"sweep point {label}: {exc}") from None
+    return cfg

@@ -1,0 +1,148 @@
+"""Every bad config value is refused when the DAG is built, naming its dotted key.
+
+Each row: a YAML override deep-merged onto config/config.yaml (exactly like
+``--configfile``), the key the message must name, and a fragment of the reason.
+``tqpipe.checks.build_config`` is what ``workflow/rules/common.smk`` runs at DAG build; a few
+rows are also run through Snakemake itself to show no job starts.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tqpipe.checks import build_config
+from tqpipe.config import ConfigError, deep_merge, load_yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+CASES = [
+    # --- non-finite numbers (every JSON-schema comparison with NaN is false)
+    ("duration: .nan", "duration", "not a finite number"),
+    ("duration: .inf", "duration", "not a finite number"),
+    ("duration: -.inf", "duration", "not a finite number"),
+    ("fs: .nan", "fs", "not a finite number"),
+    ("seed: .nan", "seed", "not a finite number"),
+    ("closed_loop: {lead_ratio: .nan}", "closed_loop.lead_ratio", "not a finite number"),
+    ("noise: {laser: {level: .inf}}", "noise.laser.level", "not a finite number"),
+    ("orbit: {perigee_argument: .nan}", "orbit.perigee_argument", "not a finite number"),
+    ("orbit: {ranging_bias: {distribution: values, values: {'12': .nan}}}", "orbit.ranging_bias.values.12",
+     "not a finite number"),
+    ("closed_loop: {inertia_sc: [583.0, .nan, 1125.0]}", "closed_loop.inertia_sc.1", "not a finite number"),
+    ("estimation: {bands: {hf: [0.1, .inf], lf: [0.01, 0.1]}}", "estimation.bands.hf.1", "not a finite number"),
+    ("instrument: {laser_offsets: {'23': .nan}}", "instrument.laser_offsets.23", "not a finite number"),
+    ("closed_loop: {modulation: {phases: {'12': .inf}}}", "closed_loop.modulation.phases.12", "not a finite number"),
+    ("estimation: {requirement: {level: .nan}}", "estimation.requirement.level", "not a finite number"),
+    ("figures: {noise_budget: {duration: .inf}}", "figures.noise_budget.duration", "not a finite number"),
+    ("sweep: {enabled: true, parameters: [{name: isi, paths: [noise.laser.level], factors: [.nan]}]}",
+     "sweep.parameters.0.factors.0", "not a finite number"),
+    ("variants: {dws_bias_check: {bias: -.inf}}", "variants.dws_bias_check.bias", "not a finite number"),
+    # --- schema bounds
+    ("seed: 1180591620717411303424", "seed", "maximum"),  # 2**70 does not fit a netCDF int64
+    ("seed: -1", "seed", "minimum"),
+    ("orbit: {radius: -1.0}", "orbit.radius", "minimum"),
+    ("orbit: {eccentricity: 1.0}", "orbit.eccentricity", "maximum"),
+    ("orbit: {eccentricity: 1e-3}", "orbit.eccentricity", "write 1.0e-3"),  # YAML 1.1 string
+    ("orbit: {ltt_tolerance: 1.0e-30}", "orbit.ltt_tolerance", "minimum"),
+    ("orbit: {colour: blue}", "orbit", "Additional properties"),
+    ("tdi: {order: 171}", "tdi.order", "maximum"),
+    ("instrument: {laser_oversample: 1000}", "instrument.laser_oversample", "maximum"),
+    ("figures: {dpi: 100000}", "figures.dpi", "maximum"),
+    ("closed_loop: {computation_delay: 1.5}", "closed_loop.computation_delay", "integer"),
+    # --- cross-checks: odd Lagrange orders
+    ("tdi: {order: 30}", "tdi.order", "even"),
+    ("tdi: {delay_order: 4}", "tdi.delay_order", "even"),
+    ("instrument: {delay_order: 2}", "instrument.delay_order", "even"),
+    # --- durations: whole samples, filter edges, fit span
+    ("duration: 7200.1", "duration", "not a whole number"),
+    ("duration: 2.0", "duration", "at least 16"),
+    ("duration: 500.0", "duration", "not longer than the filter edges"),
+    ("duration: 1200.0", "duration", "band 'lf'"),
+    ("estimation: {edge: 43000.0}", "duration", "filter edges"),
+    ("closed_loop: {transient: 500.1}", "closed_loop.transient", "not a whole number"),
+    ("estimation: {smooth_bins: 10000000}", "estimation.smooth_bins", "frequency bins"),
+    # --- TDI catalogue names and files
+    ("tdi: {channels: [X, Y, Z, NOPE]}", "tdi.channels.3", "not a TDI catalogue entry"),
+    ("tdi: {catalogue_extra: [config/missing.yaml]}", "tdi.catalogue_extra.0", "does not exist"),
+    ("tdi: {catalogue_extra: [config/ci.yaml]}", "tdi.catalogue_extra.0", "cannot be loaded"),
+    # --- frequencies below Nyquist (fs = 5 Hz)
+    ("closed_loop: {modulation: {frequency: 3.0}}", "closed_loop.modulation.frequency", "aliases"),
+    ("closed_loop: {modulation: {frequency: 2.5}}", "closed_loop.modulation.frequency", "at the Nyquist"),
+    ("closed_loop: {crossover_mosa: 4.0}", "closed_loop.crossover_mosa", "Nyquist"),
+    ("closed_loop: {correlation_band: [0.1, 4.0]}", "closed_loop.correlation_band.1", "Nyquist"),
+    ("closed_loop: {correlation_band: [1.0, 0.1]}", "closed_loop.correlation_band", "low < high"),
+    ("estimation: {asd_band: [1.0e-4, 3.0]}", "estimation.asd_band.1", "Nyquist"),
+    ("estimation: {asd_band: [1.0, 1.0e-4]}", "estimation.asd_band", "low < high"),
+    ("noise: {f_min: 3.0}", "noise.f_min", "Nyquist"),
+    ("instrument: {laser_common_below: 10.0}", "instrument.laser_common_below", "Nyquist"),
+    ("estimation: {bands: {hf: [0.1, 3.0], lf: [0.01, 0.1]}}", "estimation.bands.hf", "fs/2"),
+    # --- closed loop: transient, delay, inertia
+    ("closed_loop: {transient: 1.0e+9}", "closed_loop.transient", "only costs memory"),
+    ("closed_loop: {computation_delay: 100000}", "closed_loop.computation_delay", "one period"),
+    ("closed_loop: {inertia_mosa: 600.0}", "closed_loop.inertia_sc.2", "twice"),
+    # --- noise-budget figure
+    ("figures: {noise_budget: {duration: 1.0}}", "figures.noise_budget.duration", "too short"),
+    ("figures: {noise_budget: {duration: 100000.0}}", "figures.noise_budget.duration", "longer than the run"),
+    # --- memory estimated before anything is allocated
+    ("duration: 1.0e+12", "duration", "GB"),
+    ("fs: 1000.0", "duration", "GB"),
+    # --- variant grid
+    ("variants: {bands: [mid]}", "variants.bands.0", "not defined under estimation.bands"),
+    ("variants: {channels: [C9_99]}", "variants.channels.0", "C9_99"),
+    ("variants: {dws_bias_check: {band: mid}}", "variants.dws_bias_check.band", "not in estimation.bands"),
+    # --- sweep points are checked like the main run
+    ("sweep: {enabled: true, parameters: [{name: dur, paths: [duration], values: [7200.5]}]}", "duration",
+     "sweep point dur"),
+    ("sweep: {enabled: true, parameters: [{name: cd, paths: [closed_loop.computation_delay], values: [1000]}]}",
+     "closed_loop.computation_delay", "sweep point cd"),
+]
+
+
+def _merged(override: str) -> dict:
+    return deep_merge(load_yaml(ROOT / "config" / "config.yaml"), yaml.safe_load(override))
+
+
+def test_the_table_is_long_enough():
+    assert len(CASES) >= 46
+    assert len({c[0] for c in CASES}) == len(CASES)
+
+
+def test_the_shipped_configs_pass(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    for extra in ("ci.yaml", "sensitivity.yaml", "reliability.yaml"):
+        build_config(_merged((ROOT / "config" / extra).read_text()))
+    build_config(load_yaml(ROOT / "config" / "config.yaml"))
+
+
+@pytest.mark.parametrize("override, key, fragment", CASES, ids=[c[0][:60] for c in CASES])
+def test_bad_value_is_refused_naming_its_key(monkeypatch, override, key, fragment):
+    monkeypatch.chdir(ROOT)  # relative catalogue paths, as in the workflow
+    with pytest.raises(ConfigError) as info:
+        build_config(_merged(override))
+    msg = str(info.value)
+    assert re.search(rf"invalid config key {re.escape(key)}(:|\s)", msg), msg
+    assert fragment in msg, msg
+
+
+@pytest.mark.parametrize("override, key", [("duration: .nan", "duration"), ("tdi: {order: 30}", "tdi.order"),
+                                           ("tdi: {catalogue_extra: [config/missing.yaml]}",
+                                            "tdi.catalogue_extra.0")])
+def test_snakemake_stops_before_the_first_job(tmp_path, override, key):
+    work = tmp_path / "w"
+    work.mkdir()
+    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
+    for sub in ("workflow", "config", "profiles"):
+        shutil.copytree(ROOT / sub, work / sub)
+    (work / "bad.yaml").write_text(override + "\n")
+    res = subprocess.run([sys.executable, "-m", "snakemake", "--cores", "1", "--configfile", "bad.yaml"],
+                         cwd=work, capture_output=True, text=True, timeout=300)
+    out = res.stdout + res.stderr
+    assert res.returncode != 0
+    assert f"invalid config key {key}" in out, out[-2000:]
+    assert "jobid" not in out.lower() and not (work / "results").exists()
