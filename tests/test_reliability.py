@@ -1,0 +1,136 @@
+"""Whole-DAG reproducibility: every product of the smallest full DAG (config/reliability.yaml)
+is byte-identical whatever numba's cache state, the core count, or a kill -9 followed by the
+documented rerun (the same command again).
+
+Runs are compared with each other, never with stored checksums: the physics may change.
+One clean run (empty numba cache, ``--cores 1``) is the reference of every test.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = "config/reliability.yaml"
+#: products compared byte for byte (figures are not part of the promise)
+PRODUCT_SUFFIXES = (".nc", ".csv", ".md")
+
+
+def _workdir(base: Path, name: str) -> Path:
+    work = base / name
+    work.mkdir()
+    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
+    for sub in ("workflow", "config", "profiles"):
+        shutil.copytree(ROOT / sub, work / sub)
+    return work
+
+
+def _command(*extra: str) -> list[str]:
+    # the documented command (the profile in profiles/default is picked up by itself)
+    return [sys.executable, "-m", "snakemake", "--configfile", CONFIG, *extra]
+
+
+def _env(cache: Path) -> dict:
+    return {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+
+
+def _run(work: Path, cache: Path, *extra: str) -> None:
+    res = subprocess.run(_command(*extra), cwd=work, env=_env(cache), capture_output=True, text=True,
+                         timeout=900)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+
+
+def _checksums(work: Path) -> dict[str, str]:
+    results = work / "results"
+    return {str(p.relative_to(results)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(results.rglob("*")) if p.is_file() and p.suffix in PRODUCT_SUFFIXES}
+
+
+def _temporaries(work: Path) -> list[Path]:
+    return sorted(p for p in (work / "results").rglob("*.tmp"))
+
+
+@pytest.fixture(scope="session")
+def reference(tmp_path_factory):
+    """Clean run: empty NUMBA_CACHE_DIR, one core. Returns (checksums, warm cache dir)."""
+    base = tmp_path_factory.mktemp("reliability")
+    cache = base / "numba-cache"
+    work = _workdir(base, "reference")
+    _run(work, cache, "--cores", "1")
+    sums = _checksums(work)
+    names = set(sums)
+    # every stage kind is in the comparison
+    for expected in ("orbits.nc", "jitter/single_off.nc", "measurements/single_off.nc", "tdi/single_off.nc",
+                     "estimates/single_off_C3_14_hf.nc", "summary.csv", "claims.md"):
+        assert expected in names, sorted(names)
+    assert any(cache.rglob("*.nbi")), "the reference run did not fill the numba cache"
+    return sums, cache, base
+
+
+def test_cold_cache_two_cores_gives_the_same_bytes(reference):
+    sums, _, base = reference
+    work = _workdir(base, "cold2")
+    _run(work, base / "cold2-cache", "--cores", "2")
+    assert _checksums(work) == sums
+
+
+def test_warm_cache_gives_the_same_bytes(reference):
+    sums, cache, base = reference
+    work = _workdir(base, "warm2")
+    _run(work, cache, "--cores", "2")
+    assert _checksums(work) == sums
+
+
+def _kill_when(work: Path, cache: Path, ready, timeout: float = 600.0) -> None:
+    """Start the documented command; kill -9 its whole process group once ``ready()`` holds."""
+    proc = subprocess.Popen(_command("--cores", "2"), cwd=work, env=_env(cache), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    try:
+        while not ready():
+            if proc.poll() is not None:
+                pytest.fail("the run ended before the kill point was reached")
+            if time.monotonic() - t0 > timeout:
+                pytest.fail("kill point not reached in time")
+            time.sleep(0.002)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+
+
+def _incomplete(work: Path) -> bool:
+    d = work / ".snakemake" / "incomplete"
+    return d.is_dir() and any(d.iterdir())
+
+
+KILL_POINTS = {
+    # the first job (orbits) is running
+    "first_job": lambda work: _incomplete(work),
+    # jitter written, measurements (the largest job) under way
+    "mid_dag": lambda work: (work / "results" / "jitter" / "single_off.nc").exists() and _incomplete(work),
+    # a product is being written: its temporary file exists
+    "during_write": lambda work: bool(_temporaries(work)),
+}
+
+
+@pytest.mark.parametrize("point", list(KILL_POINTS))
+def test_kill_9_then_rerun_gives_the_same_bytes(reference, point):
+    sums, cache, base = reference
+    work = _workdir(base, f"kill_{point}")
+    _kill_when(work, cache, lambda: KILL_POINTS[point](work))
+    if point == "during_write":
+        assert _temporaries(work), "the kill left no temporary file: nothing was tested"
+    assert _checksums(work) != sums  # the kill did interrupt the run
+    _run(work, cache)  # the documented rerun: the same command, nothing else
+    assert _checksums(work) == sums
+    assert _temporaries(work) == []
