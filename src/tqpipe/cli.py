@@ -82,6 +82,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, DataContractError, ValueError) as exc:
         print(f"tqpipe {args.stage}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # unwritable --out/--figure, missing folder, disk full: one line, no traceback
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"tqpipe {args.stage}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
     return 0
 
 

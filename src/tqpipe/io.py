@@ -167,7 +167,7 @@ def read_dataset(
 
     ``required`` maps variable name -> expected dimensions; ``units`` maps variable name ->
     expected ``units`` attribute; ``fs`` (Hz) and ``duration`` (s) are compared with the
-    ``time`` coordinate.
+    ``time`` coordinate. Any NaN or inf in a numeric variable is refused.
     """
     path = Path(path)
     if not path.exists():
@@ -183,6 +183,14 @@ def read_dataset(
         if tuple(ds[name].dims) != tuple(dims):
             raise DataContractError(
                 f"{path}: variable {name!r} has dimensions {tuple(ds[name].dims)}, expected {tuple(dims)}")
+    # every numeric variable is passed on to the stage: refuse NaN/inf here, naming file and variable
+    for name, var in ds.variables.items():
+        if np.issubdtype(var.dtype, np.number):
+            bad = ~np.isfinite(var.values)
+            if bad.any():
+                first = tuple(int(i) for i in np.unravel_index(int(np.argmax(bad)), bad.shape)) if bad.ndim else ()
+                raise DataContractError(f"{path}: variable {name!r} has {int(bad.sum())} NaN/inf value(s) "
+                                        f"(first at index {first} of dimensions {tuple(var.dims)})")
     for name, unit in (units or {}).items():
         got = ds[name].attrs.get("units") if name in ds.variables else None
         if got != unit:

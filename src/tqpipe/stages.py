@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from . import io
@@ -35,7 +36,12 @@ def run_orbits(params: Mapping[str, Any], out: PathLike, figure: PathLike | None
     if figure is not None:
         from .plots.orbits import plot_orbits
 
-        plot_orbits(ds, figure, dpi=dpi)
+        try:
+            plot_orbits(ds, figure, dpi=dpi)
+        except BaseException:
+            # both outputs or neither: a failed figure must not leave orbits.nc behind
+            Path(out).unlink(missing_ok=True)
+            raise
 
 
 def read_orbits(path: PathLike, fs: float | None = None, duration: float | None = None):
