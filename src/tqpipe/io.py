@@ -4,8 +4,9 @@ Every stage writes one :class:`xarray.Dataset` with :func:`write_dataset`:
 
 * CF-style attributes: ``units`` and ``long_name`` on every variable and coordinate,
   global ``Conventions``, ``title``, ``source``, ``references``;
-* provenance without timestamps: ``tqpipe_version``, ``params_hash`` (SHA-256 of the
-  stage's parameters in canonical JSON), ``seed``;
+* provenance without timestamps: ``tqpipe_version``, ``tqpipe_source_hash`` (SHA-256 of
+  the package source, :mod:`tqpipe.provenance`), ``params_hash`` (SHA-256 of the stage's
+  parameters in canonical JSON), ``seed``;
 * no NaN or inf in any numeric variable (the error names the stage and the variable);
 * atomic: written to a temporary file in the target directory, then renamed, so an
   interrupted job leaves nothing half-written under the final name.
@@ -31,6 +32,7 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
+from .provenance import source_hash
 
 log = logging.getLogger(__name__)
 
@@ -135,6 +137,7 @@ def write_dataset(
         source=f"tqpipe {__version__}, stage {stage}",
         references=REFERENCES,
         tqpipe_version=__version__,
+        tqpipe_source_hash=source_hash(),  # the version string does not change when a module is edited
         stage=stage,
         params_hash=params_hash(params),
         seed=-1 if seed is None else int(seed),

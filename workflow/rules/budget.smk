@@ -6,6 +6,7 @@ rule noise_budget:
         figure=f"{RESULTS}/figures/noise_budget_{{mode}}_{{modulation}}.png",
         nc=f"{RESULTS}/budget/{{mode}}_{{modulation}}.nc",
     params:
+        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         stage=stages.budget_params(config),
         dpi=config["figures"]["dpi"],
     log:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from tqpipe.checks import build_config
 from tqpipe import stages, sweep
+from tqpipe.provenance import source_hash
 from tqpipe.scripting import single_threaded_jobs
 
 single_threaded_jobs()  # BLAS in each job single-threaded: jobs run side by side
@@ -16,6 +17,8 @@ config.clear()
 config.update(_validated)
 
 RESULTS = "results"
+# hash of the library source: a parameter of every rule, so editing tqpipe reruns them
+CODE_HASH = source_hash()
 # user TDI catalogue files: inputs of the rules that read them, so that an edit reruns them
 CATALOGUE_EXTRA = list(config["tdi"]["catalogue_extra"])
 LOGS = "logs"

@@ -9,6 +9,7 @@ rule estimate:
     output:
         [f"{RESULTS}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in ESTIMATE_BANDS],
     params:
+        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         stage=stages.estimate_params(config),
         bands=ESTIMATE_BANDS,
         dws_bias=0.0,
@@ -29,6 +30,7 @@ use rule estimate as estimate_dwsbias with:
     output:
         f"{RESULTS}/estimates/{{mode}}_{{modulation}}_{{channel}}_{{band}}{BIAS_SUFFIX}.nc",
     params:
+        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         stage=stages.estimate_params(config),
         bands=lambda wildcards: [wildcards.band],
         dws_bias=float(BIAS_CHECK["bias"]),

@@ -4,6 +4,7 @@ rule jitter:
     output:
         nc=f"{RESULTS}/jitter/{{mode}}_{{modulation}}.nc",
     params:
+        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         stage=stages.jitter_params(config),
     log:
         f"{LOGS}/jitter/{{mode}}_{{modulation}}.log",
@@ -23,6 +24,7 @@ rule jitter_figures:
     output:
         **jitter_figure_outputs(),
     params:
+        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         dpi=config["figures"]["dpi"],
     log:
         f"{LOGS}/jitter_figures.log",

@@ -3,6 +3,7 @@ rule orbits:
         nc=f"{RESULTS}/orbits.nc",
         figure=f"{RESULTS}/figures/orbits.png",
     params:
+        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         stage=stages.orbit_params(config),
         dpi=config["figures"]["dpi"],
     log:

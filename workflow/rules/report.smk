@@ -6,6 +6,7 @@ rule report:
         claims=f"{RESULTS}/claims.md",
         **report_figures(),
     params:
+        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         stage=report_params(),
         dpi=config["figures"]["dpi"],
     log:

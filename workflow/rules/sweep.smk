@@ -11,6 +11,7 @@ if SWEEP_POINTS:
             nc=f"{SWEEP_DIR}/{{key}}/orbits.nc",
             figure=f"{SWEEP_DIR}/{{key}}/orbits.png",
         params:
+            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
             stage=lambda wildcards: stages.orbit_params(sweep_config(wildcards.key)),
             dpi=config["figures"]["dpi"],
         log:
@@ -28,6 +29,7 @@ if SWEEP_POINTS:
         output:
             nc=f"{SWEEP_DIR}/{{key}}/jitter/{{mode}}_{{modulation}}.nc",
         params:
+            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
             stage=lambda wildcards: stages.jitter_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_{{modulation}}.log",
@@ -47,6 +49,7 @@ if SWEEP_POINTS:
         output:
             nc=f"{SWEEP_DIR}/{{key}}/measurements/{{mode}}_{{modulation}}.nc",
         params:
+            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
             stage=lambda wildcards: stages.measurement_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/measurements/{{mode}}_{{modulation}}.log",
@@ -68,6 +71,7 @@ if SWEEP_POINTS:
         output:
             nc=f"{SWEEP_DIR}/{{key}}/tdi/{{mode}}_{{modulation}}.nc",
         params:
+            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
             stage=lambda wildcards: stages.tdi_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/tdi/{{mode}}_{{modulation}}.log",
@@ -91,6 +95,7 @@ if SWEEP_POINTS:
         output:
             [f"{SWEEP_DIR}/{{key}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in SWEEP_BANDS],
         params:
+            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
             stage=lambda wildcards: stages.estimate_params(sweep_config(wildcards.key)),
             bands=SWEEP_BANDS,
             dws_bias=0.0,
@@ -116,6 +121,7 @@ if SWEEP["enabled"]:
             md=f"{RESULTS}/sensitivity.md",
             figure=f"{RESULTS}/figures/sensitivity.png",
         params:
+            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
             stage=stages.sensitivity_params(config),
             entries=sensitivity_entries(),
             dpi=config["figures"]["dpi"],

@@ -6,6 +6,7 @@ rule tdi:
     output:
         nc=f"{RESULTS}/tdi/{{mode}}_{{modulation}}.nc",
     params:
+        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         stage=stages.tdi_params(config),
     log:
         f"{LOGS}/tdi/{{mode}}_{{modulation}}.log",
