@@ -14,7 +14,8 @@ from tqpipe.io import DataContractError
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = str(ROOT / "config" / "config.yaml")
-TINY = "duration: 120.0\nvariants:\n  modes: [single]\n  modulations: ['off']\n"
+TINY = ("duration: 120.0\nvariants:\n  modes: [single]\n  modulations: ['off']\n  bands: [hf]\n"
+        "estimation:\n  edge: 10.0\nfigures:\n  noise_budget: {variants: []}\n")
 
 
 @pytest.fixture(scope="module")
@@ -77,6 +78,17 @@ def test_unwritable_out_is_one_line_and_exit_2(products, capsys, tmp_path):
     err = _one_line_error(capsys, "orbits")
     assert str(blocker) in err
     assert list(tmp_path.iterdir()) == [blocker]
+
+
+def test_cli_runs_the_dag_build_checks(products, capsys, tmp_path):
+    d, args = products
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("closed_loop:\n  computation_delay: 100000\n")  # a MemoryError in the job before
+    out = tmp_path / "j.nc"
+    assert cli.main(["jitter", *args, "--config", str(bad), "--orbits", str(d / "orbits.nc"),
+                     "--out", str(out)]) == 2
+    assert "closed_loop.computation_delay" in _one_line_error(capsys, "jitter")
+    assert not out.exists()
 
 
 def test_a_failed_figure_leaves_no_orbit_file(products, capsys, tmp_path):

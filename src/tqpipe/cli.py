@@ -14,6 +14,7 @@ import argparse
 import sys
 
 from . import __version__, stages
+from .checks import build_config
 from .config import ConfigError, load_config
 from .io import DataContractError
 
@@ -77,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         return search_main(argv[2:])
     args = build_parser().parse_args(argv)
     try:
-        config = load_config(*args.config)
+        # the same checks as the workflow's DAG build: a config is valid for both or neither
+        config = build_config(load_config(*args.config))
         STAGES[args.stage][0](args, config)
     except (ConfigError, DataContractError, ValueError) as exc:
         print(f"tqpipe {args.stage}: error: {exc}", file=sys.stderr)
