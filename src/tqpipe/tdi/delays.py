@@ -86,11 +86,28 @@ e j}(l_j-l)`.  The
     a node) is handled by the callers.
     """
     n = 2 * h
-    prod = 1.0
-    for j in range(n):
+    n4 = n - n % 4
+    # the product in four interleaved partial products, combined pairwise: a fixed order
+    # (strict IEEE) with four independent multiplication chains
+    p0 = p1 = p2 = p3 = 1.0
+    for j in range(0, n4, 4):
+        e0 = eps - (j - (h - 1))
+        e1 = eps - (j + 1 - (h - 1))
+        e2 = eps - (j + 2 - (h - 1))
+        e3 = eps - (j + 3 - (h - 1))
+        w[j] = e0
+        w[j + 1] = e1
+        w[j + 2] = e2
+        w[j + 3] = e3
+        p0 *= e0
+        p1 *= e1
+        p2 *= e2
+        p3 *= e3
+    for j in range(n4, n):
         e = eps - (j - (h - 1))
         w[j] = e
-        prod *= e
+        p0 *= e
+    prod = (p0 * p1) * (p2 * p3)
     for j in range(n):
         w[j] = prod * invden[j] / w[j]
 
