@@ -1,0 +1,30 @@
+"""The interpolation kernels give the same bits freshly compiled and loaded from numba's
+cache (with reassociating fastmath they did not), in separate processes."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+PROBE = r"""
+import hashlib, numpy as np
+from tqpipe.tdi import delays as d
+rng = np.random.default_rng(1)
+n = 20000
+y = np.cumsum(rng.standard_normal(n)) * 10
+base = np.arange(n - 100, dtype=np.int64) + 40
+a = d._interp_shift(y, base, rng.uniform(1, 20, base.size), 16)
+x = np.ascontiguousarray(rng.standard_normal((2, 8, n)).cumsum(-1))
+out = np.zeros((8, n - 200)); comp = np.zeros_like(out)
+d._accumulate(x, out, comp, np.array([1.0, -0.5]), rng.uniform(30, 60, n), 100, 16)
+print(hashlib.sha256(a.tobytes() + out.tobytes() + comp.tobytes()).hexdigest())
+"""
+
+
+def test_fresh_and_cached_kernels_give_the_same_bits(tmp_path):
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    digests = [subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True,
+                              check=True, timeout=600).stdout.strip() for _ in range(2)]
+    assert any((tmp_path / "cache").rglob("*.nbi"))  # the second run loaded from the cache
+    assert len(digests[0]) == 64 and digests[0] == digests[1]
