@@ -1,4 +1,4 @@
-"""Data contract of netCDF products (DESIGN §3.4)."""
+"""Data contract of netCDF products."""
 
 import os
 from pathlib import Path

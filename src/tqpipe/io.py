@@ -1,4 +1,4 @@
-"""netCDF reading and writing under the project's data contract (DESIGN §3.4).
+"""netCDF reading and writing under the project's data contract.
 
 Every stage writes one :class:`xarray.Dataset` with :func:`write_dataset`:
 
@@ -38,7 +38,7 @@ log = logging.getLogger(__name__)
 
 CONVENTIONS = "CF-1.8"
 REFERENCES = (
-    "TianQin TTL subtraction with closed-loop jitter (shared/paper); "
+    "Wang et al., TianQin TTL subtraction with closed-loop jitter; "
     "Hu et al. 2018 CQG 35 095008; Hartwig & Bayle 2021 PRD 103 123027"
 )
 

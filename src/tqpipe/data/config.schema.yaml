@@ -52,7 +52,7 @@ properties:
     type: object
     default: {}
     additionalProperties: false
-    description: closed-loop drag-free and pointing control (tqpipe.closedloop, DESIGN §4.2)
+    description: closed-loop drag-free and pointing control (tqpipe.closedloop)
     properties:
       transient: {type: number, minimum: 0, default: 500.0, description: "simulated before t = 0 and discarded (s)"}
       inertia_sc:
@@ -275,7 +275,7 @@ properties:
         default: []
         description: "user YAML catalogue files merged onto tqpipe/data/tdi_catalogue.yaml"
       clock_correction: {type: string, enum: [auto, "on", "off"], default: "on"}
-      reduce_modulation: {type: boolean, default: true, description: "remove right-MOSA modulation noise with the RFI sidebands (CLOCK.md)"}
+      reduce_modulation: {type: boolean, default: true, description: "remove right-MOSA modulation noise with the RFI sidebands (tqpipe.tdi.clock)"}
       use_ranging_bias: {type: boolean, default: true, description: "TDI uses ltt + ranging bias (the paper's 3 ns knowledge error)"}
   estimation:
     type: object

@@ -7,7 +7,7 @@ operator write :math:`O x(t) = x(t - s(t))` with shift :math:`s = d_{ij}` for
 .. math::  a_{ij}(t) = d_{ji}\bigl(t + a_{ij}(t)\bigr)
 
 by fixed-point iteration (contraction factor :math:`|\dot d| \approx 10^{-8}`), so that
-:math:`A_{ij}` is the *exact* inverse of :math:`D_{ji}` (DESIGN §3.1).  A chain
+:math:`A_{ij}` is the *exact* inverse of :math:`D_{ji}`.  A chain
 :math:`O_1 \cdots O_m` (leftmost outermost) is one shift by the nested total
 
 .. math::  \tau_0 = 0,\qquad \tau_l(t) = \tau_{l-1}(t) + s_l\bigl(t - \tau_{l-1}(t)\bigr),
