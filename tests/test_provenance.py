@@ -69,3 +69,17 @@ def test_editing_the_library_reruns_the_rules(tmp_path):
     out = res.stdout + res.stderr
     assert res.returncode == 0, out[-2000:]
     assert "orbits" in out and "Nothing to be done" not in out and "params" in out.lower(), out[-2000:]
+
+
+def test_figures_record_the_source_hash(tmp_path):
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    from tqpipe.plots.common import save_figure
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1])
+    path = save_figure(fig, tmp_path / "f.png", dpi=50)
+    with Image.open(path) as png:
+        assert png.text["Source"] == provenance.provenance_line()
+        assert "Software" not in png.text

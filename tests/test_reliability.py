@@ -73,6 +73,15 @@ def reference(tmp_path_factory):
                      "estimates/single_off_C3_14_hf.nc", "summary.csv", "claims.md"):
         assert expected in names, sorted(names)
     assert any(cache.rglob("*.nbi")), "the reference run did not fill the numba cache"
+    # provenance of the non-netCDF products: claims.md footer, PNG text chunk
+    from PIL import Image
+
+    from tqpipe.provenance import source_hash
+
+    claims = (work / "results" / "claims.md").read_text()
+    assert claims.rstrip().endswith(f"source sha256 {source_hash()} -->")
+    with Image.open(work / "results" / "figures" / "orbits.png") as png:
+        assert source_hash() in png.text["Source"]
     return sums, cache, base
 
 

@@ -44,3 +44,15 @@ def source_hash() -> str:
     digest = hash_tree(Path(__file__).resolve().parent)
     log.debug("tqpipe source hash %s", digest)
     return digest
+
+
+def provenance_line() -> str:
+    """``tqpipe <version>, source sha256 <hash>``: the text form for non-netCDF products."""
+    from . import __version__
+
+    return f"tqpipe {__version__}, source sha256 {source_hash()}"
+
+
+def markdown_footer() -> str:
+    """An HTML comment (invisible when rendered) closing a Markdown product."""
+    return f"\n<!-- {provenance_line()} -->\n"

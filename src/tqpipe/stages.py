@@ -323,7 +323,9 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], sum
     if sensitivity_md is not None:
         with open(sensitivity_md, encoding="utf-8") as fh:
             text += "\n" + fh.read()
-    io.write_text(claims, text)
+    from .provenance import markdown_footer
+
+    io.write_text(claims, text + markdown_footer())
     comparisons = params.get("channel_comparisons", {})
     layout = residual_figures(list(data), comparisons, params.get("estimators"))
     for name, path in figures.items():

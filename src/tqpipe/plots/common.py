@@ -8,6 +8,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 from ..io import atomic_target
+from ..provenance import provenance_line
 
 #: single-column width of a two-column journal page (inches)
 COLUMN_WIDTH = 3.4
@@ -31,7 +32,9 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 150) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = atomic_target(path)
     try:
-        fig.savefig(tmp, format="png", dpi=dpi, metadata={"Software": None}, bbox_inches="tight")
+        # no Software/time stamp (bit-identical files); the source hash is provenance
+        fig.savefig(tmp, format="png", dpi=dpi, metadata={"Software": None, "Source": provenance_line()},
+                    bbox_inches="tight")
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
