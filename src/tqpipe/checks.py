@@ -216,4 +216,6 @@ def build_config(config: Mapping[str, Any]) -> dict:
                 check_config(sweep.point_config(cfg, point))
             except ConfigError as exc:
                 raise ConfigError(f"sweep point {label}: {exc}") from None
+    log.debug("config checked: %d samples, %d sweep point(s)", round(cfg["duration"] * cfg["fs"]),
+              len(sweep.points(cfg)) if cfg["sweep"]["enabled"] else 0)
     return cfg
