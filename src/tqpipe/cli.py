@@ -14,6 +14,7 @@ import argparse
 import sys
 
 from . import __version__, stages
+from .checks import build_config
 from .config import ConfigError, load_config
 from .io import DataContractError
 
@@ -77,10 +78,15 @@ def main(argv: list[str] | None = None) -> int:
         return search_main(argv[2:])
     args = build_parser().parse_args(argv)
     try:
-        config = load_config(*args.config)
+        # the same checks as the workflow's DAG build: a config is valid for both or neither
+        config = build_config(load_config(*args.config))
         STAGES[args.stage][0](args, config)
     except (ConfigError, DataContractError, ValueError) as exc:
         print(f"tqpipe {args.stage}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # unwritable --out/--figure, missing folder, disk full: one line, no traceback
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"tqpipe {args.stage}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 2
     return 0
 

@@ -115,6 +115,8 @@ def filter_edge(fs: float, band: tuple[float, float], order: int, tolerance: flo
         above = np.flatnonzero(np.abs(h) > tolerance * np.abs(h).max())
         if above[-1] < 2 * half - 1:
             return float(above[-1] - half) / fs
+        if half > 2**24:  # ~40 days at 5 Hz: no band-pass of a sane tolerance rings that long
+            raise ValueError(f"the band-pass {band} Hz does not settle to {tolerance!r} within {half / fs:g} s")
         half *= 2
 
 

@@ -1,11 +1,12 @@
-"""netCDF reading and writing under the project's data contract (DESIGN §3.4).
+"""netCDF reading and writing under the project's data contract.
 
 Every stage writes one :class:`xarray.Dataset` with :func:`write_dataset`:
 
 * CF-style attributes: ``units`` and ``long_name`` on every variable and coordinate,
   global ``Conventions``, ``title``, ``source``, ``references``;
-* provenance without timestamps: ``tqpipe_version``, ``params_hash`` (SHA-256 of the
-  stage's parameters in canonical JSON), ``seed``;
+* provenance without timestamps: ``tqpipe_version``, ``tqpipe_source_hash`` (SHA-256 of
+  the package source, :mod:`tqpipe.provenance`), ``params_hash`` (SHA-256 of the stage's
+  parameters in canonical JSON), ``seed``;
 * no NaN or inf in any numeric variable (the error names the stage and the variable);
 * atomic: written to a temporary file in the target directory, then renamed, so an
   interrupted job leaves nothing half-written under the final name.
@@ -16,9 +17,12 @@ Readers call :func:`read_dataset` with what they need; any mismatch raises
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import json
+import logging
 import os
+import re
 import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -28,10 +32,13 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
+from .provenance import source_hash
+
+log = logging.getLogger(__name__)
 
 CONVENTIONS = "CF-1.8"
 REFERENCES = (
-    "TianQin TTL subtraction with closed-loop jitter (shared/paper); "
+    "Wang et al., TianQin TTL subtraction with closed-loop jitter; "
     "Hu et al. 2018 CQG 35 095008; Hartwig & Bayle 2021 PRD 103 123027"
 )
 
@@ -54,8 +61,42 @@ def _jsonable(obj: Any) -> Any:
     raise TypeError(f"parameter value of type {type(obj).__name__} is not JSON-serialisable")
 
 
+#: temporaries of :func:`atomic_target`: ``.{name}.{8 mkstemp characters}.tmp``
+_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp$")
+
+
+def stale_temporaries(root: str | os.PathLike) -> list[Path]:
+    """Temporaries of :func:`atomic_target` under ``root`` (left by a killed write), sorted."""
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    return sorted(p for p in root.rglob(".*.tmp") if p.is_file() and _TEMPORARY.match(p.name))
+
+
+def remove_stale_temporaries(root: str | os.PathLike) -> list[Path]:
+    """Delete what :func:`stale_temporaries` finds; returns the removed paths.
+
+    Only safe when nothing is writing under ``root`` (the workflow calls it before its first
+    job; a write in progress would lose its temporary and fail, never corrupt a product)."""
+    removed = []
+    for p in stale_temporaries(root):
+        p.unlink(missing_ok=True)
+        removed.append(p)
+    if removed:
+        log.info("removed %d stale temporary file(s) under %s", len(removed), root)
+    return removed
+
+
 def atomic_target(path: Path) -> str:
-    """A temporary file beside ``path`` with the permissions a plain ``open`` would give."""
+    """A temporary file beside ``path`` with the permissions a plain ``open`` would give.
+
+    Temporaries of an earlier, killed write of the same ``path`` are removed first: only the
+    job that makes ``path`` writes it, so they cannot belong to a write in progress."""
+    for old in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
+        m = _TEMPORARY.match(old.name)
+        if m and m["name"] == path.name:
+            old.unlink(missing_ok=True)
+            log.info("removed stale temporary %s", old)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     umask = os.umask(0)
@@ -96,6 +137,7 @@ def write_dataset(
         source=f"tqpipe {__version__}, stage {stage}",
         references=REFERENCES,
         tqpipe_version=__version__,
+        tqpipe_source_hash=source_hash(),  # the version string does not change when a module is edited
         stage=stage,
         params_hash=params_hash(params),
         seed=-1 if seed is None else int(seed),
@@ -128,7 +170,7 @@ def read_dataset(
 
     ``required`` maps variable name -> expected dimensions; ``units`` maps variable name ->
     expected ``units`` attribute; ``fs`` (Hz) and ``duration`` (s) are compared with the
-    ``time`` coordinate.
+    ``time`` coordinate. Any NaN or inf in a numeric variable is refused.
     """
     path = Path(path)
     if not path.exists():
@@ -144,6 +186,14 @@ def read_dataset(
         if tuple(ds[name].dims) != tuple(dims):
             raise DataContractError(
                 f"{path}: variable {name!r} has dimensions {tuple(ds[name].dims)}, expected {tuple(dims)}")
+    # every numeric variable is passed on to the stage: refuse NaN/inf here, naming file and variable
+    for name, var in ds.variables.items():
+        if np.issubdtype(var.dtype, np.number):
+            bad = ~np.isfinite(var.values)
+            if bad.any():
+                first = tuple(int(i) for i in np.unravel_index(int(np.argmax(bad)), bad.shape)) if bad.ndim else ()
+                raise DataContractError(f"{path}: variable {name!r} has {int(bad.sum())} NaN/inf value(s) "
+                                        f"(first at index {first} of dimensions {tuple(var.dims)})")
     for name, unit in (units or {}).items():
         got = ds[name].attrs.get("units") if name in ds.variables else None
         if got != unit:

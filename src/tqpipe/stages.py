@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from . import io
@@ -35,7 +36,12 @@ def run_orbits(params: Mapping[str, Any], out: PathLike, figure: PathLike | None
     if figure is not None:
         from .plots.orbits import plot_orbits
 
-        plot_orbits(ds, figure, dpi=dpi)
+        try:
+            plot_orbits(ds, figure, dpi=dpi)
+        except BaseException:
+            # both outputs or neither: a failed figure must not leave orbits.nc behind
+            Path(out).unlink(missing_ok=True)
+            raise
 
 
 def read_orbits(path: PathLike, fs: float | None = None, duration: float | None = None):
@@ -317,7 +323,9 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], sum
     if sensitivity_md is not None:
         with open(sensitivity_md, encoding="utf-8") as fh:
             text += "\n" + fh.read()
-    io.write_text(claims, text)
+    from .provenance import markdown_footer
+
+    io.write_text(claims, text + markdown_footer())
     comparisons = params.get("channel_comparisons", {})
     layout = residual_figures(list(data), comparisons, params.get("estimators"))
     for name, path in figures.items():

@@ -1,8 +1,0 @@
-# Cluster profile (requires the snakemake-executor-plugin-slurm package):
-#   snakemake --profile workflow/profiles/slurm
-executor: slurm
-jobs: 50
-rerun-incomplete: true
-default-resources:
-  - mem_mb=4000
-  - runtime=60
