@@ -46,8 +46,9 @@ def main() -> None:
     fs = args.fs
     n = int(args.hours * 3600 * fs)
     if args.orbits:
-        from tqpipe.orbits import DEFAULTS, simulate_orbits
-        ltt = simulate_orbits(n / fs, fs, dict(DEFAULTS), 1)["ltt"].values
+        from tqpipe.config import section_defaults
+        from tqpipe.orbits import simulate_orbits
+        ltt = simulate_orbits(n / fs, fs, section_defaults("orbit"), 1)["ltt"].values
     else:
         ltt = toy.toy_delays(n, fs)
     rng = np.random.default_rng(np.random.SeedSequence([5150]))

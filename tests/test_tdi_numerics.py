@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tqpipe import labels
+from tqpipe.config import section_defaults
 from tqpipe.tdi import (Combination, DelayModel, apply_polynomial, evaluate, load_catalogue,
                         on_carriers)
 from tqpipe.tdi import toy
@@ -203,7 +204,7 @@ def test_with_orbit_module_delays(cat):
     orbits = pytest.importorskip("tqpipe.orbits")
     if not hasattr(orbits, "simulate_orbits"):
         pytest.skip("tqpipe.orbits.simulate_orbits not available")
-    ds = orbits.simulate_orbits(3 * 3600.0, FS, dict(orbits.DEFAULTS), 3)
+    ds = orbits.simulate_orbits(3 * 3600.0, FS, section_defaults("orbit"), 3)
     ltt = ds["ltt"].values + ds["ranging_bias"].values[:, None] * 0  # true delays (biases tested in estimation)
     meas, _ = toy.laser_measurements(ltt, FS, rng(30), split=3e-4)
     v, _ = evaluate(on_carriers(cat["X"]), meas, ltt, FS)

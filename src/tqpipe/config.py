@@ -8,6 +8,7 @@ single source of defaults. Validation errors name the offending key as a dotted 
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from collections.abc import Mapping
 from importlib import resources
@@ -85,6 +86,20 @@ def check_finite(value: Any, key: str = "") -> None:
     elif isinstance(value, (list, tuple)):
         for k, v in enumerate(value):
             check_finite(v, f"{key}.{k}" if key else str(k))
+
+
+@functools.lru_cache(maxsize=1)
+def _schema_defaults() -> dict:
+    return validate_config({})
+
+
+def section_defaults(section: str) -> dict:
+    """The schema's defaults of one top-level section (a fresh copy): how a library function
+    called with a partial section fills the rest, so the schema stays the only source."""
+    defaults = _schema_defaults()
+    if section not in defaults:
+        raise KeyError(f"no config section {section!r} in the schema")
+    return copy.deepcopy(defaults[section])
 
 
 def validate_config(config: Mapping[str, Any]) -> dict:

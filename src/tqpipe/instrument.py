@@ -51,6 +51,7 @@ are cut (the product is a few tens of seconds shorter than the orbit grid), neve
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 from typing import Any
 
@@ -58,47 +59,32 @@ import numpy as np
 import xarray as xr
 
 from . import labels, noise, phasemeter
+from .config import deep_merge, section_defaults
 from .constants import NU0, WAVELENGTH
 from .io import cf_attrs
 from .rng import stream_rng
+from .steps import step
 from .tdi.delays import BandLimitedSeries, DelayModel
 from .tdi.evaluate import apply_polynomial
+
+log = logging.getLogger(__name__)
 
 DIRECTIONS = ("rx", "tx")
 ANGLES = ("eta", "phi")
 TERMS = ("constant", "drift")
 
-#: defaults of the ``ttl:`` config section
-TTL_DEFAULTS: dict[str, Any] = {
-    "enabled": True,
-    "distribution": "uniform",   # uniform within ±magnitude
-    "magnitude": 3.0e-3,         # m/rad
-    "drift_fraction": 0.03,      # |C1| <= drift_fraction · |C0| per day
-    "drift_epoch": "middle",     # t0 of the drift term: "start" or "middle" of the run
-}
-#: defaults of the ``instrument:`` config section
-INSTRUMENT_DEFAULTS: dict[str, Any] = {
-    # laser offsets from the nominal 1064 nm frequency (Hz): left lasers locked to 12 with
-    # offsets, right lasers offset-locked to the left laser of their spacecraft
-    "laser_offsets": {"12": 0.0, "23": 8.0e6, "31": -6.0e6, "13": 7.0e6, "21": -1.0e6, "32": 5.0e6},
-    "modulation_frequency": {"left": 2.4e9, "right": 2.401e9},
-    "delay_order": 31,
-    "laser_oversample": 4,
-    "laser_common_below": 5.0e-5,
-    "anti_aliasing": {"pass_band": 1.1, "stop_band": 1.5, "attenuation": 200.0},
-}
-
 #: seconds of laser simulated beyond the filter window at both ends (covers d + stencil)
 LASER_MARGIN = 8.0
 
 
-def merge(defaults: Mapping[str, Any], cfg: Mapping[str, Any] | None) -> dict:
-    out = {**defaults}
-    for key, value in (cfg or {}).items():
+def merge(section: str, cfg: Mapping[str, Any] | None) -> dict:
+    """``cfg`` (a possibly partial ``section`` of the config) deep-merged onto the schema's
+    defaults of that section; an unknown key is an error that names it."""
+    defaults = section_defaults(section)
+    for key in cfg or {}:
         if key not in defaults:
             raise ValueError(f"unknown config key {key!r}; expected one of {sorted(defaults)}")
-        out[key] = value
-    return out
+    return deep_merge(defaults, cfg or {})
 
 
 def _nonnegative(value: Any, key: str) -> float:
@@ -145,7 +131,7 @@ def ttl_coefficients(cfg: Mapping[str, Any] | None, seed: int, duration: float) 
 
     Constants in m/rad, drifts in m/rad/s; every coefficient has its own random stream.
     """
-    c = merge(TTL_DEFAULTS, cfg)
+    c = merge("ttl", cfg)
     if c["distribution"] != "uniform":
         raise ValueError(f"ttl.distribution: unknown value {c['distribution']!r}")
     if not isinstance(c["enabled"], bool):
@@ -165,7 +151,7 @@ def ttl_coefficients(cfg: Mapping[str, Any] | None, seed: int, duration: float) 
 
 def drift_epoch(cfg: Mapping[str, Any] | None, t: np.ndarray) -> float:
     """t0 of the linear drift C(t) = C0 + C1 (t − t0)."""
-    choice = merge(TTL_DEFAULTS, cfg)["drift_epoch"]
+    choice = merge("ttl", cfg)["drift_epoch"]
     if choice == "start":
         return float(t[0])
     if choice == "middle":
@@ -320,7 +306,7 @@ def simulate_measurements(
     if jitter.sizes.get("time") != n or not np.array_equal(jitter["time"].values, t):
         raise ValueError("jitter and orbit files are not on the same time grid "
                          f"({jitter.sizes.get('time')} vs {n} samples)")
-    icfg = merge(INSTRUMENT_DEFAULTS, instrument_cfg)
+    icfg = merge("instrument", instrument_cfg)
     _check_instrument(icfg)
     order = int(icfg["delay_order"])
     ltt = np.ascontiguousarray(orbits["ltt"].sel(link=list(labels.LINKS)).values)
@@ -329,13 +315,15 @@ def simulate_measurements(
 
     ncfg = noise.resolve_config(noise_cfg)
     # TTL parameters first: every config error is raised before any noise is synthesised
-    tcfg = merge(TTL_DEFAULTS, ttl_cfg)
+    tcfg = merge("ttl", ttl_cfg)
     coeffs = ttl_coefficients(tcfg, seed, float(n / fs))
     t0 = drift_epoch(tcfg, t)
     oversample = int(icfg["laser_oversample"])
     aa = phasemeter.design(fs, oversample, icfg["anti_aliasing"])
-    streams = noise.generate_all(n, fs, seed, ncfg, sources=[s for s in noise.SOURCES if s != "laser"])
-    lasers = Lasers(n, fs, seed, ncfg, oversample, float(icfg["laser_common_below"]),
+    with step(log, f"noise synthesis ({n} samples)"):
+        streams = noise.generate_all(n, fs, seed, ncfg, sources=[s for s in noise.SOURCES if s != "laser"])
+    with step(log, f"lasers at the physics rate ({oversample} x {fs:g} Hz)"):
+        lasers = Lasers(n, fs, seed, ncfg, oversample, float(icfg["laser_common_below"]),
                     margin=LASER_MARGIN + aa.half_physics / (oversample * fs))
 
     def stream(source: str, label: str) -> np.ndarray:
@@ -379,7 +367,8 @@ def simulate_measurements(
     if final.stop - final.start < 2:
         raise ValueError(f"duration {n / fs:g} s is too short for the anti-aliasing filter "
                          f"({2 * aa.half_length / fs:g} s) and the delays")
-    laser_isi, laser_beat = _laser_terms(lasers, ltt, final, aa)
+    with step(log, "laser beatnotes: delays, anti-aliasing filter, decimation"):
+        laser_isi, laser_beat = _laser_terms(lasers, ltt, final, aa)
 
     def cut(x: np.ndarray) -> np.ndarray:
         return x[..., sl]

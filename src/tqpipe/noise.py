@@ -62,6 +62,7 @@ from typing import Any
 import numpy as np
 import scipy.fft
 
+from tqpipe.config import section_defaults
 from tqpipe.constants import WAVELENGTH
 from tqpipe.labels import MOSAS, SPACECRAFT
 from tqpipe.rng import stream_rng
@@ -83,11 +84,14 @@ __all__ = [
     "generate_all",
 ]
 
+#: the ``noise:`` section's defaults, from the schema (the only place they are written)
+_SCHEMA = section_defaults("noise")
 #: default flattening frequency of every red spectrum (Hz) [noise.f_min]
-F_MIN = 1.0e-5
+F_MIN = float(_SCHEMA["f_min"])
 #: e-folds 2π f_min τ of the padding beyond the kept samples (fixed; see module docstring)
 PAD_EFOLDS = 12.0
-#: default knee of the paper's noise shape function NSF (Hz)
+#: knee of the paper's noise shape function NSF(f) = sqrt(1 + (4 mHz/f)^4): part of the
+#: function's definition (the sources' configurable f_knee default to it in the schema)
 NSF_KNEE = 4.0e-3
 
 
@@ -128,12 +132,21 @@ class NoiseSource:
         return f"{self.native_unit}/Hz^1/2" if self.native_unit != "1" else "1/Hz^1/2"
 
 
-def _readout(ifo: str, beam: str, level: float) -> NoiseSource:
+def _level(name: str) -> float:
+    return float(_SCHEMA[name]["level"])
+
+
+def _knee(name: str) -> float | None:
+    return float(_SCHEMA[name]["f_knee"]) if "f_knee" in _SCHEMA[name] else None
+
+
+def _readout(ifo: str, beam: str) -> NoiseSource:
+    name = f"readout_{ifo}_{beam}"
     return NoiseSource(
-        name=f"readout_{ifo}_{beam}",
+        name=name,
         long_name=f"{ifo.upper()} {beam} readout noise (optical path length)",
-        shape="nsf4", level=level, level_unit="m/Hz^1/2", native_unit="m", unit="m",
-        integrations=0, scale=1.0, f_knee=NSF_KNEE, labels=MOSAS,
+        shape="nsf4", level=_level(name), level_unit="m/Hz^1/2", native_unit="m", unit="m",
+        integrations=0, scale=1.0, f_knee=_knee(name), labels=MOSAS,
         reference="paper, TDI setup: S_ro" + (",sb" if beam == "sideband" else "") + f"^{ifo}",
     )
 
@@ -144,44 +157,44 @@ SOURCES: dict[str, NoiseSource] = {
     for s in [
         NoiseSource(
             name="laser", long_name="laser frequency noise (phase as optical path length)",
-            shape="nsf4", level=30.0, level_unit="Hz/Hz^1/2", native_unit="Hz", unit="m",
-            integrations=1, scale=WAVELENGTH, f_knee=NSF_KNEE, labels=MOSAS,
+            shape="nsf4", level=_level("laser"), level_unit="Hz/Hz^1/2", native_unit="Hz", unit="m",
+            integrations=1, scale=WAVELENGTH, f_knee=_knee("laser"), labels=MOSAS,
             reference="paper, TDI setup: S_nu^1/2 = 30 Hz/Hz^1/2 NSF; six independent lasers",
         ),
         NoiseSource(
             name="clock", long_name="USO clock timing deviation q",
-            shape="flicker", level=7.0e-14, level_unit="1/Hz^1/2", native_unit="1", unit="s",
-            integrations=1, scale=1.0, f_knee=None, labels=SPACECRAFT,
+            shape="flicker", level=_level("clock"), level_unit="1/Hz^1/2", native_unit="1", unit="s",
+            integrations=1, scale=1.0, f_knee=_knee("clock"), labels=SPACECRAFT,
             reference="paper, TDI setup: S_u^1/2 = 7e-14/Hz^1/2 sqrt(1 Hz/f) (fractional frequency)",
         ),
         NoiseSource(
             name="modulation", long_name="sideband modulation timing jitter M",
-            shape="nsf4", level=2.7e-14, level_unit="1/Hz^1/2", native_unit="1", unit="s",
-            integrations=1, scale=1.0, f_knee=NSF_KNEE, labels=MOSAS,
+            shape="nsf4", level=_level("modulation"), level_unit="1/Hz^1/2", native_unit="1", unit="s",
+            integrations=1, scale=1.0, f_knee=_knee("modulation"), labels=MOSAS,
             reference="paper, TDI setup: S_m^1/2 = 2.7e-14/Hz^1/2 NSF (fractional frequency)",
         ),
         NoiseSource(
             name="optical", long_name="polarisation and stray-light noise (optical path length)",
-            shape="nsf4", level=0.2e-12, level_unit="m/Hz^1/2", native_unit="m", unit="m",
-            integrations=0, scale=1.0, f_knee=NSF_KNEE, labels=MOSAS,
+            shape="nsf4", level=_level("optical"), level_unit="m/Hz^1/2", native_unit="m", unit="m",
+            integrations=0, scale=1.0, f_knee=_knee("optical"), labels=MOSAS,
             reference="paper, TDI setup: S_opt^1/2 = 0.2 pm/Hz^1/2 NSF",
         ),
-        _readout("isi", "carrier", 0.50e-12),
-        _readout("tmi", "carrier", 0.15e-12),
-        _readout("rfi", "carrier", 0.15e-12),
-        _readout("isi", "sideband", 7.15e-12),
-        _readout("tmi", "sideband", 2.20e-12),
-        _readout("rfi", "sideband", 2.20e-12),
+        _readout("isi", "carrier"),
+        _readout("tmi", "carrier"),
+        _readout("rfi", "carrier"),
+        _readout("isi", "sideband"),
+        _readout("tmi", "sideband"),
+        _readout("rfi", "sideband"),
         NoiseSource(
             name="testmass", long_name="test-mass acceleration noise (as displacement)",
-            shape="nsf2", level=1.0e-15, level_unit="m s^-2/Hz^1/2", native_unit="m s^-2",
-            unit="m", integrations=2, scale=1.0, f_knee=1.0e-4, labels=MOSAS,
+            shape="nsf2", level=_level("testmass"), level_unit="m s^-2/Hz^1/2", native_unit="m s^-2",
+            unit="m", integrations=2, scale=1.0, f_knee=_knee("testmass"), labels=MOSAS,
             reference="paper, TDI setup: S_TM^1/2 = 1 fm s^-2/Hz^1/2 sqrt(1 + (0.1 mHz/f)^2)",
         ),
         NoiseSource(
             name="backlink", long_name="backlink (fibre) noise (optical path length)",
-            shape="nsf4", level=3.0e-12, level_unit="m/Hz^1/2", native_unit="m", unit="m",
-            integrations=0, scale=1.0, f_knee=2.0e-3, labels=MOSAS,
+            shape="nsf4", level=_level("backlink"), level_unit="m/Hz^1/2", native_unit="m", unit="m",
+            integrations=0, scale=1.0, f_knee=_knee("backlink"), labels=MOSAS,
             reference="lisainstrument 2.3 defaults: backlink_asds = 3e-12 m/Hz^1/2, "
                       "backlink_fknees = 2e-3 Hz, PSD A^2 (1 + (f_knee/f)^4)",
         ),
@@ -189,18 +202,8 @@ SOURCES: dict[str, NoiseSource] = {
 }
 
 
-def _default_config() -> dict[str, Any]:
-    cfg: dict[str, Any] = {"f_min": F_MIN}
-    for name, src in SOURCES.items():
-        entry: dict[str, Any] = {"enabled": True, "level": src.level}
-        if src.f_knee is not None:
-            entry["f_knee"] = src.f_knee
-        cfg[name] = entry
-    return cfg
-
-
-#: the ``noise:`` config section with its defaults (plain values)
-DEFAULT_CONFIG: dict[str, Any] = _default_config()
+#: the ``noise:`` config section with its defaults (the schema's)
+DEFAULT_CONFIG: dict[str, Any] = section_defaults("noise")
 
 
 # --------------------------------------------------------------------------- validation

@@ -24,29 +24,20 @@ differentiation, :math:`\dot d = \hat n\cdot(v_i(t) - v_j(t-d)) / (c - \hat n\cd
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
 
 from . import labels
+from .config import section_defaults
 from .constants import C, GM_EARTH
 from .io import cf_attrs
 from .rng import stream_rng
+from .steps import logged
 
-#: defaults of the ``orbit:`` config section (the schema carries the same values)
-DEFAULTS: dict = {
-    "radius": 1.0e8,
-    "eccentricity": 2.0e-3,
-    "perigee_argument": 0.0,
-    "source_longitude": 120.4,
-    "source_latitude": -4.7,
-    "initial_phase": 0.0,
-    "t0": 0.0,
-    "ltt_tolerance": 1.0e-15,
-    "ranging_bias": {"distribution": "uniform", "magnitude": 3.0e-9},
-}
-
+log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class OrbitParams:
@@ -62,7 +53,7 @@ class OrbitParams:
 
     @classmethod
     def from_config(cls, cfg: dict) -> "OrbitParams":
-        full = {**DEFAULTS, **cfg}
+        full = {**section_defaults("orbit"), **cfg}
         if not full["radius"] > 0:
             raise ValueError(f"orbit.radius must be positive, got {full['radius']!r}")
         if not 0 <= full["eccentricity"] < 1:
@@ -164,7 +155,7 @@ def ranging_biases(cfg: dict, seed: int) -> np.ndarray:
     ``distribution``: ``uniform`` (each link uniform in ±magnitude, own random stream),
     ``constant`` (every link +magnitude) or ``values`` (explicit per-link mapping).
     """
-    spec = {**DEFAULTS["ranging_bias"], **(cfg or {})}
+    spec = {**section_defaults("orbit")["ranging_bias"], **(cfg or {})}
     kind = spec["distribution"]
     mag = float(spec.get("magnitude", 0.0))
     if kind == "uniform":
@@ -203,6 +194,7 @@ def vertex_angles(pos: np.ndarray) -> np.ndarray:
     return out
 
 
+@logged("orbits: positions, light travel times, breathing angles")
 def simulate_orbits(duration: float, fs: float, cfg: dict, seed: int) -> xr.Dataset:
     """Orbit product of DESIGN §7 (``results/orbits.nc``) as an xarray Dataset."""
     p = OrbitParams.from_config(cfg)
@@ -211,7 +203,7 @@ def simulate_orbits(duration: float, fs: float, cfg: dict, seed: int) -> xr.Data
     vel = np.empty_like(pos)
     for n in range(3):
         pos[n], vel[n] = sc_state(p, n + 1, t)
-    tol = float({**DEFAULTS, **cfg}["ltt_tolerance"])
+    tol = float({**section_defaults("orbit"), **cfg}["ltt_tolerance"])
     ltt, rate = light_travel_times(p, t, tol=tol)
     arm = np.empty_like(ltt)
     for n, link in enumerate(labels.LINKS):

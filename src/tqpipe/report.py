@@ -9,11 +9,16 @@ from __future__ import annotations
 
 import csv
 import io as _io
+import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
+
+from .steps import logged
+
+log = logging.getLogger(__name__)
 
 SUMMARY_COLUMNS = ("mode", "modulation", "band", "channel", "condition_number", "coefficient_rms_error",
                    "max_residual_ratio", "passes", "max_residual_ratio_flat", "passes_flat", "fit_ok",
@@ -86,6 +91,7 @@ def summary_rows(estimates: Mapping[Key, xr.Dataset]) -> list[dict]:
     return rows
 
 
+@logged("summary table")
 def summary_csv(estimates: Mapping[Key, xr.Dataset]) -> str:
     buf = _io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
@@ -234,6 +240,7 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
     return out
 
 
+@logged("claims")
 def claims_markdown(estimates: Mapping[Key, xr.Dataset], duration: float, fs: float) -> str:
     lines = ["# Claims of the paper, checked with this run", "",
              f"Data: {duration / 3600:g} h at {fs:g} Hz per variant. Residual = TTL in X, Y, Z minus its "

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import contextlib
+import logging
+import os
 import sys
 import traceback
 from collections.abc import Callable
 from typing import Any
+
+from .steps import step, to_stream
 
 
 def run_script(main: Callable[[Any], None], snakemake: Any) -> None:
@@ -16,11 +20,15 @@ def run_script(main: Callable[[Any], None], snakemake: Any) -> None:
         main(snakemake)
         return
     with open(log, "w") as handle, contextlib.redirect_stdout(handle), contextlib.redirect_stderr(handle):
+        handler = to_stream(handle)  # the library's step lines, with their timing
         try:
-            main(snakemake)
+            with step(logging.getLogger("tqpipe.job"), f"rule {snakemake.rule}"):
+                main(snakemake)
         except BaseException:
             traceback.print_exc(file=handle)
             raise
+        finally:
+            logging.getLogger("tqpipe").removeHandler(handler)
     # keep the failure visible on the console too
     sys.stdout.flush()
 
@@ -37,7 +45,5 @@ def single_threaded_jobs() -> None:
     multithreaded BLAS in each oversubscribed the cores (measured: a 48x48 covariance product
     from 0.04 s to 4 s). Script jobs inherit the environment of the Snakemake process.
     """
-    import os
-
     for var in THREAD_VARIABLES:
         os.environ.setdefault(var, "1")

@@ -11,18 +11,22 @@ from the sidebands; both are cut to their common valid range.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 
 import numpy as np
 import xarray as xr
 
 from .. import labels
+from ..steps import step
 from .catalogue import DEFAULT_CHANNELS, load_catalogue
 from .clock import ClockInputs, check_validity, clock_correction
 from .combination import Combination
 from .delays import DelayModel
 from .evaluate import evaluate
 from .intervar import on_carriers
+
+log = logging.getLogger(__name__)
 
 _CARRIERS = {"isi": "isi_carrier", "tmi": "tmi_carrier", "rfi": "rfi_carrier"}
 _CLOCK_VARS = ("isi_sideband", "isi_beatnote_frequency", "rfi_beatnote_frequency", "modulation_frequency")
@@ -123,7 +127,8 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
     raw, corr, valid = {}, {}, {}
     for name in channels:
         comb = cat[name]
-        raw[name] = evaluate(on_carriers(comb).with_name(name), meas, dm, None, order)
+        with step(log, f"channel {name}"):
+            raw[name] = evaluate(on_carriers(comb).with_name(name), meas, dm, None, order)
         ok = check_validity(comb)
         valid[name] = bool(ok)
         if do_clock:
@@ -131,8 +136,9 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
                 if clock_correction_mode == "on":
                     raise ValueError(f"channel {name} fails the clock validity condition: {'; '.join(ok.problems)}")
                 continue
-            corr[name] = clock_correction(comb, meas, clk_inputs, dm, None, order,
-                                          reduce_modulation=reduce_modulation, delay_model=dm)
+            with step(log, f"clock correction of {name}"):
+                corr[name] = clock_correction(comb, meas, clk_inputs, dm, None, order,
+                                              reduce_modulation=reduce_modulation, delay_model=dm)
     slices = [s for _, s in raw.values()] + [s for _, s in corr.values()]
     start = max(s.start for s in slices)
     stop = min(s.stop for s in slices)
