@@ -1,4 +1,4 @@
-"""Benchmark of the closed-loop simulator (issue 3): one satellite-day at 5 Hz.
+"""Benchmark of the closed-loop simulator: one satellite-day at 5 Hz.
 
 Prints the time of the numba kernel for one satellite-day (target < 5 s), the time of the
 whole stage (three satellites, noise generation, margins and attributes), and the time of

@@ -1,4 +1,4 @@
-"""Benchmark of the measurement + TDI stages (issue 5): one full day, one variant.
+"""Benchmark of the measurement + TDI stages: one full day, one variant.
 
 Builds the orbit and jitter inputs in memory (not timed), then times
 ``simulate_measurements`` (all noise sources and TTL of ``config/config.yaml``) and

@@ -1,4 +1,4 @@
-"""Benchmark of tqpipe.noise (issue 5): the full noise set for one day at 5 Hz vs lisainstrument.
+"""Benchmark of tqpipe.noise: the full noise set for one day at 5 Hz vs lisainstrument.
 
 tqpipe: ``generate_all`` — 6 lasers, 3 clocks, 6 modulation, 6 optical, 6 × (isi, tmi, rfi) ×
 (carrier, sideband) readout, 6 test masses, 6 backlinks = 69 float64 streams.

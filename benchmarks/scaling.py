@@ -1,4 +1,4 @@
-"""Benchmark: wall time and peak memory of the pipeline against data length (issue 7).
+"""Benchmark: wall time and peak memory of the pipeline against data length.
 
 Runs one reduced DAG (single MOSA mode, modulation off, C3_14, hf; X, Y, Z and C3_14 in
 TDI) with ``snakemake --cores 2`` for 1 h, 6 h, 1 d and 3 d in fresh work directories, and

@@ -1,4 +1,4 @@
-"""Summarise Snakemake benchmark files of a run into ``results/benchmarks.md`` (issue 7).
+"""Summarise Snakemake benchmark files of a run into ``results/benchmarks.md``.
 
 Every rule writes ``benchmarks/out/...tsv`` (wall ``s``, ``cpu_time``, ``max_rss`` in MB).
 This script groups them by rule, takes the run's wall time from its Snakemake log (first to

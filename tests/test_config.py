@@ -1,4 +1,4 @@
-"""Config validation (DESIGN §6-7): defaults from the schema, errors naming the key."""
+"""Config validation: defaults from the schema, errors naming the key."""
 
 import pytest
 

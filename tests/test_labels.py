@@ -1,4 +1,4 @@
-"""Labels and the paper <-> LISA mapping (DESIGN §3.1), re-derived from the paper's eq:X."""
+"""Labels and the paper <-> LISA mapping (``docs/conventions.md``), re-derived from the paper's eq:X."""
 
 import itertools
 

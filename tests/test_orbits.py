@@ -1,4 +1,4 @@
-"""Orbit stage physics (DESIGN §4.1, issue 2 acceptance)."""
+"""Orbit stage physics (``docs/stages.md``: breathing, light travel times, checks)."""
 
 import numpy as np
 import pytest

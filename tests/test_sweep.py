@@ -1,4 +1,4 @@
-"""Parameter sweeps as config (issue 9): points, reuse of upstream products, the DAG."""
+"""Parameter sweeps as config (``docs/stages.md``): points, reuse of upstream products, the DAG."""
 
 import re
 import subprocess
@@ -72,7 +72,7 @@ def _job_counts(text: str) -> dict[str, int]:
 
 
 def test_readout_sweep_schedules_no_orbit_or_jitter_jobs(tmp_path):
-    """Acceptance (issue 9): a sweep over the readout level reuses orbits and jitter."""
+    """Acceptance: a sweep over the readout level reuses orbits and jitter."""
     work = _workdir(tmp_path, "sweep")
     (work / "sweep.yaml").write_text(
         "duration: 3600.0\nvariants: {modes: [single], modulations: ['off'], channels: [C3_12], bands: [hf]}\n"

@@ -11,8 +11,8 @@ from tqpipe.tdi import Combination, DEFAULT_CHANNELS, from_paper, load_catalogue
 from tqpipe.tdi.catalogue import parse_catalogue
 from tqpipe.tdi.combination import chain_path, parse_operator, simplify_chain
 
-# The paper's equations, transcribed from the LaTeX of shared/paper (\bf{D}_{x} -> D_{x}).
-# C3^14: the stray "A" in "D_{i}A A_{j'}" (eta_k term) is read as D_{i}A_{j'} (DESIGN §4.4).
+# The paper's equations, transcribed from the paper's LaTeX source (\bf{D}_{x} -> D_{x}).
+# C3^14: the stray "A" in "D_{i}A A_{j'}" (eta_k term) is read as D_{i}A_{j'} (docs/assumptions.md, TDI).
 PAPER_X = {
     "i": r"(1 - \bf{D}_{j'}\bf{D}_{j} - \bf{D}_{j'}\bf{D}_{j}\bf{D}_{k}\bf{D}_{k'} + \bf{D}_{k}\bf{D}_{k'}\bf{D}_{j'}\bf{D}_{j}\bf{D}_{j'}\bf{D}_{j})",
     "i'": r"-(1 - \bf{D}_{k}\bf{D}_{k'} - \bf{D}_{k}\bf{D}_{k'}\bf{D}_{j'}\bf{D}_{j} + \bf{D}_{j'}\bf{D}_{j}\bf{D}_{k}\bf{D}_{k'}\bf{D}_{k}\bf{D}_{k'})",
@@ -35,8 +35,8 @@ PAPER_C314 = {
     "k": r"(\bf{D}_{i}\bf{A}_{j'}\bf{D}_{k}\bf{A}_{i'} - \bf{D}_{k'}\bf{D}_{k}\bf{D}_{i}\bf{A}_{j'}\bf{D}_{k}\bf{A}_{i'})",
     "j": r"(1 - \bf{D}_{k'}\bf{D}_{k})",
 }
-# DESIGN §4.4, pytdi form ("-ij" = A_ij)
-DESIGN_C28 = {
+# C28^16 (Hartwig & Muratore 2022), pytdi form ("-ij" = A_ij)
+PYTDI_C28 = {
     "eta_12": [(1, ["-12", "23", "-31"]), (-1, ["-13", "-31", "12", "23", "-31"]),
                (1, ["-12", "23", "-31", "12", "-23", "-31"]), (-1, ["-13", "-31"])],
     "eta_32": [(-1, ["-12", "23", "-31", "12", "-23"]), (1, ["-13", "-31", "12", "23", "-31", "12", "-23"])],
@@ -68,7 +68,7 @@ def test_catalogue_matches_the_paper_equations(cat):
     assert cat["X"] == from_paper(PAPER_X)
     assert cat["C3_12_r1"] == from_paper(PAPER_C312)
     assert cat["C3_14_r1"] == from_paper(PAPER_C314)
-    assert cat["C28_16_r1"] == Combination(DESIGN_C28)
+    assert cat["C28_16_r1"] == Combination(PYTDI_C28)
     # the paper's own sign gives the negative
     assert cat["X"] == -from_paper(PAPER_X, sign=+1.0)
 

@@ -11,7 +11,7 @@ from tqpipe.tdi import (Combination, DelayModel, apply_polynomial, evaluate, loa
 from tqpipe.tdi import toy
 
 FS = 5.0
-REQ_LASER = 0.03e-12  # m/Hz^1/2 (DESIGN §3.2)
+REQ_LASER = 0.03e-12  # m/Hz^1/2 (10x below 0.3 pm/Hz^1/2)
 
 
 def rng(*key):

@@ -79,7 +79,7 @@ def _zeta1(sym):
     ("C28_16_r1", lambda D1, D2, D3: (D2**2 - D3**2) / (D2**3 * D3)),  # (D2^2 - D3^2) A2^3 A3 zeta1
 ])
 def test_equal_arm_limits(cat, name, factor):
-    """Symmetric arms (d_ij = d_ji): each eta's polynomial equals factor x zeta1's (DESIGN §4.4)."""
+    """Symmetric arms (d_ij = d_ji): each eta's polynomial equals factor x zeta1's (docs/search.md, classification)."""
     D1, D2, D3 = sp.symbols("D1 D2 D3", positive=True)
     sym = {"23": D1, "32": D1, "31": D2, "13": D2, "12": D3, "21": D3}
     z = _zeta1(sym)
@@ -113,7 +113,7 @@ def test_clock_validity_and_exact_telescoping(cat, name):
 
 
 def test_validity_reference_cases():
-    """CLOCK.md: X1/X2 and alpha2 pass; alpha1 and first-generation zeta do not."""
+    """Clock validity (docs/clock.md): X1/X2 and alpha2 pass; alpha1 and first-generation zeta do not."""
     assert check_validity(Combination.from_string("12131 -12131"))
     assert check_validity(Combination.from_string("1231321 -1321231"))  # alpha2
     a1 = check_validity(Combination.from_string("1321 -1321"))

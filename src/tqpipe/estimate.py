@@ -1,4 +1,4 @@
-r"""Least-squares estimation of the TTL coupling parameters (DESIGN §4.5).
+r"""Least-squares estimation of the TTL coupling parameters (``docs/estimation.md``).
 
 Model in a null channel :math:`y(t) = \sum_p \theta_p\, r_p(t) + n(t)` with the 48
 regressors :math:`r_p` (measured DWS angles, and the same angles times :math:`t - t_0`,

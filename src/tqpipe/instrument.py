@@ -1,4 +1,4 @@
-r"""Interferometric measurements of the six MOSAs (DESIGN §4.3, paper ``eq:carrier_meas``).
+r"""Interferometric measurements of the six MOSAs (``docs/stages.md``, paper ``eq:carrier_meas``).
 
 Signals are phases expressed as optical path length (m) with the LISA/pytdi sign (distant
 minus local; the paper's is the overall negative, see ``docs/assumptions.md``). For MOSA
@@ -17,14 +17,14 @@ with :math:`p` the six lasers, :math:`\delta_{ij}` the test-mass displacement (i
 :math:`\xi_{ij}` as :math:`\delta_{ij} + D_{ij}\delta_{ji}`), :math:`n^{\rm bl}` the backlink
 (identical in TMI and RFI, so it cancels in ξ), :math:`q_i` the clock timing deviation of
 spacecraft i and :math:`a, b, c` the signed beatnote frequencies of the frequency plan
-(``CLOCK.md`` sign rule). TTL on the ISI (``eq:eta_k^TTL``, TMI part folded into ρ as in
+(sign rule of ``docs/clock.md``). TTL on the ISI (``eq:eta_k^TTL``, TMI part folded into ρ as in
 ``rho_def``):
 
 .. math:: \mathrm{ttl}_{ij} = \rho^{\rm RX}_{ij} + D_{ij}\,\rho^{\rm TX}_{ji},\quad
           \rho^{N}_{m} = C^{N}_{m,\eta}(t)\,\eta_m + C^{N}_{m,\varphi}(t)\,\varphi_m,\quad
           C(t) = C_0 + C_1 (t - t_0)
 
-from the *true* DWS angles. Sidebands (``CLOCK.md``, ν the GHz modulation frequencies,
+from the *true* DWS angles. Sidebands (``docs/clock.md``, ν the GHz modulation frequencies,
 :math:`M` the modulation timing jitter):
 
 .. math::

@@ -13,7 +13,7 @@ For a cyclic triple (i, j, k) = (1, 2, 3), (2, 3, 1), (3, 1, 2) the left MOSA of
 spacecraft i is ``ij`` and the right one ``ik``.
 
 The paper (Fig. ``fig:constellationDemo``) labels MOSAs i, i', j, j', k, k' and
-delays D_i … D_k'.  With i=1, j=2, k=3 the mapping (DESIGN §3.1, re-derived in
+delays D_i … D_k'.  With i=1, j=2, k=3 the mapping (tabulated in ``docs/conventions.md``, re-derived in
 ``tests/test_labels.py`` from the paper's ``eq:X``) is :data:`PAPER_MOSA` and
 :data:`PAPER_DELAY`.
 """

@@ -1,4 +1,4 @@
-"""Instrumental noise synthesis (DESIGN §4.3; paper section "TDI setup").
+"""Instrumental noise synthesis (``docs/stages.md``; paper section "TDI setup").
 
 Every noise source has
 
@@ -9,7 +9,7 @@ Every noise source has
   :func:`generate` returns: interferometric noises as phase in optical path length (m),
   clock and modulation noise as timing deviation (s).
 
-Conversions (project-wide units, DESIGN §3.2):
+Conversions (project-wide units, ``docs/conventions.md``):
 
 ====================  ====================  ===================================================
 source                native                generated (``asd_model``/``generate``)
@@ -45,7 +45,7 @@ filters deviate near Nyquist), and the series is stationary from the first sampl
 1e-5 Hz has a 16,000 s time constant, so an IIR chain needs a long burn-in or an exact
 steady-state start). Cost is one irFFT of length N per stream.
 
-Seeding (DESIGN §3.3): :func:`stream_rng` (``tqpipe.rng``) gives each stream its own
+Seeding (``docs/conventions.md``): :func:`stream_rng` (``tqpipe.rng``) gives each stream its own
 generator keyed by the root seed and stable names, e.g. ``stream_rng(seed, "laser", "12")``;
 :func:`generate_all` uses exactly ``(source, label)``. Adding, removing or disabling a source
 never changes another stream.

@@ -1,4 +1,4 @@
-r"""TianQin orbits, light travel times and opening angles (DESIGN §4.1).
+r"""TianQin orbits, light travel times and opening angles (``docs/stages.md``).
 
 Geometry (Hu et al. 2018, CQG 35 095008): three satellites on one geocentric orbit of
 semi-major axis :math:`R`, 120° apart, whose plane normal points at RX J0806.3+1527
@@ -204,7 +204,7 @@ def vertex_angles(pos: np.ndarray) -> np.ndarray:
 
 
 def simulate_orbits(duration: float, fs: float, cfg: dict, seed: int) -> xr.Dataset:
-    """Orbit product of DESIGN §7 (``results/orbits.nc``) as an xarray Dataset."""
+    """Orbit product (``results/orbits.nc``, contract in ``docs/stages.md``) as an xarray Dataset."""
     p = OrbitParams.from_config(cfg)
     t = time_grid(duration, fs)
     pos = np.empty((3, t.size, 3))

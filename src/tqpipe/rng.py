@@ -1,4 +1,4 @@
-"""Named random streams (DESIGN §3.3).
+"""Named random streams (``docs/conventions.md``).
 
 Each noise stream gets its own generator from :class:`numpy.random.SeedSequence`, keyed by
 the root seed and a stable tuple of names such as ``("laser", "12")``. The key is hashed with

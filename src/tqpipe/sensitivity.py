@@ -1,4 +1,4 @@
-"""Sensitivity study: the claims and headline numbers over the sweep points (issue 9).
+"""Sensitivity study: the claims and headline numbers over the sweep points (``docs/stages.md``).
 
 Inputs are the estimate products of every point (the baseline = the main run) keyed by
 :class:`tqpipe.report.Key`; outputs are ``results/sensitivity.csv`` (one row per point and

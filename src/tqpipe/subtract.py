@@ -1,4 +1,4 @@
-r"""TTL subtraction in X, Y, Z and the requirement curve (DESIGN §4.5, paper eq:deltaX_corr^TTL).
+r"""TTL subtraction in X, Y, Z and the requirement curve (``docs/estimation.md``, paper eq:deltaX_corr^TTL).
 
 With estimates :math:`\hat C` from a null channel and the regressors :math:`\hat X_p` built
 from the *measured* DWS angles through X,

@@ -1,4 +1,4 @@
-# tqpipe TDI catalogue (DESIGN §4.4).  User-extendable: copy an entry, give it a new name.
+# tqpipe TDI catalogue (docs/stages.md, docs/search.md).  User-extendable: copy an entry, give it a new name.
 #
 # Format (see tqpipe.tdi.catalogue): each entry under `combinations:` has exactly one of
 #   components: {eta_ij: [[coefficient, [operators...]], ...]}   (pytdi component form)
@@ -68,7 +68,7 @@ combinations:
     n: 2
   C28_16_r1:
     description: 16-link null channel C_28^16 (Hartwig & Muratore 2022), reference spacecraft 1
-    reference: "DESIGN §4.4 (pytdi form); equal-arm limit (D2^2 - D3^2) A2^3 A3 zeta1"
+    reference: "Hartwig & Muratore 2022 (pytdi form); equal-arm limit (D2^2 - D3^2) A2^3 A3 zeta1"
     components:
       eta_12: [[+1, [A_12, D_23, A_31]], [-1, [A_13, A_31, D_12, D_23, A_31]], [+1, [A_12, D_23, A_31, D_12, A_23, A_31]], [-1, [A_13, A_31]]]
       eta_32: [[-1, [A_12, D_23, A_31, D_12, A_23]], [+1, [A_13, A_31, D_12, D_23, A_31, D_12, A_23]]]

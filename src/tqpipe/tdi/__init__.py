@@ -1,4 +1,4 @@
-r"""TDI engine of tqpipe (DESIGN §4.4).
+r"""TDI engine of tqpipe (``docs/stages.md``, ``docs/clock.md``, ``docs/search.md``).
 
 Public API
 ----------
@@ -12,7 +12,7 @@ Public API
   RX/TX regressors of a channel in one pass; :class:`DelayModel`,
   :class:`ChainPlan` for reuse.
 * :func:`eta_set`, :func:`on_carriers` — ξ/η from carrier ISI/TMI/RFI (eq:xi, eq:eta).
-* :func:`clock_correction`, :func:`check_validity`, :class:`ClockInputs` — CLOCK.md.
+* :func:`clock_correction`, :func:`check_validity`, :class:`ClockInputs` — clock-noise correction (``docs/clock.md``).
 * :func:`run_tdi` — the pipeline stage (xarray in, xarray out).
 
 Conventions: phase in metres, LISA/pytdi sign, ``D_ij x(t) = x(t - d_ij(t))``, ``A_ij``

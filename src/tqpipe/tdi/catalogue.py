@@ -14,7 +14,7 @@ Each YAML entry under ``combinations:`` is one of
 
 plus optional ``scale``, ``description``, ``reference``.  A user adds a combination by
 adding an entry to a YAML file and passing it to :func:`load_catalogue` (``extra=``); the
-pipeline reads the file named by the config (see ``docs/assumptions.md`` §TDI).
+pipeline reads the file named by the config (see ``docs/assumptions.md``, section TDI).
 Unknown measurements or links raise ``ValueError`` naming the entry.
 """
 
@@ -44,7 +44,7 @@ def default_catalogue_path() -> str:
 
 
 def paper_operator(kind: str, paper_label: str) -> str:
-    r"""LISA operator for the paper's :math:`D_x` / :math:`A_x` (DESIGN §3.1 mapping).
+    r"""LISA operator for the paper's :math:`D_x` / :math:`A_x` (mapping in ``labels.PAPER_DELAY``, ``docs/conventions.md``).
 
     :math:`A_x` is the inverse of :math:`D_x = D_{ij}`, i.e. pytdi's ``A_ji``.
     """
@@ -202,7 +202,7 @@ def catalogue_metadata(path: str | os.PathLike | None = None) -> dict[str, dict[
     return {k: {kk: v[kk] for kk in ("description", "reference") if kk in v} for k, v in raw.items()}
 
 
-#: channels the pipeline writes by default (DESIGN §7)
+#: channels the pipeline writes by default (``docs/stages.md``)
 DEFAULT_CHANNELS: tuple[str, ...] = (
     "X", "Y", "Z",
     "C3_12_r1", "C3_12_r2", "C3_12_r3",

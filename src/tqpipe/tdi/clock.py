@@ -1,6 +1,6 @@
-r"""Clock-noise correction for any catalogue combination (``shared/CLOCK.md``; Hartwig & Bayle 2021).
+r"""Clock-noise correction for any catalogue combination (Hartwig & Bayle 2021, PRD 103 123027).
 
-Everything below follows CLOCK.md; measurements are in metres (cycles × WAVELENGTH),
+The derivation is in ``docs/clock.md``; measurements are in metres (cycles × WAVELENGTH),
 beatnote and modulation frequencies in Hz, clock deviations in s.
 
 Inputs (:class:`ClockInputs`, also what ``run_tdi`` reads from the measurement Dataset):
@@ -77,7 +77,7 @@ class ClockValidity:
 
 
 def check_validity(combination: Combination, tol: float = 1e-12) -> ClockValidity:
-    """CLOCK.md validity condition (step 4) for an η-level combination."""
+    """Validity condition (step 4 above) for an η-level combination."""
     problems: list[str] = []
     for meas, poly in combination.items():
         link = measurement_link(meas)
@@ -99,7 +99,7 @@ def check_validity(combination: Combination, tol: float = 1e-12) -> ClockValidit
 
 
 def reconstruction(polynomial: Mapping[tuple[str, ...], float], end: str) -> Combination:
-    r""":math:`R = \sum_n c_n T[\Pi_n]` as a combination of ``r_xy`` (CLOCK.md step 3)."""
+    r""":math:`R = \sum_n c_n T[\Pi_n]` as a combination of ``r_xy`` (step 3 above)."""
     comps: dict[str, dict[tuple[str, ...], float]] = {}
     for ch, c in polynomial.items():
         if chain_path(ch, end) is None:
@@ -135,7 +135,7 @@ def correction_combination(combination: Combination) -> Combination:
 def eta_clock_coefficients(a: Mapping[str, np.ndarray | float], b: Mapping[str, np.ndarray | float],
                            c: Mapping[str, np.ndarray | float] | None = None
                            ) -> tuple[dict[str, np.ndarray | float], dict[str, np.ndarray | float]]:
-    r"""α_ij, β_ij (Hz) of :math:`\eta_{ij} \supset -\alpha q_i + D(\beta q_j)` (CLOCK.md)."""
+    r"""α_ij, β_ij (Hz) of :math:`\eta_{ij} \supset -\alpha q_i + D(\beta q_j)` (step 2 above)."""
     c = b if c is None else c
     alpha: dict[str, np.ndarray | float] = {}
     beta: dict[str, np.ndarray | float] = {}
@@ -158,7 +158,7 @@ def eta_clock_coefficients(a: Mapping[str, np.ndarray | float], b: Mapping[str, 
 def clock_differences(measurements: Mapping[str, np.ndarray], nu: Mapping[str, float], *,
                       reduce_modulation: bool = False, ltt=None, fs: float | None = None,
                       order: int = 31) -> tuple[dict[str, np.ndarray], slice]:
-    r""":math:`r_{ij}` (s) from carrier and sideband ISI (CLOCK.md step 1).
+    r""":math:`r_{ij}` (s) from carrier and sideband ISI (step 1 above).
 
     With ``reduce_modulation`` the RFI sidebands remove right-MOSA modulation noise
     (needs ``ltt``/``fs`` for the delayed ΔM_j; edges are cut, see the returned slice).

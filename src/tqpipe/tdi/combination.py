@@ -7,7 +7,7 @@ A combination is
 with :math:`y_m` a measurement (``"eta_12"``, ``"isi_23"``, …), :math:`c_{mn}` real
 coefficients and :math:`\Pi_{mn} = O_1 O_2 \cdots O_k` an operator *chain* applied
 leftmost-outermost, :math:`O_1(O_2(\cdots O_k\, y))`.  Operators (LISA / pytdi labels,
-DESIGN §3.1):
+``docs/conventions.md``):
 
 * ``D_ij`` (also written ``"ij"``): delay, :math:`D_{ij} x(t) = x(t - d_{ij}(t))`;
 * ``A_ij`` (also written ``"-ij"``): advancement, the exact inverse of :math:`D_{ji}`,
@@ -42,7 +42,7 @@ def parse_operator(token: Any) -> str:
     """Canonical form ``"D_ij"`` / ``"A_ij"`` of an operator token.
 
     Accepts ``"D_12"``, ``"D12"``, ``"A_12"``, ``"12"`` (delay) and ``"-12"`` (advancement,
-    pytdi 1.x / DESIGN notation).  Raises ``ValueError`` naming the token otherwise.
+    pytdi 1.x notation).  Raises ``ValueError`` naming the token otherwise.
     """
     if isinstance(token, int):
         token = str(token)
@@ -115,7 +115,7 @@ def chain_path(chain: Chain, end: str) -> tuple[str, ...] | None:
     r"""Spacecraft node path :math:`s_0 \to s_1 \to \dots \to s_m = \text{end}` of a chain.
 
     Operator :math:`O_l` with indices (x, y) links :math:`s_{l-1}=x` to :math:`s_l=y`
-    (CLOCK.md).  Returns ``None`` if the chain is not connected, i.e. some :math:`O_l` does
+    (``docs/clock.md``).  Returns ``None`` if the chain is not connected, i.e. some :math:`O_l` does
     not end where :math:`O_{l+1}` starts.
     """
     nodes = [end]

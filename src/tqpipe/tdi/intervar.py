@@ -1,6 +1,6 @@
 r"""Intermediary variables ξ and η from carrier ISI, TMI and RFI (paper eq:xi, eq:eta).
 
-tqpipe sign (LISA/pytdi; phase as optical path length in metres, DESIGN §3.1):
+tqpipe sign (LISA/pytdi; phase as optical path length in metres, ``docs/conventions.md``):
 ``isi_ij = D_ij p_ji - p_ij + …``, ``rfi_ij = tmi_ij = p_ik - p_ij + …``.  Then
 
 .. math::

@@ -1,6 +1,6 @@
 r"""The ``tdi`` stage: measurements Dataset + orbit delays -> TDI channels Dataset.
 
-Reads (DESIGN §7) ``isi_carrier``, ``tmi_carrier``, ``rfi_carrier`` (mosa, time) in m and,
+Reads (contract in ``docs/stages.md``) ``isi_carrier``, ``tmi_carrier``, ``rfi_carrier`` (mosa, time) in m and,
 for the clock correction, ``isi_sideband`` and ``rfi_sideband`` (mosa, time) m,
 ``isi_beatnote_frequency``, ``rfi_beatnote_frequency`` and optionally
 ``tmi_beatnote_frequency`` ((mosa,) or (mosa, time), Hz, signed recorded rates) and
@@ -64,7 +64,7 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
         ``tdi_uncorrected`` and the attribute says so), ``"on"`` (required; missing inputs
         or a channel failing the validity condition raise), ``"off"``.
     reduce_modulation
-        Use the RFI sidebands to remove right-MOSA modulation noise (CLOCK.md).
+        Use the RFI sidebands to remove right-MOSA modulation noise (``docs/clock.md``).
 
     Returns
     -------
