@@ -8,7 +8,7 @@ seed: 20250101
 
 orbit:
   radius: 1.0e+8             # m, TianQin geocentric orbit
-  eccentricity: 2.0e-3       # gives vertex angles 60 deg +- 0.1 deg (DESIGN §4.1)
+  eccentricity: 2.0e-3       # gives vertex angles 60 deg +- 0.1 deg (docs/assumptions.md, Orbits)
   perigee_argument: 0.0      # deg
   source_longitude: 120.4    # deg, RX J0806.3+1527
   source_latitude: -4.7      # deg
@@ -18,7 +18,7 @@ orbit:
     distribution: uniform    # each link uniform within +-magnitude
     magnitude: 3.0e-9        # s
 
-closed_loop:                  # DESIGN §4.2; design choices, see docs/assumptions.md
+closed_loop:                  # design choices, see docs/assumptions.md
   transient: 500.0            # s simulated before t = 0 and discarded
   inertia_sc: [583.0, 583.0, 1125.0]   # kg m^2 roll, pitch, yaw
   inertia_mosa: 1.55          # kg m^2

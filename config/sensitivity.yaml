@@ -1,4 +1,4 @@
-# Sensitivity study (issue 9): the paper's variants at 6 h, every estimator, and a
+# Sensitivity study: the paper's variants at 6 h, every estimator, and a
 # one-at-a-time sweep around this baseline. Deep-merged onto config/config.yaml:
 #   snakemake --cores 2 --configfile config/sensitivity.yaml
 # Outputs: results/sensitivity.csv, results/sensitivity.md (also appended to claims.md),

@@ -38,7 +38,8 @@ log = logging.getLogger(__name__)
 
 CONVENTIONS = "CF-1.8"
 REFERENCES = (
-    "Wang et al., TianQin TTL subtraction with closed-loop jitter; "
+    "Fang, Zhang, Wang, Zhang, Duan, Li, Lian, Zhao: Tilt-to-length noise subtraction with pointing "
+    "jitters from closed-loop dynamics for TianQin; "
     "Hu et al. 2018 CQG 35 095008; Hartwig & Bayle 2021 PRD 103 123027"
 )
 

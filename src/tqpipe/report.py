@@ -1,4 +1,4 @@
-"""``results/summary.csv`` and ``results/claims.md`` from the estimate products (DESIGN §4.6).
+"""``results/summary.csv`` and ``results/claims.md`` from the estimate products (the claims: docs/stages.md).
 
 Each claim of the paper is checked with the numbers of the run: PASS when the run agrees
 with the claim, FAIL when it does not, and NOT EVALUATED when the config does not contain
@@ -145,7 +145,7 @@ def _rotation_error(ds: xr.Dataset, rotation: int) -> float:
 
 
 def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[str, str, str]]:
-    """(claim, verdict, evidence) for the seven claims of DESIGN §4.6."""
+    """(claim, verdict, evidence) for the seven claims of the paper (listed in docs/stages.md)."""
     def get(mode, mod, ch, band, bias=False):
         return estimates.get(Key(mode, mod, ch, band, bias))
 
