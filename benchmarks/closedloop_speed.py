@@ -1,4 +1,4 @@
-"""Benchmark of the closed-loop simulator (issue 3): one satellite-day at 5 Hz.
+"""Benchmark of the closed-loop simulator (tqpipe.closedloop): one satellite-day at 5 Hz.
 
 Prints the time of the numba kernel for one satellite-day (target < 5 s), the time of the
 whole stage (three satellites, noise generation, margins and attributes), and the time of
@@ -19,6 +19,10 @@ from scipy import signal
 
 from tqpipe import closedloop as cl
 from tqpipe import labels
+from tqpipe.config import validate_config
+
+#: the validated closed_loop section (schema defaults)
+CFG = validate_config({})["closed_loop"]
 
 
 def main() -> None:
@@ -35,10 +39,10 @@ def main() -> None:
     nd = rng.standard_normal((4, n)) * 3.3e-11 * math.sqrt(fs / 2)
 
     t0 = time.perf_counter()
-    cl.simulate_satellite(mode, None, fs, w[:, :100], nd[:, :100], math.pi / 6, -math.pi / 6)
+    cl.simulate_satellite(mode, CFG, fs, w[:, :100], nd[:, :100], math.pi / 6, -math.pi / 6)
     t_warm = time.perf_counter() - t0
     t0 = time.perf_counter()
-    pos, _ = cl.simulate_satellite(mode, None, fs, w, nd, math.pi / 6, -math.pi / 6)
+    pos, _ = cl.simulate_satellite(mode, CFG, fs, w, nd, math.pi / 6, -math.pi / 6)
     t_kernel = time.perf_counter() - t0
     print(f"numba simulator, one satellite-day ({n} samples, {mode}): {t_kernel:.3f} s "
           f"(first call incl. JIT/cache load {t_warm:.2f} s)  target < 5 s: {'PASS' if t_kernel < 5 else 'FAIL'}")
@@ -47,12 +51,12 @@ def main() -> None:
     sign = np.array([1.0 if labels.is_left(m) else -1.0 for m in labels.MOSAS])
     psi = sign[:, None] * (np.pi / 6 + np.deg2rad(0.1) * np.sin(2 * np.pi * t / (3.64 * 86400.0)))
     t0 = time.perf_counter()
-    cl.simulate_jitter(psi, fs, dur, mode, True, None, seed=1)
+    cl.simulate_jitter(psi, fs, dur, mode, True, CFG, seed=1)
     t_stage = time.perf_counter() - t0
     print(f"full stage simulate_jitter (3 satellites, noise, margins, attributes): {t_stage:.3f} s")
 
     if not args.skip_dlsim:
-        sys = cl.closed_loop(mode, None, fs)
+        sys = cl.closed_loop(mode, CFG, fs)
         t0 = time.perf_counter()
         _, y, _ = signal.dlsim((sys.A, sys.B, sys.C, sys.D, sys.dt), np.vstack([w, nd]).T)
         t_dlsim = time.perf_counter() - t0

@@ -1,4 +1,4 @@
-"""Closed-loop drag-free and pointing control (issue 3, DESIGN §4.2)."""
+"""Closed-loop drag-free and pointing control (tqpipe.closedloop; model in docs/assumptions.md)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from scipy import signal
 
 from tqpipe import closedloop as cl
 from tqpipe import labels
+from tqpipe.config import deep_merge, validate_config
 
 FS = 5.0
 HOURS = 6.0
@@ -17,6 +18,13 @@ DURATION = HOURS * 3600.0
 ORBIT_PERIOD = 3.64 * 86400.0
 NRAD = 1e-9
 REQ = 10e-9
+#: the validated closed_loop section (schema defaults): what the library functions take
+CFG = validate_config({})["closed_loop"]
+
+
+def section(overrides):
+    """The validated closed_loop section with ``overrides`` (a partial section) applied."""
+    return validate_config({"closed_loop": overrides})["closed_loop"]
 
 
 def make_psi(duration: float = DURATION, fs: float = FS, amplitude_deg: float = 0.1,
@@ -36,7 +44,7 @@ def psi():
 @pytest.fixture(scope="module")
 def runs(psi):
     """6 h of both modes, modulation off (same seed)."""
-    return {mode: cl.simulate_jitter(psi, FS, DURATION, mode, False, None, seed=11) for mode in cl.MODES}
+    return {mode: cl.simulate_jitter(psi, FS, DURATION, mode, False, CFG, seed=11) for mode in cl.MODES}
 
 
 def welch(x, nperseg=2**14):
@@ -78,8 +86,8 @@ def test_dws_matrix_is_eq_jitter2DWS():
 
 def test_mass_matrices_reaction_and_decoupling():
     jz, jm = 1125.0, 1.55
-    _, _, minv_single = cl.mass_matrices("single", cl.DEFAULTS)
-    _, _, minv_sym = cl.mass_matrices("symmetric", cl.DEFAULTS)
+    _, _, minv_single = cl.mass_matrices("single", CFG)
+    _, _, minv_sym = cl.mass_matrices("symmetric", CFG)
     jb = jz - jm  # satellite body without the rotating MOSA
     np.testing.assert_allclose(minv_single[2:, 2:], [[1 / jb, 1 / jb], [1 / jb, 1 / jm + 1 / jb]], rtol=1e-12)
     np.testing.assert_allclose(minv_sym[2:, 2:], [[1 / jz, 0], [0, 1 / (2 * jm)]], rtol=1e-12, atol=1e-18)
@@ -88,9 +96,9 @@ def test_mass_matrices_reaction_and_decoupling():
 # ----------------------------------------------------------------------------- loops
 @pytest.mark.parametrize("mode", cl.MODES)
 def test_stable_and_margins(mode):
-    rho = cl.spectral_radius(mode, None, FS)
+    rho = cl.spectral_radius(mode, CFG, FS)
     assert rho < 1.0
-    margins = cl.loop_margins(mode, None, FS)
+    margins = cl.loop_margins(mode, CFG, FS)
     for loop, m in margins.items():
         assert m["phase_margin_deg"] >= 30.0, (loop, m)
         assert m["gain_margin_db"] > 6.0, (loop, m)
@@ -104,7 +112,7 @@ def test_loop_at_a_time_matches_siso_python_control():
     """Roll is decoupled: its loop-at-a-time transfer equals C·P·z^-1 built by hand."""
     import control as ct
 
-    lk = cl.loop_transfer("single", None, FS, "roll")
+    lk = cl.loop_transfer("single", CFG, FS, "roll")
     c = ct.c2d(ct.ss(cl.controller_tf(583.0, 0.05, 10.0, 10.0)), 1 / FS, "tustin")
     p = ct.c2d(ct.ss([[0, 1], [0, 0]], [[0], [1 / 583.0]], [[1, 0]], 0), 1 / FS, "zoh")
     siso = ct.series(ct.ss(ct.tf([1], [1, 0], 1 / FS)), p, c)  # state-space products stay accurate
@@ -112,7 +120,7 @@ def test_loop_at_a_time_matches_siso_python_control():
     np.testing.assert_allclose(cl.frequency_response(lk, f)[0, 0], cl.frequency_response(siso, f)[0, 0],
                                rtol=1e-8)
     _gm, pm, *_ = ct.stability_margins(siso)
-    assert cl.loop_margins("single", None, FS)["roll"]["phase_margin_deg"] == pytest.approx(pm, abs=0.01)
+    assert cl.loop_margins("single", CFG, FS)["roll"]["phase_margin_deg"] == pytest.approx(pm, abs=0.01)
 
 
 @pytest.mark.parametrize("mode", cl.MODES)
@@ -122,8 +130,8 @@ def test_numba_kernel_matches_scipy_dlsim(mode):
     w = rng.standard_normal((4, n)) * 1e-7
     w[3] *= 1e-2
     nd = rng.standard_normal((4, n)) * 3e-11
-    pos, ua = cl.simulate_satellite(mode, None, FS, w, nd, math.pi / 6, -math.pi / 6)
-    sys = cl.closed_loop(mode, None, FS)
+    pos, ua = cl.simulate_satellite(mode, CFG, FS, w, nd, math.pi / 6, -math.pi / 6)
+    sys = cl.closed_loop(mode, CFG, FS)
     _, y, _ = signal.dlsim((sys.A, sys.B, sys.C, sys.D, sys.dt), np.vstack([w, nd]).T)
     y = y.T
     for k in range(4):
@@ -151,7 +159,7 @@ def test_simulated_asd_matches_closed_loop_transfer_functions(runs, psi, mode):
     if mode == "symmetric":
         series["mosa_yaw_right"] = ds.mosa_yaw.sel(mosa=right)
     f, _ = welch(np.zeros(ds.sizes["time"]))
-    pred = cl.predicted_asd(f[1:], mode, None, FS, float(a1[0]), float(a2[0]))
+    pred = cl.predicted_asd(f[1:], mode, CFG, FS, float(a1[0]), float(a2[0]))
     for name, da in series.items():
         _, p = welch(da.values)
         fb, (ps, pp) = log_bins(f[1:], p[1:], pred[name] ** 2, lo=1e-3, hi=1.0)
@@ -164,7 +172,7 @@ def test_simulated_asd_matches_closed_loop_transfer_functions(runs, psi, mode):
 def test_dws_below_requirement(runs, mode):
     # analytic over the whole band 1e-4–1 Hz (the model's exact stationary spectrum) ...
     f = np.logspace(-4, 0, 200)
-    pred = cl.predicted_asd(f, mode, None, FS)
+    pred = cl.predicted_asd(f, mode, CFG, FS)
     for name in ("dws_eta_left", "dws_phi_left", "dws_eta_right", "dws_phi_right",
                  "dws_eta_measured_left", "dws_phi_measured_left", "dws_eta_measured_right",
                  "dws_phi_measured_right"):
@@ -180,7 +188,8 @@ def test_dws_below_requirement(runs, mode):
 
 @pytest.mark.parametrize("mode", cl.MODES)
 def test_thruster_dominates_satellite_jitter_low_band(runs, psi, mode):
-    quiet = cl.simulate_jitter(psi, FS, DURATION, mode, False, {"thruster": {"enabled": False}}, seed=11)
+    quiet = cl.simulate_jitter(psi, FS, DURATION, mode, False, section({"thruster": {"enabled": False}}),
+                              seed=11)
     for var in ("sc_roll", "sc_pitch", "sc_yaw"):
         f, p_on = welch(runs[mode][var].values)
         _, p_off = welch(quiet[var].values)
@@ -243,7 +252,7 @@ def test_breathing_is_tracked(mode):
     dur = 3000.0
     quiet = {"thruster": {"enabled": False}, "mosa_torque": {"enabled": False}, "dws": {"enabled": False}}
     # the real rate (period 3.64 d, ±0.1°): tracked to far below a picoradian
-    ds = cl.simulate_jitter(make_psi(dur), FS, dur, mode, False, quiet, seed=1)
+    ds = cl.simulate_jitter(make_psi(dur), FS, dur, mode, False, section(quiet), seed=1)
     assert float(ds.mosa_stroke.max()) > 1e-5
     for var in ("mosa_yaw", "dws_phi", "dws_eta", "sc_yaw"):
         assert np.abs(ds[var].values).max() < 1e-13, var
@@ -252,8 +261,8 @@ def test_breathing_is_tracked(mode):
     t = np.arange(int(dur * FS)) / FS
     sign = np.array([1.0 if labels.is_left(m) else -1.0 for m in labels.MOSAS])
     fast = sign[:, None] * (np.pi / 6 + np.deg2rad(0.1) * np.sin(2 * np.pi * t / 7200.0 + np.arange(6)[:, None]))
-    fb = cl.simulate_jitter(fast, FS, dur, mode, False, quiet, seed=1)
-    ff = cl.simulate_jitter(fast, FS, dur, mode, False, {**quiet, "breathing_feedforward": True}, seed=1)
+    fb = cl.simulate_jitter(fast, FS, dur, mode, False, section(quiet), seed=1)
+    ff = cl.simulate_jitter(fast, FS, dur, mode, False, section({**quiet, "breathing_feedforward": True}), seed=1)
     stroke = float(fb.mosa_stroke.max())
     err_fb = np.abs(fb.mosa_yaw.values).max()
     err_ff = np.abs(ff.mosa_yaw.values).max()
@@ -262,8 +271,9 @@ def test_breathing_is_tracked(mode):
 
 
 def test_actual_attitude_determination_option(psi):
-    a = cl.simulate_jitter(psi[:, :6000], FS, 1200.0, "single", False, {"attitude_determination": "actual"}, seed=2)
-    b = cl.simulate_jitter(psi[:, :6000], FS, 1200.0, "single", False, None, seed=2)
+    a = cl.simulate_jitter(psi[:, :6000], FS, 1200.0, "single", False, section({"attitude_determination": "actual"}),
+                           seed=2)
+    b = cl.simulate_jitter(psi[:, :6000], FS, 1200.0, "single", False, CFG, seed=2)
     assert a.attrs["closed_loop_spectral_radius"] < 1
     # at 0.1-0.2 deg from nominal the two estimators differ at the 1e-3 level only
     assert np.abs(a.sc_roll - b.sc_roll).max() < 1e-2 * np.abs(b.sc_roll).max()
@@ -271,10 +281,10 @@ def test_actual_attitude_determination_option(psi):
 
 # ----------------------------------------------------------------------------- modulation
 def test_modulation_line_and_requirement(psi, runs):
-    cfg = cl.DEFAULTS["modulation"]
+    cfg = CFG["modulation"]
     amp, fm = cfg["amplitude"], cfg["frequency"]
     for mode in cl.MODES:
-        ds = cl.simulate_jitter(psi, FS, DURATION, mode, True, None, seed=11)
+        ds = cl.simulate_jitter(psi, FS, DURATION, mode, True, CFG, seed=11)
         t = ds.time.values
         basis = np.stack([np.sin(2 * np.pi * fm * t), np.cos(2 * np.pi * fm * t)], axis=1)
         for mosa in labels.MOSAS:
@@ -340,17 +350,17 @@ def test_psi_dataarray_is_reordered():
     psi = make_psi(300.0)
     da = xr.DataArray(psi, dims=("mosa", "time"), coords={"mosa": list(labels.MOSAS)})
     shuffled = da.isel(mosa=[3, 0, 5, 1, 4, 2]).transpose("time", "mosa")
-    a = cl.simulate_jitter(psi, FS, 300.0, "single", False, None, seed=4)
-    b = cl.simulate_jitter(shuffled, FS, 300.0, "single", False, None, seed=4)
+    a = cl.simulate_jitter(psi, FS, 300.0, "single", False, CFG, seed=4)
+    b = cl.simulate_jitter(shuffled, FS, 300.0, "single", False, CFG, seed=4)
     assert np.array_equal(a.mosa_yaw.values, b.mosa_yaw.values)
 
 
 def test_reproducible_and_shared_realisations():
     psi = make_psi(1200.0, amplitude_deg=0.0)
-    a = cl.simulate_jitter(psi, FS, 1200.0, "symmetric", False, None, seed=5)
-    b = cl.simulate_jitter(psi, FS, 1200.0, "symmetric", False, None, seed=5)
-    c = cl.simulate_jitter(psi, FS, 1200.0, "symmetric", False, None, seed=6)
-    s = cl.simulate_jitter(psi, FS, 1200.0, "single", False, None, seed=5)
+    a = cl.simulate_jitter(psi, FS, 1200.0, "symmetric", False, CFG, seed=5)
+    b = cl.simulate_jitter(psi, FS, 1200.0, "symmetric", False, CFG, seed=5)
+    c = cl.simulate_jitter(psi, FS, 1200.0, "symmetric", False, CFG, seed=6)
+    s = cl.simulate_jitter(psi, FS, 1200.0, "single", False, CFG, seed=5)
     for var in a.data_vars:
         assert np.array_equal(a[var].values, b[var].values), var
     assert not np.array_equal(a.sc_roll.values, c.sc_roll.values)
@@ -358,7 +368,8 @@ def test_reproducible_and_shared_realisations():
     assert np.array_equal(a.sc_roll.values, s.sc_roll.values)
     assert np.array_equal(a.sc_pitch.values, s.sc_pitch.values)
     # switching a source off does not change the other streams
-    q = cl.simulate_jitter(psi, FS, 1200.0, "symmetric", False, {"mosa_torque": {"enabled": False}}, seed=5)
+    q = cl.simulate_jitter(psi, FS, 1200.0, "symmetric", False, section({"mosa_torque": {"enabled": False}}),
+                           seed=5)
     assert np.array_equal(a.sc_roll.values, q.sc_roll.values)
 
 
@@ -371,24 +382,70 @@ def test_reproducible_and_shared_realisations():
     ({"fs": -5.0}, "fs"),
     ({"duration": -1.0}, "duration"),
     ({"modulation": "maybe"}, "modulation"),
-    ({"cfg": {"crossover_mosa": -0.1}}, "crossover_mosa"),
-    ({"cfg": {"no_such_key": 1}}, "no_such_key"),
-    ({"cfg": {"thruster": {"levels": 1}}}, "thruster.levels"),
+    ({"cfg": None}, "cfg"),
+    ({"cfg": {"crossover_mosa": 0.1}}, "validated"),   # a partial section: no module defaults to fill it
     ({"seed": -1}, "seed"),
 ])
 def test_bad_input_names_the_argument(kwargs, word):
     args = {"psi": make_psi(120.0), "fs": FS, "duration": 120.0, "mode": "single", "modulation": False,
-            "cfg": None, "seed": 1}
+            "cfg": CFG, "seed": 1}
     args.update(kwargs)
     with pytest.raises(ValueError, match=word.replace(".", r"\.")):
         cl.simulate_jitter(**args)
 
 
-def test_config_merge_keeps_defaults():
-    c = cl.merge_config({"thruster": {"lever_arm": 2.0}, "modulation": {"phases": {"12": 45.0}}})
+@pytest.mark.parametrize("overrides, word", [
+    ({"crossover_mosa": -0.1}, "closed_loop.crossover_mosa"),
+    ({"no_such_key": 1}, "no_such_key"),
+    ({"thruster": {"levels": 1}}, "closed_loop.thruster.*levels"),
+    ({"lead_ratio": 1.0}, "closed_loop.lead_ratio"),
+    ({"modulation": {"phases": {"14": 0.0}}}, "closed_loop.modulation.phases.*14"),
+])
+def test_bad_closed_loop_values_fail_validation(overrides, word):
+    with pytest.raises(ValueError, match=word):
+        section(overrides)
+
+
+def test_partial_sections_keep_schema_defaults():
+    c = section({"thruster": {"lever_arm": 2.0}, "modulation": {"phases": {"12": 45.0}}})
     assert c["thruster"] == {"enabled": True, "force_asd": 1e-7, "lever_arm": 2.0}
     assert c["modulation"]["phases"]["12"] == 45.0 and c["modulation"]["phases"]["13"] == 90.0
-    assert cl.DEFAULTS["thruster"]["lever_arm"] == 1.0
+    assert c == deep_merge(CFG, {"thruster": {"lever_arm": 2.0}, "modulation": {"phases": {"12": 45.0}}})
+    assert CFG["thruster"]["lever_arm"] == 1.0
+
+
+def test_no_closedloop_module_carries_defaults():
+    """The schema is the one source of defaults: no closed-loop module keeps a copy."""
+    import importlib
+    import pkgutil
+
+    names = [m.name for m in pkgutil.iter_modules(cl.__path__)]
+    assert {"mechanics", "control", "kernel", "setpoints", "simulate"} <= set(names)
+    for name in names:
+        mod = importlib.import_module(f"tqpipe.closedloop.{name}")
+        for attr, value in vars(mod).items():
+            assert "DEFAULT" not in attr.upper(), (name, attr)
+            # no mapping holding closed_loop keys (e.g. a renamed defaults dict)
+            if isinstance(value, dict) and not attr.startswith("__"):
+                assert not set(value) & set(CFG), (name, attr)
+        assert not hasattr(mod, "merge_config"), name
+
+
+def test_noise_only_realisation_is_the_derived_seed():
+    """The noise-only product: DWS sensing noise alone, modulation off, seed derived from the
+    run seed and the mode only (unchanged from the in-job simulation it replaces)."""
+    from tqpipe.rng import stream_rng
+
+    psi = make_psi(300.0)
+    got = cl.noise_only_jitter(psi, FS, 300.0, "single", CFG, 7)
+    sub = int(stream_rng(7, "noise_gram", "single").integers(2**31))
+    assert cl.noise_only_seed(7, "single") == sub != cl.noise_only_seed(7, "symmetric")
+    quiet = section({"thruster": {"enabled": False}, "mosa_torque": {"enabled": False}})
+    want = cl.simulate_jitter(psi, FS, 300.0, "single", False, quiet, sub, diagnostics=False)
+    assert got.attrs["seed"] == sub and got.attrs["modulation"] == "off"
+    for var in want.data_vars:
+        assert np.array_equal(got[var].values, want[var].values), var
+    assert np.any(got.dws_phi_measured.values != got.dws_phi.values)   # the sensing noise is there
 
 
 def test_figures(tmp_path, runs):

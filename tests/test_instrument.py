@@ -15,6 +15,7 @@ import xarray as xr
 
 from tqpipe import budget, labels, noise, phasemeter
 from tqpipe.closedloop import simulate_jitter
+from tqpipe.config import validate_config
 from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
 from tqpipe.tdi import DEFAULT_CHANNELS, apply_polynomial, evaluate, load_catalogue, run_tdi
@@ -32,7 +33,7 @@ CAT = load_catalogue()
 @pytest.fixture(scope="module")
 def inputs():
     orb = simulate_orbits(T_LONG, FS, ORBIT, SEED)
-    jit = simulate_jitter(orb["psi"], FS, T_LONG, "symmetric", False, None, SEED)
+    jit = simulate_jitter(orb["psi"], FS, T_LONG, "symmetric", False, validate_config({})["closed_loop"], SEED)
     return orb, jit
 
 

@@ -111,10 +111,15 @@ properties:
           phases:
             type: object
             additionalProperties: false
-            default: {"12": 0.0, "13": 90.0, "23": 120.0, "21": 210.0, "31": 240.0, "32": 330.0}
-            description: "initial phase per MOSA (deg); distinct, quadrature within a satellite"
-            patternProperties:
-              "^(12|23|31|13|32|21)$": {type: number}
+            default: {}
+            description: "initial phase per MOSA (deg); distinct, quadrature within a satellite (12/13, 23/21, 31/32)"
+            properties:
+              "12": {type: number, default: 0.0}
+              "13": {type: number, default: 90.0}
+              "23": {type: number, default: 120.0}
+              "21": {type: number, default: 210.0}
+              "31": {type: number, default: 240.0}
+              "32": {type: number, default: 330.0}
   noise:
     type: object
     default: {}

@@ -1,0 +1,274 @@
+"""The closed-loop jitter product of the three satellites (and its noise-only realisation)."""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from .. import labels
+from ..rng import stream_rng
+from ._checks import AXES, check_fs, check_mode, check_section
+from .control import input_asds, loop_margins, spectral_radius
+from .kernel import simulate_satellite
+from .mechanics import mass_matrices
+from .setpoints import band_correlation, modulation_signal, second_derivative, setpoints
+
+log = logging.getLogger(__name__)
+
+
+def _check_psi(psi: Any, n: int) -> np.ndarray:
+    dims = getattr(psi, "dims", None)
+    if dims is not None and set(dims) == {"mosa", "time"}:  # an xarray DataArray from orbits.nc
+        try:
+            psi = psi.transpose("mosa", "time").sel(mosa=list(labels.MOSAS))
+        except KeyError:
+            raise ValueError(f"psi must have the mosa labels {labels.MOSAS}") from None
+    try:
+        arr = np.asarray(psi, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError("psi must be a numeric array (mosa, time) in rad") from None
+    if arr.shape != (len(labels.MOSAS), n):
+        raise ValueError(f"psi must have shape (6, {n}) = (mosa, round(duration*fs)), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("psi contains NaN or inf")
+    if np.any(np.abs(arr) >= np.pi / 2):
+        raise ValueError("psi must be opening angles in rad with |psi| < pi/2 (about ±30°)")
+    return arr
+
+
+def _check_modulation(modulation: Any) -> bool:
+    if isinstance(modulation, (bool, np.bool_)):
+        return bool(modulation)
+    if modulation in ("on", "off"):
+        return modulation == "on"
+    raise ValueError(f"modulation must be a bool (or 'on'/'off'), got {modulation!r}")
+
+
+def _attrs(long_name: str, units: str) -> dict:
+    return {"long_name": long_name, "units": units}
+
+
+def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modulation: bool,
+                    cfg: Mapping[str, Any], seed: int, diagnostics: bool = True) -> xr.Dataset:
+    """Closed-loop jitter of the three satellites (product ``results/jitter/{mode}_{modulation}.nc``).
+
+    ``psi`` (mosa, time) are the beam opening angles from the orbit stage on the output time
+    grid (``round(duration*fs)`` samples, rad; an array in :data:`labels.MOSAS` order or the
+    ``psi`` DataArray of ``orbits.nc``). ``cfg`` is the validated ``closed_loop`` config
+    section (:func:`tqpipe.config.validate_config`). A transient of ``cfg['transient']`` s is simulated
+    before t = 0 (set-points extrapolated with the first breathing acceleration) and
+    discarded. Same inputs ⇒ bit-identical output; the disturbance realisations do not depend
+    on ``mode`` or ``modulation``. ``diagnostics=False`` skips the loop margins, spectral radius
+    and DWS correlation attributes (for auxiliary simulations that only need the series).
+    """
+    mode = check_mode(mode)
+    fs = check_fs(fs)
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError):
+        raise ValueError(f"duration must be a positive number (s), got {duration!r}") from None
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a positive number (s), got {duration!r}")
+    modulation = _check_modulation(modulation)
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    cfg = check_section(cfg)
+    n = int(round(duration * fs))
+    if n < 16:
+        raise ValueError(f"duration*fs must give at least 16 samples, got {n}")
+    psi = _check_psi(psi, n)
+    log.info("closed loop: %s mode, modulation %s, %d samples + %d transient at %g Hz, seed %d",
+             mode, "on" if modulation else "off", n, int(round(float(cfg["transient"]) * fs)), fs, seed)
+    dt = 1.0 / fs
+    n_tr = int(round(float(cfg["transient"]) * fs))
+    ntot = n_tr + n
+    t_all = (np.arange(ntot) - n_tr) * dt
+    t_out = np.arange(n) / fs  # identical to tqpipe.orbits.time_grid
+
+    m_phys, emb, _ = mass_matrices(mode, cfg)
+    jm = float(cfg["inertia_mosa"])
+    locked = math.radians(float(cfg["locked_opening_angle"]))
+    th, mt, dw = cfg["thruster"], cfg["mosa_torque"], cfg["dws"]
+    std_thr = float(th["force_asd"]) * float(th["lever_arm"]) * math.sqrt(fs / 2) if th["enabled"] else 0.0
+    std_mot = float(mt["asd"]) * math.sqrt(fs / 2) if mt["enabled"] else 0.0
+    std_dws = float(dw["asd"]) / float(dw["magnification"]) * math.sqrt(fs / 2) if dw["enabled"] else 0.0
+    mod_all = modulation_signal(cfg, t_all) if modulation else np.zeros((6, ntot))
+    wmod2 = (2 * np.pi * float(cfg["modulation"]["frequency"])) ** 2
+    ff = bool(cfg["breathing_feedforward"])
+
+    def draw(std: float, *name: object) -> np.ndarray:
+        x = stream_rng(seed, "closedloop", *name).standard_normal(ntot)
+        return x * std
+
+    out = {k: np.empty((3, n)) for k in ("roll", "pitch", "yaw")}
+    mosa = {k: np.empty((6, n)) for k in ("yaw", "eta", "phi", "eta_m", "phi_m", "eta_r", "phi_r", "torque",
+                                          "setpoint")}
+    trq = {k: np.empty((3, n)) for k in ("roll", "pitch", "yaw")}
+    stroke = np.zeros(6)
+    jit_rms = np.zeros(6)
+    corr = np.zeros(3)
+    radius = 0.0
+    for s_i, sc in enumerate(labels.SPACECRAFT):
+        left, right = labels.left_mosa(sc), labels.right_mosa(sc)
+        il, ir = labels.MOSAS.index(left), labels.MOSAS.index(right)
+        phi_ref, a1, a2 = setpoints(mode, psi[il], psi[ir], locked)
+        qref = np.stack([phi_ref, a1, a2])
+        qacc = second_derivative(qref, dt)
+        # reference forces on (φ_S, μ): −Eᵀ M Q_ref'' (breathing), extended over the transient
+        r_b = -emb.T @ m_phys @ qacc
+        r_b = np.concatenate([np.repeat(r_b[:, :1], n_tr, axis=1), r_b], axis=1)
+        m1, m2 = mod_all[il], mod_all[ir]
+        macc = np.stack([np.zeros(ntot), -wmod2 * m1, -wmod2 * m2])
+        r_m = -emb.T @ m_phys @ macc
+        ff_b = -r_b if ff else np.zeros_like(r_b)
+        ff_m = np.stack([np.zeros(ntot), -r_m[1]])  # the MOSA coordinate feeds the modulation forward
+        w = np.zeros((4, ntot))
+        for k, ax in enumerate(AXES):
+            w[k] = draw(std_thr, "thruster", sc, ax)
+        n_left = draw(std_mot, "mosa_torque", left)
+        n_right = draw(std_mot, "mosa_torque", right)
+        w[3] = n_left if mode == "single" else n_left - n_right
+        w[2:] += r_b + ff_b + r_m + ff_m
+        nd = np.stack([draw(std_dws, "dws", left, "eta"), draw(std_dws, "dws", left, "phi"),
+                       draw(std_dws, "dws", right, "eta"), draw(std_dws, "dws", right, "phi")])
+        p1 = np.concatenate([np.full(n_tr, a1[0]), a1])
+        p2 = np.concatenate([np.full(n_tr, a2[0]), a2])
+        pos, ua = simulate_satellite(mode, cfg, fs, w, nd, p1, p2)
+        keep = slice(n_tr, None)
+        pos, ua, nd = pos[:, keep], ua[:, keep], nd[:, keep]
+        m1, m2 = m1[keep], m2[keep]
+        mu = pos[3]
+        y1 = mu + m1
+        y2 = (np.zeros(n) if mode == "single" else -mu) + m2
+        out["roll"][s_i], out["pitch"][s_i], out["yaw"][s_i] = pos[0], pos[1], pos[2]
+        c1, s1, c2, s2 = np.cos(a1), np.sin(a1), np.cos(a2), np.sin(a2)
+        eta1 = c1 * pos[1] - s1 * pos[0]
+        eta2 = c2 * pos[1] - s2 * pos[0]
+        phi1 = pos[2] - y1
+        phi2 = pos[2] - y2
+        for idx, yv, ev, pv, ne, npv, sp in ((il, y1, eta1, phi1, nd[0], nd[1], a1),
+                                             (ir, y2, eta2, phi2, nd[2], nd[3], a2)):
+            mosa["yaw"][idx] = yv
+            mosa["eta"][idx] = ev
+            mosa["phi"][idx] = pv
+            mosa["eta_m"][idx] = ev + ne
+            mosa["phi_m"][idx] = pv + npv
+            # redundant quadrant photodiode: same angles, own sensing noise, not in the loop
+            mosa["eta_r"][idx] = ev + draw(std_dws, "dws_redundant", labels.MOSAS[idx], "eta")[keep]
+            mosa["phi_r"][idx] = pv + draw(std_dws, "dws_redundant", labels.MOSAS[idx], "phi")[keep]
+            mosa["setpoint"][idx] = sp
+        trq["roll"][s_i], trq["pitch"][s_i] = ua[0], ua[1]
+        trq["yaw"][s_i] = ua[2] + (ff_b[0] + ff_m[0])[keep]
+        u_mu = ua[3] + (ff_b[1] + ff_m[1])[keep]
+        if mode == "single":
+            mosa["torque"][il], mosa["torque"][ir] = u_mu, np.zeros(n)
+        else:
+            mosa["torque"][il], mosa["torque"][ir] = 0.5 * u_mu, -0.5 * u_mu
+        dyn1 = y1 - m1
+        dyn2 = y2 - m2
+        stroke[il] = np.ptp(a1 + y1)
+        stroke[ir] = np.ptp(a2 + y2)
+        jit_rms[il] = np.sqrt(np.mean((dyn1 - dyn1.mean()) ** 2))
+        jit_rms[ir] = np.sqrt(np.mean((dyn2 - dyn2.mean()) ** 2))
+        corr[s_i] = band_correlation(mosa["phi_m"][il], mosa["phi_m"][ir], fs, cfg["correlation_band"]) \
+            if diagnostics and n > 8 * fs / float(cfg["correlation_band"][0]) else float("nan")
+        for j in ((0, -1) if diagnostics else ()):
+            radius = max(radius, spectral_radius(mode, cfg, fs, float(a1[j]), float(a2[j])))
+
+    log.info("closed loop: three satellites simulated; %s", "loop diagnostics" if diagnostics else "no diagnostics")
+    margins = loop_margins(mode, cfg, fs) if diagnostics else {}
+    if not diagnostics:
+        radius = float("nan")
+    actuated = [labels.MOSAS.index(labels.left_mosa(s)) for s in labels.SPACECRAFT]
+    if mode == "symmetric":
+        actuated += [labels.MOSAS.index(labels.right_mosa(s)) for s in labels.SPACECRAFT]
+    attrs: dict[str, Any] = {
+        "mode": mode,
+        "modulation": "on" if modulation else "off",
+        "fs": fs,
+        "seed": int(seed),
+        "transient_discarded": float(n_tr * dt),
+        "thruster_torque_asd": float(input_asds(mode, cfg)[0]),
+        "mosa_torque_asd": float(cfg["mosa_torque"]["asd"]) if cfg["mosa_torque"]["enabled"] else 0.0,
+        "dws_sensing_asd": float(input_asds(mode, cfg)[4]),
+        "closed_loop_spectral_radius": radius,
+        "mosa_stroke": float(stroke.max()),
+        "mosa_jitter_rms": float(np.sqrt(np.mean(jit_rms[actuated] ** 2))),
+        "dws_phi_measured_band_correlation": corr,
+        "correlation_band": np.asarray(cfg["correlation_band"], float),
+    }
+    for loop, mg in margins.items():
+        for key, val in mg.items():
+            attrs[f"{loop}_loop_{key}"] = val
+    if modulation:
+        attrs["modulation_amplitude"] = float(cfg["modulation"]["amplitude"])
+        attrs["modulation_frequency"] = float(cfg["modulation"]["frequency"])
+        attrs["modulation_phases_deg"] = np.array([float(cfg["modulation"]["phases"][m]) for m in labels.MOSAS])
+
+    # netCDF products carry no NaN/inf: undefined numbers (e.g. a correlation of silent series,
+    # a gain margin without phase crossing) are left out and listed instead
+    undefined = [k for k, v in attrs.items()
+                 if isinstance(v, (float, np.ndarray)) and not np.all(np.isfinite(v))]
+    for k in undefined:
+        del attrs[k]
+    attrs["undefined_attributes"] = " ".join(undefined)
+
+    sc_dims, mosa_dims = ("sc", "time"), ("mosa", "time")
+    data_vars = {
+        "sc_roll": (sc_dims, out["roll"], _attrs("satellite roll jitter theta_S (S relative to S*)", "rad")),
+        "sc_pitch": (sc_dims, out["pitch"], _attrs("satellite pitch jitter eta_S (S relative to S*)", "rad")),
+        "sc_yaw": (sc_dims, out["yaw"], _attrs("satellite yaw jitter phi_S (S relative to S*, paper sign)", "rad")),
+        "mosa_yaw": (mosa_dims, mosa["yaw"], _attrs("MOSA yaw jitter Delta psi relative to its opening-angle set-point (incl. modulation)", "rad")),
+        "dws_eta": (mosa_dims, mosa["eta"], _attrs("true DWS pitch eta^DWS (eq:jitter2DWS)", "rad")),
+        "dws_phi": (mosa_dims, mosa["phi"], _attrs("true DWS yaw phi^DWS (eq:jitter2DWS)", "rad")),
+        "dws_eta_measured": (mosa_dims, mosa["eta_m"], _attrs("measured DWS pitch (true + sensing noise)", "rad")),
+        "dws_phi_measured": (mosa_dims, mosa["phi_m"], _attrs("measured DWS yaw (true + sensing noise)", "rad")),
+        "dws_eta_redundant": (mosa_dims, mosa["eta_r"], _attrs("DWS pitch from the redundant photodiode (true + independent sensing noise; not used by the loop)", "rad")),
+        "dws_phi_redundant": (mosa_dims, mosa["phi_r"], _attrs("DWS yaw from the redundant photodiode (true + independent sensing noise; not used by the loop)", "rad")),
+        "torque_sc_roll": (sc_dims, trq["roll"], _attrs("satellite roll control torque", "N m")),
+        "torque_sc_pitch": (sc_dims, trq["pitch"], _attrs("satellite pitch control torque", "N m")),
+        "torque_sc_yaw": (sc_dims, trq["yaw"], _attrs("satellite yaw control torque (paper sign, incl. feed-forward)", "N m")),
+        "torque_mosa": (mosa_dims, mosa["torque"], _attrs("MOSA motor control torque (incl. feed-forward)", "N m")),
+        "mosa_setpoint": (mosa_dims, mosa["setpoint"], _attrs("MOSA opening-angle set-point relative to the satellite x axis", "rad")),
+        "mosa_stroke": (("mosa",), stroke, _attrs("peak-to-peak MOSA angle (set-point + jitter) over the span", "rad")),
+        "mosa_jitter_rms": (("mosa",), jit_rms, _attrs("rms of the MOSA feedback jitter (modulation excluded, mean removed)", "rad")),
+    }
+    coords = {
+        "time": ("time", t_out, _attrs("time since the end of the discarded transient", "s")),
+        "sc": ("sc", list(labels.SPACECRAFT), _attrs("spacecraft label", "1")),
+        "mosa": ("mosa", list(labels.MOSAS), _attrs("MOSA ij on spacecraft i pointing to j", "1")),
+    }
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+#: stream label of the noise-only realisation's seed (kept: it fixes the realisation)
+NOISE_ONLY_STREAM = "noise_gram"
+
+
+def noise_only_seed(seed: int, mode: str) -> int:
+    """Seed of the noise-only realisation of ``mode`` derived from the run's ``seed``."""
+    return int(stream_rng(seed, NOISE_ONLY_STREAM, check_mode(mode)).integers(2**31))
+
+
+def noise_only_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, cfg: Mapping[str, Any],
+                      seed: int) -> xr.Dataset:
+    r"""An independent closed-loop realisation driven by the DWS sensing noise alone
+    (product ``results/jitter/{mode}_noise_only.nc``).
+
+    What the instrument model knows about the sensing noise (its level and the loop that feeds
+    it into the true angles), without the realisation in the data: the bias-corrected
+    estimator takes :math:`G = E[A^\top E]` from it. Thruster and MOSA torque noise are off,
+    modulation is off, and the seed is :func:`noise_only_seed` of the run's ``seed``, so the
+    realisation depends on the mode, not on the modulation of the data.
+    """
+    cfg = dict(check_section(cfg))
+    cfg["thruster"] = dict(cfg["thruster"], enabled=False)
+    cfg["mosa_torque"] = dict(cfg["mosa_torque"], enabled=False)
+    sub_seed = noise_only_seed(seed, mode)
+    log.info("noise-only closed loop: %s mode, seed %d -> %d", mode, seed, sub_seed)
+    return simulate_jitter(psi, fs, duration, mode, False, cfg, sub_seed, diagnostics=False)
