@@ -14,7 +14,7 @@ import sys
 import numpy as np
 
 from tqpipe import noise
-from tqpipe.analysis import channel_rotations, estimate_variant
+from tqpipe.analysis import ChannelInputs, channel_rotations, estimate_variant
 from tqpipe.closedloop import simulate_jitter
 from tqpipe.config import load_config
 from tqpipe.instrument import simulate_measurements
@@ -38,7 +38,7 @@ def main(duration: float = 21600.0, mode: str = "symmetric", channel: str = "C3_
         meas = simulate_measurements(orb, jit, ncfg, cfg["ttl"], cfg["instrument"], seed)
         td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), fs, channels, cfg["tdi"]["order"],
                      clock_correction_mode="on" if instrument_noise else "off", reduce_modulation=True)
-        ds = estimate_variant(orb, jit, meas, td, cat, channel, band, cfg["estimation"], cfg["tdi"], seed)
+        ds = estimate_variant(ChannelInputs(orb, jit, meas, td), cat, channel, band, cfg["estimation"], cfg["tdi"], seed)
         const = np.array([p.endswith("constant") for p in ds["param"].values])
         rel = np.abs(ds["error"].values[const]) / np.abs(ds["truth"].values[const])
         z = np.abs(ds["error"].values[const]) / ds["sigma"].values[const]

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from tqpipe import noise
-from tqpipe.analysis import estimate_channel, estimate_variant
-from tqpipe.closedloop import simulate_jitter
+from tqpipe.analysis import ChannelInputs, estimate_channel, estimate_variant
+from tqpipe.closedloop import noise_only_jitter, simulate_jitter
 from tqpipe.config import validate_config
 from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
@@ -38,7 +38,8 @@ def ttl_only():
 
 def test_noiseless_ttl_is_recovered_and_subtracted(ttl_only):
     cfg, orb, jit, meas, td = ttl_only
-    ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
+                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
     rel = np.abs(ds["error"].values) / np.abs(ds["truth"].values)
     const = np.array([p.endswith("constant") for p in ds["param"].values])
     assert rel[const].max() < 1e-10
@@ -54,7 +55,8 @@ def test_noiseless_ttl_is_recovered_and_subtracted(ttl_only):
 def test_dws_noise_biases_the_fit_and_is_reported(ttl_only):
     cfg, orb, _, meas, td = ttl_only
     jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cfg["closed_loop"], 1)
-    ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
+                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
     nsr = ds["dws_noise_to_signal"].values
     assert np.all(nsr > 0) and np.all(np.isfinite(nsr))
     # with real DWS sensing noise the fit is no longer exact
@@ -68,17 +70,20 @@ def test_nan_in_dws_and_bad_band_fail_before_fitting(ttl_only):
     bad = jit.copy(deep=True)
     bad["dws_phi_measured"][2, 100] = np.nan
     with pytest.raises(ValueError, match="dws_phi_measured.*NaN"):
-        estimate_variant(orb, bad, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+        estimate_variant(ChannelInputs(orb, bad, meas, td),
+                         load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
     est = dict(cfg["estimation"], bands={"hf": [0.1, 3.0]})
     with pytest.raises(ValueError, match=r"estimation.bands.hf.*fs/2"):
-        estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", est, cfg["tdi"], 1)
+        estimate_variant(ChannelInputs(orb, jit, meas, td), load_catalogue(), "C3_14", "hf", est, cfg["tdi"], 1)
     with pytest.raises(ValueError, match="C9_99"):
-        estimate_variant(orb, jit, meas, td, load_catalogue(), "C9_99", "hf", cfg["estimation"], cfg["tdi"], 1)
+        estimate_variant(ChannelInputs(orb, jit, meas, td),
+                         load_catalogue(), "C9_99", "hf", cfg["estimation"], cfg["tdi"], 1)
 
 
 def test_report_parses_names_and_marks_missing_claims(ttl_only):
     cfg, orb, jit, meas, td = ttl_only
-    ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
+                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
     key = Key.parse("single_off_C3_14_hf", ["C3_14", "C28_16"], ["hf", "lf"])
     assert key == Key("single", "off", "C3_14", "hf", False)
     assert Key.parse("single_off_C3_14_hf_dwsbias", ["C3_14"], ["hf"]).bias
@@ -93,7 +98,8 @@ def test_claims_on_failed_fits_are_unreliable_with_the_reason(ttl_only):
     (the noiseless fit is; a C3_14 product stands in for it here), UNRELIABLE naming the failed
     checks when it is not."""
     cfg, orb, jit, meas, td = ttl_only
-    ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
+                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
     key = Key("single", "off", "C3_12", "hf")
     assert ds.attrs["fit_ok"] == 1 and ds.attrs["failed_checks"] == ""
     text, verdict, evidence = claims({key: ds}, DURATION)[0]
@@ -111,10 +117,12 @@ def test_both_bands_from_one_job_equal_separate_estimates(ttl_only):
     """estimate_channel shares regressors and band-independent products between the bands."""
     cfg, orb, _, meas, td = ttl_only
     jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cfg["closed_loop"], 1)
-    both = estimate_channel(orb, jit, meas, td, load_catalogue(), "C3_14", ["hf", "lf"], cfg["estimation"],
+    both = estimate_channel(ChannelInputs(orb, jit, meas, td),
+                            load_catalogue(), "C3_14", ["hf", "lf"], cfg["estimation"],
                             cfg["tdi"], 1)
     for band in ("hf", "lf"):
-        one = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", band, cfg["estimation"], cfg["tdi"], 1)
+        one = estimate_variant(ChannelInputs(orb, jit, meas, td),
+                               load_catalogue(), "C3_14", band, cfg["estimation"], cfg["tdi"], 1)
         # NaN-aware: chi2 is not applicable (NaN) without instrument noise
         assert set(both[band].attrs) == set(one.attrs)
         for key, value in one.attrs.items():
@@ -130,9 +138,9 @@ def test_corrected_and_iv_estimators_reduce_the_errors_in_variables_bias(ttl_onl
     cfg, orb, _, meas, td = ttl_only
     jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cfg["closed_loop"], 1)
     est_cfg = dict(cfg["estimation"], estimators=["ls", "corrected", "iv"])
-    ds = estimate_channel(
-        orb, jit, meas, td, load_catalogue(), "C3_14", ["hf"], est_cfg, cfg["tdi"], 1,
-        closed_loop=cfg["closed_loop"])["hf"]
+    sim = noise_only_jitter(orb["psi"], FS, DURATION, "single", cfg["closed_loop"], 1)
+    ds = estimate_channel(ChannelInputs(orb, jit, meas, td, noise_only=sim), load_catalogue(), "C3_14", ["hf"],
+                          est_cfg, cfg["tdi"], 1)["hf"]
     assert list(ds["estimator"].values) == ["ls", "corrected", "iv"] and ds.attrs["estimators_not_applicable"] == ""
     const = np.array([p.endswith("constant") for p in ds["param"].values])
     t = ds["truth"].values[const]
@@ -160,7 +168,8 @@ def test_sensitivity_table_claims_and_figure_from_estimates(ttl_only, tmp_path):
     from tqpipe.sweep import Point
 
     cfg, orb, jit, meas, td = ttl_only
-    ds = estimate_variant(orb, jit, meas, td, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
+                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
     worse = ds.copy()
     worse.attrs = dict(ds.attrs, max_residual_ratio=3.0, passes=0, max_residual_ratio_flat=3.0, passes_flat=0)
     key = Key("symmetric", "off", "C3_14", "hf")
@@ -193,8 +202,9 @@ def test_lf_fit_on_the_reduced_chain_does_not_ring():
     channels = ["X", "Y", "Z", "C3_14_r1", "C3_14_r2", "C3_14_r3"]
     td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), FS, channels, cfg["tdi"]["order"],
                  clock_correction_mode="on", reduce_modulation=True)
-    ds = estimate_channel(orb, jit, meas, td, load_catalogue(), "C3_14", ["lf"], cfg["estimation"], cfg["tdi"],
-                          seed, closed_loop=cfg["closed_loop"])["lf"]
+    sim = noise_only_jitter(orb["psi"], FS, 7200.0, "single", cfg["closed_loop"], seed)
+    ds = estimate_channel(ChannelInputs(orb, jit, meas, td, noise_only=sim), load_catalogue(), "C3_14", ["lf"],
+                          cfg["estimation"], cfg["tdi"], seed)["lf"]
     a = ds.attrs
     print({k: a[k] for k in ("max_residual_ratio", "max_residual_ratio_flat", "coefficient_rms_error", "edge",
                              "check_stationarity", "check_chi2", "failed_checks")})

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tqpipe import noise
-from tqpipe.analysis import estimate_variant
+from tqpipe.analysis import ChannelInputs, estimate_variant
 from tqpipe.closedloop import simulate_jitter
 from tqpipe.config import validate_config
 from tqpipe.instrument import simulate_measurements
@@ -43,7 +43,7 @@ def test_sigma_and_fisher_match_scatter_with_dws_noise_only():
         meas = simulate_measurements(orb, jit, quiet, cfg["ttl"], cfg["instrument"], 1)
         td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), FS,
                      ["X", "Y", "Z", "C3_14_r1", "C3_14_r2", "C3_14_r3"], 31, clock_correction_mode="off")
-        ds = estimate_variant(orb, jit, meas, td, cat, "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+        ds = estimate_variant(ChannelInputs(orb, jit, meas, td), cat, "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
         ests.append(ds["estimate"].values)
         sig.append(ds["sigma"].values)
         fis.append(ds["fisher_sigma"].values)

@@ -1,15 +1,17 @@
 """One estimation channel end to end: regressors, fits per rotation, combination, subtraction.
 
-``estimate_channel`` takes the products of the earlier stages as Datasets and returns the
-estimate products of one channel, one per band
-(``results/estimates/{mode}_{modulation}_{channel}_{band}.nc``, DESIGN §7);
-``estimate_variant`` is the single-band form.
+``estimate_channel`` takes the products of the earlier stages as Datasets
+(:class:`ChannelInputs`) and returns the estimate products of one channel, one per band
+(``results/estimates/{mode}_{modulation}_{channel}_{band}.nc``); ``estimate_variant`` is the
+single-band form.
 The numerics live in :mod:`tqpipe.estimate` and :mod:`tqpipe.subtract`.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -18,9 +20,10 @@ import xarray as xr
 from . import estimate, labels, noise, phasemeter, selfcheck, subtract
 from .io import cf_attrs
 from .orbits import tdi_delays
-from .rng import stream_rng
 from .spectra import tdi_asd
 from .tdi.delays import DelayModel
+
+log = logging.getLogger(__name__)
 
 MICHELSON = ("X", "Y", "Z")
 #: combinations of the rotation estimates: the paper's inverse-variance mean, the joint GLS
@@ -61,30 +64,37 @@ def phasemeter_filter(measurements: xr.Dataset) -> phasemeter.PhasemeterFilter:
                                 float(measurements.attrs["sampling_rate"]))
 
 
-def estimate_variant(orbits: xr.Dataset, jitter: xr.Dataset, measurements: xr.Dataset, tdi: xr.Dataset,
-                     catalogue: Mapping, channel: str, band_name: str, cfg: Mapping[str, Any],
-                     tdi_cfg: Mapping[str, Any], seed: int, dws_bias: float = 0.0) -> xr.Dataset:
+@dataclass(frozen=True)
+class ChannelInputs:
+    """The products of the earlier stages that one estimate reads."""
+
+    orbits: xr.Dataset
+    jitter: xr.Dataset
+    measurements: xr.Dataset
+    tdi: xr.Dataset
+    #: the noise-only jitter product of the same mode (``results/jitter/{mode}_noise_only.nc``,
+    #: :func:`tqpipe.closedloop.noise_only_jitter`); only the ``corrected`` estimator reads it
+    noise_only: xr.Dataset | None = None
+
+
+def estimate_variant(inputs: ChannelInputs, catalogue: Mapping, channel: str, band_name: str,
+                     cfg: Mapping[str, Any], tdi_cfg: Mapping[str, Any], seed: int,
+                     dws_bias: float = 0.0) -> xr.Dataset:
     """Estimate the 48 TTL parameters from ``channel`` in ``band_name`` and subtract in X, Y, Z."""
-    return estimate_channel(orbits, jitter, measurements, tdi, catalogue, channel, [band_name], cfg, tdi_cfg,
-                            seed, dws_bias)[band_name]
+    return estimate_channel(inputs, catalogue, channel, [band_name], cfg, tdi_cfg, seed, dws_bias)[band_name]
 
 
-def noise_only_jitter(jitter: xr.Dataset, psi: np.ndarray, closed_loop: Mapping[str, Any], seed: int) -> xr.Dataset:
-    """An independent closed-loop realisation driven by the DWS sensing noise alone.
-
-    What the instrument model knows about the sensing noise (its level and the loop that feeds
-    it into the true angles), without the realisation in the data: the bias-corrected
-    estimator takes :math:`G = E[A^\top E]` from it.
-    """
-    from .closedloop import simulate_jitter
-
-    cfg = dict(closed_loop)
-    cfg["thruster"] = dict(cfg["thruster"], enabled=False)
-    cfg["mosa_torque"] = dict(cfg["mosa_torque"], enabled=False)
-    fs = float(jitter.attrs["fs"])
-    sub_seed = int(stream_rng(seed, "noise_gram", jitter.attrs["mode"]).integers(2**31))
-    return simulate_jitter(psi, fs, jitter.sizes["time"] / fs, jitter.attrs["mode"], False, cfg, sub_seed,
-                           diagnostics=False)
+def _noise_only_angles(inputs: ChannelInputs) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Measured angles and sensing noise of the noise-only realisation (for ``corrected``)."""
+    sim, jitter = inputs.noise_only, inputs.jitter
+    if sim is None:
+        raise ValueError("estimator 'corrected' needs the noise-only jitter product "
+                         "(results/jitter/{mode}_noise_only.nc)")
+    if sim.attrs.get("mode") != jitter.attrs.get("mode") or sim.sizes["time"] != jitter.sizes["time"]:
+        raise ValueError(f"noise-only jitter ({sim.attrs.get('mode')} mode, {sim.sizes['time']} samples) does not "
+                         f"belong to the jitter ({jitter.attrs.get('mode')} mode, {jitter.sizes['time']} samples)")
+    sim_m, sim_t = _angles(sim, "_measured"), _angles(sim, "")
+    return {"sim_measured": sim_m, "sim_noise": (sim_m[0] - sim_t[0], sim_m[1] - sim_t[1])}
 
 
 def _angles(jitter: xr.Dataset, kind: str, bias: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -111,20 +121,9 @@ def rx_tx_correlation(cov: np.ndarray) -> np.ndarray:
     return np.array([cov[i, j] / (d[i] * d[j]) for i, j in zip(rx, tx)])
 
 
-def estimate_channel(
-    orbits: xr.Dataset,
-    jitter: xr.Dataset,
-    measurements: xr.Dataset,
-    tdi: xr.Dataset,
-    catalogue: Mapping,
-    channel: str,
-    bands: Sequence[str],
-    cfg: Mapping[str, Any],
-    tdi_cfg: Mapping[str, Any],
-    seed: int,
-    dws_bias: float = 0.0,
-    closed_loop: Mapping[str, Any] | None = None,
-) -> dict[str, xr.Dataset]:
+def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, bands: Sequence[str],
+                     cfg: Mapping[str, Any], tdi_cfg: Mapping[str, Any], seed: int,
+                     dws_bias: float = 0.0) -> dict[str, xr.Dataset]:
     """One estimate product per band in ``bands`` from the same channel.
 
     Everything that does not depend on the band is computed once: the regressors of the
@@ -135,9 +134,10 @@ def estimate_channel(
     Every estimator of ``cfg["estimators"]`` (:data:`estimate.METHODS`) is combined over the
     rotations both ways (``ivw``: the paper's inverse-variance mean; ``joint``: GLS with the
     shared noise); ``cfg["estimators"][0]`` with ``cfg["combination"]`` is the estimate
-    used for the subtraction and the headline numbers. ``closed_loop`` (the validated config
-    section) is needed by ``corrected`` for its noise-only loop simulation.
+    used for the subtraction and the headline numbers. ``corrected`` takes its noise Gram
+    from ``inputs.noise_only``.
     """
+    orbits, jitter, measurements, tdi = inputs.orbits, inputs.jitter, inputs.measurements, inputs.tdi
     fs = float(orbits.attrs["sampling_rate"])
     checked = {b: estimate.check_band(cfg["bands"][b], fs, name=f"estimation.bands.{b}") for b in bands}
     methods = list(cfg.get("estimators", ["ls"]))
@@ -158,12 +158,8 @@ def estimate_channel(
     if "iv" in methods:
         angles["redundant"] = _angles(jitter, "_redundant", dws_bias)
     if "corrected" in methods:
-        if closed_loop is None:
-            raise ValueError("estimator 'corrected' needs the closed_loop config (its noise-only loop simulation)")
-        sim = noise_only_jitter(jitter, orbits["psi"].values, closed_loop, seed)
-        sim_m, sim_t = _angles(sim, "_measured"), _angles(sim, "")
-        angles["sim_measured"] = sim_m
-        angles["sim_noise"] = (sim_m[0] - sim_t[0], sim_m[1] - sim_t[1])
+        angles.update(_noise_only_angles(inputs))
+    log.info("estimate %s: bands %s, estimators %s", channel, list(bands), methods)
     dt = t_all - float(measurements.attrs["ttl_drift_epoch"])
     truth = measurements["ttl_coefficients"].sel(mosa=mosas).values.reshape(-1)
     prior = float(measurements.attrs["ttl_magnitude"])
@@ -306,9 +302,9 @@ def estimate_channel(
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
         diag["rx_tx"] = rx_tx_correlation(cov)
         diag["checks"] = _self_checks(diag, fixed, residual, cov, results[primary], prior, cfg["self_checks"])
-        out[band_name] = _estimate_dataset(channel, band_name, band, rotations, results, summary, primary,
-                                           combination, theta, cov, diag["fisher"], truth, fixed, residual, after,
-                                           diag, dws_bias, diag["failed"])
+        out[band_name] = _estimate_dataset(_BandProduct(channel, band_name, band, rotations, results, summary,
+                                                        primary, combination, theta, cov, truth, fixed, residual,
+                                                        after, diag, dws_bias))
     return out
 
 
@@ -327,9 +323,35 @@ def _self_checks(diag: Mapping[str, Any], fixed: Mapping[str, np.ndarray], resid
     return {"values": values, "ok": ok, "failed": failed}
 
 
-def _estimate_dataset(channel, band_name, band, rotations, results, summary, primary, combination, theta, cov,
-                      fisher, truth, fixed, residual, after, diag, dws_bias, failed) -> xr.Dataset:
-    """The estimate product of one band (DESIGN §7)."""
+@dataclass(frozen=True)
+class _BandProduct:
+    """What the estimate product of one band is made of (see :func:`estimate_channel`)."""
+
+    channel: str
+    band_name: str
+    band: tuple[float, float]
+    rotations: list[str]
+    results: dict            # estimator -> per-rotation estimates, covariances, combinations
+    summary: dict            # (estimator, combination) -> (theta, cov, residual ASD, series)
+    primary: str
+    combination: str
+    theta: np.ndarray
+    cov: np.ndarray
+    truth: np.ndarray
+    fixed: dict              # band-independent spectra: frequency, requirement, ttl, before
+    residual: np.ndarray
+    after: np.ndarray
+    diag: dict               # diagnostics and self-checks, incl. fisher and failed estimators
+    dws_bias: float
+
+
+def _estimate_dataset(p: _BandProduct) -> xr.Dataset:
+    """The estimate product of one band."""
+    channel, band_name, band, rotations, results, summary = (p.channel, p.band_name, p.band, p.rotations,
+                                                             p.results, p.summary)
+    primary, combination, theta, cov, truth, fixed = p.primary, p.combination, p.theta, p.cov, p.truth, p.fixed
+    residual, after, diag, dws_bias = p.residual, p.after, p.diag, p.dws_bias
+    fisher, failed = diag["fisher"], diag["failed"]
     mosas = list(labels.MOSAS)
     names = estimate.parameter_names()
     methods = list(results)

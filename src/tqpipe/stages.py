@@ -126,6 +126,7 @@ def _check_variant(mode: str, modulation: str) -> None:
 def run_jitter(params: Mapping[str, Any], orbits: PathLike, mode: str, modulation: str,
                out: PathLike) -> None:
     """Closed-loop stage: ``results/jitter/{mode}_{modulation}.nc`` from the orbit file."""
+    # imported here: common.smk imports this module to build the DAG, which needs no numba
     from .closedloop import simulate_jitter
 
     _check_variant(mode, modulation)
@@ -134,6 +135,22 @@ def run_jitter(params: Mapping[str, Any], orbits: PathLike, mode: str, modulatio
                          params["closed_loop"], params["seed"])
     io.write_dataset(ds, out, stage="jitter", title=f"closed-loop jitter, {mode} mode, modulation {modulation}",
                      params={**params, "mode": mode, "modulation": modulation}, seed=params["seed"])
+
+
+def run_noise_only_jitter(params: Mapping[str, Any], orbits: PathLike, mode: str, out: PathLike) -> None:
+    """Closed-loop stage, noise-only realisation: ``results/jitter/{mode}_noise_only.nc``, the
+    DWS sensing noise alone through the loop of ``mode`` (what the ``corrected`` estimator
+    knows about the sensing noise; its seed is derived from the run's seed and the mode)."""
+    # imported here: common.smk imports this module to build the DAG, which needs no numba
+    from .closedloop import noise_only_jitter
+
+    _check_variant(mode, "off")
+    orb = read_orbits(orbits, fs=params["fs"], duration=params["duration"])
+    ds = noise_only_jitter(orb["psi"], params["fs"], params["duration"], mode, params["closed_loop"],
+                           params["seed"])
+    io.write_dataset(ds, out, stage="jitter_noise_only",
+                     title=f"closed-loop jitter from the DWS sensing noise alone, {mode} mode",
+                     params={**params, "mode": mode, "noise_only": True}, seed=int(ds.attrs["seed"]))
 
 
 def read_jitter(path: PathLike, fs: float | None = None, duration: float | None = None):
@@ -228,28 +245,45 @@ def read_tdi(path: PathLike, fs: float | None = None):
 def estimate_params(config: Mapping[str, Any]) -> dict:
     """The part of a validated config that the estimation stage depends on."""
     return {"fs": config["fs"], "duration": config["duration"], "seed": config["seed"],
-            "estimation": dict(config["estimation"]), "tdi": dict(config["tdi"]),
-            "closed_loop": dict(config["closed_loop"])}
+            "estimation": dict(config["estimation"]), "tdi": dict(config["tdi"])}
 
 
-def run_estimate(params: Mapping[str, Any], orbits: PathLike, jitter: PathLike, measurements: PathLike,
-                 tdi: PathLike, channel: str, outputs: Mapping[str, PathLike], dws_bias: float = 0.0) -> None:
+def needs_noise_only(config: Mapping[str, Any]) -> bool:
+    """Whether the estimates read the noise-only jitter product (the ``corrected`` estimator)."""
+    return "corrected" in config["estimation"]["estimators"]
+
+
+#: input files of the estimation stage (``noise_only`` only with the ``corrected`` estimator)
+ESTIMATE_INPUTS = ("orbits", "jitter", "measurements", "tdi")
+
+
+def run_estimate(params: Mapping[str, Any], inputs: Mapping[str, PathLike], channel: str,
+                 outputs: Mapping[str, PathLike], dws_bias: float = 0.0) -> None:
     """Estimation stage: ``results/estimates/{mode}_{modulation}_{channel}_{band}.nc`` for every
-    band of ``outputs`` (band name -> path), sharing the regressors between the bands."""
-    from .analysis import estimate_channel
+    band of ``outputs`` (band name -> path), sharing the regressors between the bands.
+
+    ``inputs`` maps :data:`ESTIMATE_INPUTS` (and ``noise_only``, the noise-only jitter product
+    the ``corrected`` estimator reads) to files."""
+    # imported here: common.smk imports this module to build the DAG, which needs no numba
+    from .analysis import ChannelInputs, estimate_channel
 
     unknown = [b for b in outputs if b not in params["estimation"]["bands"]]
     if unknown:
         raise ValueError(f"band(s) {unknown} are not defined under estimation.bands "
                          f"(have {sorted(params['estimation']['bands'])})")
-    products = estimate_channel(
-        read_orbits(orbits, fs=params["fs"], duration=params["duration"]),
-        read_jitter(jitter, fs=params["fs"], duration=params["duration"]),
-        read_measurements(measurements, fs=params["fs"]),
-        read_tdi(tdi, fs=params["fs"]),
-        load_tdi_catalogue(params["tdi"]["catalogue_extra"]),
-        channel, list(outputs), params["estimation"], params["tdi"], params["seed"], dws_bias=dws_bias,
-        closed_loop=params["closed_loop"])
+    missing = [k for k in ESTIMATE_INPUTS if k not in inputs]
+    if missing:
+        raise ValueError(f"estimation stage: input file(s) {missing} not given")
+    fs, duration = params["fs"], params["duration"]
+    noise_only = inputs.get("noise_only")
+    data = ChannelInputs(
+        read_orbits(inputs["orbits"], fs=fs, duration=duration),
+        read_jitter(inputs["jitter"], fs=fs, duration=duration),
+        read_measurements(inputs["measurements"], fs=fs),
+        read_tdi(inputs["tdi"], fs=fs),
+        None if noise_only is None else read_jitter(noise_only, fs=fs, duration=duration))
+    products = estimate_channel(data, load_tdi_catalogue(params["tdi"]["catalogue_extra"]), channel, list(outputs),
+                                params["estimation"], params["tdi"], params["seed"], dws_bias)
     for band, out in outputs.items():
         io.write_dataset(products[band], out, stage="estimate",
                          title=f"TTL estimation from {channel} ({band}) and subtraction in X, Y, Z",

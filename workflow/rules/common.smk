@@ -61,6 +61,11 @@ def estimate_outputs():
     return sorted(set(out))
 
 
+def noise_only_input(path):
+    """``{"noise_only": path}`` when the corrected estimator runs (its noise Gram), else nothing."""
+    return {"noise_only": path} if stages.needs_noise_only(config) else {}
+
+
 def jitter_figure_inputs(wildcards=None):
     """Jitter files the jitter figures read, keyed by variant."""
     return {v: f"{RESULTS}/jitter/{v}.nc" for v in VARIANTS}
@@ -141,6 +146,14 @@ def sweep_product(stage, key, name=""):
         return main[stage]
     sub = {"orbits": "orbits.nc", "estimate": f"estimates/{name}.nc"}.get(stage, f"{stage}/{name}.nc")
     return f"{SWEEP_DIR}/{k}/{sub}"
+
+
+def sweep_noise_only_input(wildcards):
+    """The noise-only jitter of a sweep estimate (keyed like its jitter) when the point's
+    estimators include corrected, else nothing."""
+    if not stages.needs_noise_only(sweep_config(wildcards.key)):
+        return {}
+    return {"noise_only": sweep_product("jitter", wildcards.key, f"{wildcards.mode}_noise_only")}
 
 
 def sweep_estimate_stems():

@@ -6,6 +6,7 @@ rule estimate:
         measurements=f"{RESULTS}/measurements/{{mode}}_{{modulation}}.nc",
         tdi=f"{RESULTS}/tdi/{{mode}}_{{modulation}}.nc",
         catalogue=CATALOGUE_EXTRA,
+        **noise_only_input(f"{RESULTS}/jitter/{{mode}}_noise_only.nc"),
     output:
         [f"{RESULTS}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in ESTIMATE_BANDS],
     params:

@@ -18,6 +18,28 @@ rule jitter:
         "../scripts/jitter.py"
 
 
+# The DWS sensing noise alone through the loop of a mode: the noise Gram of the corrected
+# estimator. It depends on the mode, not on the modulation of the data it corrects.
+rule jitter_noise_only:
+    input:
+        orbits=f"{RESULTS}/orbits.nc",
+    output:
+        nc=f"{RESULTS}/jitter/{{mode}}_noise_only.nc",
+    params:
+        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
+        stage=stages.jitter_params(config),
+    log:
+        f"{LOGS}/jitter/{{mode}}_noise_only.log",
+    benchmark:
+        f"{BENCH}/jitter/{{mode}}_noise_only.tsv"
+    resources:
+        mem_mb=3000,
+    conda:
+        "../envs/tqpipe.yaml"
+    script:
+        "../scripts/jitter_noise_only.py"
+
+
 rule jitter_figures:
     input:
         unpack(jitter_figure_inputs),

@@ -42,6 +42,25 @@ if SWEEP_POINTS:
         script:
             "../scripts/jitter.py"
 
+    rule sweep_jitter_noise_only:
+        input:
+            orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
+        output:
+            nc=f"{SWEEP_DIR}/{{key}}/jitter/{{mode}}_noise_only.nc",
+        params:
+            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
+            stage=lambda wildcards: stages.jitter_params(sweep_config(wildcards.key)),
+        log:
+            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_noise_only.log",
+        benchmark:
+            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_noise_only.tsv"
+        resources:
+            mem_mb=3000,
+        conda:
+            "../envs/tqpipe.yaml"
+        script:
+            "../scripts/jitter_noise_only.py"
+
     rule sweep_measurements:
         input:
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
@@ -86,6 +105,7 @@ if SWEEP_POINTS:
 
     rule sweep_estimate:
         input:
+            unpack(sweep_noise_only_input),  # keyed like the jitter it belongs to
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
             jitter=lambda wildcards: sweep_product("jitter", wildcards.key, f"{wildcards.mode}_{wildcards.modulation}"),
             measurements=lambda wildcards: sweep_product("measurements", wildcards.key,

@@ -1,14 +1,15 @@
 """Snakemake adapter of the estimation stage (no physics here)."""
 
 from tqpipe.scripting import run_script
-from tqpipe.stages import run_estimate
+from tqpipe.stages import ESTIMATE_INPUTS, run_estimate
 
 
 def main(snakemake) -> None:
     inp = snakemake.input
-    run_estimate(snakemake.params.stage, inp.orbits, inp.jitter, inp.measurements, inp.tdi,
-                 snakemake.wildcards.channel, dict(zip(snakemake.params.bands, snakemake.output)),
-                 dws_bias=snakemake.params.dws_bias)
+    # noise_only is declared only when the corrected estimator runs
+    inputs = {k: inp[k] for k in (*ESTIMATE_INPUTS, "noise_only") if k in inp.keys()}
+    run_estimate(snakemake.params.stage, inputs, snakemake.wildcards.channel,
+                 dict(zip(snakemake.params.bands, snakemake.output)), dws_bias=snakemake.params.dws_bias)
 
 
 if __name__ == "__main__":
