@@ -1,4 +1,4 @@
-"""Estimator calibration over seeds (issue 6): slow, run with TQPIPE_SLOW=1 (not in CI).
+"""Estimator calibration over seeds: slow, run with TQPIPE_SLOW=1 (not in CI).
 
 With the DWS sensing noise as the only error, the scatter of the estimates over >= 20 seeds
 must agree with the reported sigma and the Fisher sigma within a factor of 2.
