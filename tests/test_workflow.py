@@ -78,14 +78,23 @@ def test_cli_tdi_search_writes_a_loadable_catalogue(tmp_path):
     assert len(added) >= 1
 
 
-def test_jobs_get_single_threaded_blas_unless_the_user_chose(monkeypatch):
-    import os
+def test_every_job_has_one_thread_and_resources_computed_from_the_duration(tmp_path):
+    """Dry runs of a 1 h and a 3 d config: every job declares threads 1 (so Snakemake sets
+    the BLAS thread variables of its job to 1) and mem_mb/runtime that grow with the duration."""
+    from tqpipe.config import validate_config
+    from tqpipe.resources import job_resources
 
-    from tqpipe.scripting import THREAD_VARIABLES, single_threaded_jobs
-
-    for var in THREAD_VARIABLES:
-        monkeypatch.delenv(var, raising=False)
-    monkeypatch.setenv("MKL_NUM_THREADS", "4")
-    single_threaded_jobs()
-    assert os.environ["OPENBLAS_NUM_THREADS"] == "1" and os.environ["OMP_NUM_THREADS"] == "1"
-    assert os.environ["MKL_NUM_THREADS"] == "4"
+    work = _workdir(tmp_path, "resources")
+    res = _snakemake(work, "-n", "--configfile", "tiny.yaml")
+    assert res.returncode == 0, res.stderr[-2000:]
+    jobs = [b for b in res.stdout.split("\nrule ")[1:] if not b.startswith("all")]
+    assert jobs and all("threads: 1" in b or "threads:" not in b for b in jobs)
+    assert all("mem_mb=" in b and "runtime=" in b for b in jobs), [b[:200] for b in jobs]
+    day, three = (validate_config({"duration": d}) for d in (86400.0, 3 * 86400.0))
+    # the estimate job measured 3.7 GB at 1 day and 9.4 GB at 3 days: the request covers both
+    assert 3700 < job_resources("estimate", day)["mem_mb"] < 6000
+    assert job_resources("estimate", three)["mem_mb"] > 9400
+    assert job_resources("tdi", three)["runtime"] > job_resources("tdi", day)["runtime"]
+    # the noise budget's length is its own duration
+    short = validate_config({"figures": {"noise_budget": {"duration": 3600.0}}})
+    assert job_resources("budget", short)["mem_mb"] < job_resources("budget", day)["mem_mb"]

@@ -13,8 +13,9 @@ rule noise_budget:
         f"{LOGS}/budget/{{mode}}_{{modulation}}.log",
     benchmark:
         f"{BENCH}/budget/{{mode}}_{{modulation}}.tsv"
+    threads: 1
     resources:
-        mem_mb=3000,
+        **job_resources("budget"),
     conda:
         "../envs/tqpipe.yaml"
     script:

@@ -7,9 +7,8 @@ from pathlib import Path
 from tqpipe.checks import build_config
 from tqpipe import stages, sweep
 from tqpipe.provenance import source_hash
-from tqpipe.scripting import single_threaded_jobs
+from tqpipe import resources as job_model
 
-single_threaded_jobs()  # BLAS in each job single-threaded: jobs run side by side
 
 # schema + defaults, cross-checks, variant grid and every sweep point (tqpipe.checks)
 _validated = build_config(config)
@@ -174,3 +173,16 @@ def sensitivity_inputs(wildcards=None):
 def sensitivity_outputs():
     return [f"{RESULTS}/sensitivity.csv", f"{RESULTS}/sensitivity.md", f"{RESULTS}/figures/sensitivity.png"] \
         if SWEEP["enabled"] else []
+
+
+def job_resources(stage):
+    """``resources:`` of a main-run job (memory MB, runtime min), computed from the run's
+    duration by ``tqpipe.resources``. Each job also has ``threads`` 1, so Snakemake sets the
+    BLAS/OpenMP thread variables of the job to 1 and ``--cores`` jobs run side by side
+    without oversubscribing the cores."""
+    return job_model.job_resources(stage, config)
+
+
+def sweep_resources(stage):
+    """As :func:`job_resources` for a sweep point's job: its duration may differ."""
+    return job_model.rule_resources(stage, sweep_config)

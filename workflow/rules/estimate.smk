@@ -18,8 +18,9 @@ rule estimate:
         f"{LOGS}/estimates/{{mode}}_{{modulation}}_{{channel}}.log",
     benchmark:
         f"{BENCH}/estimates/{{mode}}_{{modulation}}_{{channel}}.tsv"
+    threads: 1
     resources:
-        mem_mb=4000,
+        **job_resources("estimate"),
     conda:
         "../envs/tqpipe.yaml"
     script:

@@ -10,8 +10,9 @@ rule jitter:
         f"{LOGS}/jitter/{{mode}}_{{modulation}}.log",
     benchmark:
         f"{BENCH}/jitter/{{mode}}_{{modulation}}.tsv"
+    threads: 1
     resources:
-        mem_mb=3000,
+        **job_resources("jitter"),
     conda:
         "../envs/tqpipe.yaml"
     script:
@@ -32,8 +33,9 @@ rule jitter_noise_only:
         f"{LOGS}/jitter/{{mode}}_noise_only.log",
     benchmark:
         f"{BENCH}/jitter/{{mode}}_noise_only.tsv"
+    threads: 1
     resources:
-        mem_mb=3000,
+        **job_resources("jitter"),
     conda:
         "../envs/tqpipe.yaml"
     script:
@@ -52,6 +54,9 @@ rule jitter_figures:
         f"{LOGS}/jitter_figures.log",
     benchmark:
         f"{BENCH}/jitter_figures.tsv"
+    threads: 1
+    resources:
+        **job_resources("jitter_figures"),
     conda:
         "../envs/tqpipe.yaml"
     script:

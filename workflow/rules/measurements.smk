@@ -11,8 +11,9 @@ rule measurements:
         f"{LOGS}/measurements/{{mode}}_{{modulation}}.log",
     benchmark:
         f"{BENCH}/measurements/{{mode}}_{{modulation}}.tsv"
+    threads: 1
     resources:
-        mem_mb=4000,
+        **job_resources("measurements"),
     conda:
         "../envs/tqpipe.yaml"
     script:

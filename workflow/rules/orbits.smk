@@ -10,8 +10,9 @@ rule orbits:
         f"{LOGS}/orbits.log",
     benchmark:
         f"{BENCH}/orbits.tsv"
+    threads: 1
     resources:
-        mem_mb=2000,
+        **job_resources("orbits"),
     conda:
         "../envs/tqpipe.yaml"
     script:

@@ -13,6 +13,9 @@ rule report:
         f"{LOGS}/report.log",
     benchmark:
         f"{BENCH}/report.tsv"
+    threads: 1
+    resources:
+        **job_resources("report"),
     conda:
         "../envs/tqpipe.yaml"
     script:

@@ -1,87 +1,74 @@
 # One-at-a-time parameter sweep (config `sweep:`, tqpipe.sweep). A product is keyed by the
 # point's label only if the swept parameter can change it; otherwise the main run's file is
-# used, so a readout-level sweep reruns no orbits or jitter.
+# used, so a readout-level sweep reruns no orbits or jitter. Each sweep rule is its main-run
+# rule with the point's inputs, outputs, parameters and resources.
 if SWEEP_POINTS:
 
     wildcard_constraints:
         key="|".join(re.escape(k) for k in sorted(SWEEP_POINTS, key=len, reverse=True)),
 
-    rule sweep_orbits:
+    use rule orbits as sweep_orbits with:
         output:
             nc=f"{SWEEP_DIR}/{{key}}/orbits.nc",
             figure=f"{SWEEP_DIR}/{{key}}/orbits.png",
         params:
-            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
+            code=CODE_HASH,
             stage=lambda wildcards: stages.orbit_params(sweep_config(wildcards.key)),
             dpi=config["figures"]["dpi"],
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/orbits.log",
         benchmark:
             f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/orbits.tsv"
-        conda:
-            "../envs/tqpipe.yaml"
-        script:
-            "../scripts/orbits.py"
+        resources:
+            **sweep_resources("orbits"),
 
-    rule sweep_jitter:
+    use rule jitter as sweep_jitter with:
         input:
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
         output:
             nc=f"{SWEEP_DIR}/{{key}}/jitter/{{mode}}_{{modulation}}.nc",
         params:
-            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
+            code=CODE_HASH,
             stage=lambda wildcards: stages.jitter_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_{{modulation}}.log",
         benchmark:
             f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_{{modulation}}.tsv"
         resources:
-            mem_mb=3000,
-        conda:
-            "../envs/tqpipe.yaml"
-        script:
-            "../scripts/jitter.py"
+            **sweep_resources("jitter"),
 
-    rule sweep_jitter_noise_only:
+    use rule jitter_noise_only as sweep_jitter_noise_only with:
         input:
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
         output:
             nc=f"{SWEEP_DIR}/{{key}}/jitter/{{mode}}_noise_only.nc",
         params:
-            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
+            code=CODE_HASH,
             stage=lambda wildcards: stages.jitter_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_noise_only.log",
         benchmark:
             f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_noise_only.tsv"
         resources:
-            mem_mb=3000,
-        conda:
-            "../envs/tqpipe.yaml"
-        script:
-            "../scripts/jitter_noise_only.py"
+            **sweep_resources("jitter"),
 
-    rule sweep_measurements:
+    use rule measurements as sweep_measurements with:
         input:
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
             jitter=lambda wildcards: sweep_product("jitter", wildcards.key, f"{wildcards.mode}_{wildcards.modulation}"),
         output:
             nc=f"{SWEEP_DIR}/{{key}}/measurements/{{mode}}_{{modulation}}.nc",
         params:
-            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
+            code=CODE_HASH,
             stage=lambda wildcards: stages.measurement_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/measurements/{{mode}}_{{modulation}}.log",
         benchmark:
             f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/measurements/{{mode}}_{{modulation}}.tsv"
         resources:
-            mem_mb=4000,
-        conda:
-            "../envs/tqpipe.yaml"
-        script:
-            "../scripts/measurements.py"
+            **sweep_resources("measurements"),
 
-    rule sweep_tdi:
+    use rule tdi as sweep_tdi with:
         input:
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
             measurements=lambda wildcards: sweep_product("measurements", wildcards.key,
@@ -90,20 +77,16 @@ if SWEEP_POINTS:
         output:
             nc=f"{SWEEP_DIR}/{{key}}/tdi/{{mode}}_{{modulation}}.nc",
         params:
-            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
+            code=CODE_HASH,
             stage=lambda wildcards: stages.tdi_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/tdi/{{mode}}_{{modulation}}.log",
         benchmark:
             f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/tdi/{{mode}}_{{modulation}}.tsv"
         resources:
-            mem_mb=4000,
-        conda:
-            "../envs/tqpipe.yaml"
-        script:
-            "../scripts/tdi.py"
+            **sweep_resources("tdi"),
 
-    rule sweep_estimate:
+    use rule estimate as sweep_estimate with:
         input:
             unpack(sweep_noise_only_input),  # keyed like the jitter it belongs to
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
@@ -115,7 +98,7 @@ if SWEEP_POINTS:
         output:
             [f"{SWEEP_DIR}/{{key}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in SWEEP_BANDS],
         params:
-            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
+            code=CODE_HASH,
             stage=lambda wildcards: stages.estimate_params(sweep_config(wildcards.key)),
             bands=SWEEP_BANDS,
             dws_bias=0.0,
@@ -124,11 +107,7 @@ if SWEEP_POINTS:
         benchmark:
             f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/estimates/{{mode}}_{{modulation}}_{{channel}}.tsv"
         resources:
-            mem_mb=4000,
-        conda:
-            "../envs/tqpipe.yaml"
-        script:
-            "../scripts/estimate.py"
+            **sweep_resources("estimate"),
 
 
 if SWEEP["enabled"]:
@@ -149,6 +128,9 @@ if SWEEP["enabled"]:
             f"{LOGS}/sensitivity.log",
         benchmark:
             f"{BENCH}/sensitivity.tsv"
+        threads: 1
+        resources:
+            **job_resources("sensitivity"),
         conda:
             "../envs/tqpipe.yaml"
         script:

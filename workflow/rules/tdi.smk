@@ -12,8 +12,9 @@ rule tdi:
         f"{LOGS}/tdi/{{mode}}_{{modulation}}.log",
     benchmark:
         f"{BENCH}/tdi/{{mode}}_{{modulation}}.tsv"
+    threads: 1
     resources:
-        mem_mb=4000,
+        **job_resources("tdi"),
     conda:
         "../envs/tqpipe.yaml"
     script:
