@@ -23,7 +23,7 @@ import numpy as np
 
 from tqpipe import labels
 from tqpipe.tdi import DelayModel, apply_regressors, evaluate, load_catalogue, on_carriers
-from tqpipe.tdi import toy
+from tqpipe.testing import toy
 
 
 def timed(fn, repeat=1):

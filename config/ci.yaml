@@ -6,7 +6,7 @@ estimation:
 variants:
   modes: [single]
   modulations: ["off"]
-  channels: [C3_14, vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231]   # a search-found 16-link null too
+  channels: [C3_14, S16a]   # a search-found 16-link null too
   bands: [hf, lf]        # lf: the band whose edges used to ring (0.01-0.1 Hz, 1034 s settling edge)
   dws_bias_check: {enabled: true, mode: single, modulation: "off", channel: C3_14, band: hf}
 figures:
@@ -15,7 +15,7 @@ figures:
     residual_ci_16_link:
       variant: single_off
       band: hf
-      channels: [C3_14, vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231]
+      channels: [C3_14, S16a]
 sweep:                 # a one-point sweep: exercises the sweep DAG and results/sensitivity.*
   enabled: true
   estimates: [single_off_C3_14]

@@ -8,7 +8,7 @@ seed: 20250101
 
 orbit:
   radius: 1.0e+8             # m, TianQin geocentric orbit
-  eccentricity: 2.0e-3       # gives vertex angles 60 deg +- 0.1 deg (DESIGN §4.1)
+  eccentricity: 2.0e-3       # gives vertex angles 60 deg +- 0.1 deg
   perigee_argument: 0.0      # deg
   source_longitude: 120.4    # deg, RX J0806.3+1527
   source_latitude: -4.7      # deg
@@ -18,7 +18,7 @@ orbit:
     distribution: uniform    # each link uniform within +-magnitude
     magnitude: 3.0e-9        # s
 
-closed_loop:                  # DESIGN §4.2; design choices, see docs/assumptions.md
+closed_loop:                  # design choices, see docs/assumptions.md
   transient: 500.0            # s simulated before t = 0 and discarded
   inertia_sc: [583.0, 583.0, 1125.0]   # kg m^2 roll, pitch, yaw
   inertia_mosa: 1.55          # kg m^2
@@ -82,16 +82,16 @@ tdi:
     - C28_16_r1
     - C28_16_r2
     - C28_16_r3
-    - vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231_r1
-    - vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231_r2
-    - vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231_r3
-    - vp_12121_-13_32_-21_13_-32123_31_-12_23_-31_r1
-    - vp_12121_-13_32_-21_13_-32123_31_-12_23_-31_r2
-    - vp_12121_-13_32_-21_13_-32123_31_-12_23_-31_r3
-    - vp_12132_-21_13_-32_21_-13123_31_-12_23_-31_r1
-    - vp_12132_-21_13_-32_21_-13123_31_-12_23_-31_r2
-    - vp_12132_-21_13_-32_21_-13123_31_-12_23_-31_r3
-  # the other 16-link null channels of the combination search (issue 8), named by path string
+    - S16a_r1
+    - S16a_r2
+    - S16a_r3
+    - Z16a_r1
+    - Z16a_r2
+    - Z16a_r3
+    - Z16b_r1
+    - Z16b_r2
+    - Z16b_r3
+  # the other 16-link null channels of the combination search, by catalogue name (S16a, Z16a, Z16b; path strings in the file)
   catalogue_extra: [config/tdi_search_16.yaml]   # written by: tqpipe tdi search --links 16 --rotations --out config/tdi_search_16.yaml
   clock_correction: "on"
   reduce_modulation: true
@@ -108,13 +108,13 @@ estimation:
 variants:                     # the paper's study: every mode x modulation x channel x band
   modes: [symmetric, single]
   modulations: ["off", "on"]
-  channels:                   # null-channel families; vp_…: the other 16-link nulls (path strings)
+  channels:                   # null-channel families; S16a, Z16a, Z16b: the other 16-link nulls of the search
     - C3_12
     - C3_14
     - C28_16
-    - vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231
-    - vp_12121_-13_32_-21_13_-32123_31_-12_23_-31
-    - vp_12132_-21_13_-32_21_-13123_31_-12_23_-31
+    - S16a
+    - Z16a
+    - Z16b
   bands: [hf, lf]
   dws_bias_check: {enabled: true, bias: 1.0e-6, mode: single, modulation: "off", channel: C3_14, band: hf}
 
@@ -128,6 +128,6 @@ figures:
       channels:
         - C3_14
         - C28_16
-        - vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231
-        - vp_12121_-13_32_-21_13_-32123_31_-12_23_-31
-        - vp_12132_-21_13_-32_21_-13123_31_-12_23_-31
+        - S16a
+        - Z16a
+        - Z16b

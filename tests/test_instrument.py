@@ -1,7 +1,7 @@
 """Issue 5 acceptance: measurement model (tqpipe.instrument) through the TDI engine.
 
 Data: 6 h at 5 Hz (orbit + symmetric-mode jitter built once per module), 1-2 h crops for the
-bookkeeping tests. With 6 h the spectra (tqpipe.tdi.toy.residual_asd, long segment n/4)
+bookkeeping tests. With 6 h the spectra (tqpipe.testing.toy.residual_asd, long segment n/4)
 resolve down to ~2e-4 Hz; every spectral check is restricted to what the data resolve and
 says so. The requirement curve is 0.3 pm/Hz^1/2 NSF single-link noise in every eta pushed
 through the channel's own polynomials with constant delays (tqpipe.budget.requirement_asd).
@@ -18,7 +18,7 @@ from tqpipe.closedloop import simulate_jitter
 from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
 from tqpipe.tdi import DEFAULT_CHANNELS, apply_polynomial, evaluate, load_catalogue, run_tdi
-from tqpipe.tdi.toy import residual_asd
+from tqpipe.testing.toy import residual_asd
 
 FS = 5.0
 T_LONG = 6 * 3600.0

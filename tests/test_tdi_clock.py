@@ -1,4 +1,4 @@
-"""Clock-noise correction (CLOCK.md) on the clock/sideband toy, and the pipeline entry point."""
+"""Clock-noise correction on the clock/sideband toy, and the pipeline entry point."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import xarray as xr
 from tqpipe import labels
 from tqpipe.tdi import (ClockInputs, DelayModel, check_validity, clock_correction, evaluate, load_catalogue,
                         on_carriers, run_tdi)
-from tqpipe.tdi import toy
+from tqpipe.testing import toy
 
 FS = 5.0
 N = int(3 * 3600 * FS)

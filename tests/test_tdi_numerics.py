@@ -8,7 +8,7 @@ import pytest
 from tqpipe import labels
 from tqpipe.tdi import (Combination, DelayModel, apply_polynomial, evaluate, load_catalogue,
                         on_carriers)
-from tqpipe.tdi import toy
+from tqpipe.testing import toy
 
 FS = 5.0
 REQ_LASER = 0.03e-12  # m/Hz^1/2 (DESIGN §3.2)

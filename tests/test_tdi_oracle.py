@@ -12,7 +12,7 @@ from pytdi import intervar as pintervar  # noqa: E402
 
 from tqpipe import labels  # noqa: E402
 from tqpipe.tdi import Combination, DelayModel, evaluate, eta_set, load_catalogue, on_carriers  # noqa: E402
-from tqpipe.tdi import toy  # noqa: E402
+from tqpipe.testing import toy  # noqa: E402
 
 pytestmark = pytest.mark.oracle
 FS = 5.0

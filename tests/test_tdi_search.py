@@ -1,4 +1,4 @@
-"""Second-generation combination search over virtual photon paths (issue 8)."""
+"""Second-generation combination search over virtual photon paths (``tqpipe tdi search``)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ sp = pytest.importorskip("sympy")
 
 from tqpipe import analysis  # noqa: E402
 from tqpipe.tdi import Combination, load_catalogue  # noqa: E402
+from tqpipe.tdi.combination import inverse_operator  # noqa: E402
 from tqpipe.tdi import search as S  # noqa: E402
 from test_tdi_symbolic import laser_content  # noqa: E402  (the engine's symbolic laser test)
 
@@ -117,7 +118,7 @@ def test_reversal_is_exactly_sign_and_time_shift():
     w = S.parse_path("121 -132 21 -13 32 -21 131 -123 31 -12 23 -31")
     a = S.walk_combination(w, half_way_shift=False)
     b = S.walk_combination(S.reverse_walk(w), half_way_shift=False)
-    inv_T = tuple(S.inverse_operator(op) for op in reversed(S.total_chain(w)))
+    inv_T = tuple(inverse_operator(op) for op in reversed(S.total_chain(w)))
     assert b == a.left_multiplied(inv_T).scaled(-1)
     assert S.exact_shift_match(b, a) is not None
 
@@ -126,7 +127,7 @@ def test_cyclic_shift_is_a_time_shift_in_the_commuting_limit():
     w = S.parse_path("1212131 -121313121 131")
     key = S.commuting_key(S.walk_combination(w))
     for k in range(len(w)):
-        for m in S._RELABELS:
+        for m in S.RELABELS:
             ww = S.relabel_walk(S.rotate_walk(w, k), m)
             assert S.commuting_key(S.walk_combination(ww)) == key
     # but a different combination has a different key (the check can fail)
@@ -146,7 +147,7 @@ def test_search_finds_the_known_combinations(r12, r14, r16, cat):
     # an exact match is really the catalogue entry up to sign and a time shift (some relabelling)
     f = k16["C28_16"]
     hits = [S.exact_shift_match(cat["C28_16_r1"], S.walk_combination(S.rotate_walk(S.relabel_walk(w, m), k)))
-            for m in S._RELABELS for w in (f.walk, S.reverse_walk(f.walk)) for k in range(16)]
+            for m in S.RELABELS for w in (f.walk, S.reverse_walk(f.walk)) for k in range(16)]
     assert any(h is not None for h in hits)
     # no name without a match
     named = [f for r in (r12, r14, r16) for f in r.found if f.known_as]
@@ -185,7 +186,7 @@ def test_classification(cat):
     assert S.classify(Combination.from_string("1231321 -1321231")) == "other"  # Sagnac alpha2
     broken = cat["C3_12_r1"] + Combination({"eta_12": [(1.0, ["D_23", "D_32"])]})
     assert S.classify(broken) != "null"
-    # symmetric-arm factors of DESIGN §4.4
+    # symmetric-arm factors of the paper's null channels
     assert sp.simplify(sp.sympify(S.symmetric_factor(cat["C28_16_r1"], "null"))
                        - sp.sympify("(D2**2 - D3**2)/(D2**3*D3)")) == 0
 
@@ -201,9 +202,9 @@ def test_residuals_relative_to_X1(r12, cat):
     assert 1e-3 < c312 < 0.1          # grows with d_ij - d_ji drift
     # first-generation-like 12-link classes sit near X1
     assert max(f.residual for f in r12.found) > 0.5
-    # the exact-shift cross-check agrees with the engine measurement
+    # the exact-shift cross-check agrees with the engine evaluation (linear-phase lasers)
     f = r12.known()["C3_12"]
-    assert 0.7 < f.shift_residual / f.residual < 1.4
+    assert 0.99 < f.shift_residual / f.residual < 1.01
     # drifting alike (d_ij - d_ji constant) removes most of C3_12's residual
     alike = S.ResidualMeter(S.ResidualSetup(duration=1800.0, drift_alike=True))
     assert alike.measured(cat["C3_12_r1"]) < 0.2 * c312
@@ -244,8 +245,8 @@ def test_main_writes_a_loadable_catalogue(tmp_path):
     assert set(load_catalogue(extra=[out])) > set(raw)
     with pytest.raises(SystemExit):
         S.main(["--links", "12", "--out", str(out), "--kinds", "zeta"])
-    with pytest.raises(ValueError, match="9000 samples"):
-        S.main(["--links", "12", "--out", str(out), "--duration", "600", "--quiet"])
+    with pytest.raises(ValueError, match="800 samples"):
+        S.main(["--links", "12", "--out", str(out), "--duration", "100", "--quiet"])
 
 
 def test_path_string_roundtrip():
@@ -270,6 +271,11 @@ def test_shipped_16_link_catalogue_is_what_the_search_writes(tmp_path):
     assert S.main(["--links", "16", "--rotations", "--out", str(out), "--quiet"]) == 0
     again, ship = (yaml.safe_load(p.read_text())["combinations"] for p in (out, shipped))
     assert list(again) == list(ship)
+    # short names: the known C28^16 form, then the new nulls by class (S: zero, Z: zeta limit)
+    assert [k for k, v in ship.items() if "rotation_of" not in v] == ["C28_16_search", "S16a", "Z16a", "Z16b"]
+    assert ship["S16a"]["paths"] == "121 -13 32 -21 13 -321 131 -12 23 -31 12 -231"
+    assert ship["S16a_r2"]["rotation_of"] == "S16a" and ship["Z16b"]["equal_arm"] == "zeta"
+    assert ship["C28_16_search"]["known_as"] == "C28_16"
     for name, entry in ship.items():
         for key, value in entry.items():
             if isinstance(value, float):
@@ -282,3 +288,33 @@ def test_shipped_16_link_catalogue_is_what_the_search_writes(tmp_path):
     for name in nulls:
         for member in analysis.channel_rotations(name, cat):
             assert not S.commuting_laser_content(cat[member]), member
+
+
+def test_catalogue_names_follow_the_scheme():
+    from types import SimpleNamespace as F
+
+    assert [S.sequence_letters(k) for k in (0, 1, 25, 26, 27, 701, 702)] == ["a", "b", "z", "aa", "ab", "zz", "aaa"]
+    assert S.class_letter("null", "zero") == "S" and S.class_letter("null", "zeta") == "Z"
+    assert S.class_letter("null", "other") == "N" and S.class_letter("michelson", "zero") == "M"
+    with pytest.raises(ValueError):
+        S.class_letter("sagnac", "zero")
+    found = [F(kind="null", equal_arm="zero", links=16, known_as="C28_16"),
+             F(kind="null", equal_arm="zero", links=16, known_as=None),
+             F(kind="null", equal_arm="zeta", links=16, known_as=None),
+             F(kind="null", equal_arm="zeta", links=16, known_as=None),
+             F(kind="null", equal_arm="zero", links=14, known_as=None),
+             F(kind="null", equal_arm="zero", links=16, known_as="C28_16"),
+             F(kind="other", equal_arm="zeta", links=16, known_as=None)]
+    assert S.assign_names(found) == ["C28_16_search", "S16a", "Z16a", "Z16b", "S14a", "C28_16_searchb", "O16a"]
+
+
+def test_residual_meter_needs_no_laser_simulation(cat):
+    """First-order residual: X1 itself is 1, the engine evaluation equals the exact shift of a walk."""
+    meter = S.ResidualMeter(SHORT)
+    assert meter.measured(S.walk_combination(S.parse_path(S.X1_PATH))) == pytest.approx(1.0, rel=1e-12)
+    w = S.parse_path("121 -13 32 -21 13 -321 131 -12 23 -31 12 -231")
+    assert meter.measured(S.walk_combination(w)) == pytest.approx(meter.shift(w), rel=1e-3)
+    assert meter.measured(cat["C3_14_r1"]) > 100 * meter.measured(cat["C28_16_r1"])
+    import tqpipe.tdi.search.residuals as R
+    import inspect
+    assert "testing" not in inspect.getsource(R)

@@ -1,11 +1,13 @@
 """The Snakemake DAG and the command line, run for real on tiny configs."""
 
+import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from tqpipe import cli
 
@@ -74,8 +76,12 @@ def test_cli_tdi_search_writes_a_loadable_catalogue(tmp_path):
     out = tmp_path / "c12.yaml"
     assert cli.main(["tdi", "search", "--links", "12", "--out", str(out), "--quiet"]) == 0
     cat = load_catalogue(extra=[out])
-    added = [k for k in cat if k.startswith("vp_")]
+    raw = yaml.safe_load(out.read_text())["combinations"]
+    added = [k for k in cat if k in raw]
     assert len(added) >= 1
+    # short catalogue names (class, link count, letter or a known definition), path string kept
+    assert all(re.fullmatch(r"[SZN]12[a-z]+|\w+_search[a-z]*", k) for k in added), added
+    assert all(raw[k]["links"] == 12 and raw[k]["paths"].split()[0][0] in "123" for k in added)
 
 
 def test_jobs_get_single_threaded_blas_unless_the_user_chose(monkeypatch):

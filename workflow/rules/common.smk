@@ -47,7 +47,7 @@ ESTIMATE_BANDS = sorted(set(BANDS) | ({BIAS_CHECK["band"]} if BIAS_CHECK["enable
 wildcard_constraints:
     mode="|".join(stages.MODES),
     modulation="|".join(stages.MODULATIONS),
-    # channel names may be path strings of the combination search (vp_121_-13_…): escaped
+    # channel names are escaped: a catalogue name may hold regex characters
     channel="|".join(re.escape(c) for c in sorted(set(CHANNELS) | {BIAS_CHECK["channel"]}, key=len, reverse=True)),
     band="|".join(sorted(config["estimation"]["bands"], key=len, reverse=True)),
 

@@ -1,4 +1,4 @@
-r"""Small exact simulators used to validate the TDI engine (tests, benchmark).
+r"""Small exact simulators that validate the TDI engine in tests and benchmarks (never shipped results).
 
 They are *not* the instrument model; they exist so that the TDI code can be tested against
 inputs whose delayed values are known far more accurately than the TDI interpolation:
@@ -9,22 +9,26 @@ inputs whose delayed values are known far more accurately than the TDI interpola
   can be evaluated at arbitrary (delayed) times with negligible error
   (:class:`BandLimitedSeries`);
 * :func:`laser_measurements` — carrier ISI/TMI/RFI with six independent lasers only;
-* :func:`clock_measurements` — the clock/sideband toy of ``CLOCK.md`` (carrier and
+* :func:`clock_measurements` — the clock/sideband toy of the clock-noise correction (carrier and
   sideband ISI, RFI, TMI with USO and modulation noise), in metres.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Mapping
 
 import numpy as np
 
 from .. import labels
 from ..constants import WAVELENGTH
-from .delays import BandLimitedSeries
+from ..tdi.delays import BandLimitedSeries
+from ..tdi.search.residuals import BREATHING_PERIOD, reference_delays
+
+logger = logging.getLogger(__name__)
 
 #: TianQin Kepler period used for the breathing of the toy delays (s)
-TOY_PERIOD = 3.64 * 86400.0
+TOY_PERIOD = BREATHING_PERIOD
 
 
 def nsf(f: np.ndarray, knee: float = 4e-3) -> np.ndarray:
@@ -41,32 +45,10 @@ def laser_asd_metres(f: np.ndarray, level_hz: float = 30.0, f_min: float = 1e-5)
 
 def toy_delays(n: int, fs: float, *, drift_scale: float = 1.0, seed: int = 1,
                t0: float = 0.0) -> np.ndarray:
-    r"""Delays (6, n) in ``labels.LINKS`` order, realistic for TianQin.
-
-    Per arm (12/21, 23/32, 31/13):
-    :math:`d_{
-m arm}(t) = 0.5777\,\mathrm{s} + o + s\,[r t + A\sin(2\pi t/P + \phi)]`
-    with offsets o of ±(2…7)e-4 s (unequal arms), rates r of a few 1e-9, breathing
-    amplitude A ≈ 5e-4 s at the period P = 3.64 d and phases 120° apart (so
-    :math:`|\dot d| pprox 10^{-8}`, :math:`|\ddot d| pprox 2	imes10^{-13}\,\mathrm{s^{-1}}`),
-    ``s = drift_scale``.  The two directions of an arm differ by a constant
-    ~1e-5 s plus a small rate (1e-10): :math:`d_{ij} 
-e d_{ji}`, as for a rotating
-    constellation.
-    """
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 4040]))
-    t = t0 + np.arange(n) / fs
-    arms = {"12": 3.1e-4, "23": -2.2e-4, "31": 6.5e-4}
-    out = np.empty((6, n))
-    for a_idx, (arm, off) in enumerate(arms.items()):
-        rate = rng.uniform(-3e-9, 3e-9)
-        amp = rng.uniform(4e-4, 6e-4)
-        ph = 2 * np.pi * a_idx / 3 + rng.uniform(-0.2, 0.2)
-        common = 0.5777 + off + drift_scale * (rate * t + amp * np.sin(2 * np.pi * t / TOY_PERIOD + ph))
-        for sign, link in ((+1, arm), (-1, arm[::-1])):
-            asym = sign * rng.uniform(0.5e-5, 1.5e-5) + drift_scale * sign * rng.uniform(0.5e-10, 1.5e-10) * t
-            out[labels.LINKS.index(link)] = common + asym
-    return out
+    """Realistic time-varying, unequal TianQin delays (6, n): the search's reference delays
+    (:func:`tqpipe.tdi.search.residuals.reference_delays`), so tests and the residual meter
+    share one delay model."""
+    return reference_delays(n, fs, drift_scale=drift_scale, seed=seed, t0=t0)
 
 
 class SplitSeries:
@@ -198,7 +180,7 @@ def laser_measurements(ltt: np.ndarray, fs: float, rng: np.random.Generator, *,
 
 def default_frequency_plan(n: int, fs: float, ltt: np.ndarray, *, drift: bool = True
                            ) -> dict[str, np.ndarray]:
-    r"""The instrument's default beatnote-frequency plan (Hz, signed recorded rates, CLOCK.md):
+    r"""The instrument's default beatnote-frequency plan (Hz, signed recorded rates, as the clock-noise correction expects):
     :func:`tqpipe.instrument.beatnote_frequencies` with the default laser offsets, Doppler
     from the finite-difference rate of ``ltt`` when ``drift`` (else constant beatnotes)."""
     from ..instrument import INSTRUMENT_DEFAULTS, beatnote_frequencies
@@ -207,7 +189,7 @@ def default_frequency_plan(n: int, fs: float, ltt: np.ndarray, *, drift: bool = 
     return beatnote_frequencies(INSTRUMENT_DEFAULTS["laser_offsets"], rate)
 
 
-#: modulation frequencies (Hz): 2.4 GHz left, 2.401 GHz right (CLOCK.md example)
+#: modulation frequencies (Hz): 2.4 GHz left, 2.401 GHz right (the clock-noise correction example)
 DEFAULT_MODULATION = {m: (2.4e9 if labels.is_left(m) else 2.401e9) for m in labels.MOSAS}
 
 
@@ -218,7 +200,7 @@ def clock_measurements(ltt: np.ndarray, fs: float, rng: np.random.Generator, *,
                        modulation_asd: Callable[[np.ndarray], np.ndarray] | None = None,
                        f_min: float = 1e-5, with_lasers: bool = False
                        ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], dict[str, float]]:
-    r"""Clock/sideband toy of CLOCK.md, converted to metres (× WAVELENGTH).
+    r"""Clock/sideband toy of the clock-noise correction, converted to metres (× WAVELENGTH).
 
     Clock timing deviations :math:`q_i` (s) from the USO fractional-frequency ASD
     (default :math:`7\times10^{-14}\sqrt{1\,\mathrm{Hz}/f}`, timing ASD = that/(2πf)),
