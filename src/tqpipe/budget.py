@@ -1,5 +1,5 @@
 r"""Noise budget of the TDI channels: each noise source alone through the full pipeline,
-beside its analytic constant-delay transfer (DESIGN §4.3, §4.4).
+beside its analytic constant-delay transfer.
 
 Analytic transfers (constant delays)
 ------------------------------------
@@ -38,6 +38,7 @@ cases carry NaN in ``analytic_asd``.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -46,29 +47,16 @@ import xarray as xr
 
 from . import labels, noise
 from .constants import WAVELENGTH
+from .spectra import tdi_asd
 from .instrument import INSTRUMENT_DEFAULTS, beatnote_frequencies, merge
 from .tdi import load_catalogue, on_carriers, run_tdi
 from .tdi.combination import Combination, split_operator
-from .tdi.toy import residual_asd
+
+logger = logging.getLogger(__name__)
 
 #: per-source cases of the budget, in plotting order, then the total
 CASES: tuple[str, ...] = ("laser", "laser_bias", "clock_uncorrected", "clock_corrected", "modulation",
                           "readout", "readout_sideband", "optical", "testmass", "backlink", "ttl", "total")
-#: human-readable case names (figure legend)
-CASE_LABELS: dict[str, str] = {
-    "laser": "laser (true delays)",
-    "laser_bias": "laser (ranging bias)",
-    "clock_uncorrected": "clock, uncorrected",
-    "clock_corrected": "clock, corrected",
-    "modulation": "modulation (corrected)",
-    "readout": "readout (carrier)",
-    "readout_sideband": "readout (sideband, corrected)",
-    "optical": "optical",
-    "testmass": "test mass",
-    "backlink": "backlink",
-    "ttl": "TTL",
-    "total": "total",
-}
 READOUT_SOURCES: tuple[str, ...] = tuple(s for s in noise.SOURCES if s.startswith("readout_") and s.endswith("_carrier"))
 SIDEBAND_READOUT_SOURCES: tuple[str, ...] = tuple(s for s in noise.SOURCES if s.startswith("readout_") and s.endswith("_sideband"))
 #: noise sources enabled in each per-source case (TTL handled separately)
@@ -260,7 +248,7 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
     Parameters
     ----------
     orbits, jitter
-        Orbit and jitter products (DESIGN §7) on the same time grid; only their first
+        Orbit and jitter products on the same time grid; only their first
         ``duration`` seconds are used.
     noise_cfg, ttl_cfg, instrument_cfg, tdi_cfg
         The config sections ``noise``, ``ttl``, ``instrument``, ``tdi`` (``tdi`` keys used:
@@ -345,7 +333,7 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
             continue
         r = r.sel(time=slice(t0, t1))
         for ch in channels:
-            fc, a = residual_asd(r.sel(channel=ch).values, fs, fmin=fmin, fmax=fmax)
+            fc, a = tdi_asd(r.sel(channel=ch).values, fs, fmin=fmin, fmax=fmax)
             if freqs is None:
                 freqs = fc
             elif fc.shape != freqs.shape or not np.allclose(fc, freqs):
@@ -381,7 +369,7 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
     }
     data = {
         "asd": (("case", "channel", "frequency"), out_asd,
-                {"units": "m/Hz^1/2", "long_name": "simulated ASD of the channel (toy.residual_asd)"}),
+                {"units": "m/Hz^1/2", "long_name": "simulated ASD of the channel (tqpipe.spectra.tdi_asd)"}),
         "analytic_asd": (("case", "channel", "frequency"), out_an,
                          {"units": "m/Hz^1/2", "long_name": "analytic constant-delay ASD (NaN: no model)"}),
         "requirement_asd": (("channel", "frequency"), req,
@@ -393,34 +381,3 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
              "disabled_cases": ",".join(c for c, r in results.items() if r is None),
              "mean_ltt": float(np.mean(list(true_d.values())))}
     return xr.Dataset(data, coords=coords, attrs=attrs)
-
-
-def run_noise_budget(params: Mapping[str, Any], orbits: str, jitter: str, figure: str,
-                     out: str | None = None, dpi: int = 150) -> xr.Dataset:
-    """Snakemake/CLI entry point: read the orbit and jitter products, run :func:`noise_budget`,
-    write the figure (and optionally the budget Dataset as netCDF).
-
-    ``params`` keys: ``seed``, ``fs``, ``noise``, ``ttl``, ``instrument``, ``tdi``, optional
-    ``budget_duration`` (s, default 6 h) and ``channels`` (default X, C3_12_r1).
-    """
-    from . import io
-    from .plots.budget import plot_noise_budget
-    from .stages import read_jitter, read_orbits
-
-    orb = read_orbits(orbits, fs=params["fs"])
-    jit = read_jitter(jitter, fs=params["fs"])
-    ds = noise_budget(orb, jit, params["noise"], params["ttl"], params["instrument"], params["tdi"],
-                      params["seed"], duration=float(params.get("budget_duration", DEFAULT_BUDGET_DURATION)),
-                      channels=tuple(params.get("channels", ("X", "C3_12_r1"))))
-    if out is not None:
-        # a source disabled in the config has no curve at all: leave its case out of the file
-        simulated = np.isfinite(ds["asd"]).any(dim=("channel", "frequency")).values
-        ds_out = ds.isel(case=np.flatnonzero(simulated))
-        has = np.isfinite(ds_out["analytic_asd"]).any(dim=("channel", "frequency"))
-        stored = ds_out.assign(analytic_asd=ds_out["analytic_asd"].fillna(0.0),
-                           has_analytic=("case", has.values.astype(np.int8),
-                                         {"units": "1", "long_name": "1 if analytic_asd holds a model (else 0-filled)"}))
-        io.write_dataset(stored, out, stage="budget", title="TDI noise budget per source",
-                         params=params, seed=params["seed"])
-    plot_noise_budget(ds, figure, dpi=dpi)
-    return ds

@@ -1,6 +1,6 @@
 """Snakemake adapter of the noise-budget figure."""
 
-from tqpipe.budget import run_noise_budget
+from tqpipe.stages import run_noise_budget
 from tqpipe.scripting import run_script
 
 

@@ -1,8 +1,9 @@
 """Noise-budget figure: ASD of X (and a null channel) per noise source, beside the analytic
-constant-delay transfer of each source and the requirement (DESIGN §4.3/§4.4)."""
+constant-delay transfer of each source and the requirement."""
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Sequence
 
@@ -14,6 +15,24 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from .common import DOUBLE_WIDTH, save_figure  # noqa: E402
+
+logger = logging.getLogger(__name__)
+
+#: human-readable case names (figure legend)
+CASE_LABELS: dict[str, str] = {
+    "laser": "laser (true delays)",
+    "laser_bias": "laser (ranging bias)",
+    "clock_uncorrected": "clock, uncorrected",
+    "clock_corrected": "clock, corrected",
+    "modulation": "modulation (corrected)",
+    "readout": "readout (carrier)",
+    "readout_sideband": "readout (sideband, corrected)",
+    "optical": "optical",
+    "testmass": "test mass",
+    "backlink": "backlink",
+    "ttl": "TTL",
+    "total": "total",
+}
 
 #: colour of each case (the analytic curve takes the same colour, dashed)
 COLOURS = {
@@ -29,8 +48,6 @@ def plot_noise_budget(budget: xr.Dataset, path: str | os.PathLike, dpi: int = 15
     """Figure from :func:`tqpipe.budget.noise_budget` output: one log-log panel per channel
     (default: all channels of ``budget``, X first), pm/Hz^1/2; simulated solid, analytic
     constant-delay transfer dashed in the same colour, requirement thick black dotted."""
-    from ..budget import CASE_LABELS
-
     chans = list(channels) if channels is not None else [str(c) for c in budget["channel"].values]
     f = budget["frequency"].values
     fig, axes = plt.subplots(1, len(chans), figsize=(DOUBLE_WIDTH, 3.6), sharey=True, squeeze=False)
