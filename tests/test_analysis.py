@@ -146,12 +146,20 @@ def test_corrected_and_iv_estimators_reduce_the_errors_in_variables_bias(ttl_onl
     assert np.all(np.abs(ds["rx_tx_correlation"].values) <= 1) and ds["regressor_noise_to_signal"].shape == (3, 48)
 
 
-def test_channel_links_of_catalogue_and_path_string_names():
+def test_channel_links_of_catalogue_names_and_search_channels():
     from tqpipe.report import channel_links
+    from tqpipe.stages import channel_metadata
 
     assert channel_links("C28_16") == 16 and channel_links("C3_14") == 14 and channel_links("X") is None
-    assert channel_links("vp_121_-13_32_-21_13_-321_131_-12_23_-31_12_-231") == 16
-    assert channel_links("vp_121_-13_32_-21_13_-323_31_-12_23_-31") == 12
+    # a search-found channel: the catalogue's link count, carried by the estimate product
+    from pathlib import Path
+
+    shipped = str(Path(__file__).resolve().parents[1] / "config" / "tdi_search_16.yaml")
+    meta = channel_metadata("S16a", [shipped])
+    assert meta == {"channel_paths": "121 -13 32 -21 13 -321 131 -12 23 -31 12 -231", "channel_links": 16}
+    assert channel_links("S16a", meta) == 16 and channel_links("S16a") is None
+    assert channel_links("Z16a", {"channel_links": 12}) == 12
+    assert channel_metadata("C3_14", [shipped]) == {}
 
 
 def test_sensitivity_table_claims_and_figure_from_estimates(ttl_only, tmp_path):

@@ -1,4 +1,4 @@
-"""``results/summary.csv`` and ``results/claims.md`` from the estimate products (DESIGN §4.6).
+"""``results/summary.csv`` and ``results/claims.md`` from the estimate products.
 
 Each claim of the paper is checked with the numbers of the run: PASS when the run agrees
 with the claim, FAIL when it does not, and NOT EVALUATED when the config does not contain
@@ -7,13 +7,17 @@ the variants the claim needs. Nothing here is tuned; thresholds are stated in th
 
 from __future__ import annotations
 
+import logging
 import csv
 import io as _io
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import xarray as xr
+
+logger = logging.getLogger(__name__)
 
 SUMMARY_COLUMNS = ("mode", "modulation", "band", "channel", "condition_number", "coefficient_rms_error",
                    "max_residual_ratio", "passes", "max_residual_ratio_flat", "passes_flat", "fit_ok",
@@ -50,11 +54,12 @@ class Key:
         raise ValueError(f"cannot parse estimate name {stem!r}")
 
 
-def channel_links(channel: str) -> int | None:
-    """Link count of a channel family: ``C28_16`` -> 16, a search-found ``vp_<path string>`` from
-    its virtual photon paths (a path of k spacecraft has k-1 links), else None."""
-    if channel.startswith("vp_"):
-        return sum(len(tok.lstrip("-")) - 1 for tok in channel[3:].split("_"))
+def channel_links(channel: str, attrs: Mapping[str, Any] | None = None) -> int | None:
+    """Link count of a channel family: the catalogue's count carried by the estimate product
+    (``channel_links`` attribute of a search-found channel such as ``S16a``), else from a
+    paper name (``C28_16`` -> 16), else None."""
+    if attrs is not None and "channel_links" in attrs:
+        return int(attrs["channel_links"])
     tail = channel.rsplit("_", 1)[-1]
     return int(tail) if tail.isdigit() and channel[0] == "C" else None
 
@@ -139,7 +144,7 @@ def _rotation_error(ds: xr.Dataset, rotation: int) -> float:
 
 
 def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[str, str, str]]:
-    """(claim, verdict, evidence) for the seven claims of DESIGN §4.6."""
+    """(claim, verdict, evidence) for the seven claims of the study."""
     def get(mode, mod, ch, band, bias=False):
         return estimates.get(Key(mode, mod, ch, band, bias))
 
@@ -199,7 +204,7 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
         add(text, *_judge({"symmetric_on_C3_12_hf": c5}, _ratio(c5) < 1, _fmt(c5)))
 
     sixteen = {k: v for k, v in estimates.items() if k.mode == "symmetric" and k.modulation == "off"
-               and k.band == "hf" and not k.bias and channel_links(k.channel) == 16}
+               and k.band == "hf" and not k.bias and channel_links(k.channel, v.attrs) == 16}
     if c4 is None or not sixteen:
         add("6. 16-link null channels: results close to C3^14.", missing,
             "needs symmetric_off_C3_14_hf and a 16-link channel (e.g. C28_16) in the same variant")

@@ -7,6 +7,7 @@ atomically. No Snakemake here.
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -14,6 +15,8 @@ from typing import Any
 
 from . import io
 from .orbits import simulate_orbits, tdi_delays
+
+logger = logging.getLogger(__name__)
 
 MODES = ("symmetric", "single")
 MODULATIONS = ("off", "on")
@@ -110,6 +113,39 @@ def budget_params(config: Mapping[str, Any]) -> dict:
             "budget_duration": config["figures"]["noise_budget"]["duration"]}
 
 
+def run_noise_budget(params: Mapping[str, Any], orbits: str, jitter: str, figure: str,
+                     out: str | None = None, dpi: int = 150):
+    """Snakemake/CLI entry point: read the orbit and jitter products, run
+    :func:`tqpipe.budget.noise_budget`,
+    write the figure (and optionally the budget Dataset as netCDF).
+
+    ``params`` keys: ``seed``, ``fs``, ``noise``, ``ttl``, ``instrument``, ``tdi``, optional
+    ``budget_duration`` (s, default 6 h) and ``channels`` (default X, C3_12_r1).
+    """
+    import numpy as np
+
+    from .budget import DEFAULT_BUDGET_DURATION, noise_budget
+    from .plots.budget import plot_noise_budget
+
+    orb = read_orbits(orbits, fs=params["fs"])
+    jit = read_jitter(jitter, fs=params["fs"])
+    ds = noise_budget(orb, jit, params["noise"], params["ttl"], params["instrument"], params["tdi"],
+                      params["seed"], duration=float(params.get("budget_duration", DEFAULT_BUDGET_DURATION)),
+                      channels=tuple(params.get("channels", ("X", "C3_12_r1"))))
+    if out is not None:
+        # a source disabled in the config has no curve at all: leave its case out of the file
+        simulated = np.isfinite(ds["asd"]).any(dim=("channel", "frequency")).values
+        ds_out = ds.isel(case=np.flatnonzero(simulated))
+        has = np.isfinite(ds_out["analytic_asd"]).any(dim=("channel", "frequency"))
+        stored = ds_out.assign(analytic_asd=ds_out["analytic_asd"].fillna(0.0),
+                           has_analytic=("case", has.values.astype(np.int8),
+                                         {"units": "1", "long_name": "1 if analytic_asd holds a model (else 0-filled)"}))
+        io.write_dataset(stored, out, stage="budget", title="TDI noise budget per source",
+                         params=params, seed=params["seed"])
+    plot_noise_budget(ds, figure, dpi=dpi)
+    return ds
+
+
 def jitter_params(config: Mapping[str, Any]) -> dict:
     """The part of a validated config that the closed-loop stage depends on."""
     return {"duration": config["duration"], "fs": config["fs"], "seed": config["seed"],
@@ -204,6 +240,23 @@ def load_tdi_catalogue(extra):
     return load_catalogue(extra=list(extra)) if extra else load_catalogue()
 
 
+def channel_metadata(channel: str, extra) -> dict[str, Any]:
+    """``channel_paths`` and ``channel_links`` of a channel family from the catalogue files
+    (entry ``channel`` or ``channel_r1``); empty for channels whose entry holds neither."""
+    from .tdi.catalogue import catalogue_metadata
+
+    meta: dict[str, dict[str, Any]] = {}
+    for path in [None, *list(extra)]:
+        meta.update(catalogue_metadata(path))
+    entry = meta.get(channel) or meta.get(f"{channel}_r1") or {}
+    out: dict[str, Any] = {}
+    if "paths" in entry:
+        out["channel_paths"] = str(entry["paths"])
+    if "links" in entry:
+        out["channel_links"] = int(entry["links"])
+    return out
+
+
 def run_tdi_stage(params: Mapping[str, Any], orbits: PathLike, measurements: PathLike, out: PathLike) -> None:
     """TDI stage: ``results/tdi/{mode}_{modulation}.nc`` (clock-corrected and uncorrected)."""
     from .tdi import run_tdi
@@ -250,7 +303,10 @@ def run_estimate(params: Mapping[str, Any], orbits: PathLike, jitter: PathLike, 
         load_tdi_catalogue(params["tdi"]["catalogue_extra"]),
         channel, list(outputs), params["estimation"], params["tdi"], params["seed"], dws_bias=dws_bias,
         closed_loop=params["closed_loop"])
+    # search-found channels: their path string and link count travel with the product
+    meta = channel_metadata(channel, params["tdi"]["catalogue_extra"])
     for band, out in outputs.items():
+        products[band].attrs.update(meta)
         io.write_dataset(products[band], out, stage="estimate",
                          title=f"TTL estimation from {channel} ({band}) and subtraction in X, Y, Z",
                          params={**params, "channel": channel, "band": band, "dws_bias": dws_bias},

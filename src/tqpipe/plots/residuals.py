@@ -3,14 +3,18 @@ fig:Result_modulation and the 16-link comparison)."""
 
 from __future__ import annotations
 
+import logging
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
 
 from .common import DOUBLE_WIDTH, save_figure
+
+logger = logging.getLogger(__name__)
 
 PM = 1e12
 COLOURS = {"X": "tab:blue", "Y": "tab:orange", "Z": "tab:green"}
@@ -49,9 +53,11 @@ def plot_residuals(datasets: Sequence[xr.Dataset], titles: Sequence[str], path: 
     return save_figure(fig, path, dpi=dpi)
 
 
-def channel_label(name: str) -> str:
-    """Legend label of a channel family: search-found ``vp_121_-13_…`` as its path string."""
-    return name[3:].replace("_", " ") if name.startswith("vp_") else name
+def channel_label(name: str, attrs: Mapping[str, Any] | None = None) -> str:
+    """Legend label of a channel family: a search-found channel (``S16a``) with its path string
+    (``channel_paths`` attribute of the estimate product), others by name."""
+    paths = (attrs or {}).get("channel_paths")
+    return f"{name} [{paths}]" if paths else name
 
 
 def plot_channel_comparison(datasets: Sequence[xr.Dataset], names: Sequence[str], title: str,
@@ -67,7 +73,7 @@ def plot_channel_comparison(datasets: Sequence[xr.Dataset], names: Sequence[str]
             ratios = "/".join(f"{float(ds['residual_ratio_flat'].sel(channel=c).max()):.2g}" for c in ("X", "Y", "Z"))
             ax.loglog(ds["frequency"].values, ds["residual_asd"].sel(channel=ch).values * PM,
                       color="k" if k == 0 else colours(k - 1), lw=1.6 if k == 0 else 1.0,
-                      label=f"{channel_label(name)}  (max residual / 0.3 pm in X/Y/Z: {ratios})")
+                      label=f"{channel_label(name, ds.attrs)}  (max residual / 0.3 pm in X/Y/Z: {ratios})")
         ref = datasets[0]
         ax.loglog(ref["frequency"].values, ref["requirement_flat_asd"].values * PM, "k-", lw=0.8,
                   label="requirement: flat 0.3 pm")

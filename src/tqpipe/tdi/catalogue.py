@@ -20,6 +20,7 @@ Unknown measurements or links raise ``ValueError`` naming the entry.
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 from collections.abc import Iterable, Mapping
@@ -31,6 +32,8 @@ import yaml
 
 from .. import labels
 from .combination import Combination, measurement_link
+
+logger = logging.getLogger(__name__)
 
 #: measurement prefixes a catalogue combination may use
 ALLOWED_PREFIXES: tuple[str, ...] = ("eta_", "xi_", "isi_", "tmi_", "rfi_")
@@ -44,7 +47,7 @@ def default_catalogue_path() -> str:
 
 
 def paper_operator(kind: str, paper_label: str) -> str:
-    r"""LISA operator for the paper's :math:`D_x` / :math:`A_x` (DESIGN §3.1 mapping).
+    r"""LISA operator for the paper's :math:`D_x` / :math:`A_x` (the paper-to-LISA mapping of :mod:`tqpipe.tdi.combination`).
 
     :math:`A_x` is the inverse of :math:`D_x = D_{ij}`, i.e. pytdi's ``A_ji``.
     """
@@ -195,14 +198,15 @@ def load_catalogue(path: str | os.PathLike | None = None,
 
 
 def catalogue_metadata(path: str | os.PathLike | None = None) -> dict[str, dict[str, Any]]:
-    """Descriptions and references of the entries (for file attributes and docs)."""
+    """Descriptions, references and, for search-found entries, path strings and link counts
+    of the entries (for file attributes, legends and docs)."""
     p = str(path) if path is not None else default_catalogue_path()
     with open(p, encoding="utf-8") as fh:
         raw = yaml.safe_load(fh)["combinations"]
-    return {k: {kk: v[kk] for kk in ("description", "reference") if kk in v} for k, v in raw.items()}
+    return {k: {kk: v[kk] for kk in ("description", "reference", "paths", "links") if kk in v} for k, v in raw.items()}
 
 
-#: channels the pipeline writes by default (DESIGN §7)
+#: channels the pipeline writes by default
 DEFAULT_CHANNELS: tuple[str, ...] = (
     "X", "Y", "Z",
     "C3_12_r1", "C3_12_r2", "C3_12_r3",
