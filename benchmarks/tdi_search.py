@@ -1,9 +1,9 @@
-"""Benchmark: full virtual-photon-path search (issue 8), 12, 14 and 16 links.
+"""Benchmark: full virtual-photon-path search, 12, 14 and 16 links.
 
 Runs the complete search (enumeration, exact commuting laser check, symmetry reduction,
-classification, engine-measured laser residual of *every* class relative to X1 on 2 h of
-laser-only toy data), checks determinism of the 16-link counts, and writes the null
-channels to a catalogue file.  Target (issue 8): 16 links < 10 min on 2 cores.
+classification, first-order laser residual of *every* class relative to X1 on 2 h of
+the analytic reference delays), checks determinism of the 16-link counts, and writes the null
+channels to a catalogue file.  Target: 16 links < 10 min on 2 cores.
 
     .venv/bin/python benchmarks/tdi_search.py [--out benchmarks/out/tdi_search_nulls.yaml]
 """

@@ -251,7 +251,7 @@ def test_clock_noise_with_doppler_beatnotes(inputs):
     """Clock alone, modulation disabled, Doppler-drifting beatnotes (the pipeline case):
     uncorrected X matches the analytic clock transfer (time-averaged beatnotes) within 15 %;
     the correction suppresses it by > 100 in every bin (> 1000 in the median) and reaches ≤ 10 % of the requirement
-    above 1e-2 Hz. Below, the beatnote-drift terms (CLOCK.md) leave up to ~1x the X
+    above 1e-2 Hz. Below, the beatnote-drift terms of the clock correction leave up to ~1x the X
     requirement at 2e-4-1e-3 Hz (reported, not asserted against the requirement)."""
     orb, jit = inputs
     meas = measure(orb, jit, only("clock"))

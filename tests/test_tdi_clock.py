@@ -73,7 +73,7 @@ def test_clock_only_is_removed(base, requirement, doppler):
     """USO noise on, modulation noise off.
 
     Constant beatnote frequencies: the correction is exact (corrected < 10 % of the
-    requirement, uncorrected above).  Doppler-drifting beatnotes (~50 Hz/s): CLOCK.md's
+    requirement, uncorrected above).  Doppler-drifting beatnotes (~50 Hz/s): the clock correction's
     samplewise weighting leaves a drift term of ~1e-3 pm/Hz^1/2 at 1 mHz (its reference
     toy: 6e-4 pm) — measured and bounded here, reported against the requirement.
     """
@@ -126,7 +126,7 @@ def test_clock_plus_modulation_reaches_the_modulation_floor(base, requirement):
 
 @pytest.mark.slow
 def test_clock_correction_mistakes_are_detected(base):
-    """CLOCK.md: dropping the RFI beatnote terms (alpha = a, beta = 0) breaks the correction."""
+    """Clock correction: dropping the RFI beatnote terms (alpha = a, beta = 0) breaks the correction."""
     ltt, dm, cat = base
     freq = toy.default_frequency_plan(N, FS, ltt, drift=False)
     meas, freq, nu = toy.clock_measurements(ltt, FS, rng(4), freq=freq, modulation_asd=lambda f: 0.0 * f)

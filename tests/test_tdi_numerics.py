@@ -11,7 +11,7 @@ from tqpipe.tdi import (Combination, DelayModel, apply_polynomial, evaluate, loa
 from tqpipe.testing import toy
 
 FS = 5.0
-REQ_LASER = 0.03e-12  # m/Hz^1/2 (DESIGN §3.2)
+REQ_LASER = 0.03e-12  # m/Hz^1/2 (the project's absolute laser-residual target)
 
 
 def rng(*key):
