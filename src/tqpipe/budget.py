@@ -262,8 +262,9 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
     seed
         Root seed (same streams as the measurement stage with this seed).
     duration
-        Simulated span (s), default 6 h: the low-frequency end of the spectra is
-        ``fmin = max(1e-4, 8/duration)`` unless given.
+        Simulated span (s), default 6 h: the spectra (:func:`tqpipe.spectra.tdi_asd`) start
+        at ``fmin = max(1e-4, 8/duration)`` unless given, or at the lowest bin the estimator
+        resolves without leakage if that is higher.
     channels
         Catalogue channels (default X and the null channel C3_12_r1).
 
