@@ -9,7 +9,7 @@ import xarray as xr
 from tqpipe import labels
 from tqpipe.tdi import (ClockInputs, DelayModel, check_validity, clock_correction, evaluate, load_catalogue,
                         on_carriers, run_tdi)
-from tqpipe.tdi import toy
+from tqpipe.testing import toy
 
 FS = 5.0
 N = int(3 * 3600 * FS)
@@ -73,7 +73,7 @@ def test_clock_only_is_removed(base, requirement, doppler):
     """USO noise on, modulation noise off.
 
     Constant beatnote frequencies: the correction is exact (corrected < 10 % of the
-    requirement, uncorrected above).  Doppler-drifting beatnotes (~50 Hz/s): the
+    requirement, uncorrected above).  Doppler-drifting beatnotes (~50 Hz/s): the clock correction's
     samplewise weighting leaves a drift term of ~1e-3 pm/Hz^1/2 at 1 mHz (its reference
     toy: 6e-4 pm) — measured and bounded here, reported against the requirement.
     """

@@ -9,10 +9,10 @@ from tqpipe import labels
 from tqpipe.config import section_defaults
 from tqpipe.tdi import (Combination, DelayModel, apply_polynomial, evaluate, load_catalogue,
                         on_carriers)
-from tqpipe.tdi import toy
+from tqpipe.testing import toy
 
 FS = 5.0
-REQ_LASER = 0.03e-12  # m/Hz^1/2 (10x below 0.3 pm/Hz^1/2)
+REQ_LASER = 0.03e-12  # m/Hz^1/2 (the project's absolute laser-residual target)
 
 
 def rng(*key):

@@ -7,11 +7,13 @@ the variants the claim needs. Nothing here is tuned; thresholds are stated in th
 
 from __future__ import annotations
 
+import logging
 import csv
 import io as _io
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -55,11 +57,12 @@ class Key:
         raise ValueError(f"cannot parse estimate name {stem!r}")
 
 
-def channel_links(channel: str) -> int | None:
-    """Link count of a channel family: ``C28_16`` -> 16, a search-found ``vp_<path string>`` from
-    its virtual photon paths (a path of k spacecraft has k-1 links), else None."""
-    if channel.startswith("vp_"):
-        return sum(len(tok.lstrip("-")) - 1 for tok in channel[3:].split("_"))
+def channel_links(channel: str, attrs: Mapping[str, Any] | None = None) -> int | None:
+    """Link count of a channel family: the catalogue's count carried by the estimate product
+    (``channel_links`` attribute of a search-found channel such as ``S16a``), else from a
+    paper name (``C28_16`` -> 16), else None."""
+    if attrs is not None and "channel_links" in attrs:
+        return int(attrs["channel_links"])
     tail = channel.rsplit("_", 1)[-1]
     return int(tail) if tail.isdigit() and channel[0] == "C" else None
 
@@ -205,7 +208,7 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
         add(text, *_judge({"symmetric_on_C3_12_hf": c5}, _ratio(c5) < 1, _fmt(c5)))
 
     sixteen = {k: v for k, v in estimates.items() if k.mode == "symmetric" and k.modulation == "off"
-               and k.band == "hf" and not k.bias and channel_links(k.channel) == 16}
+               and k.band == "hf" and not k.bias and channel_links(k.channel, v.attrs) == 16}
     if c4 is None or not sixteen:
         add("6. 16-link null channels: results close to C3^14.", missing,
             "needs symmetric_off_C3_14_hf and a 16-link channel (e.g. C28_16) in the same variant")
