@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tqpipe import estimate
+from tqpipe import estimation
 from tqpipe.rng import stream_rng
 
 FS = 5.0
@@ -22,7 +22,7 @@ def test_noiseless_recovery_to_1e_6():
     rng = stream_rng(1, "test", "noiseless")
     a = _regressors(rng, 12, 20000)
     truth = rng.uniform(-3e-3, 3e-3, 12)
-    fit = estimate.fit(a.T @ truth, a, FS, BAND, edge=100.0)
+    fit = estimation.fit(a.T @ truth, a, FS, BAND, edge=100.0)
     np.testing.assert_allclose(fit.estimate, truth, rtol=1e-6)
     assert fit.condition_number >= 1.0
 
@@ -35,7 +35,7 @@ def test_sigma_matches_scatter_and_fisher_is_close_for_exact_regressors():
     ests, sigmas, fishers = [], [], []
     for seed in range(24):
         noise = stream_rng(seed, "test", "noise").standard_normal(n) * noise_asd * np.sqrt(FS / 2)
-        fit = estimate.fit(a.T @ truth + noise, a, FS, BAND, edge=100.0)
+        fit = estimation.fit(a.T @ truth + noise, a, FS, BAND, edge=100.0)
         ests.append(fit.estimate)
         sigmas.append(fit.sigma)
         fishers.append(fit.fisher_sigma)
@@ -53,11 +53,11 @@ def test_noisy_regressors_bias_the_estimate_toward_zero():
     rng = stream_rng(3, "test", "eiv")
     n = 20000
     a = _regressors(rng, 1, n)
-    sensing = rng.standard_normal((1, n)) * np.std(estimate.bandpass(a, FS, BAND))
+    sensing = rng.standard_normal((1, n)) * np.std(estimation.bandpass(a, FS, BAND))
     cut = slice(500, n - 500)
-    var_s = np.var(estimate.bandpass(a, FS, BAND)[0, cut])
-    var_n = np.var(estimate.bandpass(sensing, FS, BAND)[0, cut])
-    fit = estimate.fit(a[0] * 2e-3, a + sensing, FS, BAND, edge=100.0)
+    var_s = np.var(estimation.bandpass(a, FS, BAND)[0, cut])
+    var_n = np.var(estimation.bandpass(sensing, FS, BAND)[0, cut])
+    fit = estimation.fit(a[0] * 2e-3, a + sensing, FS, BAND, edge=100.0)
     assert fit.estimate[0] == pytest.approx(2e-3 * var_s / (var_s + var_n), rel=0.05)
     assert fit.estimate[0] < 0.85 * 2e-3
 
@@ -65,7 +65,7 @@ def test_noisy_regressors_bias_the_estimate_toward_zero():
 def test_ivw_combination():
     t1, t2 = np.array([1.0, 2.0]), np.array([3.0, 2.0])
     c = np.diag([1.0, 4.0])
-    mean, cov = estimate.combine_ivw([t1, t2], [c, c])
+    mean, cov = estimation.combine_ivw([t1, t2], [c, c])
     np.testing.assert_allclose(mean, [2.0, 2.0])
     np.testing.assert_allclose(cov, c / 2)
 
@@ -74,14 +74,14 @@ def test_ivw_combination():
 def test_band_outside_nyquist_is_rejected(band):
     a = np.ones((2, 1000))
     with pytest.raises(ValueError, match="band"):
-        estimate.fit(np.ones(1000), a, FS, band)
+        estimation.fit(np.ones(1000), a, FS, band)
 
 
 def test_nan_in_regressors_is_rejected_before_fitting():
     a = _regressors(stream_rng(4, "t"), 3, 5000)
     a[1, 777] = np.nan
     with pytest.raises(ValueError, match=r"regressors contains NaN.*\(1, 777\)"):
-        estimate.fit(np.zeros(5000), a, FS, BAND)
+        estimation.fit(np.zeros(5000), a, FS, BAND)
 
 
 def test_weighted_regressors_are_the_fitted_model_through_the_channel():
@@ -96,17 +96,17 @@ def test_weighted_regressors_are_the_fitted_model_through_the_channel():
     theta = rng.uniform(-3e-3, 3e-3, 48)
     for name in ("C3_14_r2", "X"):
         comb = load_catalogue()[name]
-        reg, sl = estimate.build_regressors(comb, eta, phi, dt, ltt, FS, 31)
-        model, sl_w = estimate.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=theta)
+        reg, sl = estimation.build_regressors(comb, eta, phi, dt, ltt, FS, 31)
+        model, sl_w = estimation.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=theta)
         assert sl_w == sl and model.shape == (1, reg.shape[1])
         np.testing.assert_allclose(model[0], theta @ reg, rtol=0, atol=1e-12 * np.abs(theta @ reg).max())
     with pytest.raises(ValueError, match="weights must have shape"):
-        estimate.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=theta[:3])
+        estimation.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=theta[:3])
     # several angle sets in one pass, several models in one pass: the same numbers
-    sets, _ = estimate.build_regressors(comb, np.stack([eta, 2 * phi]), np.stack([phi, eta]), dt, ltt, FS, 31)
+    sets, _ = estimation.build_regressors(comb, np.stack([eta, 2 * phi]), np.stack([phi, eta]), dt, ltt, FS, 31)
     np.testing.assert_allclose(sets[0], reg, rtol=0, atol=1e-12 * np.abs(reg).max())
-    second, _ = estimate.build_regressors(comb, 2 * phi, eta, dt, ltt, FS, 31)
+    second, _ = estimation.build_regressors(comb, 2 * phi, eta, dt, ltt, FS, 31)
     np.testing.assert_allclose(sets[1], second, rtol=0, atol=1e-12 * np.abs(second).max())
-    models, _ = estimate.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=np.stack([theta, -theta / 3]))
+    models, _ = estimation.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=np.stack([theta, -theta / 3]))
     np.testing.assert_allclose(models, np.stack([theta @ reg, -theta @ reg / 3]), rtol=0,
                                atol=1e-12 * np.abs(theta @ reg).max())

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import signal, stats
 
-from tqpipe import estimate
+from tqpipe import estimation
 from tqpipe.rng import stream_rng
 
 FS = 5.0
@@ -20,7 +20,7 @@ CUT = int(round(EDGE * FS))
 
 def _prefilter(x: np.ndarray) -> np.ndarray:
     """Band-pass and edge-cut, as the caller of linear_estimate does once per series."""
-    return estimate.bandpass(x, FS, BAND)[..., CUT: x.shape[-1] - CUT]
+    return estimation.bandpass(x, FS, BAND)[..., CUT: x.shape[-1] - CUT]
 
 
 def _regressors(rng, p, n):
@@ -58,8 +58,8 @@ def eiv_run():
         return amp[:, None] * unit_sensing(stream_rng(seed, "eiv", name))
 
     data_noise = 0.05 * np.std(a_true_f.T @ theta)
-    out = {m: [] for m in estimate.METHODS}
-    sigmas = {m: [] for m in estimate.METHODS}
+    out = {m: [] for m in estimation.METHODS}
+    sigmas = {m: [] for m in estimation.METHODS}
     ratios = []
     for seed in range(EIV_SEEDS):
         e = sensing(seed, "sensing")
@@ -70,12 +70,12 @@ def eiv_run():
         e_gram = _prefilter(sensing(seed, "gram"))
         gram = e_gram @ e_gram.T
         z = _prefilter(a_true + sensing(seed, "redundant"))  # redundant DWS readout
-        for method in estimate.METHODS:
-            le = estimate.linear_estimate(y, a, method, noise_gram=gram, instruments=z)
+        for method in estimation.METHODS:
+            le = estimation.linear_estimate(y, a, method, noise_gram=gram, instruments=z)
             out[method].append(le.estimate)
             sigmas[method].append(le.sigma())
     print(f"\nEIV: in-band noise/signal variance {np.mean(ratios):.3f}")
-    for m in estimate.METHODS:  # reported only: the sandwich ignores the randomness of M itself
+    for m in estimation.METHODS:  # reported only: the sandwich ignores the randomness of M itself
         print(f"EIV {m}: σ / scatter = {np.round(np.mean(sigmas[m], 0) / np.std(out[m], 0, ddof=1), 2)}")
     return theta, {m: np.array(v) for m, v in out.items()}
 
@@ -135,8 +135,8 @@ def test_corrected_ls_with_loop_feedback_needs_the_cross_product_gram():
         g_full = _prefilter(le2 + e2) @ _prefilter(e2).T
         g_noise = _prefilter(e2) @ _prefilter(e2).T
         assert not np.allclose(g_full, g_full.T, rtol=0.05, atol=0)
-        full.append(estimate.linear_estimate(y, a, "corrected", noise_gram=g_full).estimate)
-        noise_only.append(estimate.linear_estimate(y, a, "corrected", noise_gram=g_noise).estimate)
+        full.append(estimation.linear_estimate(y, a, "corrected", noise_gram=g_full).estimate)
+        noise_only.append(estimation.linear_estimate(y, a, "corrected", noise_gram=g_noise).estimate)
     for name, est, ok in (("E[A^T E]", np.array(full), True), ("E[E^T E]", np.array(noise_only), False)):
         shrink, z = _shrinkage_z(theta, est)
         print(f"loop, corrected with {name}: shrinkage {shrink:.4f} ({z:.1f} σ)")
@@ -168,9 +168,9 @@ def joint_run():
         fits = []
         for r, b in enumerate(JOINT_FILTERS):
             y = raw[r].T @ theta + signal.lfilter(b, [1.0], noise)[JOINT_PAD:]  # same n in every rotation
-            fits.append(estimate.linear_estimate(_prefilter(y), regs[r]))
-        theta_j, cov_j, stacked = estimate.combine_joint(fits)
-        theta_i, cov_i = estimate.combine_ivw_estimates(fits)
+            fits.append(estimation.linear_estimate(_prefilter(y), regs[r]))
+        theta_j, cov_j, stacked = estimation.combine_joint(fits)
+        theta_i, cov_i = estimation.combine_ivw_estimates(fits)
         for key, (t, c) in (("joint", (theta_j, cov_j)), ("ivw", (theta_i, cov_i))):
             res[key][0].append(t)
             res[key][1].append(np.sqrt(np.diag(c)))
@@ -211,19 +211,19 @@ def _rotation(seed, p=3, n=6000, noise=None):
 def test_identical_rotations_carry_no_extra_information():
     """Three copies of one rotation: C is exactly rank p, the joint fit must return the single fit."""
     y, a = _rotation(5)
-    single = estimate.linear_estimate(y, a)
-    theta, cov, stacked = estimate.combine_joint([single] * 3)
+    single = estimation.linear_estimate(y, a)
+    theta, cov, stacked = estimation.combine_joint([single] * 3)
     assert stacked.shape == (9, 9)
     np.testing.assert_allclose(theta, single.estimate, rtol=1e-8)
     np.testing.assert_allclose(cov, single.covariance(), rtol=1e-6)
-    _, cov_ivw = estimate.combine_ivw_estimates([single] * 3)
+    _, cov_ivw = estimation.combine_ivw_estimates([single] * 3)
     np.testing.assert_allclose(cov_ivw, single.covariance() / 3, rtol=1e-8)  # the naive answer
 
 
 def test_stacked_diagonal_blocks_are_the_individual_sandwiches():
     noise = stream_rng(6, "shared").standard_normal(6000) * 1e-12
-    fits = [estimate.linear_estimate(*_rotation(s, noise=np.roll(noise, s))) for s in (7, 8)]
-    c = estimate.stacked_covariance(fits)
+    fits = [estimation.linear_estimate(*_rotation(s, noise=np.roll(noise, s))) for s in (7, 8)]
+    c = estimation.stacked_covariance(fits)
     np.testing.assert_allclose(c[:3, :3], fits[0].covariance(), rtol=1e-12)
     np.testing.assert_allclose(c[3:, 3:], fits[1].covariance(), rtol=1e-12)
     np.testing.assert_array_equal(c, c.T)
@@ -240,8 +240,8 @@ def test_frequency_domain_sandwich_equals_explicit_circulant_covariance(n):
     rng = stream_rng(70, "circulant", n)
     a1, a2, z2 = rng.standard_normal((3, 2, n))
     y1, y2 = rng.standard_normal((2, n))
-    fits = [estimate.linear_estimate(y1, a1), estimate.linear_estimate(y2, a2, "iv", instruments=a2 + z2)]
-    c = estimate.stacked_covariance(fits, smooth_bins=1)
+    fits = [estimation.linear_estimate(y1, a1), estimation.linear_estimate(y2, a2, "iv", instruments=a2 + z2)]
+    c = estimation.stacked_covariance(fits, smooth_bins=1)
     bases = [a1, a2 + z2]
     lag = (np.arange(n)[:, None] - np.arange(n)[None, :]) % n
     for r in range(2):
@@ -260,12 +260,12 @@ def test_ls_covariance_equals_fit_sandwich():
     p = 6
     a_raw = _regressors(rng, p, N)
     y_raw = a_raw.T @ rng.uniform(-3e-3, 3e-3, p) + rng.standard_normal(N) * 1e-13
-    y_f, a_f = estimate.bandpass(y_raw, FS, BAND), estimate.bandpass(a_raw, FS, BAND)
-    ref = estimate.fit(y_f, a_f, FS, BAND, edge=EDGE, prefiltered=True)
-    y, a = estimate.prepare(y_f, a_f, FS, BAND, edge=EDGE, prefiltered=True)
+    y_f, a_f = estimation.bandpass(y_raw, FS, BAND), estimation.bandpass(a_raw, FS, BAND)
+    ref = estimation.fit(y_f, a_f, FS, BAND, edge=EDGE, prefiltered=True)
+    y, a = estimation.prepare(y_f, a_f, FS, BAND, edge=EDGE, prefiltered=True)
     # the window after the edge cut, shortened to a fast FFT length (13-smooth)
     assert 0.997 * (y_f.size - 2 * CUT) <= y.size <= y_f.size - 2 * CUT
-    le = estimate.linear_estimate(y, a, "ls")
+    le = estimation.linear_estimate(y, a, "ls")
     np.testing.assert_allclose(le.estimate, ref.estimate, rtol=1e-10)
     np.testing.assert_allclose(le.covariance(), ref.covariance, rtol=1e-8)
     np.testing.assert_allclose(le.sigma(), ref.sigma, rtol=1e-8)
@@ -277,9 +277,9 @@ def test_ls_covariance_equals_fit_sandwich():
 def test_estimators_agree_without_regressor_noise():
     """Exact regressors: zero noise Gram and instruments = regressors reduce both to LS."""
     y, a = _rotation(40)
-    ls = estimate.linear_estimate(y, a)
-    corrected = estimate.linear_estimate(y, a, "corrected", noise_gram=np.zeros((3, 3)))
-    iv = estimate.linear_estimate(y, a, "iv", instruments=a)
+    ls = estimation.linear_estimate(y, a)
+    corrected = estimation.linear_estimate(y, a, "corrected", noise_gram=np.zeros((3, 3)))
+    iv = estimation.linear_estimate(y, a, "iv", instruments=a)
     for other in (corrected, iv):
         np.testing.assert_allclose(other.estimate, ls.estimate, rtol=1e-9)
         np.testing.assert_allclose(other.covariance(), ls.covariance(), rtol=1e-7)
@@ -317,16 +317,16 @@ def _bad_cases():
 def test_bad_input_is_rejected_naming_the_argument(case):
     _, kwargs, match = case
     with pytest.raises(ValueError, match=match):
-        estimate.linear_estimate(**kwargs)
+        estimation.linear_estimate(**kwargs)
 
 
 def test_combine_joint_rejects_unequal_lengths_and_empty_input():
     y, a = _rotation(60)
-    long = estimate.linear_estimate(y, a)
-    short = estimate.linear_estimate(y[:-10], a[:, :-10])
+    long = estimation.linear_estimate(y, a)
+    short = estimation.linear_estimate(y[:-10], a[:, :-10])
     with pytest.raises(ValueError, match="same number of samples"):
-        estimate.combine_joint([long, short])
+        estimation.combine_joint([long, short])
     with pytest.raises(ValueError, match="estimates"):
-        estimate.combine_joint([])
+        estimation.combine_joint([])
     with pytest.raises(ValueError, match="same number of parameters"):
-        estimate.combine_joint([long, estimate.linear_estimate(y, a[:2])])
+        estimation.combine_joint([long, estimation.linear_estimate(y, a[:2])])

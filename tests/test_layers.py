@@ -80,5 +80,5 @@ def test_layer_contract_holds():
     exe = shutil.which("lint-imports")
     if exe is None:
         pytest.skip("import-linter not installed")
-    res = subprocess.run([exe, "--config", str(ROOT / ".importlinter")], cwd=ROOT, capture_output=True, text=True)
+    res = subprocess.run([exe, str(ROOT / ".importlinter")], cwd=ROOT, capture_output=True, text=True)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-2000:]

@@ -9,7 +9,7 @@ import sys
 
 PROBE = r"""
 import hashlib, numpy as np
-from tqpipe.tdi import delays as d
+from tqpipe.tdi import kernels as d
 rng = np.random.default_rng(1)
 n = 20000
 y = np.cumsum(rng.standard_normal(n)) * 10

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from tqpipe import estimate, selfcheck
+from tqpipe import estimation
+from tqpipe.estimation import selfcheck
 from tqpipe.rng import stream_rng
 
 FS = 5.0
@@ -32,12 +33,12 @@ def _lf_problem(seed: int, out_of_band_rms: float, n: int = 36000):
 
 
 def test_filter_edge_is_the_impulse_response_settling_time():
-    lf = estimate.filter_edge(FS, LF, 8, 1e-6)
-    hf = estimate.filter_edge(FS, (0.1, 1.0), 8, 1e-6)
+    lf = estimation.filter_edge(FS, LF, 8, 1e-6)
+    hf = estimation.filter_edge(FS, (0.1, 1.0), 8, 1e-6)
     assert 900 < lf < 1200 and 80 < hf < 120  # ~10x apart: the settling time scales with 1/f_low
-    assert estimate.filter_edge(FS, LF, 8, 1e-3) < lf  # a looser tolerance settles sooner
+    assert estimation.filter_edge(FS, LF, 8, 1e-3) < lf  # a looser tolerance settles sooner
     with pytest.raises(ValueError, match="tolerance"):
-        estimate.filter_edge(FS, LF, 8, 2.0)
+        estimation.filter_edge(FS, LF, 8, 2.0)
 
 
 def test_a_300_s_edge_with_out_of_band_content_is_flagged_and_the_settled_edge_is_not():
@@ -47,11 +48,11 @@ def test_a_300_s_edge_with_out_of_band_content_is_flagged_and_the_settled_edge_i
     stat = {}
     for level in (1e-6, 1e-10):
         a, y = _lf_problem(1, level)
-        old = estimate.prepare(estimate.bandpass(y, FS, LF, 8), estimate.bandpass(a, FS, LF, 8), FS, LF, edge=300.0,
+        old = estimation.prepare(estimation.bandpass(y, FS, LF, 8), estimation.bandpass(a, FS, LF, 8), FS, LF, edge=300.0,
                                prefiltered=True)
-        new = estimate.prepare(y, a, FS, LF)
+        new = estimation.prepare(y, a, FS, LF)
         for label, (yy, aa) in (("fixed 300 s", old), ("settled", new)):
-            stat[(label, level)] = selfcheck.stationarity(estimate.linear_estimate(yy, aa, "ls").residual)
+            stat[(label, level)] = selfcheck.stationarity(estimation.linear_estimate(yy, aa, "ls").residual)
     print(stat)
     assert stat[("fixed 300 s", 1e-6)] > BOUNDS["stationarity_max"]
     assert stat[("settled", 1e-10)] < 1.5
@@ -86,8 +87,8 @@ def test_a_band_with_no_signal_is_flagged_by_sigma_against_the_prior():
     y = a.T @ truth + noise
     ratios = {}
     for label, band in (("signal band", (0.6, 1.2)), ("empty band", LF)):
-        yy, aa = estimate.prepare(y, a, FS, band)
-        fit = estimate.linear_estimate(yy, aa, "ls")
+        yy, aa = estimation.prepare(y, a, FS, band)
+        fit = estimation.linear_estimate(yy, aa, "ls")
         ratios[label] = float(np.sqrt(np.diag(fit.covariance())).max() / 3e-3)
     print(ratios)
     assert ratios["signal band"] < 0.1

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import estimate, labels, noise, phasemeter, selfcheck, subtract
+from . import estimation, labels, noise, phasemeter
+from .estimation import selfcheck, subtract
 from .io import cf_attrs
 from .orbits import tdi_delays
 from .spectra import tdi_asd
@@ -48,8 +49,8 @@ def dws_noise_to_signal(jitter: xr.Dataset, fs: float, band: tuple[float, float]
     for a, angle in enumerate(("eta", "phi")):
         true = jitter[f"dws_{angle}"].sel(mosa=list(labels.MOSAS)).values
         meas = jitter[f"dws_{angle}_measured"].sel(mosa=list(labels.MOSAS)).values
-        sig = estimate.bandpass(true, fs, band, order, pad=edge)[:, edge:-edge]
-        err = estimate.bandpass(meas - true, fs, band, order, pad=edge)[:, edge:-edge]
+        sig = estimation.bandpass(true, fs, band, order, pad=edge)[:, edge:-edge]
+        err = estimation.bandpass(meas - true, fs, band, order, pad=edge)[:, edge:-edge]
         out[:, a] = err.var(axis=1) / sig.var(axis=1)
     return out
 
@@ -114,7 +115,7 @@ def _angles(jitter: xr.Dataset, kind: str, bias: float = 0.0) -> tuple[np.ndarra
 def rx_tx_correlation(cov: np.ndarray) -> np.ndarray:
     """Correlation of the RX and TX estimate of each (MOSA, angle, term), (24,) in
     ``parameter_names`` order of the RX entries."""
-    names = estimate.parameter_names()
+    names = estimation.parameter_names()
     rx = [k for k, n in enumerate(names) if "_rx_" in n]
     tx = [names.index(names[k].replace("_rx_", "_tx_")) for k in rx]
     d = np.sqrt(np.diag(cov))
@@ -129,9 +130,9 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     Everything that does not depend on the band is computed once: the regressors of the
     channel's rotations, the true TTL, the channel before subtraction and the requirement
     curve (and their ASDs). The estimated TTL in X, Y, Z is the fitted model pushed through
-    each channel in one pass (:func:`estimate.build_regressors` with ``weights``).
+    each channel in one pass (:func:`estimation.build_regressors` with ``weights``).
 
-    Every estimator of ``cfg["estimators"]`` (:data:`estimate.METHODS`) is combined over the
+    Every estimator of ``cfg["estimators"]`` (:data:`estimation.METHODS`) is combined over the
     rotations both ways (``ivw``: the paper's inverse-variance mean; ``joint``: GLS with the
     shared noise); ``cfg["estimators"][0]`` with ``cfg["combination"]`` is the estimate
     used for the subtraction and the headline numbers. ``corrected`` takes its noise Gram
@@ -139,11 +140,11 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     """
     orbits, jitter, measurements, tdi = inputs.orbits, inputs.jitter, inputs.measurements, inputs.tdi
     fs = float(orbits.attrs["sampling_rate"])
-    checked = {b: estimate.check_band(cfg["bands"][b], fs, name=f"estimation.bands.{b}") for b in bands}
+    checked = {b: estimation.check_band(cfg["bands"][b], fs, name=f"estimation.bands.{b}") for b in bands}
     methods = list(cfg.get("estimators", ["ls"]))
-    unknown = [m for m in methods if m not in estimate.METHODS]
+    unknown = [m for m in methods if m not in estimation.METHODS]
     if unknown or not methods:
-        raise ValueError(f"estimation.estimators: {unknown or methods} not among {estimate.METHODS}")
+        raise ValueError(f"estimation.estimators: {unknown or methods} not among {estimation.METHODS}")
     primary, combination = methods[0], cfg.get("combination", "ivw")
     if combination not in COMBINATIONS:
         raise ValueError(f"estimation.combination must be one of {COMBINATIONS}, got {combination!r}")
@@ -178,7 +179,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     phi_sets = np.stack([angles[k][1] for k in kinds])
     built = {}
     for rot in rotations:  # every angle set of a rotation in one pass (shared interpolation weights)
-        regs, sl = estimate.build_regressors(catalogue[rot], eta_sets, phi_sets, dt, delays, fs, order,
+        regs, sl = estimation.build_regressors(catalogue[rot], eta_sets, phi_sets, dt, delays, fs, order,
                                              prefilter=aa)
         # the true-angle regressors feed a diagnostic only: float32 is plenty
         built[rot] = {k: ((regs[i].astype(np.float32) if k == "true" else regs[i].copy()), sl)
@@ -219,24 +220,24 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     for band_name, band in checked.items():
         prepared, nsr_regressor = [], []
         for arrays in design:
-            y, a = estimate.prepare(arrays["y"], arrays["measured"], fs, band, **filt)
-            true = estimate.prepare(arrays["y"], arrays["true"], fs, band, **filt)[1]
+            y, a = estimation.prepare(arrays["y"], arrays["measured"], fs, band, **filt)
+            true = estimation.prepare(arrays["y"], arrays["true"], fs, band, **filt)[1]
             nsr_regressor.append(np.var(a - true, axis=1) / np.var(true, axis=1))
             del true
-            p = {"y": y, "a": a, "noise": estimate.prepare(arrays["noise"], arrays["measured"][:1], fs, band,
+            p = {"y": y, "a": a, "noise": estimation.prepare(arrays["noise"], arrays["measured"][:1], fs, band,
                                                           **filt)[0]}
             if "redundant" in arrays:
-                p["z"] = estimate.prepare(arrays["y"], arrays["redundant"], fs, band, **filt)[1]
+                p["z"] = estimation.prepare(arrays["y"], arrays["redundant"], fs, band, **filt)[1]
             if "sim_measured" in arrays:
-                sim_a = estimate.prepare(arrays["y"], arrays["sim_measured"], fs, band, **filt)[1]
-                sim_e = estimate.prepare(arrays["y"], arrays["sim_noise"], fs, band, **filt)[1]
+                sim_a = estimation.prepare(arrays["y"], arrays["sim_measured"], fs, band, **filt)[1]
+                sim_e = estimation.prepare(arrays["y"], arrays["sim_noise"], fs, band, **filt)[1]
                 p["gram"] = sim_a @ sim_e.T  # E[A^T E] from the independent noise-only realisation
                 del sim_a, sim_e
             prepared.append(p)
         results, failed = {}, {}
         for method in methods:
             try:
-                ests = [estimate.linear_estimate(p["y"], p["a"], method, noise_gram=p.get("gram"),
+                ests = [estimation.linear_estimate(p["y"], p["a"], method, noise_gram=p.get("gram"),
                                                  instruments=p.get("z")) for p in prepared]
             except ValueError as exc:  # e.g. the noise Gram as large as the signal: reported, not fatal
                 if method == primary:
@@ -245,12 +246,12 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
                 continue
             covs = [e.covariance(smooth) for e in ests]
             results[method] = {"ests": ests, "covs": covs,
-                               "ivw": estimate.combine_ivw([e.estimate for e in ests], covs),
-                               "joint": estimate.combine_joint(ests, smooth)[:2]}
+                               "ivw": estimation.combine_ivw([e.estimate for e in ests], covs),
+                               "joint": estimation.combine_joint(ests, smooth)[:2]}
         ls_like = results[primary]["ests"] if primary != "iv" else \
-            [estimate.linear_estimate(p["y"], p["a"], "ls") for p in prepared]
-        fishers = [estimate.fisher_covariance(e, fs, band, smooth) for e in ls_like]
-        edge = estimate.filter_edge(fs, band, int(cfg["filter_order"]), float(cfg["edge_tolerance"]))
+            [estimation.linear_estimate(p["y"], p["a"], "ls") for p in prepared]
+        fishers = [estimation.fisher_covariance(e, fs, band, smooth) for e in ls_like]
+        edge = estimation.filter_edge(fs, band, int(cfg["filter_order"]), float(cfg["edge_tolerance"]))
         theta_primary = results[primary][combination][0]
         fit_residuals = [p["y"] - theta_primary @ p["a"] for p in prepared]
         diag = {
@@ -262,7 +263,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
             "nsr_angle": dws_noise_to_signal(jitter, fs, band, int(cfg["filter_order"]), int(np.ceil(edge * fs))),
             "signal_to_noise": float(np.mean([np.std(p["y"] - e.residual) / np.std(e.residual)
                                                for p, e in zip(prepared, results[primary]["ests"])])),
-            "fisher": estimate.combine_ivw([e.estimate for e in ls_like], fishers)[1],
+            "fisher": estimation.combine_ivw([e.estimate for e in ls_like], fishers)[1],
             "failed": failed,
         }
         for r in results.values():  # keep what the product needs, free the spectra
@@ -275,7 +276,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     thetas = np.array([fits[b][1][m][c][0] for b, m, c in order_keys])
     models = {}
     for ch in MICHELSON:
-        vals, sl = estimate.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, fs, order, weights=thetas,
+        vals, sl = estimation.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, fs, order, weights=thetas,
                                              prefilter=aa)
         models[ch] = (vals, sl)
 
@@ -311,7 +312,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
 def _self_checks(diag: Mapping[str, Any], fixed: Mapping[str, np.ndarray], residual: np.ndarray, cov: np.ndarray,
                  primary: Mapping[str, Any], prior: float, bounds: Mapping[str, float]) -> dict[str, Any]:
     """The :mod:`tqpipe.selfcheck` values of the subtracting estimate and their verdict."""
-    const = np.array([n.endswith("constant") for n in estimate.parameter_names()])
+    const = np.array([n.endswith("constant") for n in estimation.parameter_names()])
     values = {
         "chi2": diag["chi2"],
         "stationarity": diag["stationarity"],
@@ -353,7 +354,7 @@ def _estimate_dataset(p: _BandProduct) -> xr.Dataset:
     residual, after, diag, dws_bias = p.residual, p.after, p.diag, p.dws_bias
     fisher, failed = diag["fisher"], diag["failed"]
     mosas = list(labels.MOSAS)
-    names = estimate.parameter_names()
+    names = estimation.parameter_names()
     methods = list(results)
     ratio = residual / fixed["requirement"][None, :]
     ratio_flat = residual / fixed["requirement_flat"][None, :]
@@ -368,7 +369,7 @@ def _estimate_dataset(p: _BandProduct) -> xr.Dataset:
         "frequency": ("frequency", fixed["frequency"], cf_attrs("Hz", "log-bin centre frequency")),
         "mosa": ("mosa", mosas, cf_attrs("1", "MOSA label")),
         "angle": ("angle", ["eta", "phi"], cf_attrs("1", "DWS angle")),
-        "estimator": ("estimator", methods, cf_attrs("1", "estimator (tqpipe.estimate.METHODS)")),
+        "estimator": ("estimator", methods, cf_attrs("1", "estimator (tqpipe.estimation.METHODS)")),
         "combination": ("combination", list(COMBINATIONS), cf_attrs("1", "combination over rotations: ivw, joint")),
         "pair": ("pair", rx_names, cf_attrs("1", "RX/TX parameter pair {mosa}_{angle}_{term}")),
     }

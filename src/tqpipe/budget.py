@@ -48,7 +48,7 @@ import xarray as xr
 from . import labels, noise
 from .constants import WAVELENGTH
 from .spectra import tdi_asd
-from .instrument import INSTRUMENT_DEFAULTS, beatnote_frequencies, merge
+from .instrument import beatnote_frequencies, merge
 from .tdi import load_catalogue, on_carriers, run_tdi
 from .tdi.combination import Combination, split_operator
 
@@ -286,7 +286,7 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
     jit = _crop(jitter, n)
     ncfg = noise.resolve_config(noise_cfg)
     tcfg = dict(ttl_cfg or {})
-    icfg = merge(INSTRUMENT_DEFAULTS, instrument_cfg)
+    icfg = merge("instrument", instrument_cfg)
     tdi = {"order": 31, "delay_order": 5, "clock_correction": "on", "reduce_modulation": True,
            "use_ranging_bias": True, "catalogue_extra": [], **dict(tdi_cfg or {})}
     cat = load_catalogue(extra=list(tdi["catalogue_extra"])) if tdi["catalogue_extra"] else load_catalogue()

@@ -156,8 +156,8 @@ def check_config(config: Mapping[str, Any]) -> None:
     if not lo < hi:
         raise _err("estimation.asd_band", f"[{lo!r}, {hi!r}] Hz needs low < high")
     _below_nyquist("estimation.asd_band.1", hi, fs, inclusive=True)
-    # the band-pass edges: each band's settling time (tqpipe.estimate.filter_edge)
-    from .estimate import check_band, filter_edge
+    # the band-pass edges: each band's settling time (tqpipe.estimation.filter_edge)
+    from .estimation import check_band, filter_edge
 
     spans = {}
     for name in fitted_bands(config):

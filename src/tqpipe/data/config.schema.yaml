@@ -295,7 +295,7 @@ properties:
     type: object
     default: {}
     additionalProperties: false
-    description: TTL estimation and subtraction (tqpipe.estimate, tqpipe.subtract)
+    description: TTL estimation and subtraction (tqpipe.estimation, tqpipe.estimation.subtract)
     properties:
       bands:
         type: object
@@ -337,7 +337,7 @@ properties:
         type: object
         default: {}
         additionalProperties: false
-        description: "bounds of the fit self-checks (tqpipe.selfcheck); a fit outside any is fit_ok = false and the claims resting on it UNRELIABLE"
+        description: "bounds of the fit self-checks (tqpipe.estimation.selfcheck); a fit outside any is fit_ok = false and the claims resting on it UNRELIABLE"
         properties:
           chi2_max: {type: number, exclusiveMinimum: 0, default: 100.0, description: "residual power over the channel's own noise power in the fit band (10x in amplitude)"}
           stationarity_max: {type: number, exclusiveMinimum: 1, default: 3.0, description: "rms of the worst tenth of the fit residual over the median tenth"}

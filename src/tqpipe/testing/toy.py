@@ -183,10 +183,11 @@ def default_frequency_plan(n: int, fs: float, ltt: np.ndarray, *, drift: bool = 
     r"""The instrument's default beatnote-frequency plan (Hz, signed recorded rates, as the clock-noise correction expects):
     :func:`tqpipe.instrument.beatnote_frequencies` with the default laser offsets, Doppler
     from the finite-difference rate of ``ltt`` when ``drift`` (else constant beatnotes)."""
-    from ..instrument import INSTRUMENT_DEFAULTS, beatnote_frequencies
+    from ..config import section_defaults
+    from ..instrument import beatnote_frequencies
 
     rate = np.gradient(ltt, 1 / fs, axis=1) if drift else np.zeros((len(labels.LINKS), n))
-    return beatnote_frequencies(INSTRUMENT_DEFAULTS["laser_offsets"], rate)
+    return beatnote_frequencies(section_defaults("instrument")["laser_offsets"], rate)
 
 
 #: modulation frequencies (Hz): 2.4 GHz left, 2.401 GHz right (the clock-noise correction example)

@@ -21,9 +21,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from . import labels, noise
-from .rng import stream_rng
-from .tdi.evaluate import evaluate
+from .. import labels, noise
+from ..rng import stream_rng
+from ..tdi.evaluate import evaluate
 
 
 def eta_signals(series: np.ndarray) -> dict[str, np.ndarray]:

@@ -32,7 +32,7 @@ import numpy as np
 from scipy import fft as sp_fft
 from scipy.integrate import trapezoid
 
-from .spectra import band_mask
+from ..spectra import band_mask
 
 log = logging.getLogger(__name__)
 

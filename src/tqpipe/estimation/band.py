@@ -1,0 +1,98 @@
+"""Band selection: the zero-phase band-pass, its settling-time edge, and the fit window."""
+
+from __future__ import annotations
+
+import logging
+from functools import lru_cache
+
+import numpy as np
+from scipy import signal
+
+from ..spectra import fast_length
+
+log = logging.getLogger(__name__)
+
+
+def check_band(band: tuple[float, float], fs: float, name: str = "band") -> tuple[float, float]:
+    """Validate a pass band (Hz) against the sampling rate."""
+    lo, hi = (float(b) for b in band)
+    nyq = fs / 2
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi < nyq):
+        raise ValueError(f"{name} = ({lo}, {hi}) Hz must satisfy 0 < low < high < fs/2 = {nyq} Hz")
+    return lo, hi
+
+
+def bandpass(x: np.ndarray, fs: float, band: tuple[float, float], order: int = 8, pad: int | None = None
+             ) -> np.ndarray:
+    """Zero-phase Butterworth band-pass along the last axis (``order`` per pass), the series
+    extended by ``pad`` samples of odd reflection at both ends (scipy's short default if None)."""
+    lo, hi = check_band(band, fs)
+    sos = signal.butter(order, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    if pad is None:
+        return signal.sosfiltfilt(sos, x, axis=-1)
+    return signal.sosfiltfilt(sos, x, axis=-1, padtype="odd", padlen=min(int(pad), np.shape(x)[-1] - 1))
+
+
+@lru_cache(maxsize=64)
+def filter_edge(fs: float, band: tuple[float, float], order: int, tolerance: float) -> float:
+    """Settling time (s) of :func:`bandpass`: the largest lag at which its (symmetric) impulse
+    response exceeds ``tolerance`` times its peak."""
+    lo, hi = check_band(band, fs)
+    if not 0 < tolerance < 1:
+        raise ValueError(f"edge tolerance must be in (0, 1), got {tolerance!r}")
+    sos = signal.butter(order, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    half = int(np.ceil(20.0 / lo * fs))
+    while True:
+        x = np.zeros(2 * half + 1)
+        x[half] = 1.0
+        h = signal.sosfilt(sos, signal.sosfilt(sos, x)[::-1])[::-1]
+        above = np.flatnonzero(np.abs(h) > tolerance * np.abs(h).max())
+        if above[-1] < 2 * half - 1:
+            return float(above[-1] - half) / fs
+        if half > 2**24:  # ~40 days at 5 Hz: no band-pass of a sane tolerance rings that long
+            raise ValueError(f"the band-pass {band} Hz does not settle to {tolerance!r} within {half / fs:g} s")
+        half *= 2
+
+
+def _check_finite(name: str, x: np.ndarray) -> None:
+    if not np.all(np.isfinite(x)):
+        bad = np.argwhere(~np.isfinite(np.atleast_2d(x)))[0]
+        raise ValueError(f"{name} contains NaN or inf (first at index {tuple(int(i) for i in bad)})")
+
+
+def prepare(
+    data: np.ndarray,
+    regressors: np.ndarray,
+    fs: float,
+    band: tuple[float, float],
+    edge: float | None = None,
+    filter_order: int = 8,
+    prefiltered: bool = False,
+    edge_tolerance: float = 1e-6,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Validated, band-passed (unless ``prefiltered``) and edge-cut ``(y, a)`` as ``fit`` uses them.
+
+    ``edge`` (s) defaults to the band's settling time :func:`filter_edge` at ``edge_tolerance``.
+
+    These are the inputs of :func:`linear_estimate`; instruments (or a simulated regressor-noise
+    realisation for the noise Gram matrix) go through the same call, ``prepare(data, z, ...)[1]``.
+    """
+    y = np.asarray(data, dtype=float)
+    a = np.asarray(regressors, dtype=float)
+    if y.ndim != 1 or a.ndim != 2 or a.shape[1] != y.shape[0]:
+        raise ValueError(f"data must be (n,) and regressors (p, n); got {y.shape} and {a.shape}")
+    _check_finite("data", y)
+    _check_finite("regressors", a)
+    lo, hi = check_band(band, fs)
+    if edge is None:
+        edge = filter_edge(float(fs), (lo, hi), int(filter_order), float(edge_tolerance))
+    cut = int(np.ceil(edge * fs))
+    if not prefiltered:
+        y = bandpass(y, fs, (lo, hi), filter_order, pad=cut)
+        a = bandpass(a, fs, (lo, hi), filter_order, pad=cut)
+    if 2 * cut >= y.size - a.shape[0]:
+        raise ValueError(f"edge = {edge} s leaves too few samples ({y.size} in all) for {a.shape[0]} parameters")
+    # the covariance works on FFTs of the fit window: shorten it by a few samples (~0.1 %) to a
+    # length with small prime factors, which is up to ~6x faster to transform
+    stop = cut + fast_length(y.size - 2 * cut)
+    return y[cut: stop], a[:, cut: stop]

@@ -1,0 +1,274 @@
+"""Least squares and the other linear estimators of the TTL parameters, with their covariances."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import fft as sp_fft
+from scipy import linalg
+
+from .band import _check_finite, check_band, prepare
+from .spectral import _fisher_covariance, _spectral_meat, residual_psd_bins
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Outcome of one least-squares fit."""
+
+    estimate: np.ndarray  # (p,)
+    covariance: np.ndarray  # (p, p), sandwich with the residual spectrum
+    naive_covariance: np.ndarray  # (p, p), white-residual formula
+    fisher_covariance: np.ndarray  # (p, p), Cramér–Rao with the residual spectrum
+    condition_number: float
+    residual_rms: float
+    signal_rms: float  # rms of the fitted TTL model in the band
+    n_samples: int
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return np.sqrt(np.diag(self.covariance))
+
+    @property
+    def fisher_sigma(self) -> np.ndarray:
+        return np.sqrt(np.diag(self.fisher_covariance))
+
+
+def _row_scale(a: np.ndarray, name: str = "regressor") -> np.ndarray:
+    """Row norms for unit-norm column scaling of the design; zero rows are an error."""
+    scale = np.linalg.norm(a, axis=1)
+    if np.any(scale == 0):
+        raise ValueError(f"{name}(s) {np.flatnonzero(scale == 0).tolist()} are identically zero in the band")
+    return scale
+
+
+#: condition number of the scaled design up to which least squares uses its normal equations
+GRAM_MAX_CONDITION = 1.0e4
+
+
+@dataclass(frozen=True)
+class _LSCore:
+    scale: np.ndarray  # (p,) row norms of a
+    design: np.ndarray  # (n, p) unit columns
+    s: np.ndarray  # singular values of design
+    vt: np.ndarray
+    theta: np.ndarray  # parameter units
+    resid: np.ndarray
+    ata_inv: np.ndarray  # (A^T A)^{-1}, parameter units
+
+    @property
+    def condition_number(self) -> float:
+        return float(self.s[0] / self.s[-1])
+
+
+def _ls_core(y: np.ndarray, a: np.ndarray) -> _LSCore:
+    """Least squares by SVD of the unit-column design (shared by ``fit`` and ``linear_estimate``)."""
+    scale = _row_scale(a)
+    design = (a / scale[:, None]).T  # (n, p), unit columns
+    # Normal equations of the unit-column design (one GEMM, ~10x cheaper than a tall SVD):
+    # their rounding error grows as cond², harmless below GRAM_MAX_CONDITION; beyond it the
+    # SVD of the design itself is used.
+    lam, v = linalg.eigh(design.T @ design)
+    if lam[0] > 0 and lam[-1] / lam[0] < GRAM_MAX_CONDITION**2:
+        s, vt = np.sqrt(lam[::-1]), v[:, ::-1].T
+        theta_scaled = vt.T @ ((vt @ (design.T @ y)) / s**2)
+    else:
+        u, s, vt = linalg.svd(design, full_matrices=False, lapack_driver="gesdd")
+        theta_scaled = vt.T @ ((u.T @ y) / s)
+    theta = theta_scaled / scale
+    resid = y - design @ theta_scaled
+    # (A^T A)^{-1} in parameter units
+    v_over_s2 = vt.T / s**2
+    ata_inv = (v_over_s2 @ vt) / np.outer(scale, scale)
+    return _LSCore(scale, design, s, vt, theta, resid, ata_inv)
+
+
+def fisher_covariance(est: "LinearEstimate", fs: float, band: tuple[float, float], smooth_bins: int = 64
+                      ) -> np.ndarray:
+    """Cramér–Rao bound of a least-squares :class:`LinearEstimate` (its basis is the regressors)."""
+    if est.method == "iv":
+        raise ValueError("fisher_covariance needs the regressors as basis (method 'ls' or 'corrected'), got 'iv'")
+    power = residual_psd_bins(est.residual, smooth_bins) / est.n_samples
+    return _fisher_covariance(est.basis_spectrum, power, est.n_samples, fs, check_band(band, fs))
+
+
+def fit(
+    data: np.ndarray,
+    regressors: np.ndarray,
+    fs: float,
+    band: tuple[float, float],
+    edge: float | None = None,
+    filter_order: int = 8,
+    smooth_bins: int = 64,
+    prefiltered: bool = False,
+    edge_tolerance: float = 1e-6,
+) -> FitResult:
+    """Band-passed least squares of ``data`` (n,) on ``regressors`` (p, n).
+
+    ``prefiltered``: data and regressors already band-passed (the caller shares one filtering
+    between fits); the ``edge`` cut is applied in either case.
+    """
+    y, a = prepare(data, regressors, fs, band, edge, filter_order, prefiltered, edge_tolerance)
+    lo, hi = check_band(band, fs)
+    n, p = y.size, a.shape[0]
+
+    core = _ls_core(y, a)
+    theta, resid, ata_inv = core.theta, core.resid, core.ata_inv
+    dof = max(n - p, 1)
+    naive = ata_inv * (resid @ resid / dof)
+
+    # frequency-domain sandwich: A^T Σ A = (1/n) Σ_k A_k^* A_k^T |R_k|^2 / n (two-sided sum)
+    power = residual_psd_bins(resid, smooth_bins) / n
+    spec = sp_fft.rfft(a, axis=1)  # (p, n//2+1)
+    meat = _spectral_meat(spec, spec, power, n)
+    cov = ata_inv @ meat @ ata_inv
+
+    fisher_cov = _fisher_covariance(spec, power, n, fs, (lo, hi))
+    model = y - resid
+    return FitResult(theta, cov, naive, fisher_cov, core.condition_number, float(np.sqrt(resid @ resid / n)),
+                     float(np.sqrt(model @ model / n)), n)
+
+
+# ----------------------------------------------------------------------------- linear estimators
+
+#: methods of :func:`linear_estimate`
+METHODS = ("ls", "corrected", "iv")
+
+#: default relative eigenvalue cut-off of the pseudo-inverse in :func:`combine_joint`
+JOINT_RCOND = 1e-10
+
+
+@dataclass(frozen=True)
+class LinearEstimate:
+    r"""A linear estimate :math:`\hat\theta = M^\top y` with what its covariance needs.
+
+    :math:`M^\top = B\,X` with the p×p ``bread`` B (parameter units) and the basis X (p, n):
+    the regressors for ``ls`` and ``corrected``, the instruments for ``iv``. Only the rFFT of
+    X is kept (``basis_spectrum``), so the sandwich :math:`M^\top\Sigma M = B\,X^\top\Sigma X\,B^\top`
+    costs O(p² n) and needs nothing n×n.
+    """
+
+    estimate: np.ndarray  # (p,)
+    residual: np.ndarray  # (n,), y - a^T theta
+    bread: np.ndarray  # (p, p)
+    basis_spectrum: np.ndarray  # (p, n//2+1), rfft of the basis rows
+    condition_number: float  # of the unit-column design a^T
+    normal_condition: float  # of the scaled p×p matrix actually inverted
+    n_samples: int
+    method: str
+
+    def covariance(self, smooth_bins: int = 64) -> np.ndarray:
+        r"""Sandwich :math:`M^\top\Sigma M` with :math:`\Sigma` from the smoothed residual periodogram."""
+        power = residual_psd_bins(self.residual, smooth_bins) / self.n_samples
+        meat = _spectral_meat(self.basis_spectrum, self.basis_spectrum, power, self.n_samples)
+        return self.bread @ meat @ self.bread.T
+
+    def sigma(self, smooth_bins: int = 64) -> np.ndarray:
+        return np.sqrt(np.diag(self.covariance(smooth_bins)))
+
+    @property
+    def transfer_spectrum(self) -> np.ndarray:
+        """rFFT of the rows of :math:`M^\\top` (p, n//2+1); O(p² n) to form."""
+        return self.bread @ self.basis_spectrum
+
+
+def _inverse_by_svd(mat: np.ndarray, what: str, argument: str) -> tuple[np.ndarray, float]:
+    """Inverse of a small, already scaled square matrix by SVD, with its condition number."""
+    u, s, vt = linalg.svd(mat)
+    if not s[-1] > s[0] * mat.shape[0] * np.finfo(float).eps:
+        raise ValueError(f"{argument}: {what} is singular (condition number {s[0] / s[-1] if s[-1] else np.inf:.3g})")
+    return (vt.T / s) @ u.T, float(s[0] / s[-1])
+
+
+def linear_estimate(
+    y: np.ndarray,
+    a: np.ndarray,
+    method: str = "ls",
+    noise_gram: np.ndarray | None = None,
+    instruments: np.ndarray | None = None,
+) -> LinearEstimate:
+    r"""Linear estimate of θ in :math:`y = A_\mathrm{true}^\top\theta + n` from measured regressors ``a``.
+
+    ``y`` (n,) and ``a`` (p, n) are already band-passed and edge-cut (:func:`prepare`);
+    :math:`a = A_\mathrm{true} + E` with regressor (DWS sensing) noise E. Rows of ``a`` are
+    scaled to unit norm before any factorisation; the condition number of that scaled design is
+    reported. With A the n×p design :math:`a^\top`:
+
+    * ``"ls"``: :math:`M = A(A^\top A)^{-1}` (SVD, identical to :func:`fit`). Biased towards
+      zero by :math:`(A^\top A)^{-1}G\theta` to first order, :math:`G = E[E^\top E]`;
+    * ``"corrected"``: :math:`\hat\theta = (A^\top A - G)^{-1}A^\top y` with ``noise_gram``
+      G (p, p) :math:`= E[A^\top E]`, the expected product of the measured regressors with
+      their noise in the same filtered, edge-cut space (e.g. from an independent simulated
+      sensing-noise realisation propagated like the regressors). :math:`E[A^\top y] =
+      (A^\top A - E[A^\top E])\theta`, so this removes the errors-in-variables bias; G is
+      :math:`E[E^\top E]` for noise alone and non-symmetric when a control loop feeds the
+      noise into the true angles. Requires the symmetric part of :math:`A^\top A - G`
+      positive definite;
+    * ``"iv"``: instrumental variables :math:`\hat\theta = (Z A)^{-1} Z y`, :math:`M^\top =
+      (Z A)^{-1} Z`, with ``instruments`` Z (p, n) shaped like ``a``: regressors built from an
+      independent measurement of the same angles (correlated with :math:`A_\mathrm{true}`, not
+      with E).
+
+    ``noise_gram`` and ``instruments`` are ignored by the methods that do not use them (so one
+    call signature serves a loop over methods).
+
+    The covariance (:meth:`LinearEstimate.covariance`) treats M as fixed. For ``"corrected"``
+    that leaves out the scatter of :math:`E^\top E - G` and of the estimated G itself (second
+    order in E, not negligible at noise-to-signal ~0.3), so its σ is somewhat optimistic.
+    """
+    y = np.asarray(y, dtype=float)
+    a = np.asarray(a, dtype=float)
+    if y.ndim != 1 or a.ndim != 2 or a.shape[1] != y.shape[0]:
+        raise ValueError(f"y must be (n,) and a (p, n); got y {y.shape} and a {a.shape}")
+    _check_finite("y", y)
+    _check_finite("a", a)
+    n, p = y.size, a.shape[0]
+    if n <= p:
+        raise ValueError(f"a: {p} parameters need more than {n} samples")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+
+    core = _ls_core(y, a)  # scaled SVD; also gives the design condition number for every method
+    scale = core.scale
+    if method == "ls":
+        theta, bread, basis, normal_cond = core.theta, core.ata_inv, a, core.condition_number**2
+    elif method == "corrected":
+        if noise_gram is None:
+            raise ValueError("noise_gram (p, p) is required for method='corrected'")
+        g = np.asarray(noise_gram, dtype=float)
+        if g.shape != (p, p):
+            raise ValueError(f"noise_gram must be ({p}, {p}) for {p} regressors, got {g.shape}")
+        _check_finite("noise_gram", g)
+        g_scaled = g / np.outer(scale, scale)
+        normal = (core.vt.T * core.s**2) @ core.vt - g_scaled  # scaled A^T A - G
+        # G = E[A^T E] is symmetric for sensing noise alone (E^T E) and not when the loop feeds
+        # the noise into the true angles; the check is on the symmetric part either way
+        w = linalg.eigvalsh((normal + normal.T) / 2)
+        if not w[0] > w[-1] * p * np.finfo(float).eps:
+            raise ValueError(
+                "noise_gram: A^T A - G is not positive definite (smallest scaled eigenvalue "
+                f"{w[0]:.3g}, largest {w[-1]:.3g}): the noise Gram matrix is as large as the signal "
+                "in some direction of parameter space; the bias correction does not apply")
+        normal_inv, normal_cond = _inverse_by_svd(normal, "A^T A - G", "noise_gram")
+        theta = normal_inv @ (core.design.T @ y) / scale
+        bread, basis = normal_inv / np.outer(scale, scale), a
+    else:
+        if instruments is None:
+            raise ValueError("instruments (p, n), shaped like a, are required for method='iv'")
+        z = np.asarray(instruments, dtype=float)
+        if z.shape != a.shape:
+            raise ValueError(f"instruments must have the shape of a {a.shape}, got {z.shape}")
+        _check_finite("instruments", z)
+        z_scale = _row_scale(z, "instrument")
+        z_unit = z / z_scale[:, None]
+        # (Z A)^{-1} in scaled units; non-symmetric, so SVD rather than Cholesky
+        k_inv, normal_cond = _inverse_by_svd(z_unit @ core.design, "the instrument-regressor cross "
+                                             "product Z A (instruments uncorrelated with a?)", "instruments")
+        theta = k_inv @ (z_unit @ y) / scale
+        bread, basis = k_inv / np.outer(scale, z_scale), z
+    resid = y - a.T @ theta
+    return LinearEstimate(theta, resid, bread, sp_fft.rfft(basis, axis=1), core.condition_number,
+                          float(normal_cond), n, method)

@@ -1,0 +1,102 @@
+"""The 48 TTL regressors: measured DWS angles pushed through a TDI combination as RX or TX terms."""
+
+from __future__ import annotations
+
+import logging
+import numpy as np
+
+from ..labels import MOSAS, reverse
+from ..tdi.evaluate import apply_regressors, as_delay_model
+from .band import _check_finite
+
+log = logging.getLogger(__name__)
+
+#: parameter layout, identical to ``ttl_coefficients`` of the measurement file
+DIRECTIONS = ("rx", "tx")
+ANGLES = ("eta", "phi")
+TERMS = ("constant", "drift")
+
+
+def parameter_names() -> list[str]:
+    """The 48 parameter labels ``{mosa}_{direction}_{angle}_{term}`` in storage order."""
+    return [f"{m}_{d}_{a}_{t}" for m in MOSAS for d in DIRECTIONS for a in ANGLES for t in TERMS]
+
+
+def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarray, delays,
+                     fs: float, order: int = 31, weights: np.ndarray | None = None,
+                     prefilter=None) -> tuple[np.ndarray, slice]:
+    r"""The 48 TTL regressors of ``combination`` (an η-level TDI combination), shape (48, n_valid).
+
+    A parameter (MOSA m, direction N, angle α, term τ) multiplies the signal
+    :math:`s = \alpha_m\,(t-t_0)^{\tau}` (τ = 0 constant, 1 drift). An RX signal of MOSA ij
+    enters :math:`\eta_{ij}` and meets only :math:`P_{ij}`; a TX signal of MOSA ji enters
+    :math:`\eta_{ij}` after :math:`D_{ij}` and meets :math:`P_{ij}D_{ij}`. All signals go
+    through the channel's chains in one pass. ``delays`` is a DelayModel (or ltt array) with
+    the delays the data TDI used.
+
+    ``eta``/``phi`` may carry a leading axis of S angle sets (S, 6, n) — e.g. measured, true
+    and redundant readouts — which share the interpolation weights; the result is then
+    (S, 48, n_valid). With ``weights`` (48,) or (K, 48) the models :math:`\sum_p w_p r_p` are
+    returned instead, (1, n_valid) or (K, n_valid): TDI is linear, so each η polynomial meets
+    one weighted signal per model (the TTL estimate in a channel).
+
+    ``prefilter`` (a :class:`tqpipe.phasemeter.PhasemeterFilter`) is the phasemeter's
+    anti-aliasing filter: the measurements carry it, so each signal :math:`\alpha (t-t_0)^\tau`
+    passes it before the channel (it loses ``half_length`` samples at each end; the returned
+    slice still indexes the input grid).
+    """
+    eta = np.asarray(eta, dtype=float)
+    phi = np.asarray(phi, dtype=float)
+    single_set = eta.ndim == 2
+    eta, phi = (eta[None], phi[None]) if single_set else (eta, phi)
+    n = eta.shape[-1]
+    for name, arr in (("eta", eta), ("phi", phi)):
+        if arr.ndim != 3 or arr.shape[1:] != (len(MOSAS), n) or arr.shape[0] != eta.shape[0]:
+            raise ValueError(f"DWS {name} angles must be (6, n) or (S, 6, n), got {arr.shape}")
+        _check_finite(f"DWS {name} angles", arr)
+    n_sets = eta.shape[0]
+    dm = as_delay_model(delays, fs)
+    lost = 0
+    if prefilter is not None:
+        lost = prefilter.half_length
+        if n <= 2 * lost:
+            raise ValueError(f"{n} samples are too few for the phasemeter filter ({2 * lost + 1} taps)")
+        dm = dm.sliced(slice(lost, n - lost))
+    index = {m: k for k, m in enumerate(MOSAS)}
+
+    n_par = len(parameter_names())
+    if weights is not None:
+        weights = np.asarray(weights, dtype=float)
+        one_model = weights.ndim == 1
+        weights = weights[None] if one_model else weights
+        if weights.ndim != 2 or weights.shape[1] != n_par or n_sets != 1:
+            raise ValueError(f"weights must have shape ({n_par},) or (K, {n_par}) with one angle set, "
+                             f"got {weights.shape} and {n_sets} set(s)")
+
+    def signals(m: str, direction: str) -> np.ndarray:
+        k = index[m]
+        e, f = eta[:, k], phi[:, k]
+        s = np.stack([e, e * dt, f, f * dt], axis=1)  # (S, 4 (angle, term), n)
+        if weights is None:
+            s = s.reshape(4 * n_sets, n)
+        else:
+            base = (k * 2 + DIRECTIONS.index(direction)) * 4
+            s = weights[:, base: base + 4] @ s[0]  # (K, n)
+        return s if prefilter is None else prefilter.apply(s)
+
+    # one pass over the union of the channel's chains (one cached plan, one kernel per chain)
+    rx = {ij: signals(ij, "rx") for ij in MOSAS if f"eta_{ij}" in combination.measurements}
+    tx = {reverse(ij): signals(reverse(ij), "tx") for ij in rx}
+    if not rx:
+        raise ValueError(f"{combination.name}: no eta_ij measurement in the combination")
+    vals, valid = apply_regressors(combination, rx, tx, dm, fs, order)
+    valid = slice(valid.start + lost, valid.stop + lost)
+    if weights is not None:
+        total = np.sum(list(vals.values()), axis=0)
+        return total, valid
+    out = np.zeros((n_sets, n_par, valid.stop - valid.start))
+    for name, v in vals.items():
+        direction, m = name.split("_")
+        base = (index[m] * 2 + DIRECTIONS.index(direction)) * 4
+        out[:, base: base + 4] = v.reshape(n_sets, 4, -1)
+    return (out[0] if single_set else out), valid

@@ -1,0 +1,84 @@
+"""Frequency-domain covariance pieces: smoothed periodograms, the spectral sandwich, the Fisher matrix."""
+
+from __future__ import annotations
+
+import logging
+import numpy as np
+from scipy import fft as sp_fft
+from scipy import linalg
+
+log = logging.getLogger(__name__)
+
+#: default relative eigenvalue cut-off of the scaled pseudo-inverses (rotation averages, Fisher matrix)
+JOINT_RCOND = 1e-10
+
+
+def _smooth_bins(x: np.ndarray, smooth_bins: int) -> np.ndarray:
+    """Boxcar average over ``smooth_bins`` neighbouring Fourier bins (real or complex)."""
+    if smooth_bins > 1:
+        kernel = np.ones(smooth_bins) / smooth_bins
+        x = np.convolve(x, kernel, mode="same")
+    return x
+
+
+def residual_psd_bins(residual: np.ndarray, smooth_bins: int) -> np.ndarray:
+    """Smoothed periodogram |R_k|^2 (rFFT bins, unnormalised) of the fit residual."""
+    return _smooth_bins(np.abs(sp_fft.rfft(residual)) ** 2, smooth_bins)
+
+
+def _two_sided_weights(n_bins: int, n: int) -> np.ndarray:
+    """rFFT-bin weights turning a one-sided sum into the full two-sided DFT sum."""
+    weights = np.full(n_bins, 2.0)
+    weights[0] = 1.0
+    if n % 2 == 0:
+        weights[-1] = 1.0  # Nyquist bin has no negative-frequency partner
+    return weights
+
+
+def _spectral_meat(spec_left: np.ndarray, spec_right: np.ndarray, power: np.ndarray, n: int) -> np.ndarray:
+    r"""Frequency-domain :math:`X^\top \Sigma Z` for stationary (cross-)covariance :math:`\Sigma`.
+
+    ``spec_left`` (p, m) and ``spec_right`` (q, m) are rFFTs of the rows of X and Z;
+    ``power`` (m,) is :math:`S_k = \langle R^{(l)}_k R^{(r)*}_k\rangle / n`, real for an auto
+    spectrum, complex for a cross spectrum. With :math:`\Sigma_{tu} = c(t-u)` (circulant
+    approximation) :math:`X^\top\Sigma Z = \frac1n\sum_k X_k^* S_k Z_k^\top` over all n bins;
+    bins k and −k are complex conjugates for real inputs, hence the real part of the weighted
+    one-sided sum (written here in its conjugate, equal-real-part form
+    :math:`\sum_k X_k S_k^* Z_k^{*\top}`).
+    """
+    weights = _two_sided_weights(spec_left.shape[1], n)
+    w = weights * (np.conj(power) if np.iscomplexobj(power) else power)
+    # Re[(X w) Z^H] in real arithmetic: two or four real GEMMs, much faster than the complex
+    # product with a conjugated transpose
+    # contiguous copies: the real/imag views of a complex array have stride 2, which numpy's
+    # matmul cannot hand to BLAS (it then falls back to a loop ~10x slower)
+    xr, xi = np.ascontiguousarray(spec_left.real), np.ascontiguousarray(spec_left.imag)
+    if spec_right is spec_left:
+        zr, zi = xr, xi
+    else:
+        zr, zi = np.ascontiguousarray(spec_right.real), np.ascontiguousarray(spec_right.imag)
+    if np.iscomplexobj(w):
+        wr, wi = w.real, w.imag
+        return ((xr * wr - xi * wi) @ zr.T + (xr * wi + xi * wr) @ zi.T) / n
+    return ((xr * w) @ zr.T + (xi * w) @ zi.T) / n
+
+
+def _scaled_pinvh(mat: np.ndarray, rcond: float, what: str) -> np.ndarray:
+    """Pseudo-inverse after scaling to unit diagonal, so ``rcond`` does not depend on parameter units."""
+    diag = np.diag(mat)
+    if not np.all(diag > 0):
+        raise ValueError(f"{what} has non-positive diagonal element(s) {np.flatnonzero(~(diag > 0)).tolist()}")
+    d = np.sqrt(diag)
+    return linalg.pinvh(mat / np.outer(d, d), rtol=rcond) / np.outer(d, d)
+
+
+def _fisher_covariance(spec: np.ndarray, power: np.ndarray, n: int, fs: float, band: tuple[float, float]
+                       ) -> np.ndarray:
+    r"""Cramér–Rao covariance :math:`F^{-1}`, :math:`F = \sum_k \hat r_k^* \hat r_k^\top / S_n(f_k)`
+    over the pass band's Fourier bins (regressor rFFTs ``spec``, residual power per bin)."""
+    weights = _two_sided_weights(spec.shape[1], n)
+    f = sp_fft.rfftfreq(n, 1 / fs)
+    inband = (f >= band[0]) & (f <= band[1]) & (power > 0)
+    sr, si, w = spec.real[:, inband], spec.imag[:, inband], weights[inband] / power[inband]  # fancy index: copies
+    fisher = ((sr * w) @ sr.T + (si * w) @ si.T) / n
+    return _scaled_pinvh(fisher, JOINT_RCOND, "Fisher matrix")
