@@ -7,7 +7,6 @@ the variants the claim needs. Nothing here is tuned; thresholds are stated in th
 
 from __future__ import annotations
 
-import logging
 import csv
 import io as _io
 import logging

@@ -82,10 +82,10 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
     t = np.asarray(measurements["time"].values, dtype=float)
     n = t.size
     if n > 1:
-        step = np.diff(t)
-        if not np.allclose(step, 1.0 / fs, rtol=1e-9, atol=1e-12):
+        spacing = np.diff(t)
+        if not np.allclose(spacing, 1.0 / fs, rtol=1e-9, atol=1e-12):
             raise ValueError(f"measurements: time coordinate is not sampled at fs={fs} Hz "
-                             f"(steps {step.min():.9g}…{step.max():.9g} s)")
+                             f"(steps {spacing.min():.9g}…{spacing.max():.9g} s)")
     ltt = np.asarray(ltt, dtype=float)
     if ltt.shape != (6, n):
         raise ValueError(f"ltt must be shaped (6, {n}) (links {labels.LINKS} x the measurement time grid), "
