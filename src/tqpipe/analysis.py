@@ -224,8 +224,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
             true = estimation.prepare(arrays["y"], arrays["true"], fs, band, **filt)[1]
             nsr_regressor.append(np.var(a - true, axis=1) / np.var(true, axis=1))
             del true
-            p = {"y": y, "a": a, "noise": estimation.prepare(arrays["noise"], arrays["measured"][:1], fs, band,
-                                                          **filt)[0]}
+            p = {"y": y, "a": a, "noise": estimation.prepare(arrays["noise"], None, fs, band, **filt)[0]}
             if "redundant" in arrays:
                 p["z"] = estimation.prepare(arrays["y"], arrays["redundant"], fs, band, **filt)[1]
             if "sim_measured" in arrays:

@@ -21,15 +21,20 @@ def check_mode(mode: Any) -> str:
     return mode
 
 
+def check_positive(name: str, value: Any, unit: str) -> float:
+    """``value`` as a positive finite float, else ``ValueError`` naming ``name`` and ``unit``."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = math.nan
+    if not (math.isfinite(x) and x > 0):
+        raise ValueError(f"{name} must be a positive number ({unit}), got {value!r}")
+    return x
+
+
 def check_fs(fs: Any) -> float:
     """``fs`` as a positive finite float (Hz), else ``ValueError``."""
-    try:
-        x = float(fs)
-    except (TypeError, ValueError):
-        raise ValueError(f"fs must be a positive number (Hz), got {fs!r}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"fs must be a positive number (Hz), got {fs!r}")
-    return x
+    return check_positive("fs", fs, "Hz")
 
 
 @functools.lru_cache(maxsize=1)

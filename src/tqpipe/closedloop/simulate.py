@@ -12,7 +12,7 @@ import xarray as xr
 
 from .. import labels
 from ..rng import stream_rng
-from ._checks import AXES, check_fs, check_mode, check_section
+from ._checks import AXES, check_fs, check_mode, check_positive, check_section
 from .control import input_asds, loop_margins, spectral_radius
 from .kernel import simulate_satellite
 from .mechanics import mass_matrices
@@ -68,12 +68,7 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
     """
     mode = check_mode(mode)
     fs = check_fs(fs)
-    try:
-        duration = float(duration)
-    except (TypeError, ValueError):
-        raise ValueError(f"duration must be a positive number (s), got {duration!r}") from None
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a positive number (s), got {duration!r}")
+    duration = check_positive("duration", duration, "s")
     modulation = _check_modulation(modulation)
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
@@ -91,7 +86,6 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
     t_out = np.arange(n) / fs  # identical to tqpipe.orbits.time_grid
 
     m_phys, emb, _ = mass_matrices(mode, cfg)
-    jm = float(cfg["inertia_mosa"])
     locked = math.radians(float(cfg["locked_opening_angle"]))
     th, mt, dw = cfg["thruster"], cfg["mosa_torque"], cfg["dws"]
     std_thr = float(th["force_asd"]) * float(th["lever_arm"]) * math.sqrt(fs / 2) if th["enabled"] else 0.0

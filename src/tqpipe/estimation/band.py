@@ -62,7 +62,7 @@ def _check_finite(name: str, x: np.ndarray) -> None:
 
 def prepare(
     data: np.ndarray,
-    regressors: np.ndarray,
+    regressors: np.ndarray | None,
     fs: float,
     band: tuple[float, float],
     edge: float | None = None,
@@ -75,10 +75,11 @@ def prepare(
     ``edge`` (s) defaults to the band's settling time :func:`filter_edge` at ``edge_tolerance``.
 
     These are the inputs of :func:`linear_estimate`; instruments (or a simulated regressor-noise
-    realisation for the noise Gram matrix) go through the same call, ``prepare(data, z, ...)[1]``.
+    realisation for the noise Gram matrix) go through the same call, ``prepare(data, z, ...)[1]``;
+    ``regressors=None`` cuts a series alone exactly as the data (``a`` is then (0, m)).
     """
     y = np.asarray(data, dtype=float)
-    a = np.asarray(regressors, dtype=float)
+    a = np.empty((0, y.shape[-1])) if regressors is None else np.asarray(regressors, dtype=float)
     if y.ndim != 1 or a.ndim != 2 or a.shape[1] != y.shape[0]:
         raise ValueError(f"data must be (n,) and regressors (p, n); got {y.shape} and {a.shape}")
     _check_finite("data", y)
@@ -89,7 +90,7 @@ def prepare(
     cut = int(np.ceil(edge * fs))
     if not prefiltered:
         y = bandpass(y, fs, (lo, hi), filter_order, pad=cut)
-        a = bandpass(a, fs, (lo, hi), filter_order, pad=cut)
+        a = bandpass(a, fs, (lo, hi), filter_order, pad=cut) if a.shape[0] else a
     if 2 * cut >= y.size - a.shape[0]:
         raise ValueError(f"edge = {edge} s leaves too few samples ({y.size} in all) for {a.shape[0]} parameters")
     # the covariance works on FFTs of the fit window: shorten it by a few samples (~0.1 %) to a
