@@ -20,7 +20,7 @@ from tqpipe.config import load_config
 from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
 from tqpipe.orbits import tdi_delays
-from tqpipe.tdi import load_catalogue, run_tdi
+from tqpipe.tdi import TdiSettings, load_catalogue, run_tdi
 
 
 def main(duration: float = 21600.0, mode: str = "symmetric", channel: str = "C3_14", band: str = "hf") -> None:
@@ -36,8 +36,9 @@ def main(duration: float = 21600.0, mode: str = "symmetric", channel: str = "C3_
         ncfg = {s: dict(cfg["noise"][s], enabled=cfg["noise"][s]["enabled"] and instrument_noise)
                 for s in noise.SOURCES}
         meas = simulate_measurements(orb, jit, ncfg, cfg["ttl"], cfg["instrument"], seed)
-        td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), fs, channels, cfg["tdi"]["order"],
-                     clock_correction_mode="on" if instrument_noise else "off", reduce_modulation=True)
+        td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), fs, channels,
+                     TdiSettings(order=cfg["tdi"]["order"], clock_correction="on" if instrument_noise else "off",
+                                 reduce_modulation=True))
         ds = estimate_variant(ChannelInputs(orb, jit, meas, td), cat, channel, band, cfg["estimation"], cfg["tdi"], seed)
         const = np.array([p.endswith("constant") for p in ds["param"].values])
         rel = np.abs(ds["error"].values[const]) / np.abs(ds["truth"].values[const])

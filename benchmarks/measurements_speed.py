@@ -40,7 +40,7 @@ def main() -> None:
     from tqpipe.orbits import simulate_orbits
     from tqpipe.orbits import tdi_delays
     from tqpipe.stages import load_tdi_catalogue
-    from tqpipe.tdi import run_tdi
+    from tqpipe.tdi import TdiSettings, run_tdi
 
     cfg = load_config(args.config)
     duration, fs = args.days * 86400.0, float(cfg["fs"])
@@ -58,9 +58,8 @@ def main() -> None:
     tcfg = cfg["tdi"]
     t0 = time.perf_counter()
     ltt = tdi_delays(orb, meas["time"].values, tcfg["use_ranging_bias"])
-    out = run_tdi(meas, ltt, fs, tcfg["channels"], tcfg["order"], catalogue=load_tdi_catalogue(tcfg["catalogue_extra"]),
-                  clock_correction_mode="on", reduce_modulation=tcfg["reduce_modulation"],
-                  delay_order=tcfg["delay_order"])
+    out = run_tdi(meas, ltt, fs, tcfg["channels"], TdiSettings.from_config({**tcfg, "clock_correction": "on"}),
+                  catalogue=load_tdi_catalogue(tcfg["catalogue_extra"]))
     t_tdi = time.perf_counter() - t0
     rss = peak_rss_gb()
 

@@ -11,7 +11,7 @@ from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
 from tqpipe.report import Key, claims, summary_csv
 from tqpipe.orbits import tdi_delays
-from tqpipe.tdi import load_catalogue, run_tdi
+from tqpipe.tdi import TdiSettings, load_catalogue, run_tdi
 
 DURATION = 3600.0
 FS = 5.0
@@ -32,7 +32,7 @@ def ttl_only():
     jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cl, 1)
     meas = simulate_measurements(orb, jit, {s: {"enabled": False} for s in noise.SOURCES}, cfg["ttl"],
                                  cfg["instrument"], 1)
-    td = run_tdi(meas, tdi_delays(orb, meas["time"].values, False), FS, CHANNELS, 51, clock_correction_mode="off")
+    td = run_tdi(meas, tdi_delays(orb, meas["time"].values, False), FS, CHANNELS, TdiSettings(order=51, clock_correction="off"))
     return cfg, orb, jit, meas, td
 
 
@@ -208,8 +208,8 @@ def test_lf_fit_on_the_reduced_chain_does_not_ring():
     jit = simulate_jitter(orb["psi"], FS, 7200.0, "single", False, cfg["closed_loop"], seed)
     meas = simulate_measurements(orb, jit, cfg["noise"], cfg["ttl"], cfg["instrument"], seed)
     channels = ["X", "Y", "Z", "C3_14_r1", "C3_14_r2", "C3_14_r3"]
-    td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), FS, channels, cfg["tdi"]["order"],
-                 clock_correction_mode="on", reduce_modulation=True)
+    td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), FS, channels,
+                 TdiSettings(order=cfg["tdi"]["order"], clock_correction="on", reduce_modulation=True))
     sim = noise_only_jitter(orb["psi"], FS, 7200.0, "single", cfg["closed_loop"], seed)
     ds = estimate_channel(ChannelInputs(orb, jit, meas, td, noise_only=sim), load_catalogue(), "C3_14", ["lf"],
                           cfg["estimation"], cfg["tdi"], seed)["lf"]

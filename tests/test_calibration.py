@@ -16,7 +16,7 @@ from tqpipe.config import validate_config
 from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
 from tqpipe.orbits import tdi_delays
-from tqpipe.tdi import load_catalogue, run_tdi
+from tqpipe.tdi import TdiSettings, load_catalogue, run_tdi
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(os.environ.get("TQPIPE_SLOW") != "1", reason="slow: set TQPIPE_SLOW=1")]
@@ -42,7 +42,7 @@ def test_sigma_and_fisher_match_scatter_with_dws_noise_only():
                          dws_phi_measured=jit["dws_phi"] + (noisy["dws_phi_measured"] - noisy["dws_phi"]))
         meas = simulate_measurements(orb, jit, quiet, cfg["ttl"], cfg["instrument"], 1)
         td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), FS,
-                     ["X", "Y", "Z", "C3_14_r1", "C3_14_r2", "C3_14_r3"], 31, clock_correction_mode="off")
+                     ["X", "Y", "Z", "C3_14_r1", "C3_14_r2", "C3_14_r3"], TdiSettings(clock_correction="off"))
         ds = estimate_variant(ChannelInputs(orb, jit, meas, td), cat, "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
         ests.append(ds["estimate"].values)
         sig.append(ds["sigma"].values)

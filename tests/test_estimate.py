@@ -86,27 +86,28 @@ def test_nan_in_regressors_is_rejected_before_fitting():
 
 def test_weighted_regressors_are_the_fitted_model_through_the_channel():
     """build_regressors(weights=θ) — one pass per η — equals θ·(48 regressors), exactly as linear."""
-    from tqpipe.tdi import load_catalogue
+    from tqpipe.tdi import DelayModel, load_catalogue
 
     n = 4000
     rng = stream_rng(5, "test", "weighted")
     eta, phi = rng.standard_normal((2, 6, n)) * 1e-8
     dt = np.arange(n) / FS - n / (2 * FS)
     ltt = np.full((6, n), 0.5777) + 1e-6 * rng.standard_normal((6, 1))
+    dm = DelayModel(ltt, FS)
     theta = rng.uniform(-3e-3, 3e-3, 48)
     for name in ("C3_14_r2", "X"):
         comb = load_catalogue()[name]
-        reg, sl = estimation.build_regressors(comb, eta, phi, dt, ltt, FS, 31)
-        model, sl_w = estimation.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=theta)
+        reg, sl = estimation.build_regressors(comb, eta, phi, dt, dm, 31)
+        model, sl_w = estimation.build_regressors(comb, eta, phi, dt, dm, 31, weights=theta)
         assert sl_w == sl and model.shape == (1, reg.shape[1])
         np.testing.assert_allclose(model[0], theta @ reg, rtol=0, atol=1e-12 * np.abs(theta @ reg).max())
     with pytest.raises(ValueError, match="weights must have shape"):
-        estimation.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=theta[:3])
+        estimation.build_regressors(comb, eta, phi, dt, dm, 31, weights=theta[:3])
     # several angle sets in one pass, several models in one pass: the same numbers
-    sets, _ = estimation.build_regressors(comb, np.stack([eta, 2 * phi]), np.stack([phi, eta]), dt, ltt, FS, 31)
+    sets, _ = estimation.build_regressors(comb, np.stack([eta, 2 * phi]), np.stack([phi, eta]), dt, dm, 31)
     np.testing.assert_allclose(sets[0], reg, rtol=0, atol=1e-12 * np.abs(reg).max())
-    second, _ = estimation.build_regressors(comb, 2 * phi, eta, dt, ltt, FS, 31)
+    second, _ = estimation.build_regressors(comb, 2 * phi, eta, dt, dm, 31)
     np.testing.assert_allclose(sets[1], second, rtol=0, atol=1e-12 * np.abs(second).max())
-    models, _ = estimation.build_regressors(comb, eta, phi, dt, ltt, FS, 31, weights=np.stack([theta, -theta / 3]))
+    models, _ = estimation.build_regressors(comb, eta, phi, dt, dm, 31, weights=np.stack([theta, -theta / 3]))
     np.testing.assert_allclose(models, np.stack([theta @ reg, -theta @ reg / 3]), rtol=0,
                                atol=1e-12 * np.abs(theta @ reg).max())

@@ -15,10 +15,10 @@ import xarray as xr
 
 from tqpipe import budget, labels, noise, phasemeter
 from tqpipe.closedloop import simulate_jitter
-from tqpipe.config import validate_config
+from tqpipe.config import section_defaults, validate_config
 from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
-from tqpipe.tdi import DEFAULT_CHANNELS, apply_polynomial, evaluate, load_catalogue, run_tdi
+from tqpipe.tdi import DEFAULT_CHANNELS, TdiSettings, apply_polynomial, evaluate, load_catalogue, run_tdi
 from tqpipe.testing.toy import residual_asd
 
 FS = 5.0
@@ -28,6 +28,7 @@ ORBIT = {"radius": 1.0e8, "eccentricity": 2.0e-3, "ranging_bias": {"distribution
 FMIN_6H = 2e-4          # lowest bin the 6 h spectra resolve (long Welch segment of 1.5 h)
 MEAS_VARS = ("isi_carrier", "tmi_carrier", "rfi_carrier", "isi_sideband", "tmi_sideband", "rfi_sideband", "ttl_true")
 CAT = load_catalogue()
+REQUIREMENT = section_defaults("estimation")["requirement"]
 
 
 @pytest.fixture(scope="module")
@@ -65,8 +66,8 @@ def delays(orb, meas, bias):
 
 
 def tdi(orb, meas, bias, channels=("X",)):
-    return run_tdi(meas, delays(orb, meas, bias), FS, list(channels), 31, clock_correction_mode="on",
-                   reduce_modulation=True)
+    return run_tdi(meas, delays(orb, meas, bias), FS, list(channels),
+                   TdiSettings(clock_correction="on", reduce_modulation=True))
 
 
 def asd(ds, channel, var="tdi", fmin=FMIN_6H):
@@ -133,8 +134,8 @@ def test_laser_only_x_across_the_whole_band_with_the_anti_aliasing_stage(inputs)
     orb, jit = inputs
     meas = measure(orb, jit, only("laser"))
     order = validate_config({})["tdi"]["order"]
-    x = run_tdi(meas, delays(orb, meas, bias=False), FS, ["X"], order, clock_correction_mode="on",
-                reduce_modulation=True)["tdi"].sel(channel="X").values
+    x = run_tdi(meas, delays(orb, meas, bias=False), FS, ["X"],
+                TdiSettings(order=order, clock_correction="on", reduce_modulation=True))["tdi"].sel(channel="X").values
     f, a = tdi_asd(x, FS, fmin=1e-4, fmax=1.0)
     report("X laser only, AA stage, whole band", f, a)
     inband = f >= 1e-3
@@ -239,7 +240,7 @@ def test_clock_noise_removed_with_constant_beatnotes(inputs):
     orb_c = _constant_beatnotes(orb)
     out = tdi(orb_c, measure(orb_c, jit, only("clock")), bias=True)
     f, a = asd(out, "X")
-    req = budget.requirement_asd(CAT["X"], f, true_delays(orb))
+    req = budget.requirement_asd(CAT["X"], f, true_delays(orb), REQUIREMENT, noise.F_MIN)
     sel = f < 0.8
     ratio = a[sel] / req[sel]
     print(f"clock-only corrected X / requirement, constant beatnotes: max {ratio.max():.2e} at {f[sel][ratio.argmax()]:.2g} Hz")
@@ -265,7 +266,7 @@ def test_clock_noise_with_doppler_beatnotes(inputs):
             "tmi": meas["tmi_beatnote_frequency"].values}
     pred = budget.analytic_source_asd(CAT["X"], ["clock"], f, {l: td[l] + b for l, b in zip(labels.LINKS, bias)},
                                       td, beatnotes=beat)
-    req = budget.requirement_asd(CAT["X"], f, td)
+    req = budget.requirement_asd(CAT["X"], f, td, REQUIREMENT, noise.F_MIN)
     report("X clock only, uncorrected", f, au)
     report("X clock only, corrected", f, ac)
     print("corrected / requirement: " + " ".join(f"{x:.2g}" for x in ac / req))
@@ -288,7 +289,7 @@ def test_clock_with_modulation_reaches_modulation_floor(inputs):
     f, ab = asd(both, "X")
     _, am = asd(mod, "X")
     _, au = asd(both, "X", "tdi_uncorrected")
-    req = budget.requirement_asd(CAT["X"], f, true_delays(orb))
+    req = budget.requirement_asd(CAT["X"], f, true_delays(orb), REQUIREMENT, noise.F_MIN)
     report("X clock+modulation, corrected", f, ab)
     report("X modulation only, corrected", f, am)
     for target in (1e-3, 1e-2, 0.1, 0.5):
@@ -388,7 +389,7 @@ def test_noise_budget_and_figure(short, tmp_path):
     from tqpipe.plots.budget import plot_noise_budget
 
     orb, jit = short
-    ds = budget.noise_budget(orb, jit, None, None, None, None, SEED, duration=3600.0)
+    ds = budget.noise_budget(orb, jit, None, SEED, duration=3600.0)
     assert ds["asd"].dims == ("case", "channel", "frequency")
     assert list(ds["case"].values) == list(budget.CASES)
     assert np.isfinite(ds["asd"].values).all() and (ds["asd"].values > 0).all()

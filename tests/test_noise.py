@@ -260,7 +260,9 @@ def test_streams_are_independent():
         for name, streams in var.items():
             for label, x in streams.items():
                 if name == "clock" and var is variants[1]:
-                    np.testing.assert_allclose(x, ref[name][label] * (1e-13 / 7e-14), rtol=1e-12)
+                    scaled = ref[name][label] * (1e-13 / 7e-14)
+                    # a level scales the transfer function: equal up to rounding of the series' scale
+                    np.testing.assert_allclose(x, scaled, rtol=1e-12, atol=1e-12 * np.abs(scaled).max())
                 else:
                     assert np.array_equal(x, ref[name][label]), (name, label)
 

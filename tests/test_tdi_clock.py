@@ -8,7 +8,7 @@ import xarray as xr
 
 from tqpipe import labels
 from tqpipe.tdi import (ClockInputs, DelayModel, check_validity, clock_correction, evaluate, load_catalogue,
-                        on_carriers, run_tdi)
+                        on_carriers, run_tdi, TdiSettings)
 from tqpipe.testing import toy
 
 FS = 5.0
@@ -166,7 +166,7 @@ def test_run_tdi_dataset(base):
     ltt, dm, cat = base
     meas, freq, nu = toy.clock_measurements(ltt[:, :N], FS, rng(5), with_lasers=True)
     ds = _dataset(meas, freq, nu)
-    out = run_tdi(ds, ltt, FS, channels=("X", "C3_14_r2"), order=31)
+    out = run_tdi(ds, ltt, FS, channels=("X", "C3_14_r2"), settings=TdiSettings(order=31))
     assert out["tdi"].dims == ("channel", "time") and list(out["channel"].values) == ["X", "C3_14_r2"]
     s, e = out.attrs["valid_start_index"], out.attrs["valid_stop_index"]
     np.testing.assert_array_equal(out["time"].values, ds["time"].values[s:e])
@@ -183,7 +183,7 @@ def test_run_tdi_dataset(base):
     assert out2.attrs["clock_correction"].startswith("not applied")
     np.testing.assert_array_equal(out2["tdi"].values, out2["tdi_uncorrected"].values)
     with pytest.raises(ValueError, match="isi_sideband"):
-        run_tdi(plain, ltt, FS, channels=("X",), clock_correction_mode="on")
+        run_tdi(plain, ltt, FS, channels=("X",), settings=TdiSettings(clock_correction="on"))
     with pytest.raises(ValueError, match="unknown TDI channels"):
         run_tdi(plain, ltt, FS, channels=("nope",))
     with pytest.raises(ValueError, match=r"ltt must be shaped \(6, "):

@@ -6,7 +6,6 @@ import textwrap
 
 import pytest
 
-from tqpipe import labels
 from tqpipe.tdi import Combination, DEFAULT_CHANNELS, from_paper, load_catalogue
 from tqpipe.tdi.catalogue import parse_catalogue
 from tqpipe.tdi.combination import chain_path, parse_operator, simplify_chain

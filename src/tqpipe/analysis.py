@@ -179,7 +179,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     phi_sets = np.stack([angles[k][1] for k in kinds])
     built = {}
     for rot in rotations:  # every angle set of a rotation in one pass (shared interpolation weights)
-        regs, sl = estimation.build_regressors(catalogue[rot], eta_sets, phi_sets, dt, delays, fs, order,
+        regs, sl = estimation.build_regressors(catalogue[rot], eta_sets, phi_sets, dt, delays, order,
                                              prefilter=aa)
         # the true-angle regressors feed a diagnostic only: float32 is plenty
         built[rot] = {k: ((regs[i].astype(np.float32) if k == "true" else regs[i].copy()), sl)
@@ -275,7 +275,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     thetas = np.array([fits[b][1][m][c][0] for b, m, c in order_keys])
     models = {}
     for ch in MICHELSON:
-        vals, sl = estimation.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, fs, order, weights=thetas,
+        vals, sl = estimation.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, order, weights=thetas,
                                              prefilter=aa)
         models[ch] = (vals, sl)
 

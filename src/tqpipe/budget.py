@@ -46,10 +46,11 @@ import numpy as np
 import xarray as xr
 
 from . import labels, noise
+from .config import section_defaults
 from .constants import WAVELENGTH
 from .spectra import tdi_asd
 from .instrument import beatnote_frequencies, merge
-from .tdi import load_catalogue, on_carriers, run_tdi
+from .tdi import TdiSettings, load_catalogue, on_carriers, run_tdi
 from .tdi.combination import Combination, split_operator
 
 logger = logging.getLogger(__name__)
@@ -66,9 +67,6 @@ CASE_SOURCES: dict[str, tuple[str, ...]] = {
     "modulation": ("modulation",), "readout": READOUT_SOURCES, "readout_sideband": SIDEBAND_READOUT_SOURCES, "optical": ("optical",),
     "testmass": ("testmass",), "backlink": ("backlink",), "ttl": (),
 }
-#: the single-link requirement: 0.3 pm/Hz^1/2 x NSF in every eta
-REQUIREMENT_LEVEL = 0.3e-12
-DEFAULT_BUDGET_DURATION = 6 * 3600.0
 
 Stream = tuple[np.ndarray, dict[str, list[tuple[float, tuple[str, ...]]]]]
 
@@ -146,9 +144,10 @@ def stream_asd(combination: Combination, streams: Sequence[Stream], f: np.ndarra
 
 
 def requirement_asd(combination: Combination, f: np.ndarray, delays: Any,
-                    level: float = REQUIREMENT_LEVEL, f_min: float = noise.F_MIN) -> np.ndarray:
-    """``level``·NSF single-link noise, independent in each η, through the η-level combination."""
-    a = level * noise.nsf(f, f_min=f_min)
+                    requirement: Mapping[str, Any], f_min: float) -> np.ndarray:
+    """``level``·NSF(``f_knee``) single-link noise (the ``estimation.requirement`` section),
+    independent in each η, through the η-level combination."""
+    a = float(requirement["level"]) * noise.nsf(f, f_knee=float(requirement["f_knee"]), f_min=f_min)
     etas = [(a, {f"eta_{m}": [(1.0, ())]}) for m in labels.MOSAS]
     return stream_asd(combination, etas, f, delays)
 
@@ -238,11 +237,9 @@ def _only(ncfg: Mapping[str, Any], sources: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str, Any] | None,
-                 ttl_cfg: Mapping[str, Any] | None, instrument_cfg: Mapping[str, Any] | None,
-                 tdi_cfg: Mapping[str, Any] | None, seed: int, duration: float = DEFAULT_BUDGET_DURATION,
-                 channels: Sequence[str] = ("X", "C3_12_r1"), fmax: float = 1.0,
-                 fmin: float | None = None) -> xr.Dataset:
+def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, sections: Mapping[str, Any] | None, seed: int,
+                 duration: float | None = None, channels: Sequence[str] = ("X", "C3_12_r1"),
+                 fmax: float = 1.0, fmin: float | None = None) -> xr.Dataset:
     """Per-source noise budget: one measurement + TDI run per case of :data:`CASES`.
 
     Parameters
@@ -250,8 +247,10 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
     orbits, jitter
         Orbit and jitter products on the same time grid; only their first
         ``duration`` seconds are used.
-    noise_cfg, ttl_cfg, instrument_cfg, tdi_cfg
-        The config sections ``noise``, ``ttl``, ``instrument``, ``tdi`` (``tdi`` keys used:
+    sections
+        The config sections ``noise``, ``ttl``, ``instrument``, ``tdi`` and
+        ``requirement`` (= ``estimation.requirement``) by name (each may be missing or
+        partial: the schema's defaults fill the rest; ``tdi`` keys used:
         ``order``, ``delay_order``, ``clock_correction``, ``reduce_modulation``,
         ``use_ranging_bias``, ``catalogue_extra``).  Per-source cases keep the configured
         levels and switch every other source (and TTL) off; a source disabled in the config
@@ -262,9 +261,10 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
     seed
         Root seed (same streams as the measurement stage with this seed).
     duration
-        Simulated span (s), default 6 h: the spectra (:func:`tqpipe.spectra.tdi_asd`) start
-        at ``fmin = max(1e-4, 8/duration)`` unless given, or at the lowest bin the estimator
-        resolves without leakage if that is higher.
+        Simulated span (s), default the schema's ``figures.noise_budget.duration``; the
+        spectra (:func:`tqpipe.spectra.tdi_asd`) start at ``fmin = max(1e-4, 8/duration)``
+        unless given, or at the lowest bin the estimator resolves without leakage if that
+        is higher.
     channels
         Catalogue channels (default X and the null channel C3_12_r1).
 
@@ -276,6 +276,13 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
     """
     from .instrument import simulate_measurements
 
+    sections = dict(sections or {})
+    unknown = set(sections) - {"noise", "ttl", "instrument", "tdi", "requirement"}
+    if unknown:
+        raise ValueError(f"noise budget: unknown config sections {sorted(unknown)}; "
+                         "expected noise, ttl, instrument, tdi, requirement")
+    if duration is None:
+        duration = section_defaults("figures")["noise_budget"]["duration"]
     fs = float(orbits.attrs["sampling_rate"])
     n = int(round(float(duration) * fs))
     if n < 64 or n > orbits.sizes["time"]:
@@ -284,21 +291,21 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
         fmin = max(1e-4, 8.0 / float(duration))
     orb = _crop(orbits, n)
     jit = _crop(jitter, n)
-    ncfg = noise.resolve_config(noise_cfg)
-    tcfg = dict(ttl_cfg or {})
+    ncfg = noise.resolve_config(sections.get("noise"))
+    tcfg = dict(sections.get("ttl") or {})
+    instrument_cfg = sections.get("instrument")
     icfg = merge("instrument", instrument_cfg)
-    tdi = {"order": 31, "delay_order": 5, "clock_correction": "on", "reduce_modulation": True,
-           "use_ranging_bias": True, "catalogue_extra": [], **dict(tdi_cfg or {})}
+    tdi = {**section_defaults("tdi"), **dict(sections.get("tdi") or {})}
+    requirement = {**section_defaults("estimation")["requirement"], **dict(sections.get("requirement") or {})}
     cat = load_catalogue(extra=list(tdi["catalogue_extra"])) if tdi["catalogue_extra"] else load_catalogue()
+    settings = TdiSettings.from_config(tdi)
     ltt_links = orb["ltt"].sel(link=list(labels.LINKS))
     bias = orb["ranging_bias"].sel(link=list(labels.LINKS)).values
 
     def run(ncase: Mapping[str, Any], ttl_on: bool, use_bias: bool) -> xr.Dataset:
         meas = simulate_measurements(orb, jit, ncase, {**tcfg, "enabled": ttl_on}, instrument_cfg, seed)
         ltt = ltt_links.sel(time=meas["time"]).values + (bias[:, None] if use_bias else 0.0)
-        return run_tdi(meas, ltt, fs, list(channels), int(tdi["order"]), catalogue=cat,
-                       clock_correction_mode=tdi["clock_correction"],
-                       reduce_modulation=bool(tdi["reduce_modulation"]), delay_order=int(tdi["delay_order"]))
+        return run_tdi(meas, ltt, fs, list(channels), settings, catalogue=cat)
 
     ttl_enabled = bool(tcfg.get("enabled", True))
     results: dict[str, xr.DataArray | None] = {}
@@ -355,7 +362,7 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
     req = np.empty((len(channels), nf))
     for c, ch in enumerate(channels):
         comb = cat[ch]
-        req[c] = requirement_asd(comb, freqs, tdi_d, f_min=ncfg["f_min"])
+        req[c] = requirement_asd(comb, freqs, tdi_d, requirement, f_min=ncfg["f_min"])
         for k, case in enumerate(CASES):
             if (case, ch) in asd:
                 out_asd[k, c] = asd[case, ch]
@@ -375,7 +382,7 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, noise_cfg: Mapping[str,
                          {"units": "m/Hz^1/2", "long_name": "analytic constant-delay ASD (NaN: no model)"}),
         "requirement_asd": (("channel", "frequency"), req,
                             {"units": "m/Hz^1/2",
-                             "long_name": "0.3 pm/Hz^1/2 NSF single-link noise in every eta through the channel"}),
+                             "long_name": "requirement level x NSF single-link noise in every eta through the channel"}),
     }
     attrs = {"duration": float(duration), "sampling_rate": fs, "seed": int(seed), "fmin": float(fmin),
              "fmax": float(fmax), "use_ranging_bias": int(bool(tdi["use_ranging_bias"])),

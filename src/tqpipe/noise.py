@@ -367,13 +367,10 @@ def _realise(transfer: np.ndarray, big_n: int, n: int, rng: np.random.Generator)
 
 def _synthesise(src: NoiseSource, n: int, fs: float, level: float, rng: np.random.Generator,
                 f_min: float, f_knee: float | None, native: bool,
-                band_limit: float | None = None, weight=None) -> np.ndarray:
+                weight=None) -> np.ndarray:
     big_n = pad_length(n, fs, f_min)
     transfer = _transfer(src, big_n, fs, level, f_min, f_knee, native)
     f = np.arange(transfer.size) * (fs / big_n)
-    if band_limit is not None:
-        # an ideal anti-aliasing stage: no content above band_limit (same random draws)
-        transfer = np.where(f <= band_limit, transfer, 0.0)
     if weight is not None:
         transfer = transfer * weight(f)
     return _realise(transfer, big_n, n, rng)
@@ -381,12 +378,9 @@ def _synthesise(src: NoiseSource, n: int, fs: float, level: float, rng: np.rando
 
 def generate(name: str, n: int, fs: float, level: float | None = None,
              rng: np.random.Generator | None = None, f_min: float = F_MIN,
-             f_knee: float | None = None, band_limit: float | None = None,
-             weight=None) -> np.ndarray:
+             f_knee: float | None = None, weight=None) -> np.ndarray:
     """Seeded float64 series of ``n`` samples at ``fs`` whose one-sided ASD is :func:`asd_model`.
 
-    ``band_limit`` (Hz, optional) removes all content above it — the ideal anti-aliasing
-    filter that lets a band-limited series be evaluated at arbitrary (delayed) times.
     ``weight`` (optional callable of frequency) multiplies the amplitude spectrum, e.g. to
     split a process into complementary low- and high-frequency parts.
 
@@ -399,10 +393,7 @@ def generate(name: str, n: int, fs: float, level: float | None = None,
     n, fs = _check_n_fs(n, fs)
     if rng is None:
         raise ValueError("generate needs an explicit rng (e.g. tqpipe.noise.stream_rng(seed, name, label))")
-    if band_limit is not None and not 0 < float(band_limit) <= fs / 2:
-        raise ValueError(f"band_limit must be in (0, fs/2 = {fs / 2}] Hz, got {band_limit!r}")
-    return _synthesise(src, n, fs, level, rng, f_min, f_knee, native=False, band_limit=band_limit,
-                       weight=weight)
+    return _synthesise(src, n, fs, level, rng, f_min, f_knee, native=False, weight=weight)
 
 
 def generate_native(name: str, n: int, fs: float, level: float | None = None,

@@ -9,10 +9,8 @@ the bin ``guard`` resolution steps away from DC — the same idea as LPSD (Tröb
 short ones (many averages).
 
 TDI residuals span many decades of dynamic range, so spectral leakage matters: the default
-window is the 4-term Nuttall window (sidelobes −93 dB), each segment is linearly
-detrended, and ``prewhiten`` first-differences the data that many times before the Welch
-step (dividing the result by the exact response |2 sin(πf/fs)|^2 per difference), which
-flattens red spectra by f^2 each so that a steep low-frequency excess cannot leak upward.
+window is the 4-term Nuttall window (sidelobes −93 dB) and each segment is linearly
+detrended.
 """
 
 from __future__ import annotations
@@ -53,7 +51,6 @@ def log_asd(
     min_bins: int = 2,
     window: str | tuple = "nuttall",
     guard: float = 4.0,
-    prewhiten: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One-sided ASD of ``x`` (last axis is time) on log-spaced bins.
 
@@ -69,10 +66,6 @@ def log_asd(
         raise ValueError("log_asd: input contains NaN or inf")
     if fs <= 0:
         raise ValueError(f"log_asd: fs must be positive, got {fs}")
-    if prewhiten < 0:
-        raise ValueError(f"log_asd: prewhiten must be >= 0, got {prewhiten}")
-    for _ in range(prewhiten):
-        x = np.diff(x, axis=-1)
     n = x.shape[-1]
     nyq = fs / 2
     fmax = nyq if fmax is None else min(fmax, nyq)
@@ -88,9 +81,6 @@ def log_asd(
     nseg = nseg_max
     while nseg >= 16:
         f, p = welch(x, fs, nseg, window)
-        if prewhiten:
-            with np.errstate(divide="ignore"):
-                p = p / (2 * np.sin(np.pi * f / fs)) ** (2 * prewhiten)
         estimates.append((nseg, f, p))
         nseg = fast_length(nseg // 4) if nseg // 4 >= 16 else nseg // 4
 

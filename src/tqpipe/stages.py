@@ -110,6 +110,7 @@ def budget_params(config: Mapping[str, Any]) -> dict:
     """The part of a validated config that the noise-budget figure depends on."""
     return {"seed": config["seed"], "fs": config["fs"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
             "instrument": dict(config["instrument"]), "tdi": dict(config["tdi"]),
+            "requirement": dict(config["estimation"]["requirement"]),
             "budget_duration": config["figures"]["noise_budget"]["duration"]}
 
 
@@ -120,17 +121,17 @@ def run_noise_budget(params: Mapping[str, Any], orbits: str, jitter: str, figure
     write the figure (and optionally the budget Dataset as netCDF).
 
     ``params`` keys: ``seed``, ``fs``, ``noise``, ``ttl``, ``instrument``, ``tdi``, optional
-    ``budget_duration`` (s, default 6 h) and ``channels`` (default X, C3_12_r1).
+    ``budget_duration`` (s, default the schema's) and ``channels`` (default X, C3_12_r1).
     """
     import numpy as np
 
-    from .budget import DEFAULT_BUDGET_DURATION, noise_budget
+    from .budget import noise_budget
     from .plots.budget import plot_noise_budget
 
     orb = read_orbits(orbits, fs=params["fs"])
     jit = read_jitter(jitter, fs=params["fs"])
-    ds = noise_budget(orb, jit, params["noise"], params["ttl"], params["instrument"], params["tdi"],
-                      params["seed"], duration=float(params.get("budget_duration", DEFAULT_BUDGET_DURATION)),
+    sections = {k: params[k] for k in ("noise", "ttl", "instrument", "tdi", "requirement") if k in params}
+    ds = noise_budget(orb, jit, sections, params["seed"], duration=params.get("budget_duration"),
                       channels=tuple(params.get("channels", ("X", "C3_12_r1"))))
     if out is not None:
         # a source disabled in the config has no curve at all: leave its case out of the file
@@ -276,16 +277,14 @@ def channel_metadata(channel: str, extra) -> dict[str, Any]:
 
 def run_tdi_stage(params: Mapping[str, Any], orbits: PathLike, measurements: PathLike, out: PathLike) -> None:
     """TDI stage: ``results/tdi/{mode}_{modulation}.nc`` (clock-corrected and uncorrected)."""
-    from .tdi import run_tdi
+    from .tdi import TdiSettings, run_tdi
 
     cfg = params["tdi"]
     meas = read_measurements(measurements, fs=params["fs"])
     orb = read_orbits(orbits, fs=params["fs"])
     ltt = tdi_delays(orb, meas["time"].values, cfg["use_ranging_bias"])
-    ds = run_tdi(meas, ltt, params["fs"], cfg["channels"], cfg["order"],
-                 catalogue=load_tdi_catalogue(cfg["catalogue_extra"]),
-                 clock_correction_mode=cfg["clock_correction"], reduce_modulation=cfg["reduce_modulation"],
-                 delay_order=cfg["delay_order"])
+    ds = run_tdi(meas, ltt, params["fs"], cfg["channels"], TdiSettings.from_config(cfg),
+                 catalogue=load_tdi_catalogue(cfg["catalogue_extra"]))
     io.write_dataset(ds, out, stage="tdi", title="TDI channels (clock-corrected and uncorrected)",
                      params=params, seed=int(meas.attrs.get("seed", -1)))
 

@@ -104,14 +104,14 @@ def fit(
     filter_order: int = 8,
     smooth_bins: int = 64,
     prefiltered: bool = False,
-    edge_tolerance: float = 1e-6,
 ) -> FitResult:
     """Band-passed least squares of ``data`` (n,) on ``regressors`` (p, n).
 
     ``prefiltered``: data and regressors already band-passed (the caller shares one filtering
-    between fits); the ``edge`` cut is applied in either case.
+    between fits); the ``edge`` cut (default: the band-pass's settling time, as
+    :func:`prepare`) is applied in either case.
     """
-    y, a = prepare(data, regressors, fs, band, edge, filter_order, prefiltered, edge_tolerance)
+    y, a = prepare(data, regressors, fs, band, edge, filter_order, prefiltered)
     lo, hi = check_band(band, fs)
     n, p = y.size, a.shape[0]
 

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import logging
+
 import numpy as np
 
 from ..labels import MOSAS, reverse
-from ..tdi.evaluate import apply_regressors, as_delay_model
+from ..tdi.delays import DelayModel
+from ..tdi.evaluate import apply_regressors
 from .band import _check_finite
 
 log = logging.getLogger(__name__)
@@ -22,8 +24,8 @@ def parameter_names() -> list[str]:
     return [f"{m}_{d}_{a}_{t}" for m in MOSAS for d in DIRECTIONS for a in ANGLES for t in TERMS]
 
 
-def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarray, delays,
-                     fs: float, order: int = 31, weights: np.ndarray | None = None,
+def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarray, delays: DelayModel,
+                     order: int = 31, weights: np.ndarray | None = None,
                      prefilter=None) -> tuple[np.ndarray, slice]:
     r"""The 48 TTL regressors of ``combination`` (an η-level TDI combination), shape (48, n_valid).
 
@@ -31,8 +33,8 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     :math:`s = \alpha_m\,(t-t_0)^{\tau}` (τ = 0 constant, 1 drift). An RX signal of MOSA ij
     enters :math:`\eta_{ij}` and meets only :math:`P_{ij}`; a TX signal of MOSA ji enters
     :math:`\eta_{ij}` after :math:`D_{ij}` and meets :math:`P_{ij}D_{ij}`. All signals go
-    through the channel's chains in one pass. ``delays`` is a DelayModel (or ltt array) with
-    the delays the data TDI used.
+    through the channel's chains in one pass. ``delays`` is the :class:`DelayModel` of the
+    delays the data TDI used (its ``fs`` is the sampling rate).
 
     ``eta``/``phi`` may carry a leading axis of S angle sets (S, 6, n) — e.g. measured, true
     and redundant readouts — which share the interpolation weights; the result is then
@@ -55,7 +57,9 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
             raise ValueError(f"DWS {name} angles must be (6, n) or (S, 6, n), got {arr.shape}")
         _check_finite(f"DWS {name} angles", arr)
     n_sets = eta.shape[0]
-    dm = as_delay_model(delays, fs)
+    if not isinstance(delays, DelayModel):
+        raise TypeError(f"delays must be a tqpipe.tdi.DelayModel, got {type(delays).__name__}")
+    dm = delays
     lost = 0
     if prefilter is not None:
         lost = prefilter.half_length
@@ -89,7 +93,7 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     tx = {reverse(ij): signals(reverse(ij), "tx") for ij in rx}
     if not rx:
         raise ValueError(f"{combination.name}: no eta_ij measurement in the combination")
-    vals, valid = apply_regressors(combination, rx, tx, dm, fs, order)
+    vals, valid = apply_regressors(combination, rx, tx, dm, dm.fs, order)
     valid = slice(valid.start + lost, valid.stop + lost)
     if weights is not None:
         total = np.sum(list(vals.values()), axis=0)

@@ -13,7 +13,7 @@ Public API
   :class:`ChainPlan` for reuse.
 * :func:`eta_set`, :func:`on_carriers` — ξ/η from carrier ISI/TMI/RFI (eq:xi, eq:eta).
 * :func:`clock_correction`, :func:`check_validity`, :class:`ClockInputs` — clock-noise correction (``docs/clock.md``).
-* :func:`run_tdi` — the pipeline stage (xarray in, xarray out).
+* :func:`run_tdi`, :class:`TdiSettings` — the pipeline stage (xarray in, xarray out).
 
 Conventions: phase in metres, LISA/pytdi sign, ``D_ij x(t) = x(t - d_ij(t))``, ``A_ij``
 exact inverse of ``D_ji``, chains leftmost-outermost, invalid edges cut (never padded).
@@ -25,11 +25,11 @@ from .combination import Combination
 from .delays import ChainPlan, DelayModel
 from .evaluate import apply_polynomial, apply_regressors, evaluate, evaluate_many, plan
 from .intervar import ETA_NAMES, eta_combination, eta_set, on_carriers, xi_combination
-from .pipeline import run_tdi
+from .pipeline import TdiSettings, run_tdi
 
 __all__ = [
     "Combination", "load_catalogue", "get", "from_paper", "DEFAULT_CHANNELS",
     "evaluate", "evaluate_many", "apply_polynomial", "apply_regressors", "plan", "DelayModel", "ChainPlan",
     "ETA_NAMES", "eta_set", "eta_combination", "xi_combination", "on_carriers",
-    "ClockInputs", "check_validity", "clock_correction", "run_tdi",
+    "ClockInputs", "check_validity", "clock_correction", "run_tdi", "TdiSettings",
 ]

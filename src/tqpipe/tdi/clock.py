@@ -60,7 +60,6 @@ import numpy as np
 from .. import labels
 from ..constants import WAVELENGTH
 from .combination import Combination, chain_path, measurement_link, split_operator
-from .delays import DelayModel
 from .evaluate import as_delay_model, evaluate
 
 
@@ -247,17 +246,17 @@ class ClockInputs:
 
 def clock_correction(combination: Combination, measurements: Mapping[str, np.ndarray], inputs: ClockInputs,
                      ltt, fs: float | None = None, order: int = 31, *, reduce_modulation: bool = False,
-                     delay_model: DelayModel | None = None, require_valid: bool = True
-                     ) -> tuple[np.ndarray, slice]:
+                     require_valid: bool = True) -> tuple[np.ndarray, slice]:
     """Clock correction C (metres) of an η-level ``combination``; corrected = X − C.
 
-    Returns (C on its valid range, slice of the input grid).  Raises ``ValueError`` if the
-    combination fails the validity condition and ``require_valid``.
+    ``ltt`` is a :class:`DelayModel` or the (6, n) delays sampled at ``fs``. Returns (C on
+    its valid range, slice of the input grid). Raises ``ValueError`` if the combination
+    fails the validity condition and ``require_valid``.
     """
     v = check_validity(combination)
     if require_valid and not v:
         raise ValueError(f"{v.name} fails the clock-correction validity condition: " + "; ".join(v.problems))
-    dm = delay_model or as_delay_model(ltt, fs)
+    dm = as_delay_model(ltt, fs)
     n = dm.n
     a = _per_mosa(inputs.isi_frequency, "isi beatnote frequency", n)
     b = _per_mosa(inputs.rfi_frequency, "rfi beatnote frequency", n)

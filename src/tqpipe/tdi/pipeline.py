@@ -12,7 +12,9 @@ from the sidebands; both are cut to their common valid range.
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -44,10 +46,37 @@ def _mosa_rows(ds: xr.Dataset, var: str) -> dict[str, np.ndarray]:
     return {m: np.asarray(da.sel(mosa=m).values, dtype=float) for m in labels.MOSAS}
 
 
+@dataclass(frozen=True)
+class TdiSettings:
+    """How :func:`run_tdi` evaluates the channels (the ``tdi`` config section's numbers).
+
+    ``order`` is the odd Lagrange order of the signal interpolation, ``delay_order`` that of
+    the delays; ``clock_correction`` is ``"auto"`` (correct when sideband inputs are
+    present, else ``tdi`` equals ``tdi_uncorrected`` and the attribute says so), ``"on"``
+    (required; missing inputs or a channel failing the validity condition raise) or
+    ``"off"``; ``reduce_modulation`` uses the RFI sidebands to remove right-MOSA modulation
+    noise (``docs/clock.md``).
+    """
+
+    order: int = 31
+    delay_order: int = 5
+    clock_correction: str = "auto"
+    reduce_modulation: bool = False
+
+    def __post_init__(self) -> None:
+        if self.clock_correction not in ("auto", "on", "off"):
+            raise ValueError(f"tdi.clock_correction must be 'auto', 'on' or 'off', got {self.clock_correction!r}")
+
+    @classmethod
+    def from_config(cls, tdi: Mapping[str, Any]) -> "TdiSettings":
+        """From a validated ``tdi`` config section."""
+        return cls(order=int(tdi["order"]), delay_order=int(tdi["delay_order"]),
+                   clock_correction=str(tdi["clock_correction"]), reduce_modulation=bool(tdi["reduce_modulation"]))
+
+
 def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
-            channels: Sequence[str] = DEFAULT_CHANNELS, order: int = 31, *,
-            catalogue: dict[str, Combination] | None = None, clock_correction_mode: str = "auto",
-            reduce_modulation: bool = False, delay_order: int = 5) -> xr.Dataset:
+            channels: Sequence[str] = DEFAULT_CHANNELS, settings: TdiSettings = TdiSettings(), *,
+            catalogue: dict[str, Combination] | None = None) -> xr.Dataset:
     r"""TDI channels, clock-corrected (``tdi``) and uncorrected (``tdi_uncorrected``).
 
     Parameters
@@ -60,23 +89,17 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
     fs
         Sampling rate [Hz]; must match the ``time`` coordinate.
     channels
-        Catalogue names.
-    order
-        Odd Lagrange order (default 31).
-    clock_correction_mode
-        ``"auto"`` (correct when sideband inputs are present, else ``tdi`` equals
-        ``tdi_uncorrected`` and the attribute says so), ``"on"`` (required; missing inputs
-        or a channel failing the validity condition raise), ``"off"``.
-    reduce_modulation
-        Use the RFI sidebands to remove right-MOSA modulation noise (``docs/clock.md``).
+        Catalogue names (``catalogue``, default the shipped catalogue).
+    settings
+        Interpolation orders and clock correction (:class:`TdiSettings`).
 
     Returns
     -------
     Dataset with ``tdi`` and ``tdi_uncorrected`` (channel, time) in m, ``time`` of the
     valid range, ``clock_correction_valid`` (channel), and attributes recording the cut.
     """
-    if clock_correction_mode not in ("auto", "on", "off"):
-        raise ValueError(f"clock_correction_mode must be 'auto', 'on' or 'off', got {clock_correction_mode!r}")
+    order, delay_order = settings.order, settings.delay_order
+    clock_correction_mode, reduce_modulation = settings.clock_correction, settings.reduce_modulation
     if "time" not in measurements.coords:
         raise ValueError("measurements: no 'time' coordinate")
     t = np.asarray(measurements["time"].values, dtype=float)
@@ -138,7 +161,7 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
                 continue
             with step(log, f"clock correction of {name}"):
                 corr[name] = clock_correction(comb, meas, clk_inputs, dm, None, order,
-                                              reduce_modulation=reduce_modulation, delay_model=dm)
+                                              reduce_modulation=reduce_modulation)
     slices = [s for _, s in raw.values()] + [s for _, s in corr.values()]
     start = max(s.start for s in slices)
     stop = min(s.stop for s in slices)

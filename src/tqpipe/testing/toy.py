@@ -192,6 +192,8 @@ def default_frequency_plan(n: int, fs: float, ltt: np.ndarray, *, drift: bool = 
 
 #: modulation frequencies (Hz): 2.4 GHz left, 2.401 GHz right (the clock-noise correction example)
 DEFAULT_MODULATION = {m: (2.4e9 if labels.is_left(m) else 2.401e9) for m in labels.MOSAS}
+#: the toy clock and modulation spectra are flat below this frequency (Hz)
+CLOCK_F_MIN = 1e-5
 
 
 def clock_measurements(ltt: np.ndarray, fs: float, rng: np.random.Generator, *,
@@ -199,14 +201,14 @@ def clock_measurements(ltt: np.ndarray, fs: float, rng: np.random.Generator, *,
                        modulation: Mapping[str, float] | None = None,
                        uso_asd: Callable[[np.ndarray], np.ndarray] | None = None,
                        modulation_asd: Callable[[np.ndarray], np.ndarray] | None = None,
-                       f_min: float = 1e-5, with_lasers: bool = False
+                       with_lasers: bool = False
                        ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], dict[str, float]]:
     r"""Clock/sideband toy of the clock-noise correction, converted to metres (× WAVELENGTH).
 
     Clock timing deviations :math:`q_i` (s) from the USO fractional-frequency ASD
     (default :math:`7\times10^{-14}\sqrt{1\,\mathrm{Hz}/f}`, timing ASD = that/(2πf)),
     modulation timing jitter :math:`M_{ij}` (s) from :math:`2.7\times10^{-14}\,\mathrm{NSF}(f)`
-    /(2πf), both flat below ``f_min``.  In cycles:
+    /(2πf), both flat below :data:`CLOCK_F_MIN`.  In cycles:
 
     * ``isi_ij = −a_ij q_i`` (+ lasers if ``with_lasers``),
     * ``isi_sb_ij = ν_ji q_j(t−d_ij) + ν_ji M_ji(t−d_ij) − ν_ij (q_i + M_ij) − a_sb,ij q_i``
@@ -222,11 +224,11 @@ def clock_measurements(ltt: np.ndarray, fs: float, rng: np.random.Generator, *,
     nu = dict(DEFAULT_MODULATION if modulation is None else modulation)
 
     def _uso(f):
-        ff = np.maximum(f, f_min)
+        ff = np.maximum(f, CLOCK_F_MIN)
         return 7e-14 * np.sqrt(1.0 / ff) / (2 * np.pi * ff)
 
     def _mod(f):
-        ff = np.maximum(f, f_min)
+        ff = np.maximum(f, CLOCK_F_MIN)
         return 2.7e-14 * nsf(ff) / (2 * np.pi * ff)
 
     uso = uso_asd or _uso
