@@ -1,0 +1,90 @@
+"""Cramér–Rao residual bound: the weights reproduce the covariance, the bound PSD equals the
+mean PSD of residuals drawn from that covariance, and the data length meets the requirement
+where the algebra says."""
+
+import numpy as np
+import pytest
+
+from tqpipe.estimation.bound import SECONDS_PER_DAY, bound_asd, bound_weights, days_to_requirement
+from tqpipe.rng import stream_rng
+from tqpipe.spectra import log_asd
+
+FS = 5.0
+
+
+def _spd(p, rng):
+    m = rng.standard_normal((p, p))
+    return m @ m.T + 0.1 * np.eye(p)
+
+
+def test_weights_reproduce_the_covariance_also_when_singular():
+    rng = stream_rng(1, "test", "bound")
+    c = _spd(6, rng)
+    w = bound_weights(c)
+    np.testing.assert_allclose(w.T @ w, c, rtol=0, atol=1e-12 * np.abs(c).max())
+    v = rng.standard_normal((6, 2))
+    low_rank = v @ v.T
+    w2 = bound_weights(low_rank)
+    assert w2.shape == (2, 6)
+    np.testing.assert_allclose(w2.T @ w2, low_rank, rtol=0, atol=1e-12 * np.abs(low_rank).max())
+
+
+def test_bad_covariances_are_refused():
+    with pytest.raises(ValueError, match="square"):
+        bound_weights(np.ones((2, 3)))
+    with pytest.raises(ValueError, match="NaN"):
+        bound_weights(np.array([[1.0, np.nan], [np.nan, 1.0]]))
+    with pytest.raises(ValueError, match="not positive semi-definite"):
+        bound_weights(np.diag([1.0, -0.5]))
+
+
+def test_bound_psd_is_the_mean_psd_of_residuals_drawn_from_the_covariance():
+    """sum_i PSD(w_i . R) = E_{dtheta ~ N(0, C)} PSD(dtheta . R), checked by drawing dtheta."""
+    rng = stream_rng(2, "test", "bound")
+    p, n = 4, 2**14
+    t = np.arange(n) / FS
+    # coloured regressors with different spectra, the first two sharing most of their content
+    # (as RX and TX regressors of one angle do): a fixed realisation
+    common = np.cumsum(rng.standard_normal(n)) * 1e-2
+    regs = np.array([common + 0.1 * rng.standard_normal(n), common + 0.1 * rng.standard_normal(n),
+                     np.sin(2 * np.pi * 0.3 * t) + 0.1 * rng.standard_normal(n), np.diff(rng.standard_normal(n + 1))])
+    corr = np.eye(p)
+    corr[0, 1] = corr[1, 0] = -0.95  # anti-correlated errors of the shared part
+    corr[2, 3] = corr[3, 2] = 0.3
+    sd = np.array([0.1, 0.12, 0.05, 0.2])
+    c = corr * np.outer(sd, sd)
+    f, a = log_asd(bound_weights(c) @ regs, FS, fmin=1e-2)
+    bound = np.sum(a**2, axis=0)
+    draws = rng.multivariate_normal(np.zeros(p), c, size=400)
+    _, ad = log_asd(draws @ regs, FS, fmin=1e-2)
+    mean_psd = np.mean(ad**2, axis=0)
+    # 400 draws: the sample mean of a scaled chi2 with >= 1 dof scatters by < 3*sqrt(2/400) = 21 %
+    np.testing.assert_allclose(mean_psd, bound, rtol=0.21)
+    # the diagonal alone (independent errors) is a different number: the test can tell them apart
+    _, a_diag = log_asd(np.sqrt(np.diag(c))[:, None] * regs, FS, fmin=1e-2)
+    assert np.max(np.abs(np.sum(a_diag**2, axis=0) / bound - 1)) > 0.3
+
+
+def test_days_to_requirement_follows_one_over_t():
+    r = np.full(5, 3e-13)
+    day = SECONDS_PER_DAY
+    # error 4 r^2 after one day, no floor: four days
+    assert days_to_requirement(4 * r**2, np.zeros(5), r, day) == pytest.approx(4.0)
+    # floor 3/4 of r^2 leaves a quarter for the error: r^2 needs 4 days
+    assert days_to_requirement(r**2, 0.75 * r**2, r, day) == pytest.approx(4.0)
+    # the worst frequency decides
+    e = np.array([0.1, 0.2, 9.0, 0.3, 0.1]) * r**2
+    assert days_to_requirement(e, np.zeros(5), r, 0.5 * day) == pytest.approx(4.5)
+    # a floor at the requirement: never
+    assert days_to_requirement(0.1 * r**2, np.array([0, 0, 1.0, 0, 0]) * r**2, r, day) == float("inf")
+    np.testing.assert_allclose(bound_asd(4 * r**2, 5 * r**2), 3 * r)
+
+
+def test_days_to_requirement_refuses_bad_input():
+    r = np.full(3, 3e-13)
+    with pytest.raises(ValueError, match="same non-empty 1-D shape"):
+        days_to_requirement(np.ones(2), np.ones(3), r, 1.0)
+    with pytest.raises(ValueError, match="duration"):
+        days_to_requirement(np.ones(3), np.ones(3), r, 0.0)
+    with pytest.raises(ValueError, match="non-negative"):
+        bound_asd(-np.ones(3), np.ones(3))
