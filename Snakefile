@@ -2,6 +2,7 @@
 #   snakemake --cores 2                                  # full reproduction
 #   snakemake --cores 2 --configfile config/ci.yaml      # reduced DAG (CI)
 #   snakemake --cores 2 --configfile config/sensitivity.yaml   # 6 h study + parameter sweep
+#   snakemake --cores 2 --configfile config/monte_carlo.yaml   # 6 h, 20 seeds
 
 configfile: "config/config.yaml"
 
@@ -15,10 +16,12 @@ include: "workflow/rules/estimate.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/budget.smk"
 include: "workflow/rules/sweep.smk"
+include: "workflow/rules/monte_carlo.smk"
 
 
 rule all:
     input:
         all_outputs(),
         sensitivity_outputs(),
+        mc_outputs(),
     default_target: True

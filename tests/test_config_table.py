@@ -99,6 +99,12 @@ CASES = [
     ("variants: {bands: [mid]}", "variants.bands.0", "not defined under estimation.bands"),
     ("variants: {channels: [C9_99]}", "variants.channels.0", "C9_99"),
     ("variants: {dws_bias_check: {band: mid}}", "variants.dws_bias_check.band", "not in estimation.bands"),
+    # --- Monte Carlo seeds: a count >= 1 or a list of distinct non-negative seeds
+    ("monte_carlo: {enabled: true, seeds: 0}", "monte_carlo.seeds", "minimum of 1"),
+    ("monte_carlo: {enabled: true, seeds: -4}", "monte_carlo.seeds", "minimum of 1"),
+    ("monte_carlo: {enabled: true, seeds: [3, 3]}", "monte_carlo.seeds", "non-unique"),
+    ("monte_carlo: {enabled: true, seeds: [3, -1]}", "monte_carlo.seeds.1", "minimum of 0"),
+    ("{seed: 9223372036854775806, monte_carlo: {enabled: true, seeds: 3}}", "monte_carlo.seeds", "int64"),
     # --- sweep points are checked like the main run
     ("sweep: {enabled: true, parameters: [{name: dur, paths: [duration], values: [7200.5]}]}", "duration",
      "sweep point dur"),
@@ -118,7 +124,7 @@ def test_the_table_is_long_enough():
 
 def test_the_shipped_configs_pass(monkeypatch):
     monkeypatch.chdir(ROOT)
-    for extra in ("ci.yaml", "sensitivity.yaml", "reliability.yaml"):
+    for extra in ("ci.yaml", "sensitivity.yaml", "reliability.yaml", "monte_carlo.yaml", "monte_carlo_paper.yaml"):
         build_config(_merged((ROOT / "config" / extra).read_text()))
     build_config(load_yaml(ROOT / "config" / "config.yaml"))
 

@@ -228,6 +228,10 @@ def build_config(config: Mapping[str, Any]) -> dict:
     cfg = validate_config(config)
     check_config(cfg)
     stages.check_variants(cfg)
+    if cfg["monte_carlo"]["enabled"]:
+        from .monte_carlo import seeds
+
+        seeds(cfg)  # derived seeds fit an int64; names monte_carlo.seeds
     if cfg["sweep"]["enabled"]:
         stages.sweep_variants(cfg)
         for label, point in sweep.points(cfg).items():

@@ -146,15 +146,44 @@ def _rotation_error(ds: xr.Dataset, rotation: int) -> float:
     return float(np.sqrt(np.mean(err**2)))
 
 
+@dataclass(frozen=True)
+class Claim:
+    """One claim judged on one set of estimates: its verdict, the evidence, and the number it
+    rests on (``value``, what ``measure`` names; None when NOT EVALUATED)."""
+
+    text: str
+    verdict: str
+    evidence: str
+    measure: str
+    value: float | None = None
+
+
+#: what each claim's number is (the statistic the Monte Carlo summarises over seeds)
+CLAIM_MEASURES = (
+    "max residual / flat 0.3 pm, single_off_C3_12_hf",
+    "lf / hf max residual ratio, single_off_C3_12",
+    "smaller of hf and lf max residual / flat 0.3 pm, symmetric_off_C3_12",
+    "max residual / flat 0.3 pm, symmetric_off_C3_14_hf",
+    "max residual / flat 0.3 pm, symmetric_on_C3_12_hf",
+    "largest factor between a 16-link channel's and C3^14's max residual (either way)",
+    "largest change of an estimate under the DWS bias (sigma)",
+)
+
+
 def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[str, str, str]]:
     """(claim, verdict, evidence) for the seven claims of the paper (listed in docs/stages.md)."""
+    return [(c.text, c.verdict, c.evidence) for c in evaluate_claims(estimates, duration)]
+
+
+def evaluate_claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[Claim]:
+    """The seven claims of the paper judged on one run's (one seed's) estimates, with their numbers."""
     def get(mode, mod, ch, band, bias=False):
         return estimates.get(Key(mode, mod, ch, band, bias))
 
-    out = []
+    out: list[Claim] = []
 
-    def add(text, verdict, evidence):
-        out.append((text, verdict, evidence))
+    def add(text, verdict, evidence, value=None):
+        out.append(Claim(text, verdict, evidence, CLAIM_MEASURES[len(out)], None if value is None else float(value)))
 
     missing = "NOT EVALUATED"
     c1 = get("single", "off", "C3_12", "hf")
@@ -162,7 +191,7 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
     if c1 is None:
         add(text, missing, "needs single_off_C3_12_hf")
     else:
-        add(text, *_judge({"single_off_C3_12_hf": c1}, _ratio(c1) < 1, _fmt(c1)))
+        add(text, *_judge({"single_off_C3_12_hf": c1}, _ratio(c1) < 1, _fmt(c1)), _ratio(c1))
 
     c2 = get("single", "off", "C3_12", "lf")
     if c1 is None or c2 is None:
@@ -174,7 +203,7 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
         add("2. Single MOSA mode + low-frequency fit: worse than high frequency, notably near 0.02 Hz.",
             *_judge({"single_off_C3_12_lf": c2, "single_off_C3_12_hf": c1}, worse and near and _ratio(c2) > 1,
                     f"lf: {_fmt(c2)}; hf: max ratio {_ratio(c1):.3g}. PASS needs lf > hf, lf above the "
-                    "requirement and its worst frequency within 0.005–0.08 Hz."))
+                    "requirement and its worst frequency within 0.005–0.08 Hz."), _ratio(c2) / _ratio(c1))
 
     sym = [get("symmetric", "off", "C3_12", b) for b in ("hf", "lf")]
     if any(s is None for s in sym):
@@ -183,7 +212,8 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
     else:
         add("3. Symmetric mode + C3^12 (hf and lf): partly above the requirement.",
             *_judge({"symmetric_off_C3_12_hf": sym[0], "symmetric_off_C3_12_lf": sym[1]},
-                    all(_ratio(s) > 1 for s in sym), f"hf: {_fmt(sym[0])}; lf: {_fmt(sym[1])}"))
+                    all(_ratio(s) > 1 for s in sym), f"hf: {_fmt(sym[0])}; lf: {_fmt(sym[1])}"),
+            min(_ratio(s) for s in sym))
 
     c4 = get("symmetric", "off", "C3_14", "hf")
     c4b = get("symmetric", "off", "C3_12", "hf")
@@ -197,14 +227,14 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
         add("4. Symmetric mode + C3^14 (IVW over rotations): below the requirement; C3^12 with IVW: no marked gain.",
             *_judge({"symmetric_off_C3_14_hf": c4, "symmetric_off_C3_12_hf": c4b}, ok,
                     f"C3^14: {_fmt(c4)}. C3^12 coefficient rms error: IVW {ivw:.3g} vs rotation r1 alone {r1:.3g} "
-                    f"(gain {gain:.2f}; 'no marked gain' means < 1.5)."))
+                    f"(gain {gain:.2f}; 'no marked gain' means < 1.5)."), _ratio(c4))
 
     c5 = get("symmetric", "on", "C3_12", "hf")
     text = "5. Symmetric mode + MOSA modulation + C3^12: below the requirement."
     if c5 is None:
         add(text, missing, "needs symmetric_on_C3_12_hf")
     else:
-        add(text, *_judge({"symmetric_on_C3_12_hf": c5}, _ratio(c5) < 1, _fmt(c5)))
+        add(text, *_judge({"symmetric_on_C3_12_hf": c5}, _ratio(c5) < 1, _fmt(c5)), _ratio(c5))
 
     sixteen = {k: v for k, v in estimates.items() if k.mode == "symmetric" and k.modulation == "off"
                and k.band == "hf" and not k.bias and channel_links(k.channel, v.attrs) == 16}
@@ -212,14 +242,16 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
         add("6. 16-link null channels: results close to C3^14.", missing,
             "needs symmetric_off_C3_14_hf and a 16-link channel (e.g. C28_16) in the same variant")
     else:
-        parts, ok = [], True
+        parts, ok, worst = [], True, 1.0
         for k, ds in sorted(sixteen.items(), key=lambda kv: kv[0].channel):
             factor = _ratio(ds) / _ratio(c4)
             ok &= 0.5 <= factor <= 2.0
+            worst = max(worst, factor, 1.0 / factor)
             parts.append(f"{k.channel}: max ratio {_ratio(ds):.3g} ({factor:.2f}x C3^14's {_ratio(c4):.3g})")
         named = {"symmetric_off_C3_14_hf": c4} | {f"symmetric_off_{k.channel}_hf": v for k, v in sixteen.items()}
         add("6. 16-link null channels: results close to C3^14.",
-            *_judge(named, ok, "; ".join(parts) + ". 'Close' means within a factor 2 of C3^14's max residual/requirement."))
+            *_judge(named, ok, "; ".join(parts) + ". 'Close' means within a factor 2 of C3^14's max residual/requirement."),
+            worst)
 
     biased = [(k, v) for k, v in estimates.items() if k.bias]
     if not biased:
@@ -238,7 +270,7 @@ def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[s
                 *_judge({stem: ref, f"{stem}_dwsbias": ds}, shift.max() < 1e-2,
                         f"bias {float(ds.attrs['dws_bias']):g} rad on every measured angle ({k.mode}, {k.modulation}, "
                         f"{k.channel}, {k.band}): largest change of an estimate {shift.max():.2g} sigma "
-                        "(PASS below 0.01 sigma)."))
+                        "(PASS below 0.01 sigma)."), shift.max())
     return out
 
 

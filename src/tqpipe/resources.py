@@ -25,6 +25,7 @@ MODEL: dict[str, tuple[float, float, float]] = {
     "budget": (300.0, 2.0e-3, 22.0),
     "report": (500.0, 0.0, 11.0),
     "sensitivity": (500.0, 0.0, 5.0),
+    "monte_carlo": (500.0, 0.0, 11.0),  # as the report: reads estimate spectra, draws figures
 }
 MEMORY_HEADROOM = 1.25
 TIME_HEADROOM = 4.0

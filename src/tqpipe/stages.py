@@ -397,8 +397,9 @@ def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str
 
 def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], summary: PathLike,
                claims: PathLike, figures: Mapping[str, PathLike], dpi: int = 150,
-               sensitivity_md: PathLike | None = None) -> None:
-    """Summary table, claims and residual figures from the estimate products (keyed by stem)."""
+               appendices: tuple[PathLike, ...] = ()) -> None:
+    """Summary table, claims and residual figures from the estimate products (keyed by stem);
+    ``appendices`` (sensitivity.md, monte_carlo.md) are appended to the claims in order."""
     from .plots.residuals import (describe, plot_channel_comparison, plot_coefficients, plot_condition_numbers,
                                   plot_residuals)
     from .report import Key, claims_markdown, summary_csv
@@ -409,8 +410,8 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], sum
     keyed = {Key.parse(stem, channels, bands): ds for stem, ds in data.items()}
     io.write_text(summary, summary_csv(keyed))
     text = claims_markdown(keyed, params["duration"], params["fs"])
-    if sensitivity_md is not None:
-        with open(sensitivity_md, encoding="utf-8") as fh:
+    for extra in appendices:
+        with open(extra, encoding="utf-8") as fh:
             text += "\n" + fh.read()
     from .provenance import markdown_footer
 

@@ -5,7 +5,7 @@ import re
 from pathlib import Path
 
 from tqpipe.checks import build_config
-from tqpipe import stages, sweep
+from tqpipe import monte_carlo, monte_carlo_stage, stages, sweep
 from tqpipe.provenance import source_hash
 from tqpipe import resources as job_model
 
@@ -86,6 +86,8 @@ def report_inputs(wildcards=None):
     out = {stem: f"{RESULTS}/estimates/{stem}.nc" for stem in estimate_stems()}
     if config["sweep"]["enabled"]:  # claims.md gets the sensitivity section
         out["sensitivity_md"] = f"{RESULTS}/sensitivity.md"
+    if config["monte_carlo"]["enabled"]:  # ... and the claims over seeds
+        out["monte_carlo_md"] = f"{RESULTS}/monte_carlo.md"
     return out
 
 
@@ -186,3 +188,49 @@ def job_resources(stage):
 def sweep_resources(stage):
     """As :func:`job_resources` for a sweep point's job: its duration may differ."""
     return job_model.rule_resources(stage, sweep_config)
+
+
+# ---- Monte Carlo over seeds (config `monte_carlo:`, tqpipe.monte_carlo; rules in monte_carlo.smk)
+MC = config["monte_carlo"]
+MC_DIR = f"{RESULTS}/monte_carlo"
+MC_SEEDS = monte_carlo.seeds(config) if MC["enabled"] else []
+_mc_configs = {}
+
+
+def mc_config(seed):
+    """Config of one Monte Carlo seed (cached: the DAG asks for it once per job)."""
+    seed = int(seed)
+    if seed not in _mc_configs:
+        _mc_configs[seed] = monte_carlo.seed_config(config, seed)
+    return _mc_configs[seed]
+
+
+def mc_estimate_inputs(wildcards):
+    """Inputs of a seed's estimate: the shared orbits and the seed's own jitter, measurements
+    and TDI (and noise-only jitter when the corrected estimator runs)."""
+    seed_dir, variant = f"{MC_DIR}/seed{wildcards.seed}", f"{wildcards.mode}_{wildcards.modulation}"
+    return {"orbits": f"{RESULTS}/orbits.nc", "jitter": f"{seed_dir}/jitter/{variant}.nc",
+            "measurements": f"{seed_dir}/measurements/{variant}.nc", "tdi": f"{seed_dir}/tdi/{variant}.nc",
+            "catalogue": CATALOGUE_EXTRA,
+            **noise_only_input(f"{seed_dir}/jitter/{wildcards.mode}_noise_only.nc")}
+
+
+def mc_entries():
+    """(seed, estimate stem) of every estimate of every seed: the run's grid and DWS-bias check."""
+    return [(seed, stem) for seed in MC_SEEDS for stem in estimate_stems()]
+
+
+def mc_inputs(wildcards=None):
+    """Paths of ``mc_entries`` in the same order."""
+    return [f"{MC_DIR}/seed{seed}/estimates/{stem}.nc" for seed, stem in mc_entries()]
+
+
+def mc_figures():
+    """Residual median and 5-95 % band over seeds, one figure per estimate of the grid."""
+    stems = [f"{v}_{c}_{b}" for v in VARIANTS for c in CHANNELS for b in BANDS]
+    return {f"monte_carlo_residual_{s}": f"{RESULTS}/figures/monte_carlo_residual_{s}.png" for s in stems}
+
+
+def mc_outputs():
+    return [f"{RESULTS}/monte_carlo.csv", f"{RESULTS}/monte_carlo_pulls.csv", f"{RESULTS}/monte_carlo.md",
+            *mc_figures().values()] if MC["enabled"] else []

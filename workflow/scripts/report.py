@@ -8,9 +8,10 @@ def main(snakemake) -> None:
     out = dict(snakemake.output.items())
     summary, claims = out.pop("summary"), out.pop("claims")
     estimates = dict(snakemake.input.items())
-    sensitivity = estimates.pop("sensitivity_md", None)
+    # markdown sections appended to the claims (sweep, Monte Carlo), when configured
+    appendices = tuple(estimates.pop(k) for k in ("sensitivity_md", "monte_carlo_md") if k in estimates)
     run_report(snakemake.params.stage, estimates, summary, claims, out, dpi=snakemake.params.dpi,
-               sensitivity_md=sensitivity)
+               appendices=appendices)
 
 
 if __name__ == "__main__":

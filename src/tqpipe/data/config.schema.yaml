@@ -420,6 +420,21 @@ properties:
         items: {type: string, enum: [ls, corrected, iv]}
         default: []
         description: "estimators at the sweep points (default: estimation.estimators); the baseline keeps estimation.estimators"
+  monte_carlo:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: "Monte Carlo over seeds (tqpipe.monte_carlo): the run's variant grid estimated once per seed under results/monte_carlo/seed{seed}/; results/monte_carlo.csv, monte_carlo_pulls.csv, monte_carlo.md"
+    properties:
+      enabled: {type: boolean, default: false}
+      seeds:
+        description: "a count N (the seeds are seed + 1, ..., seed + N, from the root seed) or a list of distinct seeds. Each is the seed of the jitter, noise-only jitter, measurement, TDI and estimation stages; the orbits (and their ranging bias) keep the root seed and are shared"
+        default: 20
+        type: [integer, array]
+        minimum: 1         # a count (integers only)
+        minItems: 1        # a list (arrays only)
+        uniqueItems: true
+        items: {type: integer, minimum: 0, maximum: 9223372036854775807}
   figures:
     type: object
     default: {}

@@ -1,0 +1,228 @@
+"""Monte Carlo over seeds (``docs/stages.md``): the seed rule, the aggregation, and the DAG run for real."""
+
+from __future__ import annotations
+
+import csv
+import filecmp
+import io
+import re
+import shutil
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from tqpipe import monte_carlo as mc
+from tqpipe.checks import build_config
+from tqpipe.config import ConfigError, load_config, validate_config
+from tqpipe.estimation import parameter_names
+from tqpipe.report import CLAIM_MEASURES, Key, claims, evaluate_claims
+from test_sweep import _job_counts
+from test_workflow import _snakemake, _workdir
+
+
+# ---- the seed rule and bad configs
+
+SMALL = {"duration": 3600.0, "figures": {"noise_budget": {"variants": []}}}
+
+
+def test_a_count_derives_the_seeds_from_the_root_seed_and_a_list_is_kept():
+    cfg = validate_config({"seed": 7, "monte_carlo": {"enabled": True, "seeds": 3}})
+    assert mc.seeds(cfg) == [8, 9, 10]
+    cfg = validate_config({"seed": 7, "monte_carlo": {"enabled": True, "seeds": [42, 3, 7]}})
+    assert mc.seeds(cfg) == [42, 3, 7]
+    one = mc.seed_config(cfg, 42)
+    assert one["seed"] == 42 and cfg["seed"] == 7 and one["orbit"] == cfg["orbit"]
+
+
+@pytest.mark.parametrize("seeds, fragment", [
+    (0, "minimum of 1"), (-2, "minimum of 1"), ([5, 5], "non-unique"), ([3, -1], "minimum of 0"),
+    ([], "non-empty"), ("ten", "not of type"),
+])
+def test_bad_seeds_are_refused_naming_monte_carlo_seeds(seeds, fragment):
+    with pytest.raises(ConfigError, match=r"invalid config key monte_carlo\.seeds") as info:
+        build_config({**SMALL, "monte_carlo": {"enabled": True, "seeds": seeds}})
+    assert fragment in str(info.value)
+
+
+def test_the_seed_rule_itself_refuses_what_the_schema_would():
+    """Library callers that skip the schema get the same key named."""
+    for bad, fragment in ((0, ">= 1"), ([4, 4], "listed twice"), ([2**63], "outside")):
+        with pytest.raises(ConfigError, match=rf"monte_carlo\.seeds: .*{re.escape(fragment)}"):
+            mc.seeds({"seed": 1, "monte_carlo": {"seeds": bad}})
+    with pytest.raises(ConfigError, match=r"monte_carlo\.seeds: .*outside"):
+        build_config({**SMALL, "seed": 2**63 - 2, "monte_carlo": {"enabled": True, "seeds": 5}})
+
+
+# ---- aggregation on synthetic estimate products
+
+
+def _product(rng: np.random.Generator, sigma_scale: float, estimators=("ls", "iv", "fd")) -> xr.Dataset:
+    """An estimate product with the variables the aggregation reads; each estimator's error is
+    drawn with std sigma_scale * sigma (a calibrated sigma for sigma_scale = 1)."""
+    names = parameter_names()
+    freq = np.geomspace(1e-3, 1.0, 20)
+    truth = rng.uniform(-3e-3, 3e-3, len(names))
+    sigma = np.full(len(names), 1e-4)
+    combos = ["ivw", "joint"]
+    est = truth + sigma_scale * sigma * rng.standard_normal((len(estimators), len(combos), len(names)))
+    residual = rng.uniform(1e-13, 2e-13, (len(estimators), len(combos), 3, freq.size))
+    req = np.full(freq.size, 3e-13)
+    ds = xr.Dataset(
+        {"estimate": ("param", est[0, 0]), "truth": ("param", truth), "sigma": ("param", sigma),
+         "residual_asd": (("channel", "frequency"), residual[0, 0]), "ttl_asd": (("channel", "frequency"),
+                                                                                 residual[0, 0] * 10),
+         "requirement_asd": ("frequency", req), "requirement_flat_asd": ("frequency", req),
+         "method_estimate": (("estimator", "combination", "param"), est),
+         "method_sigma": (("estimator", "combination", "param"), np.broadcast_to(sigma, est.shape).copy()),
+         "method_residual_asd": (("estimator", "combination", "channel", "frequency"), residual)},
+        coords={"param": names, "estimator": list(estimators), "combination": combos,
+                "channel": ["X", "Y", "Z"], "frequency": freq},
+        attrs={"fit_ok": 1, "max_residual_ratio_flat": float((residual[0, 0] / req).max())})
+    return ds
+
+
+def _per_seed(n: int, sigma_scale: float) -> dict:
+    rng = np.random.default_rng(3)
+    return {seed: {Key("single", "off", "C3_14", "hf"): _product(rng, sigma_scale)} for seed in range(1, n + 1)}
+
+
+def _rows(text: str) -> list[dict]:
+    return list(csv.DictReader(io.StringIO(text)))
+
+
+def test_every_estimator_and_combination_in_the_products_gets_rows():
+    """A new estimator (here 'fd') is picked up from the estimator coordinate, with no code change;
+    ratios missing from a product are computed from its method residual ASD."""
+    per_seed = _per_seed(2, 1.0)
+    rows = _rows(mc.monte_carlo_csv(per_seed))
+    assert [(r["seed"], r["estimator"], r["combination"]) for r in rows[:6]] == [
+        ("1", e, c) for e in ("ls", "iv", "fd") for c in ("ivw", "joint")]
+    assert len(rows) == 2 * 3 * 2
+    assert [r["primary"] for r in rows[:6]] == ["true"] + ["false"] * 5
+    ds = per_seed[1][Key("single", "off", "C3_14", "hf")]
+    expected = float((ds["method_residual_asd"].sel(estimator="fd", combination="joint") / 3e-13).max())
+    assert float(rows[5]["max_residual_ratio_flat"]) == pytest.approx(expected, rel=1e-5)
+    pulls = _rows(mc.pulls_csv(per_seed))
+    assert len(pulls) == 2 * 3 * 2 * 48
+    p = pulls[0]
+    assert float(p["pull"]) == pytest.approx(float(p["error"]) / float(p["sigma"]), rel=1e-4)
+
+
+@pytest.mark.parametrize("scale, low, high", [(1.0, 0.8, 1.0), (3.0, 0.0, 0.05), (0.3, 0.0, 0.05)])
+def test_pull_calibration_counts_the_parameters_with_a_pull_std_near_one(scale, low, high):
+    """Over 40 seeds, a calibrated sigma puts most of the 48 pull stds in 0.7-1.4; a sigma three
+    times too small or too large puts (almost) none there."""
+    cal = mc.pull_calibration(_per_seed(40, scale))
+    assert len(cal) == 6 and all(c["seeds"] == 40 and c["params"] == 48 for c in cal)
+    assert all(low <= c["fraction"] <= high for c in cal), [c["fraction"] for c in cal]
+    assert all(c["median_std"] == pytest.approx(scale, rel=0.25) for c in cal)
+
+
+def test_claims_over_seeds_use_the_single_run_logic():
+    """Claim 1 per seed is report.evaluate_claims on that seed's estimates: the count of seeds
+    where it holds and its median follow the seeds' own ratios."""
+    rng = np.random.default_rng(5)
+    per_seed = {}
+    for seed, level in zip((1, 2, 3), (0.5, 2.0, 0.8)):
+        ds = _product(rng, 1.0)
+        ds.attrs.update(max_residual_ratio_flat=level, max_residual_ratio=level, coefficient_rms_error=1e-4,
+                        coefficient_rms_truth=1e-3, regressor_noise_to_signal_median=0.1,
+                        expected_attenuation_median=0.9, observed_attenuation=0.9, check_chi2=1.0,
+                        check_stationarity=1.0, check_subtraction_gain=2.0, check_sigma_prior=0.1,
+                        check_condition=10.0, failed_checks="")
+        ds["residual_ratio_flat"] = ds["residual_asd"] / ds["requirement_flat_asd"]
+        per_seed[seed] = {Key("single", "off", "C3_12", "hf"): ds}
+    first = evaluate_claims(per_seed[1], 3600.0)
+    assert [(c.text, c.verdict, c.evidence) for c in first] == claims(per_seed[1], 3600.0)
+    assert [c.measure for c in first] == list(CLAIM_MEASURES)
+    over = mc.claims_over_seeds(per_seed, 3600.0)
+    assert over[0]["counts"]["PASS"] == 2 and over[0]["counts"]["FAIL"] == 1 and over[0]["seeds"] == 3
+    assert over[0]["interval"][0] == pytest.approx(0.8)
+    assert over[1]["counts"]["NOT EVALUATED"] == 3 and np.isnan(over[1]["interval"][0])
+    text = mc.monte_carlo_markdown(per_seed, 3600.0, "test")
+    assert "| 1 | " in text and "2 of 3 seeds" in text and "FAIL 1" in text
+
+
+# ---- the DAG, run for real
+
+MC_CONFIG = """duration: 600.0
+tdi:
+  channels: [X, Y, Z, C3_14_r1, C3_14_r2, C3_14_r3]
+estimation:
+  edge_tolerance: 1.0e-2
+variants:
+  modes: [single]
+  modulations: ['off']
+  channels: [C3_14]
+  bands: [hf]
+  dws_bias_check: {enabled: false}
+figures:
+  noise_budget: {variants: []}
+monte_carlo:
+  enabled: true
+  seeds: 2
+"""
+
+
+def _numbers(row: dict) -> list[float]:
+    return [float(row[k]) for k in ("max_residual_ratio", "max_residual_ratio_flat", "coefficient_rms_error",
+                                    "pull_mean", "pull_std")]
+
+
+@pytest.mark.slow
+def test_two_seed_monte_carlo_runs_shares_the_orbits_and_reproduces_bytes(tmp_path):
+    work = _workdir(tmp_path, "mc")
+    (work / "mc.yaml").write_text(MC_CONFIG)
+    target = ("--cores", "1", "--configfile", "mc.yaml", "--", "results/monte_carlo.csv")
+    res = _snakemake(work, *target)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    jobs = _job_counts(res.stdout + res.stderr)
+    assert jobs["orbits"] == 1 and jobs["mc_jitter"] == 2 and jobs["mc_estimate"] == 2, jobs
+    cfg = load_config(work / "config" / "config.yaml", work / "mc.yaml")
+    root, seeds = cfg["seed"], mc.seeds(cfg)
+    assert seeds == [root + 1, root + 2]
+    results = work / "results"
+
+    rows = _rows((results / "monte_carlo.csv").read_text())
+    assert sorted({int(r["seed"]) for r in rows}) == seeds
+    assert len(rows) == 2 * 1 * 1 * 1 * 2  # seeds x variant x channel x band x (ls: ivw, joint)
+    assert {(r["mode"], r["modulation"], r["channel"], r["band"], r["estimator"]) for r in rows} == {
+        ("single", "off", "C3_14", "hf", "ls")}
+    assert all(np.isfinite(_numbers(r)).all() and r["fit_ok"] in ("true", "false") for r in rows)
+    pulls = _rows((results / "monte_carlo_pulls.csv").read_text())
+    assert len(pulls) == 2 * 2 * 48 and all(np.isfinite(float(p["pull"])) for p in pulls)
+    assert "### Pull calibration per parameter" in (results / "monte_carlo.md").read_text()
+    assert (results / "figures" / "monte_carlo_residual_single_off_C3_14_hf.png").stat().st_size > 0
+
+    # distinct seeds: distinct TTL coefficients and estimates; one shared orbit file at the root seed
+    a, b = (xr.open_dataset(results / "monte_carlo" / f"seed{s}" / "estimates" / "single_off_C3_14_hf.nc")
+            for s in seeds)
+    with a, b:
+        assert not np.array_equal(a["estimate"].values, b["estimate"].values)
+        assert not np.array_equal(a["truth"].values, b["truth"].values)
+        assert (int(a.attrs["seed"]), int(b.attrs["seed"])) == tuple(seeds)
+    assert sorted(p.relative_to(results).as_posix() for p in results.rglob("orbits.nc")) == ["orbits.nc"]
+    with xr.open_dataset(results / "orbits.nc") as orb:
+        assert int(orb.attrs["seed"]) == root
+    for s in seeds:
+        with xr.open_dataset(results / "monte_carlo" / f"seed{s}" / "jitter" / "single_off.nc") as jit:
+            assert int(jit.attrs["seed"]) == s
+
+    # byte-for-byte: delete one seed's products (and the table asked for) and rerun the same command
+    seed_dir = results / "monte_carlo" / f"seed{seeds[1]}"
+    before = tmp_path / "before"
+    shutil.copytree(seed_dir, before)
+    shutil.copy(results / "monte_carlo.csv", before / "monte_carlo.csv")
+    shutil.copy(results / "monte_carlo_pulls.csv", before / "monte_carlo_pulls.csv")
+    shutil.rmtree(seed_dir)
+    (results / "monte_carlo.csv").unlink()
+    res = _snakemake(work, *target)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    jobs = _job_counts(res.stdout + res.stderr)
+    assert "orbits" not in jobs and jobs["mc_jitter"] == 1 and jobs["mc_estimate"] == 1, jobs
+    files = sorted(p.relative_to(before) for p in before.rglob("*") if p.is_file() and p.suffix in (".nc", ".csv"))
+    assert len(files) >= 6  # jitter, measurements, tdi, estimate + the two tables
+    for rel in files:
+        again = (results / rel.name) if rel.suffix == ".csv" else seed_dir / rel
+        assert filecmp.cmp(before / rel, again, shallow=False), rel
