@@ -6,7 +6,7 @@
 # Outputs: results/monte_carlo.csv, monte_carlo_pulls.csv, monte_carlo.md (also appended to
 # claims.md), figures/monte_carlo_residual_*.png; per-seed products in results/monte_carlo/seed{seed}/.
 # The headline single-seed products (results/estimates/ ...) are made as without Monte Carlo.
-# Estimators: the main config's (estimation.estimators).
+# Estimators: the main config's (estimation.estimators). 110 jobs (`snakemake -n`).
 duration: 21600.0      # s (6 h)
 
 tdi:

@@ -144,6 +144,31 @@ def test_claims_over_seeds_use_the_single_run_logic():
     assert "| 1 | " in text and "2 of 3 seeds" in text and "FAIL 1" in text
 
 
+# ---- the DAG
+
+
+def test_disabled_monte_carlo_leaves_the_dag_alone_and_enabled_fans_out_per_seed(tmp_path):
+    """Dry runs: ``enabled: false`` schedules exactly the jobs of a config without the section;
+    a seed list fans every stage after the orbits out per seed (one orbit job) and the report
+    reads monte_carlo.md."""
+    work = _workdir(tmp_path, "dag")
+    (work / "off.yaml").write_text("monte_carlo: {enabled: false, seeds: 3}\n")
+    (work / "on.yaml").write_text("monte_carlo: {enabled: true, seeds: [5, 9]}\n")
+    runs = {}
+    for name, extra in (("absent", ()), ("off", ("off.yaml",)), ("on", ("on.yaml",))):
+        res = _snakemake(work, "-n", "--configfile", "tiny.yaml", *extra)
+        assert res.returncode == 0, res.stderr[-2000:]
+        runs[name] = res.stdout + res.stderr
+    assert _job_counts(runs["off"]) == _job_counts(runs["absent"])
+    assert not any(k.startswith("mc_") or k == "monte_carlo" for k in _job_counts(runs["off"]))
+    on, base = _job_counts(runs["on"]), _job_counts(runs["absent"])
+    assert on["orbits"] == 1 and on["mc_jitter"] == 2 and on["mc_tdi"] == 2 and on["monte_carlo"] == 1
+    assert on["mc_estimate"] == 2 * base["estimate"] and on["mc_estimate_dwsbias"] == 2 * base["estimate_dwsbias"]
+    assert "results/monte_carlo/seed9/estimates/" in runs["on"] and "seed5/jitter/single_off.nc" in runs["on"]
+    report = runs["on"].split("rule report:", 1)[1].split("\n\n", 1)[0]
+    assert "results/monte_carlo.md" in report
+
+
 # ---- the DAG, run for real
 
 MC_CONFIG = """duration: 600.0
