@@ -136,8 +136,9 @@ def method_stats(ds: xr.Dataset, estimator: str, combination: str) -> Stats:
     stored = _method_var(ds, "coefficient_rms_error", estimator, combination)
     const = np.array([str(p).endswith("constant") for p in ds["param"].values])
     rms = float(stored) if stored is not None else float(np.sqrt(np.mean((est - truth)[const] ** 2)))
+    primary = estimator == str(ds.attrs.get("estimator", estimator)) and np.array_equal(est, ds["estimate"].values)
     return Stats(est, truth, sigma, residual, values["max_residual_ratio"], values["max_residual_ratio_flat"], rms,
-                 bool(np.array_equal(est, ds["estimate"].values)))
+                 bool(primary))
 
 
 def _grid(per_seed: Mapping[int, Mapping[Key, xr.Dataset]]) -> list[Key]:
