@@ -45,15 +45,22 @@ every estimator is linear, :math:`\hat\theta = M^\top y`, so one frequency-domai
   is the GLS of the stacked estimates with the cross-covariances :math:`M_r^\top\Sigma_{rs}M_s`
   from cross-periodograms of the residuals, where :func:`combine_ivw` (independence) would
   understate the error by up to :math:`\sqrt3`.
+
+The frequency-domain estimator ``fd`` (:func:`fd_estimate`, :mod:`.frequency`) fits the raw,
+tapered series of all rotations at once by GLS on the Whittle likelihood, weighting each
+Fourier bin by the inverse of the residual cross-spectral matrix (iterated), with the same
+errors-in-variables correction as ``corrected`` and its Fisher matrix as covariance.
 """
 
 from .band import bandpass, check_band, filter_edge, prepare
 from .combine import combine_ivw, combine_ivw_estimates, combine_joint, stacked_covariance
+from .frequency import FdEstimate, FdOptions, fd_estimate
 from .fit import GRAM_MAX_CONDITION, METHODS, FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
 from .regressors import ANGLES, DIRECTIONS, TERMS, build_regressors, parameter_names
 from .spectral import JOINT_RCOND, residual_psd_bins
 
-__all__ = ["ANGLES", "DIRECTIONS", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "TERMS", "FitResult",
+__all__ = ["ANGLES", "DIRECTIONS", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "TERMS", "FdEstimate",
+           "FdOptions", "FitResult", "fd_estimate",
            "LinearEstimate", "bandpass", "build_regressors", "check_band", "combine_ivw", "combine_ivw_estimates",
            "combine_joint", "filter_edge", "fisher_covariance", "fit", "linear_estimate", "parameter_names",
            "prepare", "residual_psd_bins", "stacked_covariance"]

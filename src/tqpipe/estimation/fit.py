@@ -10,13 +10,13 @@ from scipy import fft as sp_fft
 from scipy import linalg
 
 from .band import _check_finite, check_band, prepare
-from .spectral import _fisher_covariance, _spectral_meat, residual_psd_bins
+from .spectral import CovarianceSigmas, _fisher_covariance, _spectral_meat, residual_psd_bins
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class FitResult:
+class FitResult(CovarianceSigmas):
     """Outcome of one least-squares fit."""
 
     estimate: np.ndarray  # (p,)
@@ -27,14 +27,6 @@ class FitResult:
     residual_rms: float
     signal_rms: float  # rms of the fitted TTL model in the band
     n_samples: int
-
-    @property
-    def sigma(self) -> np.ndarray:
-        return np.sqrt(np.diag(self.covariance))
-
-    @property
-    def fisher_sigma(self) -> np.ndarray:
-        return np.sqrt(np.diag(self.fisher_covariance))
 
 
 def _row_scale(a: np.ndarray, name: str = "regressor") -> np.ndarray:

@@ -13,6 +13,21 @@ log = logging.getLogger(__name__)
 JOINT_RCOND = 1e-10
 
 
+class CovarianceSigmas:
+    """``sigma`` and ``fisher_sigma`` of a result with ``covariance`` and ``fisher_covariance``."""
+
+    covariance: np.ndarray
+    fisher_covariance: np.ndarray
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return np.sqrt(np.diag(self.covariance))
+
+    @property
+    def fisher_sigma(self) -> np.ndarray:
+        return np.sqrt(np.diag(self.fisher_covariance))
+
+
 def _smooth_bins(x: np.ndarray, smooth_bins: int) -> np.ndarray:
     """Boxcar average over ``smooth_bins`` neighbouring Fourier bins (real or complex)."""
     if smooth_bins > 1:
