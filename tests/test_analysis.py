@@ -219,3 +219,85 @@ def test_lf_fit_on_the_reduced_chain_does_not_ring():
     assert a["max_residual_ratio"] <= 60
     assert a["check_stationarity"] < cfg["estimation"]["self_checks"]["stationarity_max"]
     assert 900 < a["edge"] < 1200
+
+
+@pytest.fixture(scope="module")
+def with_dws_noise(ttl_only):
+    """The TTL-only chain with DWS sensing noise in the loop and its noise-only simulation."""
+    cfg, orb, _, meas, td = ttl_only
+    jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cfg["closed_loop"], 1)
+    sim = noise_only_jitter(orb["psi"], FS, DURATION, "single", cfg["closed_loop"], 1)
+    return cfg, ChannelInputs(orb, jit, meas, td, noise_only=sim)
+
+
+def test_fd_is_fitted_once_stored_in_every_band_and_can_drive_the_subtraction(with_dws_noise):
+    """fd: one joint fit over the raw rotations in estimation.fd.band, the same numbers in the hf
+    and lf products under both combination labels, its Fisher covariance stored; with
+    subtract_with = fd it is the headline estimate; its EIV correction undoes most of the LS
+    shrinkage of the constants."""
+    cfg, inputs = with_dws_noise
+    est_cfg = dict(cfg["estimation"], estimators=["ls", "fd"], subtract_with="fd")
+    out = estimate_channel(inputs, load_catalogue(), "C3_14", ["hf", "lf"], est_cfg, cfg["tdi"], 1)
+    hf, lf = out["hf"], out["lf"]
+    assert list(hf["estimator"].values) == ["ls", "fd"] and hf.attrs["estimator"] == "fd"
+    fd = hf["method_estimate"].sel(estimator="fd")
+    np.testing.assert_array_equal(fd.sel(combination="ivw").values, fd.sel(combination="joint").values)
+    np.testing.assert_array_equal(fd.values, lf["method_estimate"].sel(estimator="fd").values)
+    np.testing.assert_array_equal(hf["method_sigma"].sel(estimator="fd").values,
+                                  lf["method_sigma"].sel(estimator="fd").values)
+    assert not np.array_equal(hf["method_estimate"].sel(estimator="ls").values,
+                              lf["method_estimate"].sel(estimator="ls").values)
+    np.testing.assert_array_equal(hf["estimate"].values, fd.sel(combination="joint").values)
+    np.testing.assert_array_equal(hf["sigma"].values, hf["method_sigma"].sel(estimator="fd", combination="joint").values)
+    cov = hf["fd_fisher_covariance"].values
+    assert cov.shape == (48, 48) and np.allclose(cov, cov.T) and np.all(np.diag(cov) > 0)
+    a = hf.attrs
+    assert (a["fd_band_low"], a["fd_band_high"]) == tuple(cfg["estimation"]["fd"]["band"])
+    assert a["fd_eiv_corrected"] == 1 and a["fd_iterations"] == 3 and a["fd_n_channels"] == 3 and a["fd_n_bins"] > 1000
+    for band in (hf, lf):  # self-checks of the subtracting fd estimate, per band
+        assert np.isfinite(band.attrs["check_stationarity"]) and band.attrs["check_condition"] > 1
+        assert np.isfinite(band["method_max_residual_ratio_flat"].sel(estimator="fd").values).all()
+    # per-rotation fd fits (each rotation alone) are never more precise than the joint fit
+    assert np.all(hf["sigma"].values <= hf["rotation_sigma"].min(dim="rotation").values * 1.05)
+    const = np.array([p.endswith("constant") for p in hf["param"].values])
+    t = hf["truth"].values[const]
+    shrink = {m: float(hf["method_estimate"].sel(estimator=m, combination="ivw").values[const] @ t / (t @ t))
+              for m in ("ls", "fd")}
+    print(shrink, {k: a[k] for k in ("fd_condition_number", "max_residual_ratio_flat", "failed_checks")})
+    assert shrink["fd"] > shrink["ls"] + 0.1
+
+
+def test_subtract_with_must_be_a_configured_estimator(with_dws_noise):
+    cfg, inputs = with_dws_noise
+    est_cfg = dict(cfg["estimation"], estimators=["ls"], subtract_with="fd")
+    with pytest.raises(ValueError, match=r"estimation.subtract_with: 'fd' is not among estimation.estimators \['ls'\]"):
+        estimate_channel(inputs, load_catalogue(), "C3_14", ["hf"], est_cfg, cfg["tdi"], 1)
+    bad_band = dict(cfg["estimation"], estimators=["fd"], fd=dict(cfg["estimation"]["fd"], band=[1e-3, 3.0]))
+    with pytest.raises(ValueError, match=r"estimation.fd.band.*fs/2"):
+        estimate_channel(inputs, load_catalogue(), "C3_14", ["hf"], bad_band, cfg["tdi"], 1)
+
+
+def test_fd_joint_channels_fit_other_families_with_the_own_rotations(with_dws_noise):
+    """estimation.fd.joint_channels adds the rotations of other families to fd's joint fit
+    (here C3_12 with C3_14: six channels); they must be in the TDI file."""
+    cfg, inputs = with_dws_noise
+    est_cfg = dict(cfg["estimation"], estimators=["ls", "fd"],
+                   fd=dict(cfg["estimation"]["fd"], joint_channels=["C3_12", "C3_14"], eiv_correction=False))
+    with pytest.raises(ValueError, match=r"TDI file lacks channels \['C3_12_r1', 'C3_12_r2', 'C3_12_r3'\]"):
+        estimate_channel(inputs, load_catalogue(), "C3_14", ["hf"], est_cfg, cfg["tdi"], 1)
+    more = run_tdi(inputs.measurements, tdi_delays(inputs.orbits, inputs.measurements["time"].values, False), FS,
+                   CHANNELS + ["C3_12_r1", "C3_12_r2", "C3_12_r3"], TdiSettings(order=51, clock_correction="off"))
+    six = estimate_channel(ChannelInputs(inputs.orbits, inputs.jitter, inputs.measurements, more), load_catalogue(),
+                           "C3_14", ["hf"], est_cfg, cfg["tdi"], 1)["hf"]
+    own = estimate_channel(ChannelInputs(inputs.orbits, inputs.jitter, inputs.measurements, more), load_catalogue(),
+                           "C3_14", ["hf"], dict(est_cfg, fd=dict(est_cfg["fd"], joint_channels=[])),
+                           cfg["tdi"], 1)["hf"]
+    assert six.attrs["fd_n_channels"] == 6 and own.attrs["fd_n_channels"] == 3 and six.attrs["fd_eiv_corrected"] == 0
+    assert list(six["rotation"].values) == ["C3_14_r1", "C3_14_r2", "C3_14_r3"]
+    s6 = six["method_sigma"].sel(estimator="fd", combination="joint").values
+    s3 = own["method_sigma"].sel(estimator="fd", combination="joint").values
+    print(f"fd sigma, 6 channels / 3: median {np.median(s6 / s3):.3f}")
+    assert np.all(s6 <= s3 * 1.05) and np.median(s6 / s3) < 0.99
+    # the LS estimates do not see the other family
+    np.testing.assert_array_equal(six["method_estimate"].sel(estimator="ls").values,
+                                  own["method_estimate"].sel(estimator="ls").values)

@@ -19,16 +19,13 @@ import xarray as xr
 
 from . import estimation, labels, noise, phasemeter
 from .estimation import selfcheck, subtract
-from .io import cf_attrs
 from .orbits import tdi_delays
+from .product import COMBINATIONS, MICHELSON, BandProduct, estimate_dataset
 from .spectra import tdi_asd
 from .tdi.delays import DelayModel
 
 log = logging.getLogger(__name__)
 
-MICHELSON = ("X", "Y", "Z")
-#: combinations of the rotation estimates: the paper's inverse-variance mean, the joint GLS
-COMBINATIONS = ("ivw", "joint")
 
 
 def channel_rotations(channel: str, catalogue: Mapping) -> list[str]:
@@ -112,6 +109,33 @@ def _angles(jitter: xr.Dataset, kind: str, bias: float = 0.0) -> tuple[np.ndarra
     return out[0], out[1]
 
 
+def _fd_extra_rotations(cfg: Mapping[str, Any], channel: str, catalogue: Mapping) -> list[str]:
+    """Rotations of ``estimation.fd.joint_channels`` fitted jointly with the channel's own (own ones dropped)."""
+    own = channel_rotations(channel, catalogue)
+    extra = [r for fam in cfg["fd"]["joint_channels"] for r in channel_rotations(fam, catalogue)]
+    return [r for k, r in enumerate(extra) if r not in own and r not in extra[:k]]
+
+
+def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: int, eiv: bool) -> dict:
+    """The fd estimate over all rotations in ``design`` (the channel's own ``n_own`` first), in
+    the layout of the linear estimators' results (per-rotation fits: each own rotation alone)."""
+    fd_cfg = cfg["fd"]
+    window = fd_cfg["window"]
+    options = estimation.FdOptions(estimation.check_band(fd_cfg["band"], fs, name="estimation.fd.band"),
+                                   int(fd_cfg["iterations"]), int(cfg["smooth_bins"]),
+                                   window[0] if len(window) == 1 else tuple(window))
+    noise = ([d["sim_measured"] for d in design], [d["sim_noise"] for d in design]) if eiv else None
+    est = estimation.fd_estimate([d["y"] for d in design], [d["measured"] for d in design], fs, options,
+                                 regressor_noise=noise, each_channel=True)
+    own = est.channels[:n_own]
+    combined = (est.estimate, est.covariance)
+    info = {"fisher": est.fisher_covariance, "band": est.band, "n_bins": est.n_bins, "iterations": est.iterations,
+            "eiv_corrected": est.eiv_corrected, "condition": est.condition_number, "n_channels": len(design),
+            "window": " ".join(str(w) for w in window)}
+    return {"ests": [(e.estimate, e.condition_number, e.n_samples) for e in own],
+            "covs": [e.covariance for e in own], "ivw": combined, "joint": combined, "info": info}
+
+
 def rx_tx_correlation(cov: np.ndarray) -> np.ndarray:
     """Correlation of the RX and TX estimate of each (MOSA, angle, term), (24,) in
     ``parameter_names`` order of the RX entries."""
@@ -132,20 +156,29 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     curve (and their ASDs). The estimated TTL in X, Y, Z is the fitted model pushed through
     each channel in one pass (:func:`estimation.build_regressors` with ``weights``).
 
-    Every estimator of ``cfg["estimators"]`` (:data:`estimation.METHODS`) is combined over the
-    rotations both ways (``ivw``: the paper's inverse-variance mean; ``joint``: GLS with the
-    shared noise); ``cfg["estimators"][0]`` with ``cfg["combination"]`` is the estimate
-    used for the subtraction and the headline numbers. ``corrected`` takes its noise Gram
-    from ``inputs.noise_only``.
+    Every linear estimator of ``cfg["estimators"]`` (:data:`estimation.METHODS`) is combined
+    over the rotations both ways (``ivw``: the paper's inverse-variance mean; ``joint``: GLS
+    with the shared noise). ``fd`` (:func:`estimation.fd_estimate`) is fitted once, jointly
+    over the raw rotations (and those of ``cfg["fd"]["joint_channels"]``) in
+    ``cfg["fd"]["band"]``, and stored in every band's product under both combination labels
+    (its joint fit is the combination). ``cfg["subtract_with"]`` (None: ``cfg["estimators"][0]``)
+    with ``cfg["combination"]`` is the estimate used for the subtraction and the headline
+    numbers. ``corrected`` and fd's EIV term take the noise-only simulation from
+    ``inputs.noise_only``.
     """
     orbits, jitter, measurements, tdi = inputs.orbits, inputs.jitter, inputs.measurements, inputs.tdi
     fs = float(orbits.attrs["sampling_rate"])
     checked = {b: estimation.check_band(cfg["bands"][b], fs, name=f"estimation.bands.{b}") for b in bands}
     methods = list(cfg.get("estimators", ["ls"]))
-    unknown = [m for m in methods if m not in estimation.METHODS]
+    unknown = [m for m in methods if m not in estimation.ESTIMATORS]
     if unknown or not methods:
-        raise ValueError(f"estimation.estimators: {unknown or methods} not among {estimation.METHODS}")
-    primary, combination = methods[0], cfg.get("combination", "ivw")
+        raise ValueError(f"estimation.estimators: {unknown or methods} not among {estimation.ESTIMATORS}")
+    primary, combination = cfg.get("subtract_with") or methods[0], cfg.get("combination", "ivw")
+    if primary not in methods:
+        raise ValueError(f"estimation.subtract_with: {primary!r} is not among estimation.estimators {methods}")
+    linear = [m for m in methods if m != "fd"]
+    fd_eiv = "fd" in methods and bool(cfg["fd"]["eiv_correction"])
+    fd_extra = _fd_extra_rotations(cfg, channel, catalogue) if "fd" in methods else []
     if combination not in COMBINATIONS:
         raise ValueError(f"estimation.combination must be one of {COMBINATIONS}, got {combination!r}")
     order = int(tdi_cfg["order"])
@@ -158,7 +191,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     angles = {"measured": _angles(jitter, "_measured", dws_bias), "true": _angles(jitter, "")}
     if "iv" in methods:
         angles["redundant"] = _angles(jitter, "_redundant", dws_bias)
-    if "corrected" in methods:
+    if "corrected" in methods or fd_eiv:
         angles.update(_noise_only_angles(inputs))
     log.info("estimate %s: bands %s, estimators %s", channel, list(bands), methods)
     dt = t_all - float(measurements.attrs["ttl_drift_epoch"])
@@ -171,19 +204,21 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     t_tdi = tdi["time"].values
     offset = int(np.searchsorted(t_all, t_tdi[0]))
     rotations = channel_rotations(channel, catalogue)
-    missing = [r for r in rotations if r not in tdi["channel"].values]
+    missing = [r for r in rotations + fd_extra if r not in tdi["channel"].values]
     if missing:
         raise ValueError(f"TDI file lacks channels {missing}; add them to tdi.channels")
     kinds = list(angles)
     eta_sets = np.stack([angles[k][0] for k in kinds])
     phi_sets = np.stack([angles[k][1] for k in kinds])
     built = {}
-    for rot in rotations:  # every angle set of a rotation in one pass (shared interpolation weights)
-        regs, sl = estimation.build_regressors(catalogue[rot], eta_sets, phi_sets, dt, delays, order,
+    fd_kinds = [i for i, k in enumerate(kinds) if k in ("measured", "sim_measured", "sim_noise")]
+    for rot in rotations + fd_extra:  # every angle set of a rotation in one pass (shared interpolation weights)
+        use = list(range(len(kinds))) if rot in rotations else fd_kinds  # the other families: fd's sets only
+        regs, sl = estimation.build_regressors(catalogue[rot], eta_sets[use], phi_sets[use], dt, delays, order,
                                              prefilter=aa)
         # the true-angle regressors feed a diagnostic only: float32 is plenty
-        built[rot] = {k: ((regs[i].astype(np.float32) if k == "true" else regs[i].copy()), sl)
-                      for i, k in enumerate(kinds)}
+        built[rot] = {kinds[i]: ((regs[j].astype(np.float32) if kinds[i] == "true" else regs[j].copy()), sl)
+                      for j, i in enumerate(use)}
         del regs
     del eta_sets, phi_sets
     # the noise the null channel carries: the channel minus its true TTL (the self-checks' model)
@@ -196,13 +231,24 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     hi = min(offset + t_tdi.size, *(r["measured"][1].stop for r in built.values()),
              *(sl.stop + m_off for _, sl in ttl_null.values()))
     design = []
-    for rot in rotations:
+    for rot in rotations + fd_extra:
         arrays = {k: reg[:, lo - sl.start: hi - sl.start] for k, (reg, sl) in built[rot].items()}
         arrays["y"] = tdi["tdi"].sel(channel=rot).values[lo - offset: hi - offset]
-        vals, sl = ttl_null[rot]
-        arrays["noise"] = arrays["y"] - vals[lo - m_off - sl.start: hi - m_off - sl.start]
+        if rot in ttl_null:
+            vals, sl = ttl_null[rot]
+            arrays["noise"] = arrays["y"] - vals[lo - m_off - sl.start: hi - m_off - sl.start]
         design.append(arrays)
     del built, ttl_null
+    # fd: band-independent, once over the raw rotations (its transforms freed before the bands)
+    fd_result, fd_failed = None, {}
+    if "fd" in methods:
+        try:
+            fd_result = _fd_results(design, fs, cfg, len(rotations), fd_eiv)
+        except ValueError as exc:  # e.g. N - G not positive definite: reported, not fatal unless it subtracts
+            if primary == "fd":
+                raise
+            fd_failed["fd"] = str(exc)
+    design = design[:len(rotations)]
 
     # band-independent subtraction products: true TTL (from ttl_true), data before, requirement
     xyz = {ch: catalogue[ch] for ch in MICHELSON}
@@ -227,14 +273,14 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
             p = {"y": y, "a": a, "noise": estimation.prepare(arrays["noise"], None, fs, band, **filt)[0]}
             if "redundant" in arrays:
                 p["z"] = estimation.prepare(arrays["y"], arrays["redundant"], fs, band, **filt)[1]
-            if "sim_measured" in arrays:
+            if "sim_measured" in arrays and "corrected" in methods:
                 sim_a = estimation.prepare(arrays["y"], arrays["sim_measured"], fs, band, **filt)[1]
                 sim_e = estimation.prepare(arrays["y"], arrays["sim_noise"], fs, band, **filt)[1]
                 p["gram"] = sim_a @ sim_e.T  # E[A^T E] from the independent noise-only realisation
                 del sim_a, sim_e
             prepared.append(p)
-        results, failed = {}, {}
-        for method in methods:
+        results, failed = {}, dict(fd_failed)
+        for method in linear:
             try:
                 ests = [estimation.linear_estimate(p["y"], p["a"], method, noise_gram=p.get("gram"),
                                                  instruments=p.get("z")) for p in prepared]
@@ -247,12 +293,17 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
             results[method] = {"ests": ests, "covs": covs,
                                "ivw": estimation.combine_ivw([e.estimate for e in ests], covs),
                                "joint": estimation.combine_joint(ests, smooth)[:2]}
-        ls_like = results[primary]["ests"] if primary != "iv" else \
+        if fd_result is not None:
+            results["fd"] = fd_result
+        results = {m: results[m] for m in methods if m in results}
+        ls_like = results[primary]["ests"] if primary not in ("iv", "fd") else \
             [estimation.linear_estimate(p["y"], p["a"], "ls") for p in prepared]
         fishers = [estimation.fisher_covariance(e, fs, band, smooth) for e in ls_like]
         edge = estimation.filter_edge(fs, band, int(cfg["filter_order"]), float(cfg["edge_tolerance"]))
         theta_primary = results[primary][combination][0]
         fit_residuals = [p["y"] - theta_primary @ p["a"] for p in prepared]
+        # the signal-to-noise of each rotation's own fit (fd: the joint fit's band-passed residual)
+        own = fit_residuals if primary == "fd" else [e.residual for e in results[primary]["ests"]]
         diag = {
             "edge": edge,
             "chi2": max(selfcheck.chi2_dof(r, p["noise"], fs, band, smooth, data_rms=float(np.std(p["y"])))
@@ -260,15 +311,15 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
             "stationarity": max(selfcheck.stationarity(r) for r in fit_residuals),
             "nsr_regressor": np.array(nsr_regressor),
             "nsr_angle": dws_noise_to_signal(jitter, fs, band, int(cfg["filter_order"]), int(np.ceil(edge * fs))),
-            "signal_to_noise": float(np.mean([np.std(p["y"] - e.residual) / np.std(e.residual)
-                                               for p, e in zip(prepared, results[primary]["ests"])])),
+            "signal_to_noise": float(np.mean([np.std(p["y"] - r) / np.std(r) for p, r in zip(prepared, own)])),
             "fisher": estimation.combine_ivw([e.estimate for e in ls_like], fishers)[1],
             "failed": failed,
         }
-        for r in results.values():  # keep what the product needs, free the spectra
-            r["ests"] = [(e.estimate, e.condition_number, e.n_samples) for e in r["ests"]]
+        for m, r in results.items():  # keep what the product needs, free the spectra
+            if m != "fd":  # fd's are kept small from the start
+                r["ests"] = [(e.estimate, e.condition_number, e.n_samples) for e in r["ests"]]
         fits[band_name] = (band, results, diag)
-        del prepared, ls_like
+        del prepared, ls_like, own
 
     # the fitted models of every band, estimator and combination through X, Y, Z in one pass each
     order_keys = [(b, m, c) for b, (_, results, _) in fits.items() for m in results for c in COMBINATIONS]
@@ -302,7 +353,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
         diag["rx_tx"] = rx_tx_correlation(cov)
         diag["checks"] = _self_checks(diag, fixed, residual, cov, results[primary], prior, cfg["self_checks"])
-        out[band_name] = _estimate_dataset(_BandProduct(channel, band_name, band, rotations, results, summary,
+        out[band_name] = estimate_dataset(BandProduct(channel, band_name, band, rotations, results, summary,
                                                         primary, combination, theta, cov, truth, fixed, residual,
                                                         after, diag, dws_bias))
     return out
@@ -321,135 +372,3 @@ def _self_checks(diag: Mapping[str, Any], fixed: Mapping[str, np.ndarray], resid
     }
     ok, failed = selfcheck.verdict(values, bounds)
     return {"values": values, "ok": ok, "failed": failed}
-
-
-@dataclass(frozen=True)
-class _BandProduct:
-    """What the estimate product of one band is made of (see :func:`estimate_channel`)."""
-
-    channel: str
-    band_name: str
-    band: tuple[float, float]
-    rotations: list[str]
-    results: dict            # estimator -> per-rotation estimates, covariances, combinations
-    summary: dict            # (estimator, combination) -> (theta, cov, residual ASD, series)
-    primary: str
-    combination: str
-    theta: np.ndarray
-    cov: np.ndarray
-    truth: np.ndarray
-    fixed: dict              # band-independent spectra: frequency, requirement, ttl, before
-    residual: np.ndarray
-    after: np.ndarray
-    diag: dict               # diagnostics and self-checks, incl. fisher and failed estimators
-    dws_bias: float
-
-
-def _estimate_dataset(p: _BandProduct) -> xr.Dataset:
-    """The estimate product of one band."""
-    channel, band_name, band, rotations, results, summary = (p.channel, p.band_name, p.band, p.rotations,
-                                                             p.results, p.summary)
-    primary, combination, theta, cov, truth, fixed = p.primary, p.combination, p.theta, p.cov, p.truth, p.fixed
-    residual, after, diag, dws_bias = p.residual, p.after, p.diag, p.dws_bias
-    fisher, failed = diag["fisher"], diag["failed"]
-    mosas = list(labels.MOSAS)
-    names = estimation.parameter_names()
-    methods = list(results)
-    ratio = residual / fixed["requirement"][None, :]
-    ratio_flat = residual / fixed["requirement_flat"][None, :]
-    sigma = np.sqrt(np.diag(cov))
-    err = theta - truth
-    const = np.array([n.endswith("constant") for n in names])
-    rx_names = [n.replace("_rx_", "_") for n in names if "_rx_" in n]
-    coords = {
-        "param": ("param", names, cf_attrs("1", "TTL parameter {mosa}_{direction}_{angle}_{term}")),
-        "rotation": ("rotation", rotations, cf_attrs("1", "rotation of the null channel used in the fit")),
-        "channel": ("channel", list(MICHELSON), cf_attrs("1", "Michelson channel of the subtraction")),
-        "frequency": ("frequency", fixed["frequency"], cf_attrs("Hz", "log-bin centre frequency")),
-        "mosa": ("mosa", mosas, cf_attrs("1", "MOSA label")),
-        "angle": ("angle", ["eta", "phi"], cf_attrs("1", "DWS angle")),
-        "estimator": ("estimator", methods, cf_attrs("1", "estimator (tqpipe.estimation.METHODS)")),
-        "combination": ("combination", list(COMBINATIONS), cf_attrs("1", "combination over rotations: ivw, joint")),
-        "pair": ("pair", rx_names, cf_attrs("1", "RX/TX parameter pair {mosa}_{angle}_{term}")),
-    }
-    punit = "m rad-1 (constant); m rad-1 s-1 (drift)"
-    grid = [[summary[(m, c)] for c in COMBINATIONS] for m in methods]
-    req = fixed["requirement"]
-    prim = results[primary]
-    data = {
-        "estimate": (("param",), theta, cf_attrs(punit, f"estimated TTL parameters ({primary}, {combination} over rotations)")),
-        "truth": (("param",), truth, cf_attrs(punit, "true TTL parameters")),
-        "error": (("param",), err, cf_attrs(punit, "estimate - truth")),
-        "sigma": (("param",), sigma, cf_attrs(punit, "1-sigma of the estimate (residual-spectrum sandwich)")),
-        "fisher_sigma": (("param",), np.sqrt(np.diag(fisher)), cf_attrs(punit, "Cramer-Rao bound, same data and band (IVW)")),
-        "rotation_estimate": (("rotation", "param"), np.array([e[0] for e in prim["ests"]]),
-                              cf_attrs(punit, f"{primary} estimate per rotation")),
-        "rotation_sigma": (("rotation", "param"), np.array([np.sqrt(np.diag(c)) for c in prim["covs"]]),
-                           cf_attrs(punit, "1-sigma per rotation")),
-        "condition_number": (("rotation",), np.array([e[1] for e in prim["ests"]]),
-                             cf_attrs("1", "condition number of the column-scaled design matrix")),
-        "dws_noise_to_signal": (("mosa", "angle"), diag["nsr_angle"],
-                                cf_attrs("1", "band-limited variance of DWS sensing noise / true angle")),
-        "regressor_noise_to_signal": (("rotation", "param"), diag["nsr_regressor"],
-                                      cf_attrs("1", "band-passed variance of (measured - true) regressor / true regressor")),
-        "rx_tx_correlation": (("pair",), diag["rx_tx"], cf_attrs("1", "correlation of the RX and TX estimates of one MOSA, angle, term")),
-        "method_estimate": (("estimator", "combination", "param"), np.array([[g[0] for g in row] for row in grid]),
-                            cf_attrs(punit, "estimate per estimator and combination")),
-        "method_sigma": (("estimator", "combination", "param"),
-                         np.array([[np.sqrt(np.diag(g[1])) for g in row] for row in grid]),
-                         cf_attrs(punit, "1-sigma per estimator and combination (ivw: treats rotations as independent)")),
-        "method_residual_asd": (("estimator", "combination", "channel", "frequency"),
-                                np.array([[g[2] for g in row] for row in grid]),
-                                cf_attrs("m Hz-1/2", "TTL residual ASD per estimator and combination")),
-        "method_max_residual_ratio": (("estimator", "combination"),
-                                      np.array([[float((g[2] / req[None, :]).max()) for g in row] for row in grid]),
-                                      cf_attrs("1", "max residual/requirement per estimator and combination")),
-        "method_coefficient_rms_error": (("estimator", "combination"),
-                                         np.array([[float(np.sqrt(np.mean((g[0] - truth)[const] ** 2))) for g in row]
-                                                   for row in grid]),
-                                         cf_attrs("m rad-1", "rms error of the 24 constants per estimator and combination")),
-        "residual_asd": (("channel", "frequency"), residual, cf_attrs("m Hz-1/2", "ASD of the TTL residual X_TTL - X_TTL_hat")),
-        "ttl_asd": (("channel", "frequency"), fixed["ttl"], cf_attrs("m Hz-1/2", "ASD of the true TTL in the channel")),
-        "before_asd": (("channel", "frequency"), fixed["before"], cf_attrs("m Hz-1/2", "ASD of the channel before TTL subtraction")),
-        "after_asd": (("channel", "frequency"), after, cf_attrs("m Hz-1/2", "ASD of the channel after TTL subtraction")),
-        "requirement_asd": (("frequency",), req, cf_attrs("m Hz-1/2", "0.3 pm/Hz^1/2 x NSF single-link noise through X")),
-        "requirement_flat_asd": (("frequency",), fixed["requirement_flat"],
-                                 cf_attrs("m Hz-1/2", "flat 0.3 pm/Hz^1/2 in X (the paper's stated threshold)")),
-        "residual_ratio": (("channel", "frequency"), ratio, cf_attrs("1", "residual_asd / requirement_asd")),
-        "residual_ratio_flat": (("channel", "frequency"), ratio_flat,
-                                cf_attrs("1", "residual_asd / requirement_flat_asd")),
-        "method_max_residual_ratio_flat": (("estimator", "combination"),
-                                           np.array([[float((g[2] / fixed["requirement_flat"][None, :]).max())
-                                                      for g in row] for row in grid]),
-                                           cf_attrs("1", "max residual / flat requirement per estimator and combination")),
-    }
-    checks = diag["checks"]
-    nsr_const = diag["nsr_regressor"][:, const]
-    data["expected_attenuation"] = (("rotation", "param"), 1.0 / (1.0 + diag["nsr_regressor"]),
-                                    cf_attrs("1", "expected least-squares attenuation 1/(1 + regressor_noise_to_signal)"))
-    attrs = {
-        "channel_family": channel, "band": band_name, "band_low": band[0], "band_high": band[1],
-        "dws_bias": float(dws_bias),
-        "max_residual_ratio": float(ratio.max()),
-        "passes": int(ratio.max() < 1.0),
-        "max_residual_ratio_flat": float(ratio_flat.max()),
-        "passes_flat": int(ratio_flat.max() < 1.0),
-        "fit_ok": int(checks["ok"]),
-        "failed_checks": ";".join(checks["failed"]),
-        **{f"check_{name}": float(value) for name, value in checks["values"].items()},
-        "edge": float(diag["edge"]),
-        "expected_attenuation_median": float(np.median(1.0 / (1.0 + nsr_const))),
-        "observed_attenuation": float(np.dot(theta[const], truth[const]) / np.dot(truth[const], truth[const])),
-        "coefficient_rms_error": float(np.sqrt(np.mean(err[const] ** 2))),
-        "coefficient_rms_truth": float(np.sqrt(np.mean(truth[const] ** 2))),
-        "condition_number_max": float(max(e[1] for e in prim["ests"])),
-        "fit_signal_to_noise": diag["signal_to_noise"],
-        "regressor_noise_to_signal_median": float(np.median(diag["nsr_regressor"])),
-        "rx_tx_correlation_max_abs": float(np.abs(diag["rx_tx"]).max()),
-        "n_fit_samples": int(prim["ests"][0][2]),
-        "estimator": primary,
-        "estimators_not_applicable": "; ".join(f"{m}: {why}" for m, why in failed.items()),
-        "combination": {"ivw": "inverse-variance weighted over rotations (treats them as independent)",
-                        "joint": "joint GLS over rotations with their shared noise"}[combination],
-    }
-    return xr.Dataset(data, coords=coords, attrs=attrs)

@@ -206,7 +206,7 @@ def plot_estimator_comparison(datasets: Mapping[str, xr.Dataset], path, dpi: int
         raise ValueError("plot_estimator_comparison: no estimate with several estimators")
     n = len(datasets)
     fig, axes = plt.subplots(1, n, figsize=(DOUBLE_WIDTH, 3.6), squeeze=False, sharey=True)
-    colours = {"ls": "tab:blue", "corrected": "tab:orange", "iv": "tab:green"}
+    colours = {"ls": "tab:blue", "corrected": "tab:orange", "iv": "tab:green", "fd": "tab:red"}
     for ax, (title, ds) in zip(axes[0], datasets.items()):
         f = ds["frequency"].values
         for m in ds["estimator"].values:

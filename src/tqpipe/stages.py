@@ -301,11 +301,13 @@ def estimate_params(config: Mapping[str, Any]) -> dict:
 
 
 def needs_noise_only(config: Mapping[str, Any]) -> bool:
-    """Whether the estimates read the noise-only jitter product (the ``corrected`` estimator)."""
-    return "corrected" in config["estimation"]["estimators"]
+    """Whether the estimates read the noise-only jitter product (the ``corrected`` estimator,
+    ``fd`` with its errors-in-variables correction)."""
+    est = config["estimation"]
+    return "corrected" in est["estimators"] or ("fd" in est["estimators"] and bool(est["fd"]["eiv_correction"]))
 
 
-#: input files of the estimation stage (``noise_only`` only with the ``corrected`` estimator)
+#: input files of the estimation stage (``noise_only`` only when :func:`needs_noise_only`)
 ESTIMATE_INPUTS = ("orbits", "jitter", "measurements", "tdi")
 
 

@@ -61,7 +61,7 @@ def estimate_outputs():
 
 
 def noise_only_input(path):
-    """``{"noise_only": path}`` when the corrected estimator runs (its noise Gram), else nothing."""
+    """``{"noise_only": path}`` when the corrected estimator or fd's EIV correction runs (stages.needs_noise_only), else nothing."""
     return {"noise_only": path} if stages.needs_noise_only(config) else {}
 
 

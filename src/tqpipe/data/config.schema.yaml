@@ -314,9 +314,43 @@ properties:
         type: array
         minItems: 1
         uniqueItems: true
-        items: {type: string, enum: [ls, corrected, iv]}
+        items: {type: string, enum: [ls, corrected, iv, fd]}
         default: [ls]
-        description: "ls: plain least squares (the paper); corrected: LS with E[A^T E] of a noise-only loop simulation removed from the normal matrix; iv: instrumental variables from the redundant DWS readout. The first one is used for the subtraction"
+        description: "ls: plain least squares (the paper); corrected: LS with E[A^T E] of a noise-only loop simulation removed from the normal matrix; iv: instrumental variables from the redundant DWS readout; fd: frequency-domain GLS (Whittle likelihood) of the raw rotations jointly over estimation.fd.band, band-independent (the same fd estimate is stored in every band product). estimation.subtract_with chooses the one used for the subtraction"
+      subtract_with:
+        type: [string, "null"]
+        enum: [null, ls, corrected, iv, fd]
+        default: null
+        description: "estimator that drives the subtraction and the headline numbers (estimate, sigma, residual, self-checks); null = the first of estimation.estimators; must be one of estimation.estimators"
+      fd:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: "the fd estimator (tqpipe.estimation.frequency): taper, rFFT, GLS with the iterated residual cross-spectral matrix of the rotations, errors-in-variables term from the noise-only loop simulation; residual spectra smoothed over estimation.smooth_bins bins"
+        properties:
+          band:
+            type: array
+            items: {type: number, exclusiveMinimum: 0}
+            minItems: 2
+            maxItems: 2
+            default: [1.0e-3, 1.0]
+            description: "Fourier bins fitted (Hz): the whole usable band; a band-independent estimate"
+          iterations: {type: integer, minimum: 1, default: 3, description: "noise-spectrum re-estimations (from the residual) after the unweighted start; converged after 3 in the tests"}
+          window:
+            type: array
+            prefixItems: [{type: string}, {type: number}]
+            items: false
+            minItems: 1
+            maxItems: 2
+            default: [tukey, 0.1]
+            description: "taper of data and regressors as [scipy.signal window name, its parameter if any]; Tukey 0.1 tapers 5 % at each end: variance loss 1.055 for white noise (Hann: 1.94)"
+          eiv_correction: {type: boolean, default: true, description: "subtract the errors-in-variables term G from the normal matrix (needs the noise-only jitter product, like corrected); false: plain fd"}
+          joint_channels:
+            type: array
+            uniqueItems: true
+            items: {type: string, pattern: "^[A-Za-z][A-Za-z0-9_-]*$"}
+            default: []
+            description: "further channel families whose rotations are fitted jointly with the estimate's own (its three rotations always are); they must be in tdi.channels"
       combination: {type: string, enum: [ivw, joint], default: ivw, description: "rotation average used for the subtraction: ivw (the paper) or joint GLS with the shared noise"}
       asd_band:
         type: array
@@ -417,7 +451,7 @@ properties:
       estimators:
         type: array
         uniqueItems: true
-        items: {type: string, enum: [ls, corrected, iv]}
+        items: {type: string, enum: [ls, corrected, iv, fd]}
         default: []
         description: "estimators at the sweep points (default: estimation.estimators); the baseline keeps estimation.estimators"
   figures:

@@ -59,7 +59,10 @@ from .fit import GRAM_MAX_CONDITION, METHODS, FitResult, LinearEstimate, fisher_
 from .regressors import ANGLES, DIRECTIONS, TERMS, build_regressors, parameter_names
 from .spectral import JOINT_RCOND, residual_psd_bins
 
-__all__ = ["ANGLES", "DIRECTIONS", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "TERMS", "FdEstimate",
+#: every estimator the pipeline runs: the linear ones of :func:`linear_estimate` and fd
+ESTIMATORS = (*METHODS, "fd")
+
+__all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "TERMS", "FdEstimate",
            "FdOptions", "FitResult", "fd_estimate",
            "LinearEstimate", "bandpass", "build_regressors", "check_band", "combine_ivw", "combine_ivw_estimates",
            "combine_joint", "filter_edge", "fisher_covariance", "fit", "linear_estimate", "parameter_names",

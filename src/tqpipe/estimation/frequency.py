@@ -51,8 +51,10 @@ Procedure (:func:`fd_estimate`):
    Hann): choose a window with a short taper.
 
 The regressor rows are scaled to unit norm in the band before any product (constants and
-drifts differ by ~1e5 in scale); the condition number reported is that of the scaled normal
-matrix actually inverted (:math:`N` or :math:`N - G`, scaled to unit diagonal).
+drifts differ by ~1e5 in scale); the condition number reported is the square root of that of
+the scaled normal matrix actually inverted (:math:`N` or :math:`N - G`, scaled to unit
+diagonal): for N that of the whitened, column-scaled design, comparable with the least-squares
+design condition number.
 """
 
 from __future__ import annotations
@@ -97,7 +99,7 @@ class FdEstimate(CovarianceSigmas):
     residual: np.ndarray  # (C, n), y - a^T theta on the untapered series (n after the fast-length cut)
     frequency: np.ndarray  # (m,) Hz, the fitted bins
     noise_spectrum: np.ndarray  # (m, C, C) one-sided cross-PSD (y units² / Hz) used in the last fit
-    condition_number: float  # of the scaled normal matrix inverted
+    condition_number: float  # of the whitened column-scaled design: sqrt of that of the scaled normal matrix
     band: tuple[float, float]
     n_bins: int
     iterations: int
@@ -314,7 +316,7 @@ def _estimate(sp: _Spectra, ys: list[np.ndarray], a_list: list[np.ndarray], fs: 
              n_chan, sp.a.shape[1], m, *band, options.iterations, cond, ", EIV-corrected" if sp.sim_a is not None
              else "")
     return FdEstimate(theta_out, (cov + cov.T) / 2, (fisher + fisher.T) / 2, residual, sp.frequency, psd,
-                      cond, tuple(options.band), m, int(options.iterations), sp.sim_a is not None)
+                      float(np.sqrt(cond)), tuple(options.band), m, int(options.iterations), sp.sim_a is not None)
 
 
 def fd_estimate(

@@ -1,0 +1,167 @@
+"""The estimate product of one band as a Dataset: estimates, covariances, residual spectra, checks (``estimate_channel``).
+
+Variables and attributes are described in ``docs/stages.md`` (section 5); every estimator of
+the run appears under ``method_*`` for both rotation combinations.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from . import estimation, labels
+from .io import cf_attrs
+
+log = logging.getLogger(__name__)
+
+MICHELSON = ("X", "Y", "Z")
+#: combinations of the rotation estimates: the paper's inverse-variance mean, the joint GLS
+COMBINATIONS = ("ivw", "joint")
+
+
+@dataclass(frozen=True)
+class BandProduct:
+    """What the estimate product of one band is made of (see :func:`estimate_channel`)."""
+
+    channel: str
+    band_name: str
+    band: tuple[float, float]
+    rotations: list[str]
+    results: dict            # estimator -> per-rotation estimates, covariances, combinations
+    summary: dict            # (estimator, combination) -> (theta, cov, residual ASD, series)
+    primary: str
+    combination: str
+    theta: np.ndarray
+    cov: np.ndarray
+    truth: np.ndarray
+    fixed: dict              # band-independent spectra: frequency, requirement, ttl, before
+    residual: np.ndarray
+    after: np.ndarray
+    diag: dict               # diagnostics and self-checks, incl. fisher and failed estimators
+    dws_bias: float
+
+
+def estimate_dataset(p: BandProduct) -> xr.Dataset:
+    """The estimate product of one band."""
+    channel, band_name, band, rotations, results, summary = (p.channel, p.band_name, p.band, p.rotations,
+                                                             p.results, p.summary)
+    primary, combination, theta, cov, truth, fixed = p.primary, p.combination, p.theta, p.cov, p.truth, p.fixed
+    residual, after, diag, dws_bias = p.residual, p.after, p.diag, p.dws_bias
+    fisher, failed = diag["fisher"], diag["failed"]
+    mosas = list(labels.MOSAS)
+    names = estimation.parameter_names()
+    methods = list(results)
+    ratio = residual / fixed["requirement"][None, :]
+    ratio_flat = residual / fixed["requirement_flat"][None, :]
+    sigma = np.sqrt(np.diag(cov))
+    err = theta - truth
+    const = np.array([n.endswith("constant") for n in names])
+    rx_names = [n.replace("_rx_", "_") for n in names if "_rx_" in n]
+    coords = {
+        "param": ("param", names, cf_attrs("1", "TTL parameter {mosa}_{direction}_{angle}_{term}")),
+        "rotation": ("rotation", rotations, cf_attrs("1", "rotation of the null channel used in the fit")),
+        "channel": ("channel", list(MICHELSON), cf_attrs("1", "Michelson channel of the subtraction")),
+        "frequency": ("frequency", fixed["frequency"], cf_attrs("Hz", "log-bin centre frequency")),
+        "mosa": ("mosa", mosas, cf_attrs("1", "MOSA label")),
+        "angle": ("angle", ["eta", "phi"], cf_attrs("1", "DWS angle")),
+        "estimator": ("estimator", methods, cf_attrs("1", "estimator (tqpipe.estimation.ESTIMATORS)")),
+        "combination": ("combination", list(COMBINATIONS), cf_attrs("1", "combination over rotations: ivw, joint")),
+        "pair": ("pair", rx_names, cf_attrs("1", "RX/TX parameter pair {mosa}_{angle}_{term}")),
+    }
+    punit = "m rad-1 (constant); m rad-1 s-1 (drift)"
+    grid = [[summary[(m, c)] for c in COMBINATIONS] for m in methods]
+    req = fixed["requirement"]
+    prim = results[primary]
+    data = {
+        "estimate": (("param",), theta, cf_attrs(punit, f"estimated TTL parameters ({primary}, {combination} over rotations)")),
+        "truth": (("param",), truth, cf_attrs(punit, "true TTL parameters")),
+        "error": (("param",), err, cf_attrs(punit, "estimate - truth")),
+        "sigma": (("param",), sigma, cf_attrs(punit, "1-sigma of the estimate (residual-spectrum sandwich; fd: "
+                                                  "Fisher, with the EIV correction its sandwich)")),
+        "fisher_sigma": (("param",), np.sqrt(np.diag(fisher)), cf_attrs(punit, "Cramer-Rao bound, same data and band (IVW)")),
+        "rotation_estimate": (("rotation", "param"), np.array([e[0] for e in prim["ests"]]),
+                              cf_attrs(punit, f"{primary} estimate per rotation")),
+        "rotation_sigma": (("rotation", "param"), np.array([np.sqrt(np.diag(c)) for c in prim["covs"]]),
+                           cf_attrs(punit, "1-sigma per rotation")),
+        "condition_number": (("rotation",), np.array([e[1] for e in prim["ests"]]),
+                             cf_attrs("1", "condition number of the column-scaled design matrix")),
+        "dws_noise_to_signal": (("mosa", "angle"), diag["nsr_angle"],
+                                cf_attrs("1", "band-limited variance of DWS sensing noise / true angle")),
+        "regressor_noise_to_signal": (("rotation", "param"), diag["nsr_regressor"],
+                                      cf_attrs("1", "band-passed variance of (measured - true) regressor / true regressor")),
+        "rx_tx_correlation": (("pair",), diag["rx_tx"], cf_attrs("1", "correlation of the RX and TX estimates of one MOSA, angle, term")),
+        "method_estimate": (("estimator", "combination", "param"), np.array([[g[0] for g in row] for row in grid]),
+                            cf_attrs(punit, "estimate per estimator and combination")),
+        "method_sigma": (("estimator", "combination", "param"),
+                         np.array([[np.sqrt(np.diag(g[1])) for g in row] for row in grid]),
+                         cf_attrs(punit, "1-sigma per estimator and combination (ivw: treats rotations as independent)")),
+        "method_residual_asd": (("estimator", "combination", "channel", "frequency"),
+                                np.array([[g[2] for g in row] for row in grid]),
+                                cf_attrs("m Hz-1/2", "TTL residual ASD per estimator and combination")),
+        "method_max_residual_ratio": (("estimator", "combination"),
+                                      np.array([[float((g[2] / req[None, :]).max()) for g in row] for row in grid]),
+                                      cf_attrs("1", "max residual/requirement per estimator and combination")),
+        "method_coefficient_rms_error": (("estimator", "combination"),
+                                         np.array([[float(np.sqrt(np.mean((g[0] - truth)[const] ** 2))) for g in row]
+                                                   for row in grid]),
+                                         cf_attrs("m rad-1", "rms error of the 24 constants per estimator and combination")),
+        "residual_asd": (("channel", "frequency"), residual, cf_attrs("m Hz-1/2", "ASD of the TTL residual X_TTL - X_TTL_hat")),
+        "ttl_asd": (("channel", "frequency"), fixed["ttl"], cf_attrs("m Hz-1/2", "ASD of the true TTL in the channel")),
+        "before_asd": (("channel", "frequency"), fixed["before"], cf_attrs("m Hz-1/2", "ASD of the channel before TTL subtraction")),
+        "after_asd": (("channel", "frequency"), after, cf_attrs("m Hz-1/2", "ASD of the channel after TTL subtraction")),
+        "requirement_asd": (("frequency",), req, cf_attrs("m Hz-1/2", "0.3 pm/Hz^1/2 x NSF single-link noise through X")),
+        "requirement_flat_asd": (("frequency",), fixed["requirement_flat"],
+                                 cf_attrs("m Hz-1/2", "flat 0.3 pm/Hz^1/2 in X (the paper's stated threshold)")),
+        "residual_ratio": (("channel", "frequency"), ratio, cf_attrs("1", "residual_asd / requirement_asd")),
+        "residual_ratio_flat": (("channel", "frequency"), ratio_flat,
+                                cf_attrs("1", "residual_asd / requirement_flat_asd")),
+        "method_max_residual_ratio_flat": (("estimator", "combination"),
+                                           np.array([[float((g[2] / fixed["requirement_flat"][None, :]).max())
+                                                      for g in row] for row in grid]),
+                                           cf_attrs("1", "max residual / flat requirement per estimator and combination")),
+    }
+    attrs_fd = {}
+    if "fd" in results:  # band-independent: the same fit in every band product
+        info = results["fd"]["info"]
+        coords["param_b"] = ("param_b", names, cf_attrs("1", "second parameter index of a covariance"))
+        data["fd_fisher_covariance"] = (("param", "param_b"), info["fisher"],
+                                        cf_attrs("(parameter units)^2", "fd Fisher (Cramer-Rao) covariance, joint over "
+                                                 "rotations, in fd_band (not this product's band)"))
+        attrs_fd = {"fd_band_low": float(info["band"][0]), "fd_band_high": float(info["band"][1]),
+                    "fd_n_bins": int(info["n_bins"]), "fd_iterations": int(info["iterations"]),
+                    "fd_window": info["window"], "fd_eiv_corrected": int(info["eiv_corrected"]),
+                    "fd_condition_number": float(info["condition"]), "fd_n_channels": int(info["n_channels"])}
+    checks = diag["checks"]
+    nsr_const = diag["nsr_regressor"][:, const]
+    data["expected_attenuation"] = (("rotation", "param"), 1.0 / (1.0 + diag["nsr_regressor"]),
+                                    cf_attrs("1", "expected least-squares attenuation 1/(1 + regressor_noise_to_signal)"))
+    attrs = {
+        "channel_family": channel, "band": band_name, "band_low": band[0], "band_high": band[1],
+        "dws_bias": float(dws_bias),
+        "max_residual_ratio": float(ratio.max()),
+        "passes": int(ratio.max() < 1.0),
+        "max_residual_ratio_flat": float(ratio_flat.max()),
+        "passes_flat": int(ratio_flat.max() < 1.0),
+        "fit_ok": int(checks["ok"]),
+        "failed_checks": ";".join(checks["failed"]),
+        **{f"check_{name}": float(value) for name, value in checks["values"].items()},
+        "edge": float(diag["edge"]),
+        "expected_attenuation_median": float(np.median(1.0 / (1.0 + nsr_const))),
+        "observed_attenuation": float(np.dot(theta[const], truth[const]) / np.dot(truth[const], truth[const])),
+        "coefficient_rms_error": float(np.sqrt(np.mean(err[const] ** 2))),
+        "coefficient_rms_truth": float(np.sqrt(np.mean(truth[const] ** 2))),
+        "condition_number_max": float(max(e[1] for e in prim["ests"])),
+        "fit_signal_to_noise": diag["signal_to_noise"],
+        "regressor_noise_to_signal_median": float(np.median(diag["nsr_regressor"])),
+        "rx_tx_correlation_max_abs": float(np.abs(diag["rx_tx"]).max()),
+        "n_fit_samples": int(prim["ests"][0][2]),
+        "estimator": primary,
+        **attrs_fd,
+        "estimators_not_applicable": "; ".join(f"{m}: {why}" for m, why in failed.items()),
+        "combination": {"ivw": "inverse-variance weighted over rotations (treats them as independent)",
+                        "joint": "joint GLS over rotations with their shared noise"}[combination],
+    }
+    return xr.Dataset(data, coords=coords, attrs=attrs)
