@@ -99,6 +99,16 @@ CASES = [
     ("variants: {bands: [mid]}", "variants.bands.0", "not defined under estimation.bands"),
     ("variants: {channels: [C9_99]}", "variants.channels.0", "C9_99"),
     ("variants: {dws_bias_check: {band: mid}}", "variants.dws_bias_check.band", "not in estimation.bands"),
+    # --- the subtracting estimator and fd
+    ("estimation: {subtract_with: fd}", "estimation.subtract_with", "not among estimation.estimators"),
+    ("estimation: {subtract_with: lsq}", "estimation.subtract_with", "is not one of"),
+    ("estimation: {estimators: [ls, fd], fd: {band: [1.0e-3, 3.0]}}", "estimation.fd.band", "fs/2"),
+    ("estimation: {estimators: [ls, fd], fd: {band: [1.0e-6, 1.0]}}", "estimation.fd.band", "below 1/duration"),
+    ("estimation: {estimators: [ls, fd], fd: {joint_channels: [C9_99]}}", "estimation.fd.joint_channels.0",
+     "C9_99"),
+    ("{estimation: {estimators: [ls, fd], fd: {joint_channels: [C3_12]}}, tdi: {channels: [X, Y, Z, C3_14_r1, "
+     "C3_14_r2, C3_14_r3]}}", "estimation.fd.joint_channels.0", "in tdi.channels"),
+    ("estimation: {fd: {iterations: 0}}", "estimation.fd.iterations", "minimum"),
     # --- sweep points are checked like the main run
     ("sweep: {enabled: true, parameters: [{name: dur, paths: [duration], values: [7200.5]}]}", "duration",
      "sweep point dur"),

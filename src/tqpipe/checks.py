@@ -183,6 +183,19 @@ def check_config(config: Mapping[str, Any]) -> None:
         raise _err("estimation.smooth_bins", f"{est['smooth_bins']} bins exceed the {n_fit // 2} frequency bins "
                                              "of the fitted span")
 
+    # the subtracting estimator and fd
+    if est["subtract_with"] is not None and est["subtract_with"] not in est["estimators"]:
+        raise _err("estimation.subtract_with", f"{est['subtract_with']!r} is not among estimation.estimators "
+                                               f"{est['estimators']}")
+    if "fd" in est["estimators"]:
+        try:
+            fd_band = check_band(est["fd"]["band"], fs, name="estimation.fd.band")
+        except ValueError as exc:
+            raise _err("estimation.fd.band", str(exc)) from None
+        if duration * fd_band[0] < 1.0:
+            raise _err("estimation.fd.band", f"{fd_band[0]!r} Hz is below 1/duration = {1 / duration!r} Hz: no "
+                                             "Fourier bin of the run lies there")
+
     # TDI channel names
     from .stages import load_tdi_catalogue
 
@@ -192,6 +205,16 @@ def check_config(config: Mapping[str, Any]) -> None:
         if name not in catalogue:
             raise _err(f"tdi.channels.{k}", f"{name!r} is not a TDI catalogue entry "
                                             f"(known: {', '.join(sorted(catalogue)[:12])}, ...)")
+    if "fd" in est["estimators"]:
+        from .analysis import channel_rotations
+
+        for k, family in enumerate(est["fd"]["joint_channels"]):
+            try:
+                missing = [r for r in channel_rotations(family, catalogue) if r not in config["tdi"]["channels"]]
+            except ValueError as exc:
+                raise _err(f"estimation.fd.joint_channels.{k}", str(exc)) from None
+            if missing:
+                raise _err(f"estimation.fd.joint_channels.{k}", f"{family!r} needs {missing} in tdi.channels")
 
     # noise-budget figure
     from .stages import budget_variants

@@ -63,6 +63,7 @@ import logging
 from collections.abc import Sequence
 import dataclasses
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import fft as sp_fft
@@ -122,6 +123,15 @@ class _Spectra:
     sim_e: np.ndarray | None
     frequency: np.ndarray
     window_power: float  # sum of w^2
+
+    # the left operands of every fit, flattened once (frozen dataclass: cached_property still works)
+    @cached_property
+    def a_flat(self) -> tuple[np.ndarray, np.ndarray]:
+        return _flat(self.a)
+
+    @cached_property
+    def sim_a_flat(self) -> tuple[np.ndarray, np.ndarray]:
+        return _flat(self.sim_a)
 
 
 def _channels(x: np.ndarray | Sequence[np.ndarray], name: str, ndim: int) -> list[np.ndarray]:
@@ -236,14 +246,21 @@ def _inverse_spectrum(s: np.ndarray, rcond: float) -> np.ndarray:
     return inv / (d[:, :, None] * d[:, None, :])
 
 
-def _weighted_products(left: np.ndarray, weight: np.ndarray, right: np.ndarray) -> np.ndarray:
-    r""":math:`2\sum_k \mathrm{Re}(L_k^H W_k R_k)` for L (C, p, m), W (m, C, C), R (C, q, m) -> (p, q)."""
-    wr = np.einsum("kcd,dqk->cqk", weight, right)
-    p, q = left.shape[1], right.shape[1]
-    lf = np.moveaxis(left, 1, 0).reshape(p, -1)
-    rf = np.moveaxis(wr, 1, 0).reshape(q, -1)
-    return 2.0 * (np.ascontiguousarray(lf.real) @ np.ascontiguousarray(rf.real).T
-                  + np.ascontiguousarray(lf.imag) @ np.ascontiguousarray(rf.imag).T)
+def _flat(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Real and imaginary parts of (C, p, m) as contiguous (p, C·m) float arrays, for BLAS."""
+    p = x.shape[1]
+    return (np.ascontiguousarray(x.real.transpose(1, 0, 2)).reshape(p, -1),
+            np.ascontiguousarray(x.imag.transpose(1, 0, 2)).reshape(p, -1))
+
+
+def _weighted_products(left: tuple[np.ndarray, np.ndarray], weight: np.ndarray, right: np.ndarray) -> np.ndarray:
+    r""":math:`2\sum_k \mathrm{Re}(L_k^H W_k R_k)` for L (C, p, m) given as :func:`_flat`, W (m, C, C),
+    R (C, q, m) -> (p, q), in real GEMMs: :math:`\mathrm{Re}(\bar l\,z) = l_r z_r + l_i z_i`."""
+    wr = np.einsum("kcd,dqk->qck", weight, right)  # (q, C, m), contiguous
+    q = right.shape[1]
+    lr, li = left
+    return 2.0 * (lr @ np.ascontiguousarray(wr.real).reshape(q, -1).T
+                  + li @ np.ascontiguousarray(wr.imag).reshape(q, -1).T)
 
 
 def _solve(normal: np.ndarray, rhs: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray, float]:
@@ -264,13 +281,13 @@ def _solve(normal: np.ndarray, rhs: np.ndarray, what: str) -> tuple[np.ndarray, 
 
 def _fit(sp: _Spectra, weight: np.ndarray) -> tuple[np.ndarray, ...]:
     """One GLS fit (scaled parameters) with per-bin weights: theta, N, N^-1, cond, bread."""
-    normal = _weighted_products(sp.a, weight, sp.a)
+    normal = _weighted_products(sp.a_flat, weight, sp.a)
     normal = (normal + normal.T) / 2
-    rhs = _weighted_products(sp.a, weight, sp.y[:, None, :])[:, 0]
+    rhs = _weighted_products(sp.a_flat, weight, sp.y[:, None, :])[:, 0]
     if sp.sim_a is None:
         theta, inv, cond = _solve(normal, rhs, "the normal matrix N")
         return theta, normal, inv, cond, inv
-    gram = _weighted_products(sp.sim_a, weight, sp.sim_e)
+    gram = _weighted_products(sp.sim_a_flat, weight, sp.sim_e)
     theta, bread, cond = _solve(normal - gram, rhs, "regressor_noise: N - G (the noise term as large as the "
                                 "signal in some direction; the correction does not apply)")
     return theta, normal, linalg.pinvh(normal), cond, bread
