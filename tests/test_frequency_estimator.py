@@ -256,3 +256,16 @@ def test_bad_options_are_errors(small):
         fd_estimate(y, a, FS, FdOptions((0.5, 0.5001), 3, 32, "hann"))
     with pytest.raises(ValueError, match="fs must be a positive number"):
         fd_estimate(y, a, -1.0, OPTIONS)
+
+
+def test_spectrum_smoothing_leaves_the_bin_out_and_keeps_the_dynamic_range():
+    from tqpipe.estimation.frequency import _smooth
+
+    x = np.arange(1.0, 21.0)
+    s = _smooth(x, 4)  # bins k-2..k+1 without k; at the edges only those inside
+    assert s[10] == pytest.approx((9 + 10 + 12) / 3) and s[0] == pytest.approx((2.0) / 1)
+    assert s[19] == pytest.approx((18 + 19) / 2)
+    # 18 decades of power: a running-sum difference would leave rounding noise of the large
+    # values (~1e-4 here) where the small ones are
+    red = np.r_[np.full(50, 1e12), np.full(50, 1e-6)]
+    np.testing.assert_allclose(_smooth(red, 8)[60:], 1e-6, rtol=1e-12)

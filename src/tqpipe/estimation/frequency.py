@@ -59,9 +59,9 @@ design condition number.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Sequence
-import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -217,11 +217,16 @@ def _smooth(x: np.ndarray, bins: int) -> np.ndarray:
     if bins <= 1:
         raise ValueError(f"options.smooth_bins must be at least 2 (the average leaves each bin out), got {bins}")
     m = x.shape[0]
-    c = np.concatenate([np.zeros((1,) + x.shape[1:], dtype=x.dtype), np.cumsum(x, axis=0)])
+    # direct sums, not differences of a running sum: red spectra span many decades of power,
+    # and a cumulative sum would cancel the small high-frequency powers against the large ones
+    kernel = np.ones(bins)
+    start = bins - 1 - bins // 2
+    cols = x.reshape(m, -1)
+    sums = np.stack([np.convolve(cols[:, j], kernel)[start: start + m] for j in range(cols.shape[1])], axis=1)
     lo = np.clip(np.arange(m) - bins // 2, 0, m)
     hi = np.clip(np.arange(m) - bins // 2 + bins, 0, m)
-    count = (hi - lo).reshape((m,) + (1,) * (x.ndim - 1))
-    return (c[hi] - c[lo] - x) / np.maximum(count - 1, 1)
+    count = (hi - lo)[:, None]
+    return ((sums - cols) / np.maximum(count - 1, 1)).reshape(x.shape)
 
 
 def _cross_spectrum(resid: np.ndarray, bins: int) -> np.ndarray:
