@@ -265,6 +265,7 @@ def test_fd_is_fitted_once_stored_in_every_band_and_can_drive_the_subtraction(wi
               for m in ("ls", "fd")}
     print(shrink, {k: a[k] for k in ("fd_condition_number", "max_residual_ratio_flat", "failed_checks")})
     assert shrink["fd"] > shrink["ls"] + 0.1
+    assert abs(shrink["fd"] - 1) < 0.05  # measured 0.99998 (plain fd 0.844, corrected LS 0.953)
 
 
 def test_subtract_with_must_be_a_configured_estimator(with_dws_noise):
