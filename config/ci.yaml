@@ -2,7 +2,7 @@
 #   snakemake --cores 2 --configfile config/ci.yaml
 duration: 7200.0       # s (2 hours)
 estimation:
-  estimators: [ls, corrected, iv]   # every estimator through the DAG (estimator_comparison.png)
+  estimators: [ls, corrected, iv, fd]   # every estimator through the DAG (estimator_comparison.png)
 variants:
   modes: [single]
   modulations: ["off"]

@@ -6,8 +6,11 @@
 # Outputs: results/monte_carlo.csv, monte_carlo_pulls.csv, monte_carlo.md (also appended to
 # claims.md), figures/monte_carlo_residual_*.png; per-seed products in results/monte_carlo/seed{seed}/.
 # The headline single-seed products (results/estimates/ ...) are made as without Monte Carlo.
-# Estimators: the main config's (estimation.estimators). 110 jobs (`snakemake -n`).
+# Estimators: LS (the paper's), corrected, IV and fd, whose pulls the acceptance compares.
 duration: 21600.0      # s (6 h)
+
+estimation:
+  estimators: [ls, corrected, iv, fd]
 
 tdi:
   channels: [X, Y, Z, C3_14_r1, C3_14_r2, C3_14_r3]

@@ -302,3 +302,37 @@ def test_fd_joint_channels_fit_other_families_with_the_own_rotations(with_dws_no
     # the LS estimates do not see the other family
     np.testing.assert_array_equal(six["method_estimate"].sel(estimator="ls").values,
                                   own["method_estimate"].sel(estimator="ls").values)
+
+
+def test_cramer_rao_bound_of_each_band_and_of_fd_in_the_products(with_dws_noise):
+    """The bound block: fd's whole-band bound and each fit band's (fd's Fisher matrix on that
+    band's bins). Less data carries less information, so the band-limited error term lies above
+    the whole-band one at every frequency (same Welch cross-spectra: an exact inequality); every
+    bound lies above its sensing-noise floor; the data lengths that meet the requirement follow
+    from the stored spectra and agree with the ratios."""
+    from tqpipe.feasibility import feasibility_rows, product_days
+    from tqpipe.report import Key
+
+    cfg, inputs = with_dws_noise
+    est_cfg = dict(cfg["estimation"], estimators=["ls", "fd"])
+    out = estimate_channel(inputs, load_catalogue(), "C3_14", ["hf", "lf"], est_cfg, cfg["tdi"], 1)
+    for name, ds in out.items():
+        assert list(ds["bound"].values) == ["band", "fd"]
+        err = ds["bound_error_asd"]
+        assert np.all(err.sel(bound="band").values >= err.sel(bound="fd").values * (1 - 1e-9)), name
+        assert np.all(ds["bound_residual_asd"].values >= ds["bound_floor_asd"].values[None, :])
+        assert float(ds["bound_band_low"].sel(bound="band")) == est_cfg["bands"][name][0]
+        for b in ("band", "fd"):
+            sel = ds.sel(bound=b)
+            days = product_days(ds, b)
+            ratio = float(sel["bound_residual_ratio_flat"])
+            assert (days <= float(sel["bound_duration"]) / 86400 * (1 + 1e-9)) == (ratio <= 1.0), (name, b, days, ratio)
+            assert float(sel["floor_ratio_flat"]) <= ratio
+    # the band-limited hf bound is far above the whole band's where the hf band has no data
+    low = out["hf"]["frequency"].values < 0.05
+    hf_err = out["hf"]["bound_error_asd"]
+    assert np.median(hf_err.sel(bound="band").values[low] / hf_err.sel(bound="fd").values[low]) > 1.5
+    rows = feasibility_rows({Key("single", "off", "C3_14", b, False): ds for b, ds in out.items()})
+    assert [r["band"] for r in rows] == ["fd", "hf", "lf"]  # fd's bound listed once
+    print({r["band"]: (r["bound_residual_ratio_flat"], r["floor_ratio_flat"], r["achieved_residual_ratio_flat"])
+           for r in rows})

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import estimation, labels, noise, phasemeter
+from . import estimation, feasibility, labels, noise, phasemeter
 from .estimation import selfcheck, subtract
 from .orbits import tdi_delays
 from .product import COMBINATIONS, MICHELSON, BandProduct, estimate_dataset
@@ -116,14 +116,16 @@ def _fd_extra_rotations(cfg: Mapping[str, Any], channel: str, catalogue: Mapping
     return [r for k, r in enumerate(extra) if r not in own and r not in extra[:k]]
 
 
-def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: int, eiv: bool) -> dict:
+def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: int, eiv: bool,
+                sub_bands: Mapping[str, tuple[float, float]]) -> dict:
     """The fd estimate over all rotations in ``design`` (the channel's own ``n_own`` first), in
     the layout of the linear estimators' results (per-rotation fits: each own rotation alone)."""
     fd_cfg = cfg["fd"]
     window = fd_cfg["window"]
     options = estimation.FdOptions(estimation.check_band(fd_cfg["band"], fs, name="estimation.fd.band"),
                                    int(fd_cfg["iterations"]), int(cfg["smooth_bins"]),
-                                   window[0] if len(window) == 1 else tuple(window))
+                                   window[0] if len(window) == 1 else tuple(window),
+                                   sub_bands=tuple(sub_bands.values()))
     noise = ([d["sim_measured"] for d in design], [d["sim_noise"] for d in design]) if eiv else None
     est = estimation.fd_estimate([d["y"] for d in design], [d["measured"] for d in design], fs, options,
                                  regressor_noise=noise, each_channel=True)
@@ -131,7 +133,8 @@ def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: in
     combined = (est.estimate, est.covariance)
     info = {"fisher": est.fisher_covariance, "band": est.band, "n_bins": est.n_bins, "iterations": est.iterations,
             "eiv_corrected": est.eiv_corrected, "condition": est.condition_number, "n_channels": len(design),
-            "window": " ".join(str(w) for w in window)}
+            "window": " ".join(str(w) for w in window), "duration": est.n_samples / fs,
+            "sub_band_fisher": dict(zip(sub_bands, est.sub_band_fisher))}
     return {"ests": [(e.estimate, e.condition_number, e.n_samples) for e in own],
             "covs": [e.covariance for e in own], "ivw": combined, "joint": combined, "info": info}
 
@@ -240,14 +243,20 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
         design.append(arrays)
     del built, ttl_null
     # fd: band-independent, once over the raw rotations (its transforms freed before the bands)
-    fd_result, fd_failed = None, {}
+    fd_result, fd_failed, bound_info = None, {}, None
     if "fd" in methods:
+        # fd's Fisher matrix restricted to each fit band: the Cramér–Rao bound of band-limited data
+        fd_lo, fd_hi = estimation.check_band(cfg["fd"]["band"], fs, name="estimation.fd.band")
+        inside = {b: band for b, band in checked.items() if fd_lo <= band[0] and band[1] <= fd_hi}
         try:
-            fd_result = _fd_results(design, fs, cfg, len(rotations), fd_eiv)
+            fd_result = _fd_results(design, fs, cfg, len(rotations), fd_eiv, inside)
+            bound_info = fd_result["info"]
         except ValueError as exc:  # e.g. N - G not positive definite: reported, not fatal unless it subtracts
-            if primary == "fd":
+            if primary == "fd" or not fd_eiv:
                 raise
             fd_failed["fd"] = str(exc)
+            # the bound needs no errors-in-variables correction: its Fisher matrix from plain fd
+            bound_info = _fd_results(design, fs, cfg, len(rotations), False, inside)["info"]
     design = design[:len(rotations)]
 
     # band-independent subtraction products: true TTL (from ttl_true), data before, requirement
@@ -350,12 +359,31 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
                      "requirement_flat": np.full_like(req_asd, float(req_cfg["flat_level"])),
                      "ttl": np.array([tdi_asd(common[f"true_{c}"], fs, **asd_kw)[1] for c in MICHELSON]),
                      "before": np.array([tdi_asd(common[f"before_{c}"], fs, **asd_kw)[1] for c in MICHELSON])}
+            # the Cramér–Rao residual in X of fd's whole-band fit and of data limited to each fit
+            # band (fd's Fisher matrix on those bins), on the residual's time range
+            covs = {}
+            if bound_info is not None:
+                covs = {b: (f, bound_info["duration"]) for b, f in bound_info["sub_band_fisher"].items()}
+                covs["fd"] = (bound_info["fisher"], bound_info["duration"])
+            bounds = feasibility.bounds(
+                feasibility.BoundInputs(catalogue["X"], angles["measured"], angles["true"], dt, delays, order, aa,
+                                        truth),
+                covs, {**series, "est_X": (models["X"][0][0], models["X"][1])}, fs, asd_kw,
+                (fixed["requirement"], fixed["requirement_flat"])) if covs else {}
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
         diag["rx_tx"] = rx_tx_correlation(cov)
         diag["checks"] = _self_checks(diag, fixed, residual, cov, results[primary], prior, cfg["self_checks"])
+        own = {}
+        if band_name in bounds:
+            own["band"] = feasibility.ProductBound(bounds[band_name], band, "+".join(rotations), primary, residual[0],
+                                                   bound_info["duration"])
+        if "fd" in bounds:  # compared with fd's own residual, or the subtracting estimate's if fd failed
+            fd_ach = ("fd", summary[("fd", "joint")][2][0]) if ("fd", "joint") in summary else (primary, residual[0])
+            own["fd"] = feasibility.ProductBound(bounds["fd"], bound_info["band"], "+".join(rotations + fd_extra),
+                                                 *fd_ach, bound_info["duration"])
         out[band_name] = estimate_dataset(BandProduct(channel, band_name, band, rotations, results, summary,
                                                         primary, combination, theta, cov, truth, fixed, residual,
-                                                        after, diag, dws_bias))
+                                                        after, diag, dws_bias, own))
     return out
 
 

@@ -25,6 +25,7 @@ import xarray as xr
 from . import estimation
 from .estimation import bound as crb
 from .estimation.subtract import align
+from .io import cf_attrs
 from .spectra import tdi_asd
 
 log = logging.getLogger(__name__)
@@ -44,32 +45,45 @@ class BoundInputs:
     truth: np.ndarray         # (48,) true coefficients
 
 
-def bound_spectra(inputs: BoundInputs, covariances: Mapping[str, np.ndarray],
-                  window: Mapping[str, tuple[np.ndarray, slice]], fs: float,
-                  asd_kw: Mapping[str, float]) -> dict[str, Any]:
-    """PSDs of the bound residual in the channel for each covariance, on the window's common range.
+@dataclass(frozen=True)
+class Bound:
+    """The Cramér–Rao residual of one fit in the channel, on the product's frequency grid."""
+
+    error_asd: np.ndarray     # estimation-error term at the fitted data length
+    floor_asd: np.ndarray     # sensing noise injected with the true coefficients
+    asd: np.ndarray           # both
+    summary: dict             # bound_summary(...)
+
+
+def bounds(inputs: BoundInputs, fits: Mapping[str, tuple[np.ndarray, float]],
+           window: Mapping[str, tuple[np.ndarray, slice]], fs: float, asd_kw: Mapping[str, float],
+           requirements: tuple[np.ndarray, np.ndarray]) -> dict[str, Bound]:
+    """The bound of every fit in ``fits`` (key -> (Fisher covariance, fitted data length in s)).
 
     ``window`` is the series the achieved residual is aligned with (e.g. the true TTL and the
-    data in X): the bound series are cut to the same common range. Returns ``{"frequency",
-    "floor": floor PSD, "error": {key: error PSD}}``.
+    data in X): the bound series are cut to the same common range, and their ASDs use the
+    same estimator, so the bound's frequency grid is the product's. ``requirements`` are the
+    requirement ASDs in the two conventions (NSF through the channel, flat) on that grid.
     """
-    keys = list(covariances)
-    weights = [crb.bound_weights(covariances[k]) for k in keys]
-    stacked = np.concatenate(weights, axis=0)
     (eta_m, phi_m), (eta_t, phi_t) = inputs.measured, inputs.true
-    err = estimation.build_regressors(inputs.combination, eta_m, phi_m, inputs.dt, inputs.delays, inputs.order,
-                                      weights=stacked, prefilter=inputs.prefilter)
     floor = estimation.build_regressors(inputs.combination, eta_m - eta_t, phi_m - phi_t, inputs.dt, inputs.delays,
                                         inputs.order, weights=inputs.truth, prefilter=inputs.prefilter)
-    common = align({**window, "bound_error": err, "bound_floor": floor})[0]
-    f, floor_asd = tdi_asd(common["bound_floor"][0], fs, **asd_kw)
-    _, err_asd = tdi_asd(common["bound_error"], fs, **asd_kw)
-    out, start = {}, 0
-    for k, w in zip(keys, weights):
-        out[k] = np.sum(err_asd[start: start + w.shape[0]] ** 2, axis=0)
-        start += w.shape[0]
-    log.info("bound spectra of %s: %d model series", keys, stacked.shape[0])
-    return {"frequency": f, "floor": floor_asd**2, "error": out}
+    common = align({**window, "bound_floor": floor})[0]
+    _, floor_asd = tdi_asd(common["bound_floor"][0], fs, **asd_kw)
+    out = {}
+    for key, (cov, length) in fits.items():
+        # one pass through the channel for the K square-root weight rows of this covariance
+        err = estimation.build_regressors(inputs.combination, eta_m, phi_m, inputs.dt, inputs.delays, inputs.order,
+                                          weights=crb.bound_weights(cov), prefilter=inputs.prefilter)
+        rows = align({**window, "bound_error": err})[0]["bound_error"]
+        del err
+        error_psd = np.sum(tdi_asd(rows, fs, **asd_kw)[1] ** 2, axis=0)
+        del rows
+        summary = bound_summary(error_psd, floor_asd**2, *requirements, length)
+        out[key] = Bound(np.sqrt(error_psd), floor_asd, crb.bound_asd(error_psd, floor_asd**2), summary)
+        log.info("bound %s: %.3g x flat requirement (floor %.3g), %.3g days to reach it", key,
+                 summary["bound_residual_ratio_flat"], summary["floor_ratio_flat"], summary["days_to_requirement_flat"])
+    return out
 
 
 def bound_summary(error_psd: np.ndarray, floor_psd: np.ndarray, requirement: np.ndarray,
@@ -83,10 +97,68 @@ def bound_summary(error_psd: np.ndarray, floor_psd: np.ndarray, requirement: np.
             "days_to_requirement_flat": crb.days_to_requirement(error_psd, floor_psd, requirement_flat, duration)}
 
 
+@dataclass(frozen=True)
+class ProductBound:
+    """A bound as an estimate product stores it, with what it is compared to."""
+
+    bound: Bound
+    band: tuple[float, float]  # Hz, the data the Fisher matrix is built on
+    channels: str              # null channels of the fit
+    estimator: str             # the achieved residual's estimator
+    achieved: np.ndarray       # its residual ASD in the same channel (X)
+    duration: float            # fitted data length (s) the error term belongs to
+
+
+def bound_variables(bounds: Mapping[str, ProductBound], requirement_flat: np.ndarray) -> tuple[dict, dict]:
+    """Coordinates and variables of the ``bound`` block of an estimate product (``docs/stages.md``)."""
+    keys = list(bounds)
+    if not keys:
+        return {}, {}
+    coords = {"bound": ("bound", keys, cf_attrs("1", "Cramer-Rao bound: of this band's fit ('band') or of fd's"))}
+    one = [bounds[k] for k in keys]
+
+    def scalar(name: str) -> np.ndarray:
+        return np.array([b.bound.summary[name] for b in one])
+
+    data = {
+        "bound_residual_asd": (("bound", "frequency"), np.array([b.bound.asd for b in one]),
+                               cf_attrs("m Hz-1/2", "Cramer-Rao residual in X: Fisher error term and sensing-noise floor")),
+        "bound_error_asd": (("bound", "frequency"), np.array([b.bound.error_asd for b in one]),
+                            cf_attrs("m Hz-1/2", "estimation-error term of the bound (falls as 1/sqrt(T))")),
+        "bound_floor_asd": (("frequency",), one[0].bound.floor_asd,
+                            cf_attrs("m Hz-1/2", "true coefficients x (measured - true) DWS angles through X")),
+        "bound_band_low": (("bound",), np.array([b.band[0] for b in one]), cf_attrs("Hz", "low edge of the fitted data")),
+        "bound_band_high": (("bound",), np.array([b.band[1] for b in one]), cf_attrs("Hz", "high edge of the fitted data")),
+        "bound_channels": (("bound",), np.array([b.channels for b in one]), cf_attrs("1", "null channels of the fit")),
+        "bound_estimator": (("bound",), np.array([b.estimator for b in one]),
+                            cf_attrs("1", "estimator of the achieved residual compared with the bound")),
+        "bound_duration": (("bound",), np.array([b.duration for b in one]),
+                           cf_attrs("s", "fitted data length the error term belongs to")),
+        "achieved_residual_ratio_flat": (("bound",), np.array([float(np.max(b.achieved / requirement_flat))
+                                                               for b in one]),
+                                         cf_attrs("1", "max achieved residual in X / flat requirement")),
+    }
+    for name, what in (("bound_residual_ratio", "max bound / requirement (NSF through X)"),
+                       ("bound_residual_ratio_flat", "max bound / flat requirement in X"),
+                       ("floor_ratio_flat", "max floor / flat requirement in X")):
+        data[name] = (("bound",), scalar(name), cf_attrs("1" if "ratio" in name else "d", what))
+    return coords, data
+
+
 #: columns of results/feasibility.csv
 COLUMNS = ("mode", "modulation", "channels", "band", "band_hz", "duration", "bound_residual_ratio",
            "bound_residual_ratio_flat", "floor_ratio_flat", "days_to_requirement", "days_to_requirement_flat",
            "achieved_estimator", "achieved_residual_ratio_flat")
+
+
+def product_days(ds: xr.Dataset, bound: str, flat: bool = True) -> float:
+    """Days of data at which ``bound`` of an estimate product meets the requirement (flat or
+    NSF through X), from its stored spectra; inf where the sensing-noise floor alone reaches it
+    (which is why the products store spectra, not days: a product holds no inf)."""
+    sel = ds.sel(bound=bound)
+    req = ds["requirement_flat_asd" if flat else "requirement_asd"].values
+    return crb.days_to_requirement(sel["bound_error_asd"].values ** 2, ds["bound_floor_asd"].values ** 2, req,
+                                   float(sel["bound_duration"]))
 
 
 def feasibility_rows(estimates: Mapping[Any, xr.Dataset]) -> list[dict[str, str]]:
@@ -109,8 +181,10 @@ def feasibility_rows(estimates: Mapping[Any, xr.Dataset]) -> list[dict[str, str]
                 "mode": key.mode, "modulation": key.modulation, "channels": str(sel["bound_channels"].values),
                 "band": band_label, "band_hz": f"{float(sel['bound_band_low'].values):.6g}-"
                                                f"{float(sel['bound_band_high'].values):.6g}",
-                "duration": f"{float(ds.attrs['bound_duration']):.6g}",
-                **{c: f"{float(sel[c].values):.6g}" for c in COLUMNS[6:11]},
+                "duration": f"{float(sel['bound_duration'].values):.6g}",
+                **{c: f"{float(sel[c].values):.6g}" for c in COLUMNS[6:9]},
+                "days_to_requirement": f"{product_days(ds, b, flat=False):.6g}",
+                "days_to_requirement_flat": f"{product_days(ds, b):.6g}",
                 "achieved_estimator": str(sel["bound_estimator"].values),
                 "achieved_residual_ratio_flat": f"{float(sel['achieved_residual_ratio_flat'].values):.6g}"})
     rows.sort(key=lambda r: (r["mode"], r["modulation"], r["channels"], r["band"]))

@@ -7,12 +7,13 @@ the run appears under ``method_*`` for both rotation combinations.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import xarray as xr
 
 from . import estimation, labels
+from .feasibility import bound_variables
 from .io import cf_attrs
 
 log = logging.getLogger(__name__)
@@ -42,6 +43,7 @@ class BandProduct:
     after: np.ndarray
     diag: dict               # diagnostics and self-checks, incl. fisher and failed estimators
     dws_bias: float
+    bounds: dict = field(default_factory=dict)  # label -> feasibility.ProductBound
 
 
 def estimate_dataset(p: BandProduct) -> xr.Dataset:
@@ -123,6 +125,9 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
                                                       for g in row] for row in grid]),
                                            cf_attrs("1", "max residual / flat requirement per estimator and combination")),
     }
+    bound_coords, bound_data = bound_variables(p.bounds, fixed["requirement_flat"])
+    coords |= bound_coords
+    data |= bound_data
     attrs_fd = {}
     if "fd" in results:  # band-independent: the same fit in every band product
         info = results["fd"]["info"]

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from .feasibility import product_days
 from .steps import logged
 
 log = logging.getLogger(__name__)
@@ -122,7 +123,23 @@ def _fmt(ds: xr.Dataset) -> str:
             f"{float(a['expected_attenuation_median']):.2f}, observed estimate/truth {float(a['observed_attenuation']):.2f}; "
             f"self-checks: chi2/dof {float(a['check_chi2']):.3g}, stationarity {float(a['check_stationarity']):.3g}, "
             f"subtraction gain {float(a['check_subtraction_gain']):.3g}, sigma/prior {float(a['check_sigma_prior']):.3g}, "
-            f"condition {float(a['check_condition']):.3g}")
+            f"condition {float(a['check_condition']):.3g}{_bound_text(ds)}")
+
+
+def _bound_text(ds: xr.Dataset) -> str:
+    """Whether the Cramér–Rao bound permits the requirement at this data length (estimation.bound)."""
+    if "bound" not in ds.coords:
+        return ""
+    parts = []
+    for b in ds["bound"].values:
+        sel = ds.sel(bound=b)
+        ratio, days = float(sel["bound_residual_ratio_flat"]), product_days(ds, str(b))
+        what = "this band's fit" if str(b) == "band" else f"the {b} fit ({float(sel['bound_band_low']):g}–" \
+                                                            f"{float(sel['bound_band_high']):g} Hz)"
+        need = "never (the sensing-noise floor alone is above it)" if not np.isfinite(days) else f"{days:.3g} days"
+        parts.append(f"{what}: {ratio:.3g} x flat 0.3 pm, {'permits' if ratio < 1 else 'does not permit'} the "
+                     f"requirement at this length (floor {float(sel['floor_ratio_flat']):.3g}; needed: {need})")
+    return "; Cramér–Rao bound of " + "; of ".join(parts)
 
 
 def _unreliable(named: Mapping[str, xr.Dataset]) -> str | None:

@@ -17,6 +17,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import xarray as xr
 
+from .feasibility import product_days
 from .report import Key, claims
 from .sweep import BASE, Point
 
@@ -55,6 +56,9 @@ def sensitivity_rows(estimates: Mapping[str, Mapping[Key, xr.Dataset]], points: 
                     methods.append(str(m))
     extra = [f"{m}_{c}_{q}" for m in methods for c in ("ivw", "joint")
              for q in ("max_residual_ratio", "max_residual_ratio_flat", "coefficient_rms_error")]
+    # the Cramér–Rao bound at every point: of the band's fit and, when it ran, of fd's
+    bound_cols = [f"bound_{b}_{q}" for b in ("band", "fd")
+                  for q in ("residual_ratio", "residual_ratio_flat", "days_to_requirement_flat")]
     rows = []
     for label in [BASE, *sorted(set(estimates) - {BASE})]:
         if label not in estimates:
@@ -84,8 +88,16 @@ def sensitivity_rows(estimates: Mapping[str, Mapping[Key, xr.Dataset]], points: 
                        "max_residual_ratio_flat": "method_max_residual_ratio_flat",
                        "coefficient_rms_error": "method_coefficient_rms_error"}[q]
                 row[col] = f"{float(ds[var].sel(estimator=m, combination=c)):.6g}" if have else ""
+            for col in bound_cols:
+                b, q = col[len("bound_"):].split("_", 1)
+                if not ("bound" in ds.coords and b in ds["bound"].values):
+                    row[col] = ""
+                elif q == "days_to_requirement_flat":
+                    row[col] = f"{product_days(ds, b):.6g}"
+                else:
+                    row[col] = f"{float(ds['bound_' + q].sel(bound=b)):.6g}"
             rows.append(row)
-    return BASE_COLUMNS + extra, rows
+    return BASE_COLUMNS + extra + bound_cols, rows
 
 
 def sensitivity_csv(estimates: Mapping[str, Mapping[Key, xr.Dataset]], points: Mapping[str, Point]) -> str:

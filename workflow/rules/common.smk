@@ -5,7 +5,7 @@ import re
 from pathlib import Path
 
 from tqpipe.checks import build_config
-from tqpipe import monte_carlo, monte_carlo_stage, stages, sweep
+from tqpipe import monte_carlo, monte_carlo_stage, report_stage, stages, sweep
 from tqpipe.provenance import source_hash
 from tqpipe import resources as job_model
 
@@ -92,7 +92,7 @@ def report_inputs(wildcards=None):
 
 
 def report_figures():
-    layout = stages.residual_figures(estimate_stems(), config["figures"]["channel_comparisons"],
+    layout = report_stage.residual_figures(estimate_stems(), config["figures"]["channel_comparisons"],
                                      config["estimation"]["estimators"])
     return {name: f"{RESULTS}/figures/{name}.png" for name in layout}
 
@@ -115,6 +115,7 @@ def all_outputs():
         *[f"{RESULTS}/tdi/{v}.nc" for v in VARIANTS],
         *estimate_outputs(),
         f"{RESULTS}/summary.csv",
+        f"{RESULTS}/feasibility.csv",
         f"{RESULTS}/claims.md",
         *report_figures().values(),
         *[f"{RESULTS}/figures/noise_budget_{v}.png" for v in stages.budget_variants(config)],

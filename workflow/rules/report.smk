@@ -3,6 +3,7 @@ rule report:
         unpack(report_inputs),
     output:
         summary=f"{RESULTS}/summary.csv",
+        feasibility=f"{RESULTS}/feasibility.csv",
         claims=f"{RESULTS}/claims.md",
         **report_figures(),
     params:

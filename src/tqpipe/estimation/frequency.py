@@ -88,6 +88,9 @@ class FdOptions:
     smooth_bins: int  # bins averaged for the residual cross-spectral matrix
     window: Window  # scipy.signal.get_window spec, e.g. ("tukey", 0.1)
     rcond: float = JOINT_RCOND  # per-bin pseudo-inverse cut of the scaled cross-spectral matrix
+    #: bands (Hz) inside ``band`` whose Fisher matrix is also returned (the Cramér–Rao bound of
+    #: data limited to them, with the noise spectrum of the whole-band fit)
+    sub_bands: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,7 @@ class FdEstimate(CovarianceSigmas):
     iterations: int
     eiv_corrected: bool
     channels: tuple["FdEstimate", ...] = ()  # each channel alone (``each_channel=True``)
+    sub_band_fisher: tuple[np.ndarray, ...] = ()  # (p, p) N^-1 of each of ``FdOptions.sub_bands``
 
     @property
     def n_samples(self) -> int:
@@ -298,6 +302,18 @@ def _fit(sp: _Spectra, weight: np.ndarray) -> tuple[np.ndarray, ...]:
     return theta, normal, linalg.pinvh(normal), cond, bread
 
 
+def _sub_band_fisher(sp: _Spectra, weight: np.ndarray, band: tuple[float, float]) -> np.ndarray:
+    """N^-1 (scaled parameters) from the bins of ``band`` alone, with the final weights."""
+    sel = (sp.frequency >= band[0]) & (sp.frequency <= band[1])
+    p = sp.a.shape[1]
+    if np.count_nonzero(sel) * sp.a.shape[0] <= p:
+        raise ValueError(f"options.sub_bands: {band} Hz holds {np.count_nonzero(sel)} fitted bins, too few for "
+                         f"{p} parameters (it must lie inside options.band)")
+    a = sp.a[:, :, sel]
+    normal = _weighted_products(_flat(a), weight[sel], a)
+    return _solve((normal + normal.T) / 2, np.zeros(p), f"the normal matrix of sub-band {band} Hz")[1]
+
+
 def _validated(y, a, fs: float, options: FdOptions, regressor_noise) -> tuple:
     ys, a_list, sim_a, sim_e = _check_inputs(y, a, regressor_noise)
     fs = float(fs)
@@ -337,8 +353,13 @@ def _estimate(sp: _Spectra, ys: list[np.ndarray], a_list: list[np.ndarray], fs: 
     log.info("fd: %d channel(s), %d parameters, %d bins in %.3g-%.3g Hz, %d iteration(s), condition %.3g%s",
              n_chan, sp.a.shape[1], m, *band, options.iterations, cond, ", EIV-corrected" if sp.sim_a is not None
              else "")
+    subs = []
+    for sub in options.sub_bands:
+        f_sub = _sub_band_fisher(sp, weight, check_band(sub, fs, name="options.sub_bands")) / np.outer(scale, scale)
+        subs.append((f_sub + f_sub.T) / 2)
     return FdEstimate(theta_out, (cov + cov.T) / 2, (fisher + fisher.T) / 2, residual, sp.frequency, psd,
-                      float(np.sqrt(cond)), tuple(options.band), m, int(options.iterations), sp.sim_a is not None)
+                      float(np.sqrt(cond)), tuple(options.band), m, int(options.iterations), sp.sim_a is not None,
+                      sub_band_fisher=tuple(subs))
 
 
 def fd_estimate(
@@ -368,5 +389,5 @@ def fd_estimate(
         one = slice(c, c + 1)
         sims = (None, None) if sp.sim_a is None else (sp.sim_a[one], sp.sim_e[one])
         sub = _Spectra(sp.y[one], sp.a[one], sp.scale, *sims, sp.frequency, sp.window_power)
-        single.append(_estimate(sub, ys[one], a_list[one], fs, options))
+        single.append(_estimate(sub, ys[one], a_list[one], fs, dataclasses.replace(options, sub_bands=())))
     return dataclasses.replace(joint, channels=tuple(single))

@@ -15,12 +15,18 @@ from .common import DOUBLE_WIDTH, save_figure
 log = logging.getLogger(__name__)
 
 
+def _families(channels: str) -> str:
+    """``C3_14_r1+C3_14_r2+C3_14_r3`` -> ``C3_14``: the channel families of a fit's rotations."""
+    fams = [c.rsplit("_r", 1)[0] if c.rsplit("_r", 1)[-1].isdigit() else c for c in channels.split("+")]
+    return "+".join(dict.fromkeys(fams))
+
+
 def plot_feasibility(rows: Sequence[Mapping[str, str]], path: str | os.PathLike, dpi: int = 150) -> Path:
     """One column per row of ``results/feasibility.csv``: the bound (its sensing-noise floor
     alone hatched) and the achieved residual, both as max over frequency / flat requirement."""
     if not rows:
         raise ValueError("plot_feasibility: no feasibility rows (no estimate product stores a bound)")
-    labels = [f"{r['mode']}/{r['modulation']}\n{r['channels']} {r['band']}" for r in rows]
+    labels = [f"{r['mode']}/{r['modulation']}\n{_families(r['channels'])}\n{r['band']}" for r in rows]
     bound = np.array([float(r["bound_residual_ratio_flat"]) for r in rows])
     floor = np.array([float(r["floor_ratio_flat"]) for r in rows])
     achieved = np.array([float(r["achieved_residual_ratio_flat"]) for r in rows])

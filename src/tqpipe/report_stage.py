@@ -1,0 +1,105 @@
+"""The report stage: which figures the report draws, and the summary, feasibility table, claims and figures it writes."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from typing import Any
+
+from . import io
+from .stages import PathLike, read_estimate
+
+logger = logging.getLogger(__name__)
+
+
+#: composite residual figures: name -> list of (mode, modulation, channel, band) panels
+RESIDUAL_FIGURES = {
+    "residual_symmetric_C3_12_hf": [("symmetric", "off", "C3_12", "hf")],                      # fig:doubleRes
+    "residual_single_hf_vs_lf": [("single", "off", "C3_12", "hf"), ("single", "off", "C3_12", "lf")],  # fig:singleRes
+    "residual_C3_12_vs_C3_14": [("symmetric", "off", "C3_12", "hf"), ("symmetric", "off", "C3_14", "hf")],  # fig:C312C314
+    "residual_modulation": [("symmetric", "on", "C3_12", "hf")],                              # fig:Result_modulation
+    "residual_16_link": [("symmetric", "off", "C3_14", "hf"), ("symmetric", "off", "C28_16", "hf")],
+}
+
+
+def comparison_stems(comparisons: Mapping[str, Mapping[str, Any]]) -> dict[str, list[str]]:
+    """``figures.channel_comparisons`` -> figure name -> estimate stems, in the listed order."""
+    return {name: [f"{c['variant']}_{ch}_{c['band']}" for ch in c["channels"]] for name, c in comparisons.items()}
+
+
+#: panels of the estimator comparison (drawn when several estimators are configured)
+ESTIMATOR_FIGURE_PANELS = ("single_off_C3_12_hf", "symmetric_off_C3_14_hf", "symmetric_on_C3_12_hf")
+
+
+def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str, Any]] | None = None,
+                     estimators: list[str] | None = None) -> dict[str, list[str]]:
+    """Composite figures whose panels are all among the ``available`` estimate stems, the
+    configured channel comparisons, the estimator comparison, and one figure per estimate."""
+    have = set(available)
+    out = {}
+    panels = [s for s in ESTIMATOR_FIGURE_PANELS if s in have] or sorted(s for s in have if "dwsbias" not in s)[:1]
+    if estimators and len(estimators) > 1 and panels:
+        out["estimator_comparison"] = panels
+    for name, panels in RESIDUAL_FIGURES.items():
+        stems = ["_".join(p) for p in panels]
+        if all(s in have for s in stems):
+            out[name] = stems
+    for name, stems in comparison_stems(comparisons or {}).items():
+        if all(s in have for s in stems):
+            out[name] = stems
+    for stem in available:
+        out[f"residual_{stem}"] = [stem]
+        out[f"coefficients_{stem}"] = [stem]
+    if available:
+        out["condition_numbers"] = sorted(available)
+        out["feasibility_map"] = sorted(available)  # bound against achieved residual (dws-bias checks left out)
+    return out
+
+
+def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tables: Mapping[str, PathLike],
+               figures: Mapping[str, PathLike], dpi: int = 150, appendices: tuple[PathLike, ...] = ()) -> None:
+    """Summary table, feasibility table, claims and residual figures from the estimate
+    products (keyed by stem); ``tables`` names the ``summary``, ``feasibility`` and ``claims``
+    paths; ``appendices`` (sensitivity.md, monte_carlo.md) are appended to the claims in order."""
+    from .plots.residuals import (describe, plot_channel_comparison, plot_coefficients, plot_condition_numbers,
+                                  plot_residuals)
+    from .report import Key, claims_markdown, summary_csv
+
+    channels = list(params["channels"])
+    bands = list(params["bands"])
+    data = {stem: read_estimate(path) for stem, path in estimates.items()}
+    keyed = {Key.parse(stem, channels, bands): ds for stem, ds in data.items()}
+    from .feasibility import feasibility_csv, feasibility_rows
+    from .plots.feasibility import plot_feasibility
+
+    io.write_text(tables["summary"], summary_csv(keyed))
+    io.write_text(tables["feasibility"], feasibility_csv(keyed))
+    text = claims_markdown(keyed, params["duration"], params["fs"])
+    for extra in appendices:
+        with open(extra, encoding="utf-8") as fh:
+            text += "\n" + fh.read()
+    from .provenance import markdown_footer
+
+    io.write_text(tables["claims"], text + markdown_footer())
+    comparisons = params.get("channel_comparisons", {})
+    layout = residual_figures(list(data), comparisons, params.get("estimators"))
+    for name, path in figures.items():
+        stems = layout[name]
+        keys = [Key.parse(s, channels, bands) for s in stems]
+        titles = [describe(data[s], k.mode, k.modulation) for s, k in zip(stems, keys)]
+        if name == "feasibility_map":
+            plot_feasibility(feasibility_rows({k: data[s] for s, k in zip(stems, keys)}), path, dpi=dpi)
+        elif name == "estimator_comparison":
+            from .sensitivity import plot_estimator_comparison
+
+            plot_estimator_comparison({t: data[s] for s, t in zip(stems, titles)}, path, dpi=dpi)
+        elif name in comparisons:
+            k = keys[0]
+            plot_channel_comparison([data[s] for s in stems], [key.channel for key in keys],
+                                    f"{k.mode} mode, modulation {k.modulation}, band {k.band}", path, dpi=dpi)
+        elif name == "condition_numbers":
+            plot_condition_numbers(stems, [float(data[s].attrs["condition_number_max"]) for s in stems], path, dpi=dpi)
+        elif name.startswith("coefficients_"):
+            plot_coefficients(data[stems[0]], titles[0], path, dpi=dpi)
+        else:
+            plot_residuals([data[s] for s in stems], titles, path, dpi=dpi)
