@@ -251,3 +251,35 @@ def test_two_seed_monte_carlo_runs_shares_the_orbits_and_reproduces_bytes(tmp_pa
     for rel in files:
         again = (results / rel.name) if rel.suffix == ".csv" else seed_dir / rel
         assert filecmp.cmp(before / rel, again, shallow=False), rel
+
+
+def test_cramer_rao_bound_over_seeds_counts_the_seeds_it_permits():
+    """The bound table: median bound over seeds and in how many seeds it is below the flat
+    requirement; the claims table says, per claim, in how many seeds the bound of the estimates
+    it rests on permits the requirement."""
+    per_seed = {}
+    for seed, ratio in zip((1, 2, 3), (0.5, 0.8, 2.0)):
+        ds = _product(np.random.default_rng(seed), 1.0)
+        nf = ds.sizes["frequency"]
+        req = ds["requirement_flat_asd"].values
+        ds = ds.assign_coords(bound=["band", "fd"]).assign(
+            bound_error_asd=(("bound", "frequency"), np.full((2, nf), 0.6 * ratio * 3e-13)),
+            bound_residual_asd=(("bound", "frequency"), np.full((2, nf), ratio * 3e-13)),
+            bound_floor_asd=(("frequency",), np.full(nf, 0.8 * ratio * 3e-13)),
+            bound_residual_ratio_flat=(("bound",), np.full(2, ratio)),
+            floor_ratio_flat=(("bound",), np.full(2, 0.8 * ratio)),
+            achieved_residual_ratio_flat=(("bound",), np.full(2, 2 * ratio)),
+            bound_estimator=(("bound",), np.array(["ls", "fd"])),
+            bound_duration=(("bound",), np.full(2, 21600.0)))
+        assert float(np.max(ds["bound_residual_asd"].values[0] / req)) == pytest.approx(ratio)
+        per_seed[seed] = {Key("single", "off", "C3_12", "hf"): ds}
+    lines = mc.bounds_markdown(per_seed)
+    rows = [ln for ln in lines if ln.startswith("| single_off")]
+    assert [r.split(" | ")[2] for r in rows] == ["fd", "hf"]
+    assert all(r.endswith("in 2 of 3 seeds |") for r in rows)
+    # days: error 0.36 r^2 with floor 0.64 r^2 at ratio 1 scale; seed 3 (floor 1.6 r) never
+    assert "inf" not in rows[0].split(" | ")[5]
+    from tqpipe.report import bound_permits
+
+    assert [bound_permits(per_seed[s], 0) for s in (1, 2, 3)] == [True, True, False]  # claim 1: C3_12 hf
+    assert bound_permits(per_seed[1], 1) is None  # claim 2 rests on the lf estimate, absent here

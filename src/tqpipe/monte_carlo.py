@@ -24,7 +24,8 @@ import numpy as np
 import xarray as xr
 
 from .config import ConfigError
-from .report import CLAIM_MEASURES, Key, evaluate_claims
+from .feasibility import product_days
+from .report import CLAIM_MEASURES, Key, bound_permits, evaluate_claims
 
 log = logging.getLogger(__name__)
 
@@ -230,10 +231,46 @@ def claims_over_seeds(per_seed: Mapping[int, Mapping[Key, xr.Dataset]], duration
     for c, measure in enumerate(CLAIM_MEASURES):
         per = [judged[s][c] for s in judged]
         verdicts = [x.verdict for x in per]
+        permits = [bound_permits(per_seed[s], c) for s in judged]
         out.append({"text": per[0].text, "measure": measure, "interval": interval([x.value for x in per]),
                     "counts": {v: verdicts.count(v) for v in ("PASS", "FAIL", "UNRELIABLE", "NOT EVALUATED")},
-                    "seeds": len(per)})
+                    "seeds": len(per), "bound": (sum(bool(x) for x in permits), sum(x is not None for x in permits))})
     return out
+
+
+def bounds_markdown(per_seed: Mapping[int, Mapping[Key, xr.Dataset]]) -> list[str]:
+    """The Cramér–Rao bound over seeds per variant, channel and bound (fd's whole band, the fit band)."""
+    groups: dict[tuple, list] = {}
+    for seed in sorted(per_seed):
+        for key, ds in per_seed[seed].items():
+            if key.bias or "bound" not in ds.coords:
+                continue
+            for b in ds["bound"].values:
+                label = key.band if str(b) == "band" else str(b)
+                sel = ds.sel(bound=b)
+                groups.setdefault((f"{key.mode}_{key.modulation}", key.channel, label), {})[seed] = (
+                    float(sel["bound_residual_ratio_flat"]), float(sel["floor_ratio_flat"]),
+                    product_days(ds, str(b)), float(sel["achieved_residual_ratio_flat"]), str(sel["bound_estimator"].values))
+    if not groups:
+        return []
+    lines = ["", "### Cramér–Rao bound over seeds", "",
+             "Bound on the residual in X of any unbiased estimator (fd's Fisher matrix; `fd`: the whole band, a band "
+             "name: data limited to that band) over the flat 0.3 pm/Hz^1/2, its sensing-noise floor, days of data to "
+             "the requirement (inf: the floor alone is above it) and the achieved residual: median [90 %].", "",
+             "| variant | channel | bound | bound / flat 0.3 pm | floor / flat | days to requirement | achieved "
+             "(estimator) | bound permits it |", "|---|---|---|---|---|---|---|---|"]
+    for group, per in sorted(groups.items()):
+        vals = list(per.values())
+        cells = []
+        for k in range(4):
+            med, lo, hi = interval([v[k] for v in vals])
+            cells.append(f"{_g(med)} [{_g(lo)}–{_g(hi)}]")
+        days = [v[2] for v in vals]
+        if all(not np.isfinite(d) for d in days):
+            cells[2] = "inf in every seed"
+        lines.append("| " + " | ".join(group) + " | " + " | ".join(cells[:3]) + f" | {cells[3]} ({vals[0][4]}) | "
+                     f"in {sum(v[0] < 1 for v in vals)} of {len(vals)} seeds |")
+    return lines
 
 
 def _g(x: float) -> str:
@@ -253,15 +290,18 @@ def monte_carlo_markdown(per_seed: Mapping[int, Mapping[Key, xr.Dataset]], durat
              "### The claims over seeds", "",
              "Each claim is judged per seed exactly as the single run is in `claims.md`; its number's median and 90 % "
              f"interval ({PERCENTILES[0]:g}–{PERCENTILES[1]:g} %) over the seeds that evaluate it.", "",
-             "| # | claim | number | median | 90 % interval | holds in | other verdicts |",
-             "|---|---|---|---|---|---|---|"]
+             "| # | claim | number | median | 90 % interval | holds in | other verdicts | Cramér–Rao bound permits "
+             "the requirement |",
+             "|---|---|---|---|---|---|---|---|"]
     for k, c in enumerate(claims_over_seeds(per_seed, duration), 1):
         med, lo, hi = c["interval"]
         counts = c["counts"]
         other = ", ".join(f"{v} {m}" for v, m in counts.items() if v != "PASS" and m) or "–"
         spread = f"{_g(lo)}–{_g(hi)}" if np.isfinite(med) else "–"
+        yes, of = c["bound"]
+        bound = f"in {yes} of {of} seeds" if of else "–"
         lines.append(f"| {k} | {c['text'].split('. ', 1)[1]} | {c['measure']} | {_g(med)} | {spread} | "
-                     f"{counts['PASS']} of {c['seeds']} seeds | {other} |")
+                     f"{counts['PASS']} of {c['seeds']} seeds | {other} | {bound} |")
     lines += ["", "### Headline numbers over seeds", "",
               "| variant | channel | band | estimator | combination | max residual / flat 0.3 pm: median [90 %] | "
               "/ NSF through X: median [90 %] | coefficient rms error (m/rad): median [90 %] | fit_ok |",
@@ -277,6 +317,7 @@ def monte_carlo_markdown(per_seed: Mapping[int, Mapping[Key, xr.Dataset]], durat
             cells.append(f"{_g(med)} [{_g(lo)}–{_g(hi)}]")
         ok = sum(flag for _, flag in items)
         lines.append("| " + " | ".join(group) + " | " + " | ".join(cells) + f" | {ok} of {len(items)} |")
+    lines += bounds_markdown(per_seed)
     lo, hi = PULL_STD_RANGE
     lines += ["", "### Pull calibration per parameter", "",
               f"Pull = (estimate − truth)/σ with the estimator's own σ; per parameter its std over the seeds "

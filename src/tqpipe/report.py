@@ -187,6 +187,29 @@ CLAIM_MEASURES = (
 )
 
 
+#: the estimates (mode, modulation, channel, band) whose reach each claim's requirement verdict
+#: rests on: the Cramér–Rao bound of these decides whether any estimator could meet it
+#: (claim 2 compares bands, 6 compares channels, 7 is not about the requirement)
+CLAIM_ESTIMATES = (
+    (("single", "off", "C3_12", "hf"),),
+    (("single", "off", "C3_12", "lf"),),
+    (("symmetric", "off", "C3_12", "hf"), ("symmetric", "off", "C3_12", "lf")),
+    (("symmetric", "off", "C3_14", "hf"),),
+    (("symmetric", "on", "C3_12", "hf"),),
+    (),
+    (),
+)
+
+
+def bound_permits(estimates: Mapping[Key, xr.Dataset], claim: int) -> bool | None:
+    """Whether the Cramér–Rao bound of the estimates claim ``claim`` (0-based) rests on permits
+    the requirement (flat convention) at the simulated length; None without bounds."""
+    named = [estimates.get(Key(*k, False)) for k in CLAIM_ESTIMATES[claim]]
+    if not named or any(ds is None or "bound" not in ds.coords for ds in named):
+        return None
+    return all(float(ds["bound_residual_ratio_flat"].sel(bound="band")) < 1.0 for ds in named)
+
+
 def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[str, str, str]]:
     """(claim, verdict, evidence) for the seven claims of the paper (listed in docs/stages.md)."""
     return [(c.text, c.verdict, c.evidence) for c in evaluate_claims(estimates, duration)]
