@@ -88,3 +88,14 @@ def test_days_to_requirement_refuses_bad_input():
         days_to_requirement(np.ones(3), np.ones(3), r, 0.0)
     with pytest.raises(ValueError, match="non-negative"):
         bound_asd(-np.ones(3), np.ones(3))
+
+
+def test_the_feasibility_figure_is_drawn_only_when_fd_gives_a_bound():
+    """Only fd's Fisher matrix makes a bound: without fd the report draws no feasibility map
+    (an empty map would stop the report job)."""
+    from tqpipe.report_stage import residual_figures
+
+    stems = ["single_off_C3_14_hf", "single_off_C3_14_lf"]
+    assert "feasibility_map" not in residual_figures(stems, {}, ["ls"])
+    assert "feasibility_map" not in residual_figures(stems, {}, None)
+    assert residual_figures(stems, {}, ["ls", "fd"])["feasibility_map"] == stems

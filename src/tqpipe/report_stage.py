@@ -52,7 +52,8 @@ def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str
         out[f"coefficients_{stem}"] = [stem]
     if available:
         out["condition_numbers"] = sorted(available)
-        out["feasibility_map"] = sorted(available)  # bound against achieved residual (dws-bias checks left out)
+        if estimators and "fd" in estimators:  # fd's Fisher matrix is the bound
+            out["feasibility_map"] = sorted(available)  # bound against achieved residual (dws-bias checks left out)
     return out
 
 
