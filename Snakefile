@@ -6,6 +6,9 @@
 
 configfile: "config/config.yaml"
 
+# the HTML report: snakemake --report results/report.html (captions in workflow/report/)
+report: "workflow/report/workflow.rst"
+
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/orbits.smk"

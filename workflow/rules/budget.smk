@@ -3,7 +3,8 @@ rule noise_budget:
         orbits=f"{RESULTS}/orbits.nc",
         jitter=f"{RESULTS}/jitter/{{mode}}_{{modulation}}.nc",
     output:
-        figure=f"{RESULTS}/figures/noise_budget_{{mode}}_{{modulation}}.png",
+        figure=in_report(f"{RESULTS}/figures/noise_budget_{{mode}}_{{modulation}}.png", "noise_budget", "Noise budget",
+                         variant="{mode}_{modulation}"),
         nc=f"{RESULTS}/budget/{{mode}}_{{modulation}}.nc",
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)

@@ -91,10 +91,17 @@ def report_inputs(wildcards=None):
     return out
 
 
-def report_figures():
+def report_figure_paths():
+    """Figures the report stage draws, by name (tqpipe.report_stage.residual_figures)."""
     layout = report_stage.residual_figures(estimate_stems(), config["figures"]["channel_comparisons"],
                                      config["estimation"]["estimators"])
     return {name: f"{RESULTS}/figures/{name}.png" for name in layout}
+
+
+def report_figures():
+    """:func:`report_figure_paths` flagged for the HTML report, captioned per figure name."""
+    return {name: in_report(path, *report_figure_caption(name), **estimate_labels(name))
+            for name, path in report_figure_paths().items()}
 
 
 def report_params():
@@ -117,7 +124,7 @@ def all_outputs():
         f"{RESULTS}/summary.csv",
         f"{RESULTS}/feasibility.csv",
         f"{RESULTS}/claims.md",
-        *report_figures().values(),
+        *report_figure_paths().values(),
         *[f"{RESULTS}/figures/noise_budget_{v}.png" for v in stages.budget_variants(config)],
     ]
 
@@ -235,3 +242,69 @@ def mc_figures():
 def mc_outputs():
     return [f"{RESULTS}/monte_carlo.csv", f"{RESULTS}/monte_carlo_pulls.csv", f"{RESULTS}/monte_carlo.md",
             *mc_figures().values()] if MC["enabled"] else []
+
+
+# ---- the HTML report (`snakemake --report results/report.html`): every figure and table of
+# the run is flagged with report(), a caption under workflow/report/ and its stage's category
+REPORT_CAPTIONS = "../report"  # relative to workflow/rules/, where the rules are parsed
+
+#: report-stage figure name (full match) -> caption, category, subcategory; first match wins
+REPORT_FIGURE_CAPTIONS = [
+    ("residual_symmetric_C3_12_hf", "residual_doubleRes", "Residuals", "Paper figures"),
+    ("residual_single_hf_vs_lf", "residual_singleRes", "Residuals", "Paper figures"),
+    ("residual_C3_12_vs_C3_14", "residual_C312C314", "Residuals", "Paper figures"),
+    ("residual_modulation", "residual_modulation", "Residuals", "Paper figures"),
+    ("residual_16_link", "residual_16_link", "Residuals", "Paper figures"),
+    ("estimator_comparison", "estimator_comparison", "Estimators", None),
+    ("condition_numbers", "condition_numbers", "Coefficients", "All estimates"),
+    ("feasibility_map", "feasibility_map", "Feasibility", None),
+    ("coefficients_.+", "coefficients", "Coefficients", "Per estimate"),
+    ("residual_.+", "residual_estimate", "Residuals", "Per estimate"),
+]
+
+
+def in_report(path, caption, category, subcategory=None, **labels):
+    """``path`` flagged for the HTML report with the caption ``workflow/report/{caption}.rst``."""
+    return report(path, caption=f"{REPORT_CAPTIONS}/{caption}.rst", category=category,
+                  subcategory=subcategory, labels=labels or None)
+
+
+def report_figure_caption(name):
+    """(caption, category, subcategory) of a report-stage figure, from its name."""
+    if name in config["figures"]["channel_comparisons"]:
+        return "channel_comparison", "Residuals", "Channel comparisons"
+    for pattern, *entry in REPORT_FIGURE_CAPTIONS:
+        if re.fullmatch(pattern, name):
+            return tuple(entry)
+    raise ValueError(f"no report caption for the figure {name!r}: add it to REPORT_FIGURE_CAPTIONS")
+
+
+def estimate_labels(name):
+    """Report labels of a figure of one estimate (``residual_{stem}``, ``coefficients_{stem}``,
+    ``monte_carlo_residual_{stem}``): its mode, modulation, channel, band, DWS bias; else the name."""
+    from tqpipe.report import Key
+
+    params = report_params()
+    for prefix in ("monte_carlo_residual_", "residual_", "coefficients_"):
+        if name.startswith(prefix):
+            try:
+                k = Key.parse(name[len(prefix):], params["channels"], params["bands"])
+            except ValueError:  # a composite figure whose name starts like one
+                break
+            return {"mode": k.mode, "modulation": k.modulation, "channel": k.channel, "band": k.band,
+                    "dws_bias": "yes" if k.bias else "no"}
+    return {"figure": name}
+
+
+def jitter_figure_report():
+    """The jitter figures flagged for the report (variant labels)."""
+    return {name: in_report(path, "jitter_timedomain", "Jitter", "Time domain", figure="time domain")
+            if name == "timedomain" else in_report(path, "jitter_asd", "Jitter", "Spectra", variant=name[len("asd_"):])
+            for name, path in jitter_figure_outputs().items()}
+
+
+def mc_figure_report():
+    """The Monte Carlo residual figures flagged for the report (estimate labels)."""
+    return {name: in_report(path, "monte_carlo_residual", "Monte Carlo", "Residual over seeds",
+                            **estimate_labels(name))
+            for name, path in mc_figures().items()}

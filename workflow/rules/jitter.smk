@@ -46,7 +46,7 @@ rule jitter_figures:
     input:
         unpack(jitter_figure_inputs),
     output:
-        **jitter_figure_outputs(),
+        **jitter_figure_report(),
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         dpi=config["figures"]["dpi"],

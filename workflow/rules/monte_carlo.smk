@@ -91,10 +91,11 @@ if MC["enabled"]:
         input:
             mc_inputs(),
         output:
-            csv=f"{RESULTS}/monte_carlo.csv",
-            pulls=f"{RESULTS}/monte_carlo_pulls.csv",
-            md=f"{RESULTS}/monte_carlo.md",
-            **mc_figures(),
+            csv=in_report(f"{RESULTS}/monte_carlo.csv", "monte_carlo_table", "Tables", table="monte_carlo.csv"),
+            pulls=in_report(f"{RESULTS}/monte_carlo_pulls.csv", "monte_carlo_table", "Tables",
+                            table="monte_carlo_pulls.csv"),
+            md=in_report(f"{RESULTS}/monte_carlo.md", "monte_carlo_table", "Tables", table="monte_carlo.md"),
+            **mc_figure_report(),
         params:
             code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
             stage=monte_carlo_stage.monte_carlo_params(config),

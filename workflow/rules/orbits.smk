@@ -1,7 +1,7 @@
 rule orbits:
     output:
         nc=f"{RESULTS}/orbits.nc",
-        figure=f"{RESULTS}/figures/orbits.png",
+        figure=in_report(f"{RESULTS}/figures/orbits.png", "orbits", "Orbits"),
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         stage=stages.orbit_params(config),

@@ -2,9 +2,9 @@ rule report:
     input:
         unpack(report_inputs),
     output:
-        summary=f"{RESULTS}/summary.csv",
-        feasibility=f"{RESULTS}/feasibility.csv",
-        claims=f"{RESULTS}/claims.md",
+        summary=in_report(f"{RESULTS}/summary.csv", "summary", "Tables", table="summary.csv"),
+        feasibility=in_report(f"{RESULTS}/feasibility.csv", "feasibility", "Tables", table="feasibility.csv"),
+        claims=in_report(f"{RESULTS}/claims.md", "claims", "Tables", table="claims.md"),
         **report_figures(),
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)

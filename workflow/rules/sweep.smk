@@ -10,7 +10,8 @@ if SWEEP_POINTS:
     use rule orbits as sweep_orbits with:
         output:
             nc=f"{SWEEP_DIR}/{{key}}/orbits.nc",
-            figure=f"{SWEEP_DIR}/{{key}}/orbits.png",
+            figure=in_report(f"{SWEEP_DIR}/{{key}}/orbits.png", "sweep_orbits", "Sensitivity", "Sweep orbits",
+                             point="{key}"),
         params:
             code=CODE_HASH,
             stage=lambda wildcards: stages.orbit_params(sweep_config(wildcards.key)),
@@ -116,9 +117,9 @@ if SWEEP["enabled"]:
         input:
             sensitivity_inputs(),
         output:
-            csv=f"{RESULTS}/sensitivity.csv",
-            md=f"{RESULTS}/sensitivity.md",
-            figure=f"{RESULTS}/figures/sensitivity.png",
+            csv=in_report(f"{RESULTS}/sensitivity.csv", "sensitivity_table", "Tables", table="sensitivity.csv"),
+            md=in_report(f"{RESULTS}/sensitivity.md", "sensitivity_table", "Tables", table="sensitivity.md"),
+            figure=in_report(f"{RESULTS}/figures/sensitivity.png", "sensitivity", "Sensitivity", "Residual over the sweep"),
         params:
             code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
             stage=stages.sensitivity_params(config),
