@@ -1,4 +1,4 @@
-# Sensitivity study: the paper's variants at 6 h, every estimator, and a
+# Sensitivity study: the paper's variants at 6 h, every estimator, the Cramér–Rao map, and a
 # one-at-a-time sweep around this baseline. Deep-merged onto config/config.yaml:
 #   snakemake --cores 2 --configfile config/sensitivity.yaml
 # Outputs: results/sensitivity.csv, results/sensitivity.md (also appended to claims.md),
@@ -10,7 +10,7 @@ tdi:
   channels: [X, Y, Z, C3_12_r1, C3_12_r2, C3_12_r3, C3_14_r1, C3_14_r2, C3_14_r3, C28_16_r1, C28_16_r2, C28_16_r3]
 
 estimation:
-  estimators: [ls, corrected, iv]   # LS (the paper) drives the subtraction; the others are compared
+  estimators: [ls, corrected, iv, fd]   # LS (the paper) drives the subtraction; the others are compared
 
 variants:
   channels: [C3_12, C3_14, C28_16]
@@ -21,7 +21,7 @@ figures:
 sweep:
   enabled: true
   name: sensitivity
-  estimators: [ls]                  # the points run the paper's LS; the baseline compares all three
+  estimators: [ls, fd]              # the points run the paper's LS and fd (its Fisher matrix gives the Cramér–Rao map); the baseline compares all four
   parameters:
     - {name: dws_noise, paths: [closed_loop.dws.asd], factors: [0.1, 0.3, 1.0]}
     - {name: isi_readout, paths: [noise.readout_isi_carrier.level, noise.readout_isi_sideband.level], factors: [0.2, 1.0]}

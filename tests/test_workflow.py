@@ -101,6 +101,9 @@ def test_every_job_has_one_thread_and_resources_computed_from_the_duration(tmp_p
     assert 3700 < job_resources("estimate", day)["mem_mb"] < 6000
     assert job_resources("estimate", three)["mem_mb"] > 9400
     assert job_resources("tdi", three)["runtime"] > job_resources("tdi", day)["runtime"]
+    # with fd the estimate job measured 8.4 GB at 1 day: the request covers it
+    fd_day = validate_config({"duration": 86400.0, "estimation": {"estimators": ["ls", "fd"]}})
+    assert job_resources("estimate", fd_day)["mem_mb"] > 8400
     # the noise budget's length is its own duration
     short = validate_config({"figures": {"noise_budget": {"duration": 3600.0}}})
     assert job_resources("budget", short)["mem_mb"] < job_resources("budget", day)["mem_mb"]

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import ConfigError, validate_config
+from .resources import FD_MB_PER_SAMPLE
 
 log = logging.getLogger(__name__)
 
@@ -233,7 +234,9 @@ def check_config(config: Mapping[str, Any]) -> None:
     # memory, before anything is allocated
     ram = physical_memory()
     if ram is not None:
-        jobs = [("duration", MEMORY_BASE + MEMORY_PER_SAMPLE * n),
+        # fd's transforms and bound series (tqpipe.resources.FD_MB_PER_SAMPLE, in bytes)
+        per_sample = MEMORY_PER_SAMPLE + (FD_MB_PER_SAMPLE * 1e6 if "fd" in config["estimation"]["estimators"] else 0.0)
+        jobs = [("duration", MEMORY_BASE + per_sample * n),
                 ("closed_loop.transient", MEMORY_BASE + JITTER_MEMORY_PER_SAMPLE * (n + n_tr))]
         for key, need in jobs:
             if need > ram:

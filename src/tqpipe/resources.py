@@ -27,6 +27,10 @@ MODEL: dict[str, tuple[float, float, float]] = {
     "sensitivity": (500.0, 0.0, 5.0),
     "monte_carlo": (500.0, 0.0, 11.0),  # as the report: reads estimate spectra, draws figures
 }
+#: what the estimate job adds per sample (MB) when fd runs: its full-length transforms and the
+#: Cramér–Rao bound series (measured peak 2.4 GB at 6 h and 8.4 GB at 1 day with LS, corrected,
+#: IV and fd against 3.6 GB at 1 day without fd)
+FD_MB_PER_SAMPLE = 1.1e-2
 MEMORY_HEADROOM = 1.25
 TIME_HEADROOM = 4.0
 #: no job is scheduled for less than this (minutes): start-up and imports
@@ -44,6 +48,8 @@ def job_resources(stage: str, config: Mapping[str, Any]) -> dict[str, int]:
     if stage == "budget":
         duration = float(config["figures"]["noise_budget"]["duration"])
     n = duration * float(config["fs"])
+    if stage == "estimate" and "fd" in config["estimation"]["estimators"]:
+        per_sample += FD_MB_PER_SAMPLE
     mem = MEMORY_HEADROOM * (base + per_sample * n)
     runtime = TIME_HEADROOM * seconds * n / 1e5 / 60.0
     return {"mem_mb": int(math.ceil(mem)), "runtime": max(MIN_RUNTIME, int(math.ceil(runtime)))}
