@@ -267,10 +267,14 @@ def test_cramer_rao_bound_over_seeds_counts_the_seeds_it_permits():
             bound_residual_asd=(("bound", "frequency"), np.full((2, nf), ratio * 3e-13)),
             bound_floor_asd=(("frequency",), np.full(nf, 0.8 * ratio * 3e-13)),
             bound_residual_ratio_flat=(("bound",), np.full(2, ratio)),
+            bound_residual_ratio=(("bound",), np.full(2, 3 * ratio)),
+            bound_band_low=(("bound",), np.array([0.1, 1e-3])), bound_band_high=(("bound",), np.array([1.0, 1.0])),
+            bound_channels=(("bound",), np.array(["C3_12_r1+C3_12_r2+C3_12_r3"] * 2)),
             floor_ratio_flat=(("bound",), np.full(2, 0.8 * ratio)),
             achieved_residual_ratio_flat=(("bound",), np.full(2, 2 * ratio)),
             bound_estimator=(("bound",), np.array(["ls", "fd"])),
             bound_duration=(("bound",), np.full(2, 21600.0)))
+        ds.attrs["band"] = "hf"
         assert float(np.max(ds["bound_residual_asd"].values[0] / req)) == pytest.approx(ratio)
         per_seed[seed] = {Key("single", "off", "C3_12", "hf"): ds}
     lines = mc.bounds_markdown(per_seed)

@@ -363,8 +363,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
             # band (fd's Fisher matrix on those bins), on the residual's time range
             covs = {}
             if bound_info is not None:
-                covs = {b: (f, bound_info["duration"]) for b, f in bound_info["sub_band_fisher"].items()}
-                covs["fd"] = (bound_info["fisher"], bound_info["duration"])
+                covs = {**bound_info["sub_band_fisher"], "fd": bound_info["fisher"]}
             bounds = feasibility.bounds(
                 feasibility.BoundInputs(catalogue["X"], angles["measured"], angles["true"], dt, delays, order, aa,
                                         truth),

@@ -55,10 +55,10 @@ class Bound:
     summary: dict             # bound_summary(...)
 
 
-def bounds(inputs: BoundInputs, fits: Mapping[str, tuple[np.ndarray, float]],
+def bounds(inputs: BoundInputs, covariances: Mapping[str, np.ndarray],
            window: Mapping[str, tuple[np.ndarray, slice]], fs: float, asd_kw: Mapping[str, float],
            requirements: tuple[np.ndarray, np.ndarray]) -> dict[str, Bound]:
-    """The bound of every fit in ``fits`` (key -> (Fisher covariance, fitted data length in s)).
+    """The bound of every fit in ``covariances`` (key -> Fisher covariance).
 
     ``window`` is the series the achieved residual is aligned with (e.g. the true TTL and the
     data in X): the bound series are cut to the same common range, and their ASDs use the
@@ -71,7 +71,7 @@ def bounds(inputs: BoundInputs, fits: Mapping[str, tuple[np.ndarray, float]],
     common = align({**window, "bound_floor": floor})[0]
     _, floor_asd = tdi_asd(common["bound_floor"][0], fs, **asd_kw)
     out = {}
-    for key, (cov, length) in fits.items():
+    for key, cov in covariances.items():
         # one pass through the channel for the K square-root weight rows of this covariance
         err = estimation.build_regressors(inputs.combination, eta_m, phi_m, inputs.dt, inputs.delays, inputs.order,
                                           weights=crb.bound_weights(cov), prefilter=inputs.prefilter)
@@ -79,22 +79,20 @@ def bounds(inputs: BoundInputs, fits: Mapping[str, tuple[np.ndarray, float]],
         del err
         error_psd = np.sum(tdi_asd(rows, fs, **asd_kw)[1] ** 2, axis=0)
         del rows
-        summary = bound_summary(error_psd, floor_asd**2, *requirements, length)
+        summary = bound_summary(error_psd, floor_asd**2, *requirements)
         out[key] = Bound(np.sqrt(error_psd), floor_asd, crb.bound_asd(error_psd, floor_asd**2), summary)
-        log.info("bound %s: %.3g x flat requirement (floor %.3g), %.3g days to reach it", key,
-                 summary["bound_residual_ratio_flat"], summary["floor_ratio_flat"], summary["days_to_requirement_flat"])
+        log.info("bound %s: %.3g x flat requirement (floor %.3g)", key, summary["bound_residual_ratio_flat"],
+                 summary["floor_ratio_flat"])
     return out
 
 
 def bound_summary(error_psd: np.ndarray, floor_psd: np.ndarray, requirement: np.ndarray,
-                  requirement_flat: np.ndarray, duration: float) -> dict[str, float]:
-    """Bound residual ratios in both conventions and the days each needs."""
+                  requirement_flat: np.ndarray) -> dict[str, float]:
+    """Bound residual ratios in both conventions, and the floor's alone."""
     asd = crb.bound_asd(error_psd, floor_psd)
     return {"bound_residual_ratio": float(np.max(asd / requirement)),
             "bound_residual_ratio_flat": float(np.max(asd / requirement_flat)),
-            "floor_ratio_flat": float(np.max(np.sqrt(floor_psd) / requirement_flat)),
-            "days_to_requirement": crb.days_to_requirement(error_psd, floor_psd, requirement, duration),
-            "days_to_requirement_flat": crb.days_to_requirement(error_psd, floor_psd, requirement_flat, duration)}
+            "floor_ratio_flat": float(np.max(np.sqrt(floor_psd) / requirement_flat))}
 
 
 @dataclass(frozen=True)
@@ -161,32 +159,58 @@ def product_days(ds: xr.Dataset, bound: str, flat: bool = True) -> float:
                                    float(sel["bound_duration"]))
 
 
+@dataclass(frozen=True)
+class BoundRecord:
+    """One bound an estimate product stores, read back as numbers."""
+
+    bound: str                 # "band" or "fd"
+    label: str                 # the product's band name for "band", else the bound's name
+    channels: str
+    band: tuple[float, float]
+    duration: float
+    ratio: float               # bound / (0.3 pm x NSF through X)
+    ratio_flat: float          # bound / flat 0.3 pm
+    floor_ratio_flat: float
+    days: float                # to the NSF requirement (inf: never)
+    days_flat: float           # to the flat requirement
+    estimator: str             # of the achieved residual
+    achieved_ratio_flat: float
+
+
+def bound_records(ds: xr.Dataset) -> list[BoundRecord]:
+    """The bounds of an estimate product (none without fd)."""
+    if "bound" not in ds.coords:
+        return []
+    out = []
+    for b in (str(v) for v in ds["bound"].values):
+        sel = ds.sel(bound=b)
+        out.append(BoundRecord(
+            b, str(ds.attrs["band"]) if b == "band" else b, str(sel["bound_channels"].values),
+            (float(sel["bound_band_low"]), float(sel["bound_band_high"])), float(sel["bound_duration"]),
+            float(sel["bound_residual_ratio"]), float(sel["bound_residual_ratio_flat"]), float(sel["floor_ratio_flat"]),
+            product_days(ds, b, flat=False), product_days(ds, b), str(sel["bound_estimator"].values),
+            float(sel["achieved_residual_ratio_flat"])))
+    return out
+
+
 def feasibility_rows(estimates: Mapping[Any, xr.Dataset]) -> list[dict[str, str]]:
     """One row per estimate product and bound it stores (a whole-band bound shared by the band
-    products of one channel appears once). Keys need ``mode``, ``modulation``, ``channel``,
-    ``band`` attributes and ``bias`` (DWS-bias checks are left out)."""
+    products of one channel appears once). Keys need ``mode``, ``modulation``, ``channel``
+    attributes and ``bias`` (DWS-bias checks are left out)."""
     rows, seen = [], set()
     for key, ds in estimates.items():
-        if getattr(key, "bias", False) or "bound" not in ds.coords:
+        if getattr(key, "bias", False):
             continue
-        for b in ds["bound"].values:
-            b = str(b)
-            band_label = key.band if b == "band" else b
-            ident = (key.mode, key.modulation, key.channel, band_label)
+        for r in bound_records(ds):
+            ident = (key.mode, key.modulation, key.channel, r.label)
             if ident in seen:
                 continue
             seen.add(ident)
-            sel = ds.sel(bound=b)
-            rows.append({
-                "mode": key.mode, "modulation": key.modulation, "channels": str(sel["bound_channels"].values),
-                "band": band_label, "band_hz": f"{float(sel['bound_band_low'].values):.6g}-"
-                                               f"{float(sel['bound_band_high'].values):.6g}",
-                "duration": f"{float(sel['bound_duration'].values):.6g}",
-                **{c: f"{float(sel[c].values):.6g}" for c in COLUMNS[6:9]},
-                "days_to_requirement": f"{product_days(ds, b, flat=False):.6g}",
-                "days_to_requirement_flat": f"{product_days(ds, b):.6g}",
-                "achieved_estimator": str(sel["bound_estimator"].values),
-                "achieved_residual_ratio_flat": f"{float(sel['achieved_residual_ratio_flat'].values):.6g}"})
+            values = (r.duration, r.ratio, r.ratio_flat, r.floor_ratio_flat, r.days, r.days_flat)
+            rows.append({"mode": key.mode, "modulation": key.modulation, "channels": r.channels, "band": r.label,
+                         "band_hz": f"{r.band[0]:.6g}-{r.band[1]:.6g}",
+                         **{c: f"{v:.6g}" for c, v in zip(COLUMNS[5:11], values)},
+                         "achieved_estimator": r.estimator, "achieved_residual_ratio_flat": f"{r.achieved_ratio_flat:.6g}"})
     rows.sort(key=lambda r: (r["mode"], r["modulation"], r["channels"], r["band"]))
     return rows
 

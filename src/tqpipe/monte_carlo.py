@@ -24,7 +24,7 @@ import numpy as np
 import xarray as xr
 
 from .config import ConfigError
-from .feasibility import product_days
+from .feasibility import bound_records
 from .report import CLAIM_MEASURES, Key, bound_permits, evaluate_claims
 
 log = logging.getLogger(__name__)
@@ -243,14 +243,11 @@ def bounds_markdown(per_seed: Mapping[int, Mapping[Key, xr.Dataset]]) -> list[st
     groups: dict[tuple, list] = {}
     for seed in sorted(per_seed):
         for key, ds in per_seed[seed].items():
-            if key.bias or "bound" not in ds.coords:
+            if key.bias:
                 continue
-            for b in ds["bound"].values:
-                label = key.band if str(b) == "band" else str(b)
-                sel = ds.sel(bound=b)
-                groups.setdefault((f"{key.mode}_{key.modulation}", key.channel, label), {})[seed] = (
-                    float(sel["bound_residual_ratio_flat"]), float(sel["floor_ratio_flat"]),
-                    product_days(ds, str(b)), float(sel["achieved_residual_ratio_flat"]), str(sel["bound_estimator"].values))
+            for r in bound_records(ds):
+                groups.setdefault((f"{key.mode}_{key.modulation}", key.channel, r.label), {})[seed] = (
+                    r.ratio_flat, r.floor_ratio_flat, r.days_flat, r.achieved_ratio_flat, r.estimator)
     if not groups:
         return []
     lines = ["", "### Cramér–Rao bound over seeds", "",

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from .feasibility import product_days
+from .feasibility import bound_records
 from .steps import logged
 
 log = logging.getLogger(__name__)
@@ -128,18 +128,14 @@ def _fmt(ds: xr.Dataset) -> str:
 
 def _bound_text(ds: xr.Dataset) -> str:
     """Whether the Cramér–Rao bound permits the requirement at this data length (estimation.bound)."""
-    if "bound" not in ds.coords:
-        return ""
     parts = []
-    for b in ds["bound"].values:
-        sel = ds.sel(bound=b)
-        ratio, days = float(sel["bound_residual_ratio_flat"]), product_days(ds, str(b))
-        what = "this band's fit" if str(b) == "band" else f"the {b} fit ({float(sel['bound_band_low']):g}–" \
-                                                            f"{float(sel['bound_band_high']):g} Hz)"
-        need = "never (the sensing-noise floor alone is above it)" if not np.isfinite(days) else f"{days:.3g} days"
-        parts.append(f"{what}: {ratio:.3g} x flat 0.3 pm, {'permits' if ratio < 1 else 'does not permit'} the "
-                     f"requirement at this length (floor {float(sel['floor_ratio_flat']):.3g}; needed: {need})")
-    return "; Cramér–Rao bound of " + "; of ".join(parts)
+    for r in bound_records(ds):
+        what = "this band's fit" if r.bound == "band" else f"the {r.label} fit ({r.band[0]:g}–{r.band[1]:g} Hz)"
+        need = "never (the sensing-noise floor alone is above it)" if not np.isfinite(r.days_flat) \
+            else f"{r.days_flat:.3g} days"
+        parts.append(f"{what}: {r.ratio_flat:.3g} x flat 0.3 pm, {'permits' if r.ratio_flat < 1 else 'does not permit'} "
+                     f"the requirement at this length (floor {r.floor_ratio_flat:.3g}; needed: {need})")
+    return ("; Cramér–Rao bound of " + "; of ".join(parts)) if parts else ""
 
 
 def _unreliable(named: Mapping[str, xr.Dataset]) -> str | None:
@@ -205,9 +201,10 @@ def bound_permits(estimates: Mapping[Key, xr.Dataset], claim: int) -> bool | Non
     """Whether the Cramér–Rao bound of the estimates claim ``claim`` (0-based) rests on permits
     the requirement (flat convention) at the simulated length; None without bounds."""
     named = [estimates.get(Key(*k, False)) for k in CLAIM_ESTIMATES[claim]]
-    if not named or any(ds is None or "bound" not in ds.coords for ds in named):
+    own = [[r for r in bound_records(ds) if r.bound == "band"] if ds is not None else [] for ds in named]
+    if not named or not all(own):
         return None
-    return all(float(ds["bound_residual_ratio_flat"].sel(bound="band")) < 1.0 for ds in named)
+    return all(r[0].ratio_flat < 1.0 for r in own)
 
 
 def claims(estimates: Mapping[Key, xr.Dataset], duration: float) -> list[tuple[str, str, str]]:

@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import xarray as xr
 
-from .feasibility import product_days
+from .feasibility import bound_records
 from .report import Key, claims
 from .sweep import BASE, Point
 
@@ -88,14 +88,13 @@ def sensitivity_rows(estimates: Mapping[str, Mapping[Key, xr.Dataset]], points: 
                        "max_residual_ratio_flat": "method_max_residual_ratio_flat",
                        "coefficient_rms_error": "method_coefficient_rms_error"}[q]
                 row[col] = f"{float(ds[var].sel(estimator=m, combination=c)):.6g}" if have else ""
+            records = {r.bound: r for r in bound_records(ds)}
             for col in bound_cols:
                 b, q = col[len("bound_"):].split("_", 1)
-                if not ("bound" in ds.coords and b in ds["bound"].values):
-                    row[col] = ""
-                elif q == "days_to_requirement_flat":
-                    row[col] = f"{product_days(ds, b):.6g}"
-                else:
-                    row[col] = f"{float(ds['bound_' + q].sel(bound=b)):.6g}"
+                r = records.get(b)
+                value = None if r is None else {"residual_ratio": r.ratio, "residual_ratio_flat": r.ratio_flat,
+                                                "days_to_requirement_flat": r.days_flat}[q]
+                row[col] = "" if value is None else f"{value:.6g}"
             rows.append(row)
     return BASE_COLUMNS + extra + bound_cols, rows
 
