@@ -84,6 +84,22 @@ def test_nan_in_regressors_is_rejected_before_fitting():
         estimation.fit(np.zeros(5000), a, FS, BAND)
 
 
+def test_weighted_sum_is_the_matrix_product_with_bits_independent_of_the_other_rows():
+    """The models θ·R: a row's bits must not depend on how many models are formed with it
+    (a BLAS product's blocking makes them depend on the shape, which broke one-job-per-band
+    identity)."""
+    rng = stream_rng(6, "test", "weighted_sum")
+    regs = rng.standard_normal((48, 3001)) * 1e-11
+    theta = rng.uniform(-3e-3, 3e-3, (17, 48))
+    models = estimation.weighted_sum(theta, regs)
+    np.testing.assert_allclose(models, theta @ regs, rtol=0, atol=1e-13 * np.abs(theta @ regs).max())
+    for k in (0, 5, 16):
+        assert np.array_equal(estimation.weighted_sum(theta[k], regs)[0], models[k])
+        assert np.array_equal(estimation.weighted_sum(theta[k:k + 3], regs)[0], models[k])
+    with pytest.raises(ValueError, match="do not match"):
+        estimation.weighted_sum(theta[:, :47], regs)
+
+
 def test_weighted_regressors_are_the_fitted_model_through_the_channel():
     """build_regressors(weights=θ) — one pass per η — equals θ·(48 regressors), exactly as linear."""
     from tqpipe.tdi import DelayModel, load_catalogue

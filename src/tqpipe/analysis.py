@@ -330,14 +330,18 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
         fits[band_name] = (band, results, diag)
         del prepared, ls_like, own
 
-    # the fitted models of every band, estimator and combination through X, Y, Z in one pass each
+    # the fitted models of every band, estimator and combination through X, Y, Z: θ·R with the
+    # channel's 48 regressors R, built once (48 signals through the channel; a weighted pass
+    # costs 12 per model) and kept for X, where the Cramér–Rao error series are W·R
     order_keys = [(b, m, c) for b, (_, results, _) in fits.items() for m in results for c in COMBINATIONS]
     thetas = np.array([fits[b][1][m][c][0] for b, m, c in order_keys])
-    models = {}
+    models, regressors_x = {}, None
     for ch in MICHELSON:
-        vals, sl = estimation.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, order, weights=thetas,
-                                             prefilter=aa)
-        models[ch] = (vals, sl)
+        regs, sl = estimation.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, order, prefilter=aa)
+        models[ch] = (estimation.weighted_sum(thetas, regs), sl)
+        if ch == "X":
+            regressors_x = (regs, sl)
+        del regs
 
     out = {}
     fixed = None
@@ -365,10 +369,11 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
             if bound_info is not None:
                 covs = {**bound_info["sub_band_fisher"], "fd": bound_info["fisher"]}
             bounds = feasibility.bounds(
-                feasibility.BoundInputs(catalogue["X"], angles["measured"], angles["true"], dt, delays, order, aa,
-                                        truth),
+                feasibility.BoundInputs(catalogue["X"], regressors_x, angles["measured"], angles["true"], dt, delays,
+                                        order, aa, truth),
                 covs, {**series, "est_X": (models["X"][0][0], models["X"][1])}, fs, asd_kw,
                 (fixed["requirement"], fixed["requirement_flat"])) if covs else {}
+            regressors_x = None  # the bound was the last user
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
         diag["rx_tx"] = rx_tx_correlation(cov)
         diag["checks"] = _self_checks(diag, fixed, residual, cov, results[primary], prior, cfg["self_checks"])

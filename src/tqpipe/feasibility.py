@@ -1,9 +1,9 @@
 r"""Cramér–Rao feasibility of the requirement: the bound residual in X of each estimate, and the table of all.
 
-In an estimate job (:func:`bound_spectra`) the Fisher covariance of each fit is turned into
+In an estimate job (:func:`bounds`) the Fisher covariance of each fit is turned into
 the residual it implies in X (:mod:`tqpipe.estimation.bound`): the estimation-error term,
-built as K model series with the covariance's square-root weights through the same TDI
-evaluation as the fitted models, and the sensing-noise floor, the true coefficients times the
+the K model series W·R of the covariance's square-root weights W with the channel's 48
+regressors R, the same regressors the fitted models are θ·R of, and the sensing-noise floor, the true coefficients times the
 measured-minus-true angles through X. Both go through the product's ASD estimator on the same
 common time range as the achieved residual, so bound and achieved residual compare bin by bin.
 
@@ -36,6 +36,7 @@ class BoundInputs:
     """What the bound series need, shared by every covariance of one estimate job."""
 
     combination: Any          # the η-level channel the requirement is on (X)
+    regressors: tuple         # (R, slice): its 48 regressors of the measured angles (build_regressors)
     measured: tuple           # (eta, phi) measured DWS angles, each (6, n)
     true: tuple               # (eta, phi) true angles, each (6, n)
     dt: np.ndarray            # t - drift epoch (s), (n,)
@@ -72,9 +73,9 @@ def bounds(inputs: BoundInputs, covariances: Mapping[str, np.ndarray],
     _, floor_asd = tdi_asd(common["bound_floor"][0], fs, **asd_kw)
     out = {}
     for key, cov in covariances.items():
-        # one pass through the channel for the K square-root weight rows of this covariance
-        err = estimation.build_regressors(inputs.combination, eta_m, phi_m, inputs.dt, inputs.delays, inputs.order,
-                                          weights=crb.bound_weights(cov), prefilter=inputs.prefilter)
+        # the K model series of the covariance's square-root weight rows: W·R (TDI is linear)
+        regs, sl = inputs.regressors
+        err = (estimation.weighted_sum(crb.bound_weights(cov), regs), sl)
         rows = align({**window, "bound_error": err})[0]["bound_error"]
         del err
         error_psd = np.sum(tdi_asd(rows, fs, **asd_kw)[1] ** 2, axis=0)

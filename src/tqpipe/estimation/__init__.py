@@ -56,7 +56,7 @@ from .band import bandpass, check_band, filter_edge, prepare
 from .combine import combine_ivw, combine_ivw_estimates, combine_joint, stacked_covariance
 from .frequency import FdEstimate, FdOptions, fd_estimate
 from .fit import GRAM_MAX_CONDITION, METHODS, FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
-from .regressors import ANGLES, DIRECTIONS, TERMS, build_regressors, parameter_names
+from .regressors import ANGLES, DIRECTIONS, TERMS, build_regressors, parameter_names, weighted_sum
 from .spectral import JOINT_RCOND, residual_psd_bins
 
 #: every estimator the pipeline runs: the linear ones of :func:`linear_estimate` and fd
@@ -64,6 +64,6 @@ ESTIMATORS = (*METHODS, "fd")
 
 __all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "TERMS", "FdEstimate",
            "FdOptions", "FitResult", "fd_estimate",
-           "LinearEstimate", "bandpass", "build_regressors", "check_band", "combine_ivw", "combine_ivw_estimates",
+           "LinearEstimate", "bandpass", "build_regressors", "weighted_sum", "check_band", "combine_ivw", "combine_ivw_estimates",
            "combine_joint", "filter_edge", "fisher_covariance", "fit", "linear_estimate", "parameter_names",
            "prepare", "residual_psd_bins", "stacked_covariance"]

@@ -40,7 +40,8 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     and redundant readouts — which share the interpolation weights; the result is then
     (S, 48, n_valid). With ``weights`` (48,) or (K, 48) the models :math:`\sum_p w_p r_p` are
     returned instead, (1, n_valid) or (K, n_valid): TDI is linear, so each η polynomial meets
-    one weighted signal per model (the TTL estimate in a channel).
+    one weighted signal per model (the TTL estimate in a channel). That pass costs 12 signals
+    per model against 48 for the regressors, so for more than 3 models θ·R is cheaper.
 
     ``prefilter`` (a :class:`tqpipe.phasemeter.PhasemeterFilter`) is the phasemeter's
     anti-aliasing filter: the measurements carry it, so each signal :math:`\alpha (t-t_0)^\tau`
@@ -104,3 +105,19 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
         base = (index[m] * 2 + DIRECTIONS.index(direction)) * 4
         out[:, base: base + 4] = v.reshape(n_sets, 4, -1)
     return (out[0] if single_set else out), valid
+
+
+def weighted_sum(weights: np.ndarray, regressors: np.ndarray) -> np.ndarray:
+    r"""Models :math:`\sum_p w_{kp} r_p`, (K, n) from ``weights`` (K, 48) and ``regressors`` (48, n).
+
+    Summed over p in a fixed order, row by row: the bits of a model do not depend on K, on the
+    other rows or on the BLAS and its threads (a matrix product's blocking does).
+    """
+    weights, regressors = np.atleast_2d(np.asarray(weights, dtype=float)), np.asarray(regressors, dtype=float)
+    if weights.shape[1] != regressors.shape[0]:
+        raise ValueError(f"weights {weights.shape} do not match regressors {regressors.shape}")
+    out = np.zeros((weights.shape[0], regressors.shape[1]))
+    for k, row in enumerate(weights):
+        for p, w in enumerate(row):
+            out[k] += w * regressors[p]
+    return out
