@@ -11,9 +11,12 @@ report: "workflow/report/workflow.rst"
 
 
 include: "workflow/rules/common.smk"
-include: "workflow/rules/orbits.smk"
-include: "workflow/rules/jitter.smk"
-include: "workflow/rules/measurements.smk"
+if IMPORTED:  # input.lisainstrument: one import rule instead of the simulation
+    include: "workflow/rules/import.smk"
+else:
+    include: "workflow/rules/orbits.smk"
+    include: "workflow/rules/jitter.smk"
+    include: "workflow/rules/measurements.smk"
 include: "workflow/rules/tdi.smk"
 include: "workflow/rules/estimate.smk"
 include: "workflow/rules/report.smk"

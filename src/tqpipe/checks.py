@@ -231,6 +231,8 @@ def check_config(config: Mapping[str, Any]) -> None:
         raise _err("figures.noise_budget.duration", f"{b_dur!r} s is longer than the run (duration = {duration!r} s); "
                                                     "the budget reuses the run's orbits and jitter")
 
+    check_import(config)
+
     # memory, before anything is allocated
     ram = physical_memory()
     if ram is not None:
@@ -242,6 +244,31 @@ def check_config(config: Mapping[str, Any]) -> None:
             if need > ram:
                 raise _err(key, f"the largest job would need about {need / 1e9:.3g} GB (estimated from measured "
                                 f"peak memory), more than this machine's {ram / 1e9:.3g} GB")
+
+
+def check_import(config: Mapping[str, Any]) -> None:
+    """What a run on an imported lisainstrument file (``input.lisainstrument``) cannot do, named by key."""
+    source = config["input"]["lisainstrument"]
+    if source is None:
+        return
+    if not Path(source).is_file():
+        raise _err("input.lisainstrument", f"{source!r} is not a file (relative to {Path.cwd()})")
+    variants = config["variants"]
+    for key in ("modes", "modulations"):
+        if len(variants[key]) != 1:
+            raise _err(f"variants.{key}", f"{variants[key]!r}: an imported file is one variant (give one value; "
+                                          "it only names the products)")
+    from .stages import needs_noise_only
+
+    if needs_noise_only(config):
+        raise _err("estimation.estimators", "corrected and fd's errors-in-variables term need tqpipe's noise-only "
+                                            "loop simulation, which an imported file does not have")
+    if config["tdi"]["clock_correction"] == "on":
+        raise _err("tdi.clock_correction", "'on' needs the clock-correction inputs, which the importer does not map "
+                                           "(use 'off' or 'auto')")
+    for key in ("sweep", "monte_carlo"):
+        if config[key]["enabled"]:
+            raise _err(f"{key}.enabled", "not available on an imported file (they rerun tqpipe's simulation)")
 
 
 def build_config(config: Mapping[str, Any]) -> dict:

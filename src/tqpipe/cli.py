@@ -4,6 +4,10 @@ Example::
 
     tqpipe orbits --config config/config.yaml --out results/orbits.nc
 
+A lisainstrument 2.x file becomes the orbit, jitter and measurement products (docs/lisainstrument.md)::
+
+    tqpipe import lisainstrument sim.h5 --config my.yaml --out results/measurements/single_off.nc
+
 ``--config`` may be given several times; later files are deep-merged onto earlier ones,
 exactly like Snakemake's ``--configfile``.
 """
@@ -51,11 +55,45 @@ STAGES = {
 }
 
 
+def import_parser() -> argparse.ArgumentParser:
+    """``tqpipe import lisainstrument FILE.h5 --out ...``: the three products it writes."""
+    p = argparse.ArgumentParser(
+        prog="tqpipe import lisainstrument",
+        description="Map a lisainstrument 2.x HDF5 file (export_hdf5(..., keep_all=True), no clock noise) "
+        "into tqpipe's measurement product and its companion orbit and jitter products "
+        "(all three or none). The config's fs and duration must be the file's.")
+    p.add_argument("file", help="lisainstrument HDF5 file")
+    p.add_argument("--config", action="append", default=[], metavar="YAML",
+                   help="config file (repeatable; ttl.magnitude, ttl.drift_epoch, fs, duration)")
+    for flag, default in {"--out": "results/measurements/single_off.nc", "--orbits-out": "results/orbits.nc",
+                          "--jitter-out": "results/jitter/single_off.nc"}.items():
+        p.add_argument(flag, default=default, help=f"(default: {default})")
+    return p
+
+
+def _import(argv: list[str]) -> int:
+    args = import_parser().parse_args(argv)
+    try:
+        config = build_config(load_config(*args.config))
+        stages.run_import_lisainstrument(stages.import_params(config), args.file,
+                                         {"orbits": args.orbits_out, "jitter": args.jitter_out,
+                                          "measurements": args.out})
+    except (ConfigError, DataContractError, ValueError) as exc:
+        print(f"tqpipe import lisainstrument: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"tqpipe import lisainstrument: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tqpipe",
         description="Run one tqpipe stage without Snakemake. Stages: " + ", ".join(STAGES)
-        + ". Also: `tqpipe tdi search --links 16 --out FILE` searches second-generation TDI "
+        + ". Also: `tqpipe import lisainstrument FILE.h5 --out FILE` imports a lisainstrument file; "
+        "`tqpipe tdi search --links 16 --out FILE` searches second-generation TDI "
         "combinations (virtual photon paths) and writes a catalogue file.",
     )
     parser.add_argument("--version", action="version", version=f"tqpipe {__version__}")
@@ -76,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
         from .tdi.search import main as search_main
 
         return search_main(argv[2:])
+    if argv[:2] == ["import", "lisainstrument"]:
+        return _import(argv[2:])
     args = build_parser().parse_args(argv)
     try:
         # the same checks as the workflow's DAG build: a config is valid for both or neither

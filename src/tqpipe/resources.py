@@ -26,6 +26,8 @@ MODEL: dict[str, tuple[float, float, float]] = {
     "report": (500.0, 0.0, 11.0),
     "sensitivity": (500.0, 0.0, 5.0),
     "monte_carlo": (500.0, 0.0, 11.0),  # as the report: reads estimate spectra, draws figures
+    # not benchmarked at paper scale: the measurement stage's model (measured 1.6 s for 14 400 samples)
+    "import_lisainstrument": (300.0, 3.5e-3, 11.0),
 }
 #: what the estimate job adds per sample (MB) when fd runs: its full-length transforms and the
 #: Cramér–Rao bound series (measured peak 2.4 GB at 6 h and 8.4 GB at 1 day with LS, corrected,

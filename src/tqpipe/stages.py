@@ -101,7 +101,10 @@ def check_variants(config: Mapping[str, Any]) -> None:
 
 
 def budget_variants(config: Mapping[str, Any]) -> list[str]:
-    """Noise-budget figures to draw: the configured variants that this run includes."""
+    """Noise-budget figures to draw: the configured variants that this run includes (none on an
+    imported lisainstrument file: the budget simulates tqpipe's own noises)."""
+    if config.get("input", {}).get("lisainstrument"):
+        return []
     run = {f"{m}_{mod}" for m in config["variants"]["modes"] for mod in config["variants"]["modulations"]}
     return [v for v in config["figures"]["noise_budget"]["variants"] if v in run]
 
@@ -231,6 +234,48 @@ def run_measurements(params: Mapping[str, Any], orbits: PathLike, jitter: PathLi
     ds = simulate_measurements(orb, jit, params["noise"], params["ttl"], params["instrument"], params["seed"])
     io.write_dataset(ds, out, stage="measurements", title="TianQin interferometric measurements (carrier, sideband)",
                      params=params, seed=params["seed"])
+
+
+def import_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the lisainstrument import depends on."""
+    return {"fs": config["fs"], "duration": config["duration"], "ttl": dict(config["ttl"]),
+            "delay_order": config["instrument"]["delay_order"], "order": config["tdi"]["order"]}
+
+
+#: products of the lisainstrument import (keys of ``outputs``)
+IMPORT_OUTPUTS = ("orbits", "jitter", "measurements")
+
+
+def run_import_lisainstrument(params: Mapping[str, Any], source: PathLike, outputs: Mapping[str, PathLike]) -> None:
+    """Import stage: a lisainstrument 2.x HDF5 file -> the orbit, jitter and measurement products
+    (``outputs`` maps :data:`IMPORT_OUTPUTS` to paths). All three or none: every check runs
+    before the first write, and a failed write removes what was already written."""
+    import numpy as np
+
+    from .lisainstrument_import import import_lisainstrument
+
+    missing = [k for k in IMPORT_OUTPUTS if k not in outputs]
+    if missing:
+        raise ValueError(f"lisainstrument import: output path(s) {missing} not given")
+    products = import_lisainstrument(source, params["ttl"], int(params["delay_order"]), int(params["order"]))
+    fs = float(products["orbits"].attrs["sampling_rate"])
+    n = products["orbits"].sizes["time"]
+    if not np.isclose(fs, params["fs"], rtol=1e-9) or not np.isclose(n / fs, params["duration"], rtol=1e-9):
+        raise io.DataContractError(f"{source}: {n} samples at {fs:g} Hz ({n / fs:g} s) do not match the config "
+                                   f"(fs = {params['fs']:g} Hz, duration = {params['duration']:g} s); set fs and "
+                                   "duration to the file's")
+    titles = {"orbits": "light travel times imported from lisainstrument",
+              "jitter": "DWS angles imported from lisainstrument",
+              "measurements": "interferometric measurements imported from lisainstrument"}
+    written: list[Path] = []
+    try:
+        for key in IMPORT_OUTPUTS:
+            written.append(io.write_dataset(products[key], outputs[key], stage=f"import_{key}", title=titles[key],
+                                            params={**params, "source": os.path.basename(os.fspath(source))}))
+    except BaseException:
+        for path in written:
+            path.unlink(missing_ok=True)
+        raise
 
 
 MEASUREMENT_VARS = ("isi_carrier", "tmi_carrier", "rfi_carrier", "isi_sideband", "tmi_sideband",

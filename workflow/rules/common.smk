@@ -16,6 +16,8 @@ config.clear()
 config.update(_validated)
 
 RESULTS = "results"
+# a lisainstrument file replaces the orbit, jitter and measurement rules (import.smk)
+IMPORTED = config["input"]["lisainstrument"]
 # hash of the library source: a parameter of every rule, so editing tqpipe reruns them
 CODE_HASH = source_hash()
 # user TDI catalogue files: inputs of the rules that read them, so that an edit reruns them
@@ -114,11 +116,12 @@ def report_params():
 
 def all_outputs():
     """Final targets of the default run."""
+    # an imported file has no simulated orbits or closed loop to draw
     return [
         f"{RESULTS}/orbits.nc",
-        f"{RESULTS}/figures/orbits.png",
+        *([] if IMPORTED else [f"{RESULTS}/figures/orbits.png"]),
         *[f"{RESULTS}/jitter/{v}.nc" for v in VARIANTS],
-        *jitter_figure_outputs().values(),
+        *([] if IMPORTED else jitter_figure_outputs().values()),
         *[f"{RESULTS}/tdi/{v}.nc" for v in VARIANTS],
         *estimate_outputs(),
         f"{RESULTS}/summary.csv",

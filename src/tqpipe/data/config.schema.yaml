@@ -23,6 +23,16 @@ properties:
     maximum: 9223372036854775807  # stored as a netCDF int64 attribute
     default: 20250101
     description: root seed; every random stream derives from it by name
+  input:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: "where the data come from: simulated by tqpipe (default) or imported"
+    properties:
+      lisainstrument:
+        type: [string, "null"]
+        default: null
+        description: "a lisainstrument 2.x HDF5 file (export_hdf5(..., keep_all=True), no clock noise); the orbit, jitter and measurement rules are replaced by one import rule (docs/lisainstrument.md). fs and duration must be the file's; one variant; no noise-only estimators, sweep or Monte Carlo"
   orbit:
     type: object
     default: {}
