@@ -114,7 +114,11 @@ def main(argv: list[str] | None = None) -> int:
         from .tdi.search import main as search_main
 
         return search_main(argv[2:])
-    if argv[:2] == ["import", "lisainstrument"]:
+    if argv[:1] == ["import"]:
+        if argv[1:2] != ["lisainstrument"]:
+            print("tqpipe import: error: the one importer is 'lisainstrument': "
+                  "tqpipe import lisainstrument FILE.h5 [--config YAML] [--out FILE] ...", file=sys.stderr)
+            return 2
         return _import(argv[2:])
     args = build_parser().parse_args(argv)
     try:
