@@ -70,3 +70,27 @@ def test_fast_length_is_13_smooth_and_close():
     assert fast_length(428911) < 428911  # 7 * 71 * 863 is not smooth
     with pytest.raises(ValueError):
         fast_length(0)
+
+
+def test_cross_spectra_give_the_psd_of_every_combination():
+    """w^T S w of log_cross_psd / tdi_cross_psd is the squared log_asd / tdi_asd of w·x (the
+    Cramér–Rao error term is computed this way); correlated rows make the off-diagonal matter."""
+    from tqpipe.spectra import log_cross_psd, tdi_asd, tdi_cross_psd
+
+    rng = stream_rng(11, "test", "cross")
+    n, fs = 40000, 5.0
+    base = rng.standard_normal((2, n))
+    x = np.stack([base[0], base[0] + 0.1 * base[1], np.cumsum(base[1]) * 1e-2])  # correlated, one red
+    w = rng.standard_normal((5, 3))
+    for asd, cross in ((log_asd, log_cross_psd), (tdi_asd, tdi_cross_psd)):
+        f, s = cross(x, fs, fmin=1e-3)
+        f1, a = asd(w @ x, fs, fmin=1e-3)
+        np.testing.assert_array_equal(f, f1)
+        np.testing.assert_allclose(np.einsum("kp,bpq,kq->kb", w, s, w).real, a**2, rtol=1e-10)
+        np.testing.assert_allclose(np.einsum("bpp->pb", s).real, asd(x, fs, fmin=1e-3)[1] ** 2, rtol=1e-10)
+        np.testing.assert_allclose(s, np.conj(np.swapaxes(s, 1, 2)), rtol=0, atol=1e-12 * np.abs(s).max())
+        # the diagonal alone misses the correlation: the combination x0 - x1 is far below it
+        diag_only = np.einsum("p,bpp->b", np.array([1.0, 1.0, 0.0]), s).real
+        assert np.all(asd(x[0] - x[1], fs, fmin=1e-3)[1] ** 2 < 0.05 * diag_only)
+    with pytest.raises(ValueError, match=r"must be \(p, n\)"):
+        log_cross_psd(x[0], fs)

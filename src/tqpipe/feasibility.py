@@ -2,8 +2,9 @@ r"""Cramér–Rao feasibility of the requirement: the bound residual in X of eac
 
 In an estimate job (:func:`bounds`) the Fisher covariance of each fit is turned into
 the residual it implies in X (:mod:`tqpipe.estimation.bound`): the estimation-error term,
-the K model series W·R of the covariance's square-root weights W with the channel's 48
-regressors R, the same regressors the fitted models are θ·R of, and the sensing-noise floor, the true coefficients times the
+the summed PSD of the K model series W·R of the covariance's square-root weights W with the
+channel's 48 regressors R (the regressors the fitted models are θ·R of), tr(C S) with S their
+cross-spectral matrices, and the sensing-noise floor, the true coefficients times the
 measured-minus-true angles through X. Both go through the product's ASD estimator on the same
 common time range as the achieved residual, so bound and achieved residual compare bin by bin.
 
@@ -26,7 +27,7 @@ from . import estimation
 from .estimation import bound as crb
 from .estimation.subtract import align
 from .io import cf_attrs
-from .spectra import tdi_asd
+from .spectra import tdi_asd, tdi_cross_psd
 
 log = logging.getLogger(__name__)
 
@@ -71,15 +72,17 @@ def bounds(inputs: BoundInputs, covariances: Mapping[str, np.ndarray],
                                         inputs.order, weights=inputs.truth, prefilter=inputs.prefilter)
     common = align({**window, "bound_floor": floor})[0]
     _, floor_asd = tdi_asd(common["bound_floor"][0], fs, **asd_kw)
+    # the error term of a covariance C is Σ_k PSD(w_k·R) with W^T W = C: tr(C S) with S the
+    # cross-spectral matrices of the regressors R in the channel, transformed once for all C
+    regs, sl = inputs.regressors
+    rows = align({**window, "bound_regressors": (regs, sl)})[0]["bound_regressors"]
+    _, cross = tdi_cross_psd(rows, fs, **asd_kw)
+    del rows
     out = {}
     for key, cov in covariances.items():
-        # the K model series of the covariance's square-root weight rows: W·R (TDI is linear)
-        regs, sl = inputs.regressors
-        err = (estimation.weighted_sum(crb.bound_weights(cov), regs), sl)
-        rows = align({**window, "bound_error": err})[0]["bound_error"]
-        del err
-        error_psd = np.sum(tdi_asd(rows, fs, **asd_kw)[1] ** 2, axis=0)
-        del rows
+        w = crb.bound_weights(cov)
+        # tr(C S) >= 0 for C, S positive semi-definite; rounding may leave -0-ish values
+        error_psd = np.maximum(np.einsum("pq,bpq->b", w.T @ w, cross).real, 0.0)
         summary = bound_summary(error_psd, floor_asd**2, *requirements)
         out[key] = Bound(np.sqrt(error_psd), floor_asd, crb.bound_asd(error_psd, floor_asd**2), summary)
         log.info("bound %s: %.3g x flat requirement (floor %.3g)", key, summary["bound_residual_ratio_flat"],

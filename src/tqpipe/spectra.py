@@ -42,6 +42,52 @@ def fast_length(n: int, max_prime: int = 13) -> int:
     return 1
 
 
+def log_bins(n: int, fs: float, fmin: float | None = None, fmax: float | None = None, bins_per_decade: int = 10,
+             min_bins: int = 2, guard: float = 4.0) -> list[tuple[float, int, np.ndarray]]:
+    """The bins of :func:`log_asd` for ``n`` samples: ``(centre, nseg, selection)`` per resolved
+    log bin, ``selection`` the mask of the Welch frequencies of segment length ``nseg`` it averages."""
+    if fs <= 0:
+        raise ValueError(f"log_asd: fs must be positive, got {fs}")
+    nyq = fs / 2
+    fmax = nyq if fmax is None else min(fmax, nyq)
+    # segment lengths with small prime factors: FFT cost
+    nseg_max = fast_length(n // 2) if n >= 64 else n
+    fmin = (guard * fs / nseg_max) if fmin is None else fmin
+    edges = 10.0 ** np.arange(np.log10(fmin), np.log10(fmax) + 1e-9, 1.0 / bins_per_decade)
+    if edges[-1] < fmax:
+        edges = np.append(edges, fmax)
+    # Welch segment lengths from long to short (50 % overlap)
+    lengths = []
+    nseg = nseg_max
+    while nseg >= 16:
+        lengths.append(nseg)
+        nseg = fast_length(nseg // 4) if nseg // 4 >= 16 else nseg // 4
+    freqs = {nseg: sp_fft.rfftfreq(nseg, 1 / fs) for nseg in lengths}
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        for nseg in reversed(lengths):  # shortest segments first
+            f = freqs[nseg]
+            sel = (f >= lo) & (f < hi) & (f > 0)
+            if np.count_nonzero(sel) >= min_bins and lo >= guard * fs / nseg:
+                out.append((float(np.sqrt(lo * hi)), nseg, sel))
+                break
+        # a bin no length resolves is dropped: not resolvable without leakage from lower frequencies
+    if not out:
+        raise ValueError("log_asd: no frequency bin between fmin and fmax is resolved by the data")
+    return out
+
+
+def _checked(x: np.ndarray, fs: float, name: str) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 0 or x.shape[-1] < 16:
+        raise ValueError(f"{name} needs at least 16 samples along the last axis, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name}: input contains NaN or inf")
+    if fs <= 0:
+        raise ValueError(f"{name}: fs must be positive, got {fs}")
+    return x
+
+
 def log_asd(
     x: np.ndarray,
     fs: float,
@@ -59,46 +105,53 @@ def log_asd(
     resolves (fewer than ``min_bins`` frequencies, or closer to DC than ``guard``
     resolution steps of the longest segment, N/2) are dropped.
     """
-    x = np.asarray(x, dtype=float)
-    if x.ndim == 0 or x.shape[-1] < 16:
-        raise ValueError(f"log_asd needs at least 16 samples along the last axis, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("log_asd: input contains NaN or inf")
-    if fs <= 0:
-        raise ValueError(f"log_asd: fs must be positive, got {fs}")
-    n = x.shape[-1]
-    nyq = fs / 2
-    fmax = nyq if fmax is None else min(fmax, nyq)
-    # segment lengths with small prime factors: FFT cost
-    nseg_max = fast_length(n // 2) if n >= 64 else n
-    fmin = (guard * fs / nseg_max) if fmin is None else fmin
-    edges = 10.0 ** np.arange(np.log10(fmin), np.log10(fmax) + 1e-9, 1.0 / bins_per_decade)
-    if edges[-1] < fmax:
-        edges = np.append(edges, fmax)
+    x = _checked(x, fs, "log_asd")
+    bins = log_bins(x.shape[-1], fs, fmin, fmax, bins_per_decade, min_bins, guard)
+    psd = {nseg: welch(x, fs, nseg, window)[1] for nseg in sorted({b[1] for b in bins}, reverse=True)}
+    values = [psd[nseg][..., sel].mean(axis=-1) for _, nseg, sel in bins]
+    return np.array([b[0] for b in bins]), np.sqrt(np.stack(values, axis=-1))
 
-    # Welch estimates from long to short segments (50 % overlap).
-    estimates = []
-    nseg = nseg_max
-    while nseg >= 16:
-        f, p = welch(x, fs, nseg, window)
-        estimates.append((nseg, f, p))
-        nseg = fast_length(nseg // 4) if nseg // 4 >= 16 else nseg // 4
 
-    centres, values = [], []
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        chosen = None
-        for nseg, f, p in reversed(estimates):  # shortest segments first
-            sel = (f >= lo) & (f < hi) & (f > 0)
-            if np.count_nonzero(sel) >= min_bins and lo >= guard * fs / nseg:
-                chosen = p[..., sel].mean(axis=-1)
-                break
-        if chosen is None:
-            continue  # not resolvable without leakage from lower frequencies
-        centres.append(np.sqrt(lo * hi))
-        values.append(chosen)
-    if not centres:
-        raise ValueError("log_asd: no frequency bin between fmin and fmax is resolved by the data")
-    return np.asarray(centres), np.sqrt(np.stack(values, axis=-1))
+def log_cross_psd(x: np.ndarray, fs: float, fmin: float | None = None, fmax: float | None = None,
+                  bins_per_decade: int = 10, window: str | tuple = "nuttall") -> tuple[np.ndarray, np.ndarray]:
+    r"""Cross-spectral matrices of the rows of ``x`` (p, n) on the bins of :func:`log_asd`, (bins, p, p).
+
+    The same segments, detrending, window and bin averages: :math:`w^\top S w` is the PSD
+    :func:`log_asd` gives for :math:`w\cdot x` (the squared ASD), for any weights w, so the
+    summed PSD of many combinations :math:`\sum_k \mathrm{PSD}(w_k\cdot x) = \mathrm{tr}(C S)`
+    with :math:`C = \sum_k w_k w_k^\top` costs one transform of the p rows.
+    """
+    x = _checked(x, fs, "log_cross_psd")
+    if x.ndim != 2:
+        raise ValueError(f"log_cross_psd: x must be (p, n), got shape {x.shape}")
+    bins = log_bins(x.shape[-1], fs, fmin, fmax, bins_per_decade)
+    out = np.empty((len(bins), x.shape[0], x.shape[0]), dtype=complex)
+    for nseg in sorted({b[1] for b in bins}, reverse=True):
+        mine = [k for k, b in enumerate(bins) if b[1] == nseg]
+        spectra, norm = _segment_spectra(x, fs, nseg, window)
+        factor = np.ones(spectra.shape[-1])
+        factor[_one_sided(nseg)] = 2.0
+        for k in mine:
+            sel = bins[k][2]
+            z = (spectra[..., sel] * np.sqrt(factor[sel] / norm)).reshape(x.shape[0], -1)  # (p, segments·m)
+            out[k] = (z @ z.conj().T) / z.shape[1]
+    return np.array([b[0] for b in bins]), out
+
+
+def _segment_spectra(x: np.ndarray, fs: float, nseg: int, window: str | tuple) -> tuple[np.ndarray, float]:
+    """FFTs of the detrended, windowed 50 %-overlap segments (..., segments, nseg//2+1), and the
+    PSD normalisation fs·Σw² (one-sided: all but DC and an even nseg's Nyquist count twice)."""
+    step = nseg - nseg // 2  # noverlap = nseg // 2, as scipy
+    segs = np.lib.stride_tricks.sliding_window_view(x, nseg, axis=-1)[..., ::step, :]
+    t = np.arange(nseg) - (nseg - 1) / 2
+    slope = (segs @ t) / (t @ t)
+    w = signal.get_window(window, nseg)
+    detrended = segs - segs.mean(axis=-1, keepdims=True) - slope[..., None] * t
+    return sp_fft.rfft(detrended * w, axis=-1), fs * (w @ w)
+
+
+def _one_sided(nseg: int) -> slice:
+    return slice(1, (nseg + 1) // 2)
 
 
 def welch(x: np.ndarray, fs: float, nseg: int, window: str | tuple = "nuttall") -> tuple[np.ndarray, np.ndarray]:
@@ -108,16 +161,20 @@ def welch(x: np.ndarray, fs: float, nseg: int, window: str | tuple = "nuttall") 
     segments: scipy detrends each segment in its own call, which dominated the pipeline's
     cost for short segments (hundreds of thousands of calls per ASD).
     """
-    step = nseg - nseg // 2  # noverlap = nseg // 2, as scipy
-    segs = np.lib.stride_tricks.sliding_window_view(x, nseg, axis=-1)[..., ::step, :]
-    t = np.arange(nseg) - (nseg - 1) / 2
-    slope = (segs @ t) / (t @ t)
-    w = signal.get_window(window, nseg)
-    detrended = segs - segs.mean(axis=-1, keepdims=True) - slope[..., None] * t
-    power = np.abs(sp_fft.rfft(detrended * w, axis=-1)) ** 2
-    p = power.mean(axis=-2) / (fs * (w @ w))
-    p[..., 1:(nseg + 1) // 2] *= 2  # one-sided: double all but DC and (even nseg) Nyquist
+    spectra, norm = _segment_spectra(x, fs, nseg, window)
+    p = (np.abs(spectra) ** 2).mean(axis=-2) / norm
+    p[..., _one_sided(nseg)] *= 2
     return sp_fft.rfftfreq(nseg, 1 / fs), p
+
+
+def _tdi_lowpassed(x: np.ndarray, fs: float, lowpass: float, name: str) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if not 0 < lowpass < fs / 2:
+        raise ValueError(f"{name}: lowpass must be in (0, fs/2), got {lowpass}")
+    sos = signal.butter(20, lowpass, fs=fs, output="sos")
+    crop = int(400 * fs / lowpass)
+    y = signal.sosfiltfilt(sos, x, axis=-1)
+    return y[..., crop:-crop] if y.shape[-1] > 4 * crop else y
 
 
 def tdi_asd(
@@ -134,15 +191,16 @@ def tdi_asd(
     in-band level; a zero-phase 20th-order Butterworth low-pass at ``lowpass`` Hz removes it
     (edges cropped by 4/lowpass·100 samples) before :func:`log_asd` with the Nuttall window.
     """
-    x = np.asarray(x, dtype=float)
-    if not 0 < lowpass < fs / 2:
-        raise ValueError(f"tdi_asd: lowpass must be in (0, fs/2), got {lowpass}")
-    sos = signal.butter(20, lowpass, fs=fs, output="sos")
-    crop = int(400 * fs / lowpass)
-    y = signal.sosfiltfilt(sos, x, axis=-1)
-    if y.shape[-1] > 4 * crop:
-        y = y[..., crop:-crop]
+    y = _tdi_lowpassed(x, fs, lowpass, "tdi_asd")
     return log_asd(y, fs, fmin=fmin, fmax=min(fmax, lowpass), bins_per_decade=bins_per_decade)
+
+
+def tdi_cross_psd(x: np.ndarray, fs: float, fmin: float | None = None, fmax: float = 1.0, lowpass: float = 1.2,
+                  bins_per_decade: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`log_cross_psd` of TDI outputs (p, n) after :func:`tdi_asd`'s low-pass: its
+    ``w^T S w`` is ``tdi_asd(w·x)**2``."""
+    y = _tdi_lowpassed(x, fs, lowpass, "tdi_cross_psd")
+    return log_cross_psd(y, fs, fmin=fmin, fmax=min(fmax, lowpass), bins_per_decade=bins_per_decade)
 
 
 def band_mask(f: np.ndarray, band: tuple[float, float]) -> np.ndarray:
