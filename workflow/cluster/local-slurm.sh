@@ -10,8 +10,8 @@
 #   munged      its key under the state directory, on the default socket $MUNGE_SOCKET (a
 #               munged already serving that socket is used instead, and left alone by stop)
 #   mariadbd    private data directory, TCP on 127.0.0.1:$TQPIPE_SLURM_DB_PORT only
-#   slurmdbd    accounting daemon: sacct, which the executor plugin polls for job states,
-#               answers from it (without slurmdbd sacct reports "accounting storage is disabled")
+#   slurmdbd    the accounting database's daemon: sacct, which the executor plugin polls for
+#               job states, answers from it (and keeps the jobs after squeue has forgotten them)
 #   slurmctld   controller, one partition "main" (default) with the one node
 #   slurmd      the node, CPUs and RealMemory as `slurmd -C` reads them on this machine
 # Every file lives in the state directory $TQPIPE_SLURM_STATE (default /var/lib/tqpipe-slurm):
@@ -83,8 +83,10 @@ install_packages() {
     [ "$(id -u)" -eq 0 ] || die "missing ${missing[*]} and not root: cannot apt-get install them"
     say "installing slurm-wlm munge slurmdbd mariadb-server (missing: ${missing[*]})"
     export DEBIAN_FRONTEND=noninteractive
-    apt-get install -y -q slurm-wlm munge slurmdbd mariadb-server \
-        || { apt-get update -q && apt-get install -y -q slurm-wlm munge slurmdbd mariadb-server; }
+    # no recommends: they are slurm-wlm's optional plugins and their -dev packages
+    local packages=(slurm-wlm munge slurmdbd mariadb-server)
+    apt-get install -y -q --no-install-recommends "${packages[@]}" \
+        || { apt-get update -q && apt-get install -y -q --no-install-recommends "${packages[@]}"; }
 }
 
 # ---- configuration --------------------------------------------------------------------------
