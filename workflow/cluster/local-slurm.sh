@@ -18,7 +18,7 @@
 #   etc/slurm.conf, etc/slurmdbd.conf   the configuration written by `start`
 #   run/*.pid                           the pid files `stop` uses (nothing else is killed)
 #   log/*.log                           daemon logs; log/jobcomp.log the controller's job log
-#   munge/, mysql/, spool/              key and socket, database, daemon state
+#   munge/, mysql/, spool/              munge key and seed, database, daemon state
 # Client commands (sbatch, squeue, sacct) find the configuration through /etc/slurm/slurm.conf,
 # which `start` makes a link to etc/slurm.conf when that path is free (a link `stop` removes);
 # when it is taken, export SLURM_CONF=$TQPIPE_SLURM_STATE/etc/slurm.conf (`status` says so).
@@ -31,10 +31,12 @@ ACCOUNT=tqpipe
 PARTITION=main
 CONF=$STATE/etc/slurm.conf
 DBD_CONF=$STATE/etc/slurmdbd.conf
-# the default socket: slurmdbd's clients (sacct, sacctmgr) ignore AuthInfo=socket= in 22.05
+# the default socket: with Slurm 22.05, sacctmgr's connection to slurmdbd used it even where
+# slurm.conf and slurmdbd.conf named another one (AuthInfo=socket=)
 MUNGE_SOCKET=/run/munge/munge.socket.2
 DB_SOCKET=$STATE/run/mariadbd.sock
 SYSTEM_CONF=/etc/slurm/slurm.conf
+CONF_CHANGED=0
 export SLURM_CONF=$CONF
 
 say() { echo "local-slurm: $*"; }
@@ -51,8 +53,8 @@ pid_of() {  # prints the pid of daemon $1 (pid file run/$1.pid) when it is alive
 
 wait_for() {  # wait_for SECONDS DESCRIPTION COMMAND...: poll COMMAND until it succeeds
     local seconds=$1 what=$2; shift 2
-    local i
-    for ((i = 0; i < seconds * 2; i++)); do
+    local end=$((SECONDS + seconds))
+    while ((SECONDS < end)); do
         if "$@" >/dev/null 2>&1; then return 0; fi
         sleep 0.5
     done
@@ -107,7 +109,7 @@ write_configs() {
     node=${node/NodeName=$host /NodeName=$host NodeAddr=127.0.0.1 }
 
     cat >"$CONF.new" <<EOF
-# written by workflow/cluster/local-slurm.sh on $(date -u +%FT%TZ): $cpus CPUs, $mem MB
+# written by workflow/cluster/local-slurm.sh: this machine's $cpus CPUs and $mem MB
 ClusterName=$CLUSTER
 SlurmctldHost=$host(127.0.0.1)
 SlurmUser=root
@@ -146,7 +148,12 @@ SlurmdTimeout=300
 $node
 PartitionName=$PARTITION Nodes=ALL Default=YES MaxTime=INFINITE State=UP
 EOF
-    mv "$CONF.new" "$CONF"
+    if [ -f "$CONF" ] && cmp -s "$CONF.new" "$CONF"; then
+        rm "$CONF.new"
+    else
+        mv "$CONF.new" "$CONF"
+        CONF_CHANGED=1
+    fi
 
     (umask 077; cat >"$DBD_CONF" <<EOF
 # written by workflow/cluster/local-slurm.sh
@@ -241,7 +248,12 @@ node_up() {  # the node answers and takes jobs
 }
 
 start_slurm() {
-    if [ -z "$(pid_of slurmctld)" ]; then slurmctld; fi
+    if [ -z "$(pid_of slurmctld)" ]; then
+        slurmctld
+    elif [ "$CONF_CHANGED" -eq 1 ]; then
+        say "slurm.conf changed while the cluster ran: scontrol reconfigure"
+        scontrol reconfigure
+    fi
     wait_for 30 slurmctld timeout 10 scontrol ping
     if [ -z "$(pid_of slurmd)" ]; then slurmd; fi
     wait_for 60 "the node (slurmd)" node_up
