@@ -25,8 +25,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "workflow" / "cluster" / "local-slurm.sh"
 CLUSTER_ARGS = ("--profile", "profiles/slurm", "--workflow-profile", "none", "--configfile", "config/ci.yaml")
-#: files under results/ that are not products (kept in git so the folder exists)
-NOT_PRODUCTS = {".gitkeep"}
+#: files under results/ that no rule writes: the placeholder git keeps so the folder exists, and
+#: the screenshot tests/test_html_report.py leaves there (`.ci/run` runs the tests before the DAG)
+NOT_PRODUCTS = {".gitkeep", "report_screenshot.png"}
 
 
 def _cluster_problem() -> str | None:
