@@ -17,8 +17,9 @@ where :math:`S_{pq}` is the cross-spectrum of the measured regressors in the cha
 term falls as 1/T (Fisher information grows with the data length T), the second, the sensing
 noise that the subtraction injects with the true coefficients, does not. We evaluate the first
 term with the channel's own ASD estimator: with :math:`C = W^\top W` (``bound_weights``) it is
-:math:`\sum_i \mathrm{PSD}(w_i\cdot R)`, i.e. the PSD of K model series built like any fitted
-model (no 48×48 spectral matrix is needed).
+:math:`\sum_i \mathrm{PSD}(w_i\cdot R)`, the summed PSD of K model series formed like any fitted
+model; as the ASD estimator is quadratic, that is :math:`\mathrm{tr}(C S)` with S the
+estimator's cross-spectral matrices of R (``tqpipe.spectra.tdi_cross_psd``).
 
 :func:`days_to_requirement` solves :math:`P_\mathrm{err}(f)\,T_0/T + P_\mathrm{floor}(f) \le
 r(f)^2` for the smallest T at every frequency of the band; it is infinite where the floor alone
