@@ -103,7 +103,12 @@ estimation:
   edge_tolerance: 1.0e-6      # edge discarded = band-pass settling time to this fraction of its impulse-response peak
   smooth_bins: 64             # residual periodogram smoothing for the covariance
   asd_band: [1.0e-4, 1.0]     # Hz, residual ASDs and pass/fail check
-  requirement: {level: 3.0e-13, f_knee: 4.0e-3}   # 0.3 pm/Hz^1/2 x NSF
+
+requirement:                  # 0.3 pm/Hz^1/2 in the paper's two readings (docs/requirement.md)
+  level: 3.0e-13              # m/Hz^1/2 x NSF per link, through the channel (per_link_nsf)
+  f_knee: 4.0e-3              # Hz
+  flat_level: 3.0e-13         # m/Hz^1/2 in the channel itself (flat)
+  convention: both            # what figures draw and the headline uses: both | per_link_nsf | flat
 
 variants:                     # the paper's study: every mode x modulation x channel x band
   modes: [symmetric, single]

@@ -9,7 +9,8 @@ from tqpipe.closedloop import noise_only_jitter, simulate_jitter
 from tqpipe.config import validate_config
 from tqpipe.instrument import simulate_measurements
 from tqpipe.orbits import simulate_orbits
-from tqpipe.report import Key, claims, summary_csv
+from tqpipe.keys import Key
+from tqpipe.report import claims, summary_csv
 from tqpipe.orbits import tdi_delays
 from tqpipe.tdi import TdiSettings, load_catalogue, run_tdi
 
@@ -155,7 +156,7 @@ def test_corrected_and_iv_estimators_reduce_the_errors_in_variables_bias(ttl_onl
 
 
 def test_channel_links_of_catalogue_names_and_search_channels():
-    from tqpipe.report import channel_links
+    from tqpipe.keys import channel_links
     from tqpipe.stages import channel_metadata
 
     assert channel_links("C28_16") == 16 and channel_links("C3_14") == 14 and channel_links("X") is None
@@ -311,7 +312,7 @@ def test_cramer_rao_bound_of_each_band_and_of_fd_in_the_products(with_dws_noise)
     bound lies above its sensing-noise floor; the data lengths that meet the requirement follow
     from the stored spectra and agree with the ratios."""
     from tqpipe.feasibility import feasibility_rows, product_days
-    from tqpipe.report import Key
+    from tqpipe.keys import Key
 
     cfg, inputs = with_dws_noise
     est_cfg = dict(cfg["estimation"], estimators=["ls", "fd"])

@@ -4,7 +4,7 @@ Data: 6 h at 5 Hz (orbit + symmetric-mode jitter built once per module), 1-2 h c
 bookkeeping tests. With 6 h the spectra (tqpipe.testing.toy.residual_asd, long segment n/4)
 resolve down to ~2e-4 Hz; every spectral check is restricted to what the data resolve and
 says so. The requirement curve is 0.3 pm/Hz^1/2 NSF single-link noise in every eta pushed
-through the channel's own polynomials with constant delays (tqpipe.budget.requirement_asd).
+through the channel's own polynomials with constant delays (tqpipe.requirement.per_link_asd).
 """
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from tqpipe import budget, labels, noise, phasemeter
+from tqpipe import budget, labels, noise, phasemeter, requirement
+from tqpipe.tdi import response
 from tqpipe.closedloop import simulate_jitter
 from tqpipe.config import section_defaults, validate_config
 from tqpipe.instrument import simulate_measurements
@@ -28,7 +29,7 @@ ORBIT = {"radius": 1.0e8, "eccentricity": 2.0e-3, "ranging_bias": {"distribution
 FMIN_6H = 2e-4          # lowest bin the 6 h spectra resolve (long Welch segment of 1.5 h)
 MEAS_VARS = ("isi_carrier", "tmi_carrier", "rfi_carrier", "isi_sideband", "tmi_sideband", "rfi_sideband", "ttl_true")
 CAT = load_catalogue()
-REQUIREMENT = section_defaults("estimation")["requirement"]
+REQUIREMENT = section_defaults("requirement")
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +76,7 @@ def asd(ds, channel, var="tdi", fmin=FMIN_6H):
 
 
 def true_delays(orb):
-    return budget.constant_delays(orb["ltt"].sel(link=list(labels.LINKS)).values)
+    return response.constant_delays(orb["ltt"].sel(link=list(labels.LINKS)).values)
 
 
 def report(label, f, a):
@@ -88,10 +89,10 @@ def test_generic_transfer_reproduces_equal_arm_closed_forms():
     """budget's generic |Σ c e^{-2πifτ}| against hand closed forms (independent check)."""
     f = np.logspace(-4, 0, 200)
     L = 0.577
-    x = budget.equal_arm_transfer(CAT["X"], f, L)
+    x = response.equal_arm_transfer(CAT["X"], f, L)
     np.testing.assert_allclose(x["eta_12"], 4 * np.abs(np.sin(2 * np.pi * f * L) * np.sin(4 * np.pi * f * L)),
                                rtol=1e-9, atol=1e-12)
-    c = budget.equal_arm_transfer(CAT["C3_12_r1"], f, L)
+    c = response.equal_arm_transfer(CAT["C3_12_r1"], f, L)
     assert set(c) == {f"eta_{m}" for m in labels.MOSAS}
     for m in labels.MOSAS:
         np.testing.assert_allclose(c[f"eta_{m}"], 2 * np.abs(np.sin(np.pi * f * L)), rtol=1e-9, atol=1e-12)
@@ -240,7 +241,7 @@ def test_clock_noise_removed_with_constant_beatnotes(inputs):
     orb_c = _constant_beatnotes(orb)
     out = tdi(orb_c, measure(orb_c, jit, only("clock")), bias=True)
     f, a = asd(out, "X")
-    req = budget.requirement_asd(CAT["X"], f, true_delays(orb), REQUIREMENT, noise.F_MIN)
+    req = requirement.per_link_asd(CAT["X"], f, true_delays(orb), REQUIREMENT, noise.F_MIN)
     sel = f < 0.8
     ratio = a[sel] / req[sel]
     print(f"clock-only corrected X / requirement, constant beatnotes: max {ratio.max():.2e} at {f[sel][ratio.argmax()]:.2g} Hz")
@@ -266,7 +267,7 @@ def test_clock_noise_with_doppler_beatnotes(inputs):
             "tmi": meas["tmi_beatnote_frequency"].values}
     pred = budget.analytic_source_asd(CAT["X"], ["clock"], f, {l: td[l] + b for l, b in zip(labels.LINKS, bias)},
                                       td, beatnotes=beat)
-    req = budget.requirement_asd(CAT["X"], f, td, REQUIREMENT, noise.F_MIN)
+    req = requirement.per_link_asd(CAT["X"], f, td, REQUIREMENT, noise.F_MIN)
     report("X clock only, uncorrected", f, au)
     report("X clock only, corrected", f, ac)
     print("corrected / requirement: " + " ".join(f"{x:.2g}" for x in ac / req))
@@ -289,7 +290,7 @@ def test_clock_with_modulation_reaches_modulation_floor(inputs):
     f, ab = asd(both, "X")
     _, am = asd(mod, "X")
     _, au = asd(both, "X", "tdi_uncorrected")
-    req = budget.requirement_asd(CAT["X"], f, true_delays(orb), REQUIREMENT, noise.F_MIN)
+    req = requirement.per_link_asd(CAT["X"], f, true_delays(orb), REQUIREMENT, noise.F_MIN)
     report("X clock+modulation, corrected", f, ab)
     report("X modulation only, corrected", f, am)
     for target in (1e-3, 1e-2, 0.1, 0.5):

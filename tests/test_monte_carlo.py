@@ -12,11 +12,14 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from tqpipe import feasibility
 from tqpipe import monte_carlo as mc
 from tqpipe.checks import build_config
 from tqpipe.config import ConfigError, load_config, validate_config
 from tqpipe.estimation import parameter_names
-from tqpipe.report import CLAIM_MEASURES, Key, claims, evaluate_claims
+from tqpipe.claims import CLAIM_MEASURES, evaluate_claims
+from tqpipe.keys import Key
+from tqpipe.report import claims
 from test_sweep import _job_counts
 from test_workflow import _snakemake, _workdir
 
@@ -67,18 +70,20 @@ def _product(rng: np.random.Generator, sigma_scale: float, estimators=("ls", "iv
     combos = ["ivw", "joint"]
     est = truth + sigma_scale * sigma * rng.standard_normal((len(estimators), len(combos), len(names)))
     residual = rng.uniform(1e-13, 2e-13, (len(estimators), len(combos), 3, freq.size))
-    req = np.full(freq.size, 3e-13)
+    req = np.full((3, freq.size), 3e-13)
     ds = xr.Dataset(
         {"estimate": ("param", est[0, 0]), "truth": ("param", truth), "sigma": ("param", sigma),
          "residual_asd": (("channel", "frequency"), residual[0, 0]), "ttl_asd": (("channel", "frequency"),
                                                                                  residual[0, 0] * 10),
-         "requirement_asd": ("frequency", req), "requirement_flat_asd": ("frequency", req),
+         "requirement_asd": (("channel", "frequency"), req), "requirement_flat_asd": (("channel", "frequency"), req),
          "method_estimate": (("estimator", "combination", "param"), est),
          "method_sigma": (("estimator", "combination", "param"), np.broadcast_to(sigma, est.shape).copy()),
          "method_residual_asd": (("estimator", "combination", "channel", "frequency"), residual)},
         coords={"param": names, "estimator": list(estimators), "combination": combos,
                 "channel": ["X", "Y", "Z"], "frequency": freq},
-        attrs={"fit_ok": 1, "max_residual_ratio_flat": float((residual[0, 0] / req).max())})
+        attrs={"fit_ok": 1, "max_residual_ratio_flat": float((residual[0, 0] / req).max()),
+               "worst_channel": "X", "worst_channel_flat": "X", "peak_frequency_index": 0,
+               "peak_frequency_index_flat": 0, "spread_ratio": 0.1, "spread_ratio_flat": 0.1})
     return ds
 
 
@@ -137,11 +142,14 @@ def test_claims_over_seeds_use_the_single_run_logic():
     assert [(c.text, c.verdict, c.evidence) for c in first] == claims(per_seed[1], 3600.0)
     assert [c.measure for c in first] == list(CLAIM_MEASURES)
     over = mc.claims_over_seeds(per_seed, 3600.0)
-    assert over[0]["counts"]["PASS"] == 2 and over[0]["counts"]["FAIL"] == 1 and over[0]["seeds"] == 3
-    assert over[0]["interval"][0] == pytest.approx(0.8)
-    assert over[1]["counts"]["NOT EVALUATED"] == 3 and np.isnan(over[1]["interval"][0])
+    for conv in ("flat", "per_link_nsf"):
+        one = over[0]["conventions"][conv]
+        assert one["counts"]["PASS"] == 2 and one["counts"]["FAIL"] == 1 and over[0]["seeds"] == 3
+        assert one["interval"][0] == pytest.approx(0.8)
+        assert over[1]["conventions"][conv]["counts"]["NOT EVALUATED"] == 3
+        assert np.isnan(over[1]["conventions"][conv]["interval"][0])
     text = mc.monte_carlo_markdown(per_seed, 3600.0, "test")
-    assert "| 1 | " in text and "2 of 3 seeds" in text and "FAIL 1" in text
+    assert "| 1 | " in text and "2 of 3 seeds" in text and "FAIL 1" in text and "| 2 of 3 |" in text
 
 
 # ---- the DAG
@@ -262,28 +270,41 @@ def test_cramer_rao_bound_over_seeds_counts_the_seeds_it_permits():
         ds = _product(np.random.default_rng(seed), 1.0)
         nf = ds.sizes["frequency"]
         req = ds["requirement_flat_asd"].values
+        bc = ("bound", "channel")
+        # Y carries the worst bound: the verdict and the bound look at X, Y, Z alike
+        worst_in_y = np.array([0.9, 1.0, 0.8])
         ds = ds.assign_coords(bound=["band", "fd"]).assign(
-            bound_error_asd=(("bound", "frequency"), np.full((2, nf), 0.6 * ratio * 3e-13)),
-            bound_residual_asd=(("bound", "frequency"), np.full((2, nf), ratio * 3e-13)),
-            bound_floor_asd=(("frequency",), np.full(nf, 0.8 * ratio * 3e-13)),
-            bound_residual_ratio_flat=(("bound",), np.full(2, ratio)),
-            bound_residual_ratio=(("bound",), np.full(2, 3 * ratio)),
+            bound_error_asd=(("bound", "channel", "frequency"), np.full((2, 3, nf), 0.6 * ratio * 3e-13)
+                             * worst_in_y[None, :, None]),
+            bound_residual_asd=(("bound", "channel", "frequency"), np.full((2, 3, nf), ratio * 3e-13)
+                                * worst_in_y[None, :, None]),
+            bound_floor_asd=(("channel", "frequency"), np.full((3, nf), 0.8 * ratio * 3e-13) * worst_in_y[:, None]),
+            bound_residual_ratio_flat=(bc, np.full((2, 3), ratio) * worst_in_y),
+            bound_residual_ratio=(bc, np.full((2, 3), 3 * ratio) * worst_in_y),
             bound_band_low=(("bound",), np.array([0.1, 1e-3])), bound_band_high=(("bound",), np.array([1.0, 1.0])),
             bound_channels=(("bound",), np.array(["C3_12_r1+C3_12_r2+C3_12_r3"] * 2)),
-            floor_ratio_flat=(("bound",), np.full(2, 0.8 * ratio)),
-            achieved_residual_ratio_flat=(("bound",), np.full(2, 2 * ratio)),
+            floor_ratio_flat=(bc, np.full((2, 3), 0.8 * ratio) * worst_in_y),
+            floor_ratio=(bc, np.full((2, 3), 2.4 * ratio) * worst_in_y),
+            achieved_residual_ratio_flat=(bc, np.full((2, 3), 2 * ratio)),
+            achieved_residual_ratio=(bc, np.full((2, 3), 6 * ratio)),
             bound_estimator=(("bound",), np.array(["ls", "fd"])),
             bound_duration=(("bound",), np.full(2, 21600.0)))
         ds.attrs["band"] = "hf"
         assert float(np.max(ds["bound_residual_asd"].values[0] / req)) == pytest.approx(ratio)
+        worst = [r for r in feasibility.worst_records(ds) if r.bound == "band"][0]
+        assert worst.limiting == "Y" and worst.ratio_flat == pytest.approx(ratio)
         per_seed[seed] = {Key("single", "off", "C3_12", "hf"): ds}
     lines = mc.bounds_markdown(per_seed)
     rows = [ln for ln in lines if ln.startswith("| single_off")]
-    assert [r.split(" | ")[2] for r in rows] == ["fd", "hf"]
-    assert all(r.endswith("in 2 of 3 seeds |") for r in rows)
+    assert [(r.split(" | ")[2], r.split(" | ")[3]) for r in rows] == [
+        ("fd", "per_link_nsf"), ("fd", "flat"), ("hf", "per_link_nsf"), ("hf", "flat")]
+    flat = [r for r in rows if r.split(" | ")[3] == "flat"]
+    assert all(r.endswith("in 2 of 3 seeds |") for r in flat)
+    assert all(r.endswith("in 0 of 3 seeds |") for r in rows if r.split(" | ")[3] == "per_link_nsf")
     # days: error 0.36 r^2 with floor 0.64 r^2 at ratio 1 scale; seed 3 (floor 1.6 r) never
-    assert "inf" not in rows[0].split(" | ")[5]
-    from tqpipe.report import bound_permits
+    assert "inf" not in flat[0].split(" | ")[6]
+    from tqpipe.claims import bound_permits
 
-    assert [bound_permits(per_seed[s], 0) for s in (1, 2, 3)] == [True, True, False]  # claim 1: C3_12 hf
+    assert [bound_permits(per_seed[s], 0)["flat"] for s in (1, 2, 3)] == [True, True, False]  # claim 1: C3_12 hf
+    assert [bound_permits(per_seed[s], 0)["per_link_nsf"] for s in (1, 2, 3)] == [False, False, False]
     assert bound_permits(per_seed[1], 1) is None  # claim 2 rests on the lf estimate, absent here

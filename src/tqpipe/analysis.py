@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import estimation, feasibility, labels, noise, phasemeter
+from . import estimation, feasibility, labels, phasemeter, requirement
 from .estimation import selfcheck, subtract
 from .orbits import tdi_delays
 from .product import COMBINATIONS, MICHELSON, BandProduct, estimate_dataset
@@ -188,8 +188,8 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     filt = {"edge_tolerance": float(cfg["edge_tolerance"]), "filter_order": int(cfg["filter_order"])}
     smooth = int(cfg["smooth_bins"])
     t_all = orbits["time"].values
-    delays = DelayModel(tdi_delays(orbits, t_all, tdi_cfg["use_ranging_bias"]), fs,
-                        delay_order=int(tdi_cfg["delay_order"]))
+    ltt = tdi_delays(orbits, t_all, tdi_cfg["use_ranging_bias"])
+    delays = DelayModel(ltt, fs, delay_order=int(tdi_cfg["delay_order"]))
     mosas = list(labels.MOSAS)
     angles = {"measured": _angles(jitter, "_measured", dws_bias), "true": _angles(jitter, "")}
     if "iv" in methods:
@@ -262,12 +262,8 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     # band-independent subtraction products: true TTL (from ttl_true), data before, requirement
     xyz = {ch: catalogue[ch] for ch in MICHELSON}
     true_ttl = subtract.tdi_of_eta(xyz, ttl_eta, meas_delays, fs, order)
-    req_cfg = cfg["requirement"]
-    req_eta = subtract.requirement_eta(t_all.size, fs, seed, float(req_cfg["level"]), float(req_cfg["f_knee"]),
-                                       noise.F_MIN)
     series = {f"true_{c}": (v, slice(s.start + m_off, s.stop + m_off)) for c, (v, s) in true_ttl.items()}
     series |= {f"before_{c}": (tdi["tdi"].sel(channel=c).values, slice(offset, offset + t_tdi.size)) for c in MICHELSON}
-    series["req"] = subtract.tdi_of_eta({"X": catalogue["X"]}, req_eta, delays, fs, order)["X"]
     asd_kw = {"fmin": float(cfg["asd_band"][0]), "fmax": float(cfg["asd_band"][1])}
     eta_m, phi_m = angles["measured"]
 
@@ -332,15 +328,14 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
 
     # the fitted models of every band, estimator and combination through X, Y, Z: θ·R with the
     # channel's 48 regressors R, built once (48 signals through the channel; a weighted pass
-    # costs 12 per model) and kept for X, where the Cramér–Rao error series are W·R
+    # costs 12 per model) and kept for the cross-spectra of the bound and the residual's σ
     order_keys = [(b, m, c) for b, (_, results, _) in fits.items() for m in results for c in COMBINATIONS]
     thetas = np.array([fits[b][1][m][c][0] for b, m, c in order_keys])
-    models, regressors_x = {}, None
+    models, regressors_xyz = {}, {}
     for ch in MICHELSON:
         regs, sl = estimation.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, order, prefilter=aa)
         models[ch] = (estimation.weighted_sum(thetas, regs), sl)
-        if ch == "X":
-            regressors_x = (regs, sl)
+        regressors_xyz[ch] = (regs, sl)
         del regs
 
     out = {}
@@ -358,36 +353,43 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
                 summary[(method, comb)] = (theta, cov, resid, common)
         theta, cov, residual, common = summary[(primary, combination)]
         if fixed is None:  # the same common range for every band: same channels, same delays
-            f, req_asd = tdi_asd(common["req"], fs, **asd_kw)
-            fixed = {"frequency": f, "requirement": req_asd,
-                     "requirement_flat": np.full_like(req_asd, float(req_cfg["flat_level"])),
-                     "ttl": np.array([tdi_asd(common[f"true_{c}"], fs, **asd_kw)[1] for c in MICHELSON]),
+            f = tdi_asd(common["true_X"], fs, **asd_kw)[0]
+            ttl_asd = np.array([tdi_asd(common[f"true_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
+            f_req, curves = requirement.curves_on_bins(xyz, ltt, common["true_X"].shape[-1], fs, cfg["requirement"],
+                                                       asd_kw)
+            if not np.array_equal(f, f_req):
+                raise AssertionError("requirement curves and residual ASDs on different bins")  # same grid by construction
+            fixed = {"frequency": f, "requirement": curves["per_link_nsf"], "requirement_flat": curves["flat"],
+                     "ttl": ttl_asd,
                      "before": np.array([tdi_asd(common[f"before_{c}"], fs, **asd_kw)[1] for c in MICHELSON])}
-            # the Cramér–Rao residual in X of fd's whole-band fit and of data limited to each fit
-            # band (fd's Fisher matrix on those bins), on the residual's time range
+            # floors and regressor cross-spectra in X, Y, Z on the residual's time range: the
+            # Cramér–Rao residual of fd's whole-band fit and of data limited to each fit band (fd's
+            # Fisher matrix on those bins), and every estimate's σ propagated to the residual
+            spectra = feasibility.channel_spectra(
+                feasibility.BoundInputs(xyz, regressors_xyz, angles["measured"], angles["true"], dt, delays, order,
+                                        aa, truth),
+                {**series, **{f"est_{c}": (models[c][0][0], models[c][1]) for c in MICHELSON}}, fs, asd_kw)
+            regressors_xyz = None  # the spectra were the last user
             covs = {}
             if bound_info is not None:
                 covs = {**bound_info["sub_band_fisher"], "fd": bound_info["fisher"]}
-            bounds = feasibility.bounds(
-                feasibility.BoundInputs(catalogue["X"], regressors_x, angles["measured"], angles["true"], dt, delays,
-                                        order, aa, truth),
-                covs, {**series, "est_X": (models["X"][0][0], models["X"][1])}, fs, asd_kw,
-                (fixed["requirement"], fixed["requirement_flat"])) if covs else {}
-            regressors_x = None  # the bound was the last user
+            bounds = feasibility.bounds(spectra, covs, (fixed["requirement"], fixed["requirement_flat"]))
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
         diag["rx_tx"] = rx_tx_correlation(cov)
+        diag["residual_sigma"] = np.sqrt(spectra.error_psd(cov))
         diag["checks"] = _self_checks(diag, fixed, residual, cov, results[primary], prior, cfg["self_checks"])
         own = {}
         if band_name in bounds:
-            own["band"] = feasibility.ProductBound(bounds[band_name], band, "+".join(rotations), primary, residual[0],
+            own["band"] = feasibility.ProductBound(bounds[band_name], band, "+".join(rotations), primary, residual,
                                                    bound_info["duration"])
         if "fd" in bounds:  # compared with fd's own residual, or the subtracting estimate's if fd failed
-            fd_ach = ("fd", summary[("fd", "joint")][2][0]) if ("fd", "joint") in summary else (primary, residual[0])
+            fd_ach = ("fd", summary[("fd", "joint")][2]) if ("fd", "joint") in summary else (primary, residual)
             own["fd"] = feasibility.ProductBound(bounds["fd"], bound_info["band"], "+".join(rotations + fd_extra),
                                                  *fd_ach, bound_info["duration"])
         out[band_name] = estimate_dataset(BandProduct(channel, band_name, band, rotations, results, summary,
                                                         primary, combination, theta, cov, truth, fixed, residual,
-                                                        after, diag, dws_bias, own))
+                                                        after, diag, dws_bias, own,
+                                                        requirement.check_convention(cfg["requirement"]["convention"])))
     return out
 
 

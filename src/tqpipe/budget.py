@@ -45,13 +45,14 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import labels, noise
+from . import labels, noise, requirement
 from .config import section_defaults
 from .constants import WAVELENGTH
 from .spectra import tdi_asd
 from .instrument import beatnote_frequencies, merge
 from .tdi import TdiSettings, load_catalogue, on_carriers, run_tdi
-from .tdi.combination import Combination, split_operator
+from .tdi.combination import Combination
+from .tdi.response import chain_delay, combination_response, constant_delays
 
 logger = logging.getLogger(__name__)
 
@@ -72,53 +73,6 @@ Stream = tuple[np.ndarray, dict[str, list[tuple[float, tuple[str, ...]]]]]
 
 
 # --------------------------------------------------------------------------- transfers
-
-def constant_delays(delays: Any) -> dict[str, float]:
-    """Link -> constant delay (s) from a float (equal arms), a mapping, or (6, n) samples
-    (their time average, ``labels.LINKS`` order)."""
-    if isinstance(delays, Mapping):
-        missing = [l for l in labels.LINKS if l not in delays]
-        if missing:
-            raise ValueError(f"constant delays lack links {missing}")
-        return {l: float(delays[l]) for l in labels.LINKS}
-    arr = np.asarray(delays, dtype=float)
-    if arr.ndim == 0:
-        return {l: float(arr) for l in labels.LINKS}
-    if arr.shape[0] != 6:
-        raise ValueError(f"delays must be a scalar, a mapping or shaped (6, ...), got {arr.shape}")
-    flat = arr.reshape(6, -1).mean(axis=1)
-    return {l: float(v) for l, v in zip(labels.LINKS, flat)}
-
-
-def chain_delay(chain: Sequence[str], delays: Mapping[str, float]) -> float:
-    """Total time shift τ of a chain with constant delays (advancements negative)."""
-    tau = 0.0
-    for op in chain:
-        kind, link = split_operator(op)
-        tau += delays[link] if kind == "D" else -delays[link[::-1]]
-    return tau
-
-
-def polynomial_response(poly: Mapping[tuple[str, ...], float], f: np.ndarray,
-                        delays: Mapping[str, float]) -> np.ndarray:
-    r""":math:`\sum_n c_n e^{-2\pi i f \tau_n}` (complex, same shape as f)."""
-    f = np.asarray(f, dtype=float)
-    out = np.zeros(f.shape, dtype=complex)
-    for chain, c in poly.items():
-        out += c * np.exp(-2j * np.pi * f * chain_delay(chain, delays))
-    return out
-
-
-def combination_response(combination: Combination, f: np.ndarray, delays: Any) -> dict[str, np.ndarray]:
-    """Complex constant-delay response of every measurement of ``combination``."""
-    d = constant_delays(delays)
-    return {m: polynomial_response(p, f, d) for m, p in combination.items()}
-
-
-def equal_arm_transfer(combination: Combination, f: np.ndarray, delay: float) -> dict[str, np.ndarray]:
-    r"""|P_m(f)| per measurement with all six delays equal to ``delay`` (s)."""
-    return {m: np.abs(v) for m, v in combination_response(combination, f, float(delay)).items()}
-
 
 def stream_asd(combination: Combination, streams: Sequence[Stream], f: np.ndarray,
                tdi_delays: Any, true_delays: Any | None = None) -> np.ndarray:
@@ -141,15 +95,6 @@ def stream_asd(combination: Combination, streams: Sequence[Stream], f: np.ndarra
             h += p[meas] * w
         psd += np.abs(h) ** 2 * np.asarray(asd) ** 2
     return np.sqrt(psd)
-
-
-def requirement_asd(combination: Combination, f: np.ndarray, delays: Any,
-                    requirement: Mapping[str, Any], f_min: float) -> np.ndarray:
-    """``level``·NSF(``f_knee``) single-link noise (the ``estimation.requirement`` section),
-    independent in each η, through the η-level combination."""
-    a = float(requirement["level"]) * noise.nsf(f, f_knee=float(requirement["f_knee"]), f_min=f_min)
-    etas = [(a, {f"eta_{m}": [(1.0, ())]}) for m in labels.MOSAS]
-    return stream_asd(combination, etas, f, delays)
 
 
 def carrier_streams(source: str, f: np.ndarray, noise_cfg: Mapping[str, Any] | None = None,
@@ -249,7 +194,7 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, sections: Mapping[str, 
         ``duration`` seconds are used.
     sections
         The config sections ``noise``, ``ttl``, ``instrument``, ``tdi`` and
-        ``requirement`` (= ``estimation.requirement``) by name (each may be missing or
+        ``requirement`` by name (each may be missing or
         partial: the schema's defaults fill the rest; ``tdi`` keys used:
         ``order``, ``delay_order``, ``clock_correction``, ``reduce_modulation``,
         ``use_ranging_bias``, ``catalogue_extra``).  Per-source cases keep the configured
@@ -296,7 +241,7 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, sections: Mapping[str, 
     instrument_cfg = sections.get("instrument")
     icfg = merge("instrument", instrument_cfg)
     tdi = {**section_defaults("tdi"), **dict(sections.get("tdi") or {})}
-    requirement = {**section_defaults("estimation")["requirement"], **dict(sections.get("requirement") or {})}
+    requirement_cfg = {**section_defaults("requirement"), **dict(sections.get("requirement") or {})}
     cat = load_catalogue(extra=list(tdi["catalogue_extra"])) if tdi["catalogue_extra"] else load_catalogue()
     settings = TdiSettings.from_config(tdi)
     ltt_links = orb["ltt"].sel(link=list(labels.LINKS))
@@ -362,7 +307,7 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, sections: Mapping[str, 
     req = np.empty((len(channels), nf))
     for c, ch in enumerate(channels):
         comb = cat[ch]
-        req[c] = requirement_asd(comb, freqs, tdi_d, requirement, f_min=ncfg["f_min"])
+        req[c] = requirement.per_link_asd(comb, freqs, tdi_d, requirement_cfg, f_min=ncfg["f_min"])
         for k, case in enumerate(CASES):
             if (case, ch) in asd:
                 out_asd[k, c] = asd[case, ch]

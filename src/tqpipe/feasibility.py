@@ -36,8 +36,8 @@ log = logging.getLogger(__name__)
 class BoundInputs:
     """What the bound series need, shared by every covariance of one estimate job."""
 
-    combination: Any          # the η-level channel the requirement is on (X)
-    regressors: tuple         # (R, slice): its 48 regressors of the measured angles (build_regressors)
+    combinations: Mapping[str, Any]   # channel -> η-level combination the requirement is on (X, Y, Z)
+    regressors: Mapping[str, tuple]   # channel -> (R, slice): its 48 regressors of the measured angles
     measured: tuple           # (eta, phi) measured DWS angles, each (6, n)
     true: tuple               # (eta, phi) true angles, each (6, n)
     dt: np.ndarray            # t - drift epoch (s), (n,)
@@ -48,55 +48,81 @@ class BoundInputs:
 
 
 @dataclass(frozen=True)
-class Bound:
-    """The Cramér–Rao residual of one fit in the channel, on the product's frequency grid."""
+class ChannelSpectra:
+    """The spectra every bound of one estimate job is built from, per channel (X, Y, Z)."""
 
-    error_asd: np.ndarray     # estimation-error term at the fitted data length
-    floor_asd: np.ndarray     # sensing noise injected with the true coefficients
+    channels: tuple[str, ...]
+    floor_asd: np.ndarray     # (channel, bin): true coefficients x measured-minus-true angles, measured
+    cross: np.ndarray         # (channel, bin, 48, 48): cross-spectral matrices of the measured regressors
+
+    def error_psd(self, covariance: np.ndarray) -> np.ndarray:
+        """tr(C S) per channel and bin: the PSD an estimate error of covariance C leaves, (channel, bin)."""
+        w = crb.bound_weights(covariance)
+        # tr(C S) >= 0 for C, S positive semi-definite; rounding may leave -0-ish values
+        return np.maximum(np.einsum("pq,cbpq->cb", w.T @ w, self.cross).real, 0.0)
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The Cramér–Rao residual of one fit in each channel, on the product's frequency grid."""
+
+    error_asd: np.ndarray     # (channel, bin) estimation-error term at the fitted data length
+    floor_asd: np.ndarray     # (channel, bin) sensing noise injected with the true coefficients
     asd: np.ndarray           # both
     summary: dict             # bound_summary(...)
 
 
-def bounds(inputs: BoundInputs, covariances: Mapping[str, np.ndarray],
-           window: Mapping[str, tuple[np.ndarray, slice]], fs: float, asd_kw: Mapping[str, float],
-           requirements: tuple[np.ndarray, np.ndarray]) -> dict[str, Bound]:
-    """The bound of every fit in ``covariances`` (key -> Fisher covariance).
+def channel_spectra(inputs: BoundInputs, window: Mapping[str, tuple[np.ndarray, slice]], fs: float,
+                    asd_kw: Mapping[str, float]) -> ChannelSpectra:
+    """Floor ASDs and regressor cross-spectra of every channel of ``inputs``.
 
-    ``window`` is the series the achieved residual is aligned with (e.g. the true TTL and the
-    data in X): the bound series are cut to the same common range, and their ASDs use the
-    same estimator, so the bound's frequency grid is the product's. ``requirements`` are the
-    requirement ASDs in the two conventions (NSF through the channel, flat) on that grid.
+    ``window`` is the series the achieved residual is aligned with (e.g. the true TTL, the data
+    and the fitted models in X, Y, Z): the bound series are cut to the same common range and
+    use the same estimator, so the bound's frequency grid is the product's.
     """
     (eta_m, phi_m), (eta_t, phi_t) = inputs.measured, inputs.true
-    floor = estimation.build_regressors(inputs.combination, eta_m - eta_t, phi_m - phi_t, inputs.dt, inputs.delays,
-                                        inputs.order, weights=inputs.truth, prefilter=inputs.prefilter)
-    common = align({**window, "bound_floor": floor})[0]
-    _, floor_asd = tdi_asd(common["bound_floor"][0], fs, **asd_kw)
-    # the error term of a covariance C is Σ_k PSD(w_k·R) with W^T W = C: tr(C S) with S the
-    # cross-spectral matrices of the regressors R in the channel, transformed once for all C
-    regs, sl = inputs.regressors
-    rows = align({**window, "bound_regressors": (regs, sl)})[0]["bound_regressors"]
-    _, cross = tdi_cross_psd(rows, fs, **asd_kw)
-    del rows
+    floors, crosses = [], []
+    for ch, comb in inputs.combinations.items():
+        floor = estimation.build_regressors(comb, eta_m - eta_t, phi_m - phi_t, inputs.dt, inputs.delays,
+                                            inputs.order, weights=inputs.truth, prefilter=inputs.prefilter)
+        common = align({**window, "bound_floor": floor, "bound_regressors": inputs.regressors[ch]})[0]
+        floors.append(tdi_asd(common["bound_floor"][0], fs, **asd_kw)[1])
+        # the error term of a covariance C is Σ_k PSD(w_k·R) with W^T W = C: tr(C S) with S the
+        # cross-spectral matrices of the regressors R in the channel, transformed once for all C
+        crosses.append(tdi_cross_psd(common["bound_regressors"], fs, **asd_kw)[1])
+        del common
+    return ChannelSpectra(tuple(inputs.combinations), np.array(floors), np.array(crosses))
+
+
+def bounds(spectra: ChannelSpectra, covariances: Mapping[str, np.ndarray],
+           requirements: tuple[np.ndarray, np.ndarray]) -> dict[str, Bound]:
+    """The bound of every fit in ``covariances`` (key -> Fisher covariance) in every channel.
+    ``requirements`` are the requirement ASDs (channel, bin) in the two conventions (per link x
+    NSF through the channel, flat)."""
     out = {}
     for key, cov in covariances.items():
-        w = crb.bound_weights(cov)
-        # tr(C S) >= 0 for C, S positive semi-definite; rounding may leave -0-ish values
-        error_psd = np.maximum(np.einsum("pq,bpq->b", w.T @ w, cross).real, 0.0)
-        summary = bound_summary(error_psd, floor_asd**2, *requirements)
-        out[key] = Bound(np.sqrt(error_psd), floor_asd, crb.bound_asd(error_psd, floor_asd**2), summary)
-        log.info("bound %s: %.3g x flat requirement (floor %.3g)", key, summary["bound_residual_ratio_flat"],
-                 summary["floor_ratio_flat"])
+        error_psd = spectra.error_psd(cov)
+        floor_psd = spectra.floor_asd**2
+        summary = bound_summary(error_psd, floor_psd, *requirements, spectra.channels)
+        out[key] = Bound(np.sqrt(error_psd), spectra.floor_asd, crb.bound_asd(error_psd, floor_psd), summary)
+        log.info("bound %s: %.3g x flat requirement in %s (floor %.3g)", key, summary["bound_residual_ratio_flat"],
+                 summary["worst_channel_flat"], summary["floor_ratio_flat"])
     return out
 
 
 def bound_summary(error_psd: np.ndarray, floor_psd: np.ndarray, requirement: np.ndarray,
-                  requirement_flat: np.ndarray) -> dict[str, float]:
-    """Bound residual ratios in both conventions, and the floor's alone."""
+                  requirement_flat: np.ndarray, channels: tuple[str, ...]) -> dict[str, Any]:
+    """Bound residual ratios per channel in both conventions, the floor's alone, and the worst channel."""
     asd = crb.bound_asd(error_psd, floor_psd)
-    return {"bound_residual_ratio": float(np.max(asd / requirement)),
-            "bound_residual_ratio_flat": float(np.max(asd / requirement_flat)),
-            "floor_ratio_flat": float(np.max(np.sqrt(floor_psd) / requirement_flat))}
+    per = {"bound_residual_ratio": np.max(asd / requirement, axis=-1),
+           "bound_residual_ratio_flat": np.max(asd / requirement_flat, axis=-1),
+           "floor_ratio": np.max(np.sqrt(floor_psd) / requirement, axis=-1),
+           "floor_ratio_flat": np.max(np.sqrt(floor_psd) / requirement_flat, axis=-1)}
+    out: dict[str, Any] = {f"{k}_per_channel": v for k, v in per.items()}
+    out |= {k: float(v.max()) for k, v in per.items()}
+    out["worst_channel"] = channels[int(np.argmax(per["bound_residual_ratio"]))]
+    out["worst_channel_flat"] = channels[int(np.argmax(per["bound_residual_ratio_flat"]))]
+    return out
 
 
 @dataclass(frozen=True)
@@ -107,28 +133,32 @@ class ProductBound:
     band: tuple[float, float]  # Hz, the data the Fisher matrix is built on
     channels: str              # null channels of the fit
     estimator: str             # the achieved residual's estimator
-    achieved: np.ndarray       # its residual ASD in the same channel (X)
+    achieved: np.ndarray       # its residual ASD in X, Y, Z (channel, bin)
     duration: float            # fitted data length (s) the error term belongs to
 
 
-def bound_variables(bounds: Mapping[str, ProductBound], requirement_flat: np.ndarray) -> tuple[dict, dict]:
-    """Coordinates and variables of the ``bound`` block of an estimate product (``docs/stages.md``)."""
+def bound_variables(bounds: Mapping[str, ProductBound], requirement: np.ndarray,
+                    requirement_flat: np.ndarray) -> tuple[dict, dict]:
+    """Coordinates and variables of the ``bound`` block of an estimate product (``docs/stages.md``);
+    the requirements per link x NSF and flat are (channel, bin)."""
     keys = list(bounds)
     if not keys:
         return {}, {}
     coords = {"bound": ("bound", keys, cf_attrs("1", "Cramer-Rao bound: of this band's fit ('band') or of fd's"))}
     one = [bounds[k] for k in keys]
+    bc = ("bound", "channel")
 
-    def scalar(name: str) -> np.ndarray:
-        return np.array([b.bound.summary[name] for b in one])
+    def per_channel(name: str) -> np.ndarray:
+        return np.array([b.bound.summary[f"{name}_per_channel"] for b in one])
 
     data = {
-        "bound_residual_asd": (("bound", "frequency"), np.array([b.bound.asd for b in one]),
-                               cf_attrs("m Hz-1/2", "Cramer-Rao residual in X: Fisher error term and sensing-noise floor")),
-        "bound_error_asd": (("bound", "frequency"), np.array([b.bound.error_asd for b in one]),
+        "bound_residual_asd": (("bound", "channel", "frequency"), np.array([b.bound.asd for b in one]),
+                               cf_attrs("m Hz-1/2", "Cramer-Rao residual: Fisher error term and sensing-noise floor")),
+        "bound_error_asd": (("bound", "channel", "frequency"), np.array([b.bound.error_asd for b in one]),
                             cf_attrs("m Hz-1/2", "estimation-error term of the bound (falls as 1/sqrt(T))")),
-        "bound_floor_asd": (("frequency",), one[0].bound.floor_asd,
-                            cf_attrs("m Hz-1/2", "true coefficients x (measured - true) DWS angles through X")),
+        "bound_floor_asd": (("channel", "frequency"), one[0].bound.floor_asd,
+                            cf_attrs("m Hz-1/2", "measured: true coefficients x (measured - true) DWS angles through "
+                                     "the channel")),
         "bound_band_low": (("bound",), np.array([b.band[0] for b in one]), cf_attrs("Hz", "low edge of the fitted data")),
         "bound_band_high": (("bound",), np.array([b.band[1] for b in one]), cf_attrs("Hz", "high edge of the fitted data")),
         "bound_channels": (("bound",), np.array([b.channels for b in one]), cf_attrs("1", "null channels of the fit")),
@@ -136,86 +166,123 @@ def bound_variables(bounds: Mapping[str, ProductBound], requirement_flat: np.nda
                             cf_attrs("1", "estimator of the achieved residual compared with the bound")),
         "bound_duration": (("bound",), np.array([b.duration for b in one]),
                            cf_attrs("s", "fitted data length the error term belongs to")),
-        "achieved_residual_ratio_flat": (("bound",), np.array([float(np.max(b.achieved / requirement_flat))
-                                                               for b in one]),
-                                         cf_attrs("1", "max achieved residual in X / flat requirement")),
+        "achieved_residual_ratio": (bc, np.array([np.max(b.achieved / requirement, axis=-1) for b in one]),
+                                    cf_attrs("1", "max achieved residual / requirement (per link x NSF)")),
+        "achieved_residual_ratio_flat": (bc, np.array([np.max(b.achieved / requirement_flat, axis=-1) for b in one]),
+                                         cf_attrs("1", "max achieved residual / flat requirement")),
     }
-    for name, what in (("bound_residual_ratio", "max bound / requirement (NSF through X)"),
-                       ("bound_residual_ratio_flat", "max bound / flat requirement in X"),
-                       ("floor_ratio_flat", "max floor / flat requirement in X")):
-        data[name] = (("bound",), scalar(name), cf_attrs("1" if "ratio" in name else "d", what))
+    for name, what in (("bound_residual_ratio", "max bound / requirement (per link x NSF through the channel)"),
+                       ("bound_residual_ratio_flat", "max bound / flat requirement"),
+                       ("floor_ratio", "max floor / requirement (per link x NSF through the channel)"),
+                       ("floor_ratio_flat", "max floor / flat requirement")):
+        data[name] = (bc, per_channel(name), cf_attrs("1", what))
     return coords, data
 
 
+#: the rows of every bound in results/feasibility.csv: each Michelson channel, then their worst
+CHANNEL_ROWS = ("X", "Y", "Z", "worst")
+
 #: columns of results/feasibility.csv
-COLUMNS = ("mode", "modulation", "channels", "band", "band_hz", "duration", "bound_residual_ratio",
-           "bound_residual_ratio_flat", "floor_ratio_flat", "days_to_requirement", "days_to_requirement_flat",
-           "achieved_estimator", "achieved_residual_ratio_flat")
+COLUMNS = ("mode", "modulation", "channels", "band", "band_hz", "duration", "channel", "limiting_channel",
+           "bound_residual_ratio", "bound_residual_ratio_flat", "floor_ratio", "floor_ratio_flat",
+           "days_to_requirement", "days_to_requirement_flat", "achieved_estimator", "achieved_residual_ratio",
+           "achieved_residual_ratio_flat")
 
 
-def product_days(ds: xr.Dataset, bound: str, flat: bool = True) -> float:
+def product_days(ds: xr.Dataset, bound: str, channel: str, flat: bool = True) -> float:
     """Days of data at which ``bound`` of an estimate product meets the requirement (flat or
-    NSF through X), from its stored spectra; inf where the sensing-noise floor alone reaches it
-    (which is why the products store spectra, not days: a product holds no inf)."""
-    sel = ds.sel(bound=bound)
-    req = ds["requirement_flat_asd" if flat else "requirement_asd"].values
-    return crb.days_to_requirement(sel["bound_error_asd"].values ** 2, ds["bound_floor_asd"].values ** 2, req,
-                                   float(sel["bound_duration"]))
+    per link x NSF) in ``channel``, from its stored spectra; inf where the sensing-noise floor
+    alone reaches it (which is why the products store spectra, not days: a product holds no inf)."""
+    sel = ds.sel(bound=bound, channel=channel)
+    req = ds["requirement_flat_asd" if flat else "requirement_asd"].sel(channel=channel).values
+    return crb.days_to_requirement(sel["bound_error_asd"].values ** 2, ds["bound_floor_asd"].sel(channel=channel).values ** 2,
+                                   req, float(sel["bound_duration"]))
 
 
 @dataclass(frozen=True)
 class BoundRecord:
-    """One bound an estimate product stores, read back as numbers."""
+    """One bound an estimate product stores, in one channel (or the worst of X, Y, Z), read back as numbers."""
 
     bound: str                 # "band" or "fd"
     label: str                 # the product's band name for "band", else the bound's name
-    channels: str
+    channel: str               # X, Y, Z or "worst"
+    limiting: str              # the channel whose number this is (the worst one for "worst")
+    channels: str              # null channels of the fit
     band: tuple[float, float]
     duration: float
-    ratio: float               # bound / (0.3 pm x NSF through X)
+    ratio: float               # bound / (0.3 pm x NSF per link through the channel)
     ratio_flat: float          # bound / flat 0.3 pm
+    floor_ratio: float
     floor_ratio_flat: float
-    days: float                # to the NSF requirement (inf: never)
+    days: float                # to the per-link requirement (inf: never)
     days_flat: float           # to the flat requirement
     estimator: str             # of the achieved residual
+    achieved_ratio: float
     achieved_ratio_flat: float
 
 
-def bound_records(ds: xr.Dataset) -> list[BoundRecord]:
-    """The bounds of an estimate product (none without fd)."""
+def _channel_record(ds: xr.Dataset, b: str, channel: str) -> BoundRecord:
+    sel = ds.sel(bound=b)
+    one = sel.sel(channel=channel)
+    return BoundRecord(
+        b, str(ds.attrs["band"]) if b == "band" else b, channel, channel, str(sel["bound_channels"].values),
+        (float(sel["bound_band_low"]), float(sel["bound_band_high"])), float(sel["bound_duration"]),
+        float(one["bound_residual_ratio"]), float(one["bound_residual_ratio_flat"]), float(one["floor_ratio"]),
+        float(one["floor_ratio_flat"]), product_days(ds, b, channel, flat=False), product_days(ds, b, channel),
+        str(sel["bound_estimator"].values), float(one["achieved_residual_ratio"]),
+        float(one["achieved_residual_ratio_flat"]))
+
+
+def _worst(records: list[BoundRecord]) -> BoundRecord:
+    """The worst of a bound's channel records: each number the largest over X, Y, Z, the limiting
+    channel the one of the largest flat bound."""
+    top = max(records, key=lambda r: r.ratio_flat)
+    return BoundRecord(top.bound, top.label, "worst", top.channel, top.channels, top.band, top.duration,
+                       *(max(getattr(r, k) for r in records) for k in ("ratio", "ratio_flat", "floor_ratio",
+                                                                      "floor_ratio_flat", "days", "days_flat")),
+                       top.estimator, max(r.achieved_ratio for r in records),
+                       max(r.achieved_ratio_flat for r in records))
+
+
+def bound_records(ds: xr.Dataset, channels: tuple[str, ...] = CHANNEL_ROWS) -> list[BoundRecord]:
+    """The bounds of an estimate product (none without fd), one record per bound and entry of
+    ``channels`` (``"worst"``: the worst of X, Y, Z)."""
     if "bound" not in ds.coords:
         return []
     out = []
     for b in (str(v) for v in ds["bound"].values):
-        sel = ds.sel(bound=b)
-        out.append(BoundRecord(
-            b, str(ds.attrs["band"]) if b == "band" else b, str(sel["bound_channels"].values),
-            (float(sel["bound_band_low"]), float(sel["bound_band_high"])), float(sel["bound_duration"]),
-            float(sel["bound_residual_ratio"]), float(sel["bound_residual_ratio_flat"]), float(sel["floor_ratio_flat"]),
-            product_days(ds, b, flat=False), product_days(ds, b), str(sel["bound_estimator"].values),
-            float(sel["achieved_residual_ratio_flat"])))
+        per = {c: _channel_record(ds, b, c) for c in (str(v) for v in ds["channel"].values)}
+        out += [_worst(list(per.values())) if c == "worst" else per[c] for c in channels]
     return out
 
 
+def worst_records(ds: xr.Dataset) -> list[BoundRecord]:
+    """Each bound's record for the worst of X, Y, Z: what a verdict over X, Y, Z is compared with."""
+    return bound_records(ds, ("worst",))
+
+
 def feasibility_rows(estimates: Mapping[Any, xr.Dataset]) -> list[dict[str, str]]:
-    """One row per estimate product and bound it stores (a whole-band bound shared by the band
-    products of one channel appears once). Keys need ``mode``, ``modulation``, ``channel``
-    attributes and ``bias`` (DWS-bias checks are left out)."""
+    """One row per estimate product, bound and channel (X, Y, Z, worst); a whole-band bound shared
+    by the band products of one channel family appears once. Keys need ``mode``,
+    ``modulation``, ``channel`` attributes and ``bias`` (DWS-bias checks are left out)."""
     rows, seen = [], set()
     for key, ds in estimates.items():
         if getattr(key, "bias", False):
             continue
         for r in bound_records(ds):
-            ident = (key.mode, key.modulation, key.channel, r.label)
+            ident = (key.mode, key.modulation, key.channel, r.label, r.channel)
             if ident in seen:
                 continue
             seen.add(ident)
-            values = (r.duration, r.ratio, r.ratio_flat, r.floor_ratio_flat, r.days, r.days_flat)
+            values = (r.ratio, r.ratio_flat, r.floor_ratio, r.floor_ratio_flat, r.days, r.days_flat)
             rows.append({"mode": key.mode, "modulation": key.modulation, "channels": r.channels, "band": r.label,
-                         "band_hz": f"{r.band[0]:.6g}-{r.band[1]:.6g}",
-                         **{c: f"{v:.6g}" for c, v in zip(COLUMNS[5:11], values)},
-                         "achieved_estimator": r.estimator, "achieved_residual_ratio_flat": f"{r.achieved_ratio_flat:.6g}"})
-    rows.sort(key=lambda r: (r["mode"], r["modulation"], r["channels"], r["band"]))
+                         "band_hz": f"{r.band[0]:.6g}-{r.band[1]:.6g}", "duration": f"{r.duration:.6g}",
+                         "channel": r.channel, "limiting_channel": r.limiting,
+                         **{c: f"{v:.6g}" for c, v in zip(COLUMNS[8:14], values)},
+                         "achieved_estimator": r.estimator, "achieved_residual_ratio": f"{r.achieved_ratio:.6g}",
+                         "achieved_residual_ratio_flat": f"{r.achieved_ratio_flat:.6g}"})
+    order = {c: k for k, c in enumerate(CHANNEL_ROWS)}
+    rows.sort(key=lambda r: (r["mode"], r["modulation"], r["channels"], r["band"], order[r["channel"]]))
     return rows
 
 

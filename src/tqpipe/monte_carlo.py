@@ -23,9 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from typing import Any
+
+from .claims import CLAIM_MEASURES, bound_permits, evaluate_claims, spread_claims
 from .config import ConfigError
-from .feasibility import bound_records
-from .report import CLAIM_MEASURES, Key, bound_permits, evaluate_claims
+from .feasibility import worst_records
+from .keys import Key
+from .requirement import CONVENTIONS
 
 log = logging.getLogger(__name__)
 
@@ -133,7 +137,7 @@ def method_stats(ds: xr.Dataset, estimator: str, combination: str) -> Stats:
     values = {}
     for name, req in (("max_residual_ratio", "requirement_asd"), ("max_residual_ratio_flat", "requirement_flat_asd")):
         stored = _method_var(ds, name, estimator, combination)
-        values[name] = float(stored) if stored is not None else float((residual / ds[req].values[None, :]).max())
+        values[name] = float(stored) if stored is not None else float((residual / ds[req].values).max())
     stored = _method_var(ds, "coefficient_rms_error", estimator, combination)
     const = np.array([str(p).endswith("constant") for p in ds["param"].values])
     rms = float(stored) if stored is not None else float(np.sqrt(np.mean((est - truth)[const] ** 2)))
@@ -223,19 +227,43 @@ def interval(values: Sequence[float]) -> tuple[float, float, float]:
     return float(np.median(v)), float(lo), float(hi)
 
 
+VERDICTS = ("PASS", "FAIL", "UNRELIABLE", "NOT EVALUATED", "NOT INFORMATIVE")
+
+
 def claims_over_seeds(per_seed: Mapping[int, Mapping[Key, xr.Dataset]], duration: float) -> list[dict]:
-    """Each claim judged per seed with :func:`tqpipe.report.evaluate_claims`: its statistic's
-    median and 90 % interval over seeds, and in how many seeds it holds (PASS)."""
+    """Each claim judged per seed with :func:`tqpipe.claims.evaluate_claims`, per convention: its
+    statistic's median and 90 % interval over seeds, in how many seeds it holds (PASS), in how
+    many the Cramér–Rao bound permits the requirement, and for claims 3 and 6 the verdict with
+    the seed-to-seed spread (:func:`tqpipe.claims.spread_claims`)."""
     judged = {seed: evaluate_claims(per_seed[seed], duration) for seed in sorted(per_seed)}
+    spread = spread_claims(per_seed)
     out = []
     for c, measure in enumerate(CLAIM_MEASURES):
         per = [judged[s][c] for s in judged]
-        verdicts = [x.verdict for x in per]
         permits = [bound_permits(per_seed[s], c) for s in judged]
-        out.append({"text": per[0].text, "measure": measure, "interval": interval([x.value for x in per]),
-                    "counts": {v: verdicts.count(v) for v in ("PASS", "FAIL", "UNRELIABLE", "NOT EVALUATED")},
-                    "seeds": len(per), "bound": (sum(bool(x) for x in permits), sum(x is not None for x in permits))})
+        conv = {}
+        for name in CONVENTIONS:
+            verdicts = [x.verdicts[name] for x in per]
+            conv[name] = {"interval": interval([x.values[name] for x in per]),
+                          "counts": {v: verdicts.count(v) for v in VERDICTS},
+                          "bound": (sum(bool(p and p[name]) for p in permits), sum(p is not None for p in permits)),
+                          "spread": spread.get(c, {}).get(name)}
+        out.append({"text": per[0].text, "measure": measure, "seeds": len(per), "conventions": conv})
     return out
+
+
+def _seed_verdict(c: Mapping[str, Any]) -> str:
+    """A claim's verdict over the seeds in one convention: the spread verdict where it has one,
+    else PASS if it holds in every judged seed, FAIL if in none, else the count."""
+    if c["spread"] is not None:
+        return c["spread"][0]
+    counts = c["counts"]
+    judged = counts["PASS"] + counts["FAIL"]
+    if counts["NOT INFORMATIVE"] and not judged:
+        return "NOT INFORMATIVE"
+    if not judged:
+        return "NOT EVALUATED"
+    return "PASS" if counts["PASS"] == judged else "FAIL" if counts["PASS"] == 0 else f"{counts['PASS']} of {judged}"
 
 
 def bounds_markdown(per_seed: Mapping[int, Mapping[Key, xr.Dataset]]) -> list[str]:
@@ -245,28 +273,30 @@ def bounds_markdown(per_seed: Mapping[int, Mapping[Key, xr.Dataset]]) -> list[st
         for key, ds in per_seed[seed].items():
             if key.bias:
                 continue
-            for r in bound_records(ds):
-                groups.setdefault((f"{key.mode}_{key.modulation}", key.channel, r.label), {})[seed] = (
-                    r.ratio_flat, r.floor_ratio_flat, r.days_flat, r.achieved_ratio_flat, r.estimator)
+            for r in worst_records(ds):
+                groups.setdefault((f"{key.mode}_{key.modulation}", key.channel, r.label), {})[seed] = r
     if not groups:
         return []
     lines = ["", "### Cramér–Rao bound over seeds", "",
-             "Bound on the residual in X of any unbiased estimator (fd's Fisher matrix; `fd`: the whole band, a band "
-             "name: data limited to that band) over the flat 0.3 pm/Hz^1/2, its sensing-noise floor, days of data to "
-             "the requirement (inf: the floor alone is above it) and the achieved residual: median [90 %].", "",
-             "| variant | channel | bound | bound / flat 0.3 pm | floor / flat | days to requirement | achieved "
-             "(estimator) | bound permits it |", "|---|---|---|---|---|---|---|---|"]
+             "Bound on the residual in the worst of X, Y, Z of any unbiased estimator (fd's Fisher matrix; `fd`: the "
+             "whole band, a band name: data limited to that band) over the requirement in each reading, its "
+             "sensing-noise floor, days of data to the requirement (inf: the floor alone is above it) and the "
+             "achieved residual: median [90 %].", "",
+             "| variant | channel | bound | reading | bound / requirement | floor / requirement | days to requirement "
+             "| achieved (estimator) | bound permits it |", "|---|---|---|---|---|---|---|---|---|"]
     for group, per in sorted(groups.items()):
         vals = list(per.values())
-        cells = []
-        for k in range(4):
-            med, lo, hi = interval([v[k] for v in vals])
-            cells.append(f"{_g(med)} [{_g(lo)}–{_g(hi)}]")
-        days = [v[2] for v in vals]
-        if all(not np.isfinite(d) for d in days):
-            cells[2] = "inf in every seed"
-        lines.append("| " + " | ".join(group) + " | " + " | ".join(cells[:3]) + f" | {cells[3]} ({vals[0][4]}) | "
-                     f"in {sum(v[0] < 1 for v in vals)} of {len(vals)} seeds |")
+        for name, attrs in (("per_link_nsf", ("ratio", "floor_ratio", "days", "achieved_ratio")),
+                            ("flat", ("ratio_flat", "floor_ratio_flat", "days_flat", "achieved_ratio_flat"))):
+            cells = []
+            for a in attrs:
+                med, lo, hi = interval([getattr(v, a) for v in vals])
+                cells.append(f"{_g(med)} [{_g(lo)}–{_g(hi)}]")
+            if all(not np.isfinite(getattr(v, attrs[2])) for v in vals):
+                cells[2] = "inf in every seed"
+            lines.append("| " + " | ".join(group) + f" | {name} | " + " | ".join(cells[:3]) +
+                         f" | {cells[3]} ({vals[0].estimator}) | in {sum(getattr(v, attrs[0]) < 1 for v in vals)} of "
+                         f"{len(vals)} seeds |")
     return lines
 
 
@@ -279,29 +309,34 @@ def monte_carlo_markdown(per_seed: Mapping[int, Mapping[Key, xr.Dataset]], durat
     """``results/monte_carlo.md``: the claims over seeds, the headline numbers and the pull
     calibration per parameter (appended to ``claims.md``)."""
     n = len(per_seed)
+    claims = claims_over_seeds(per_seed, duration)
     lines = ["## Monte Carlo over seeds", "",
              f"{n} seeds ({rule}); each draws the closed-loop disturbances and DWS noise, the noise-only loop, "
              "the instrument noise and the TTL coefficients from its own streams; the orbits and their ranging "
              "bias keep the root seed and are shared. Per-seed numbers: `monte_carlo.csv`; per parameter: "
              "`monte_carlo_pulls.csv`.", "",
              "### The claims over seeds", "",
-             "Each claim is judged per seed exactly as the single run is in `claims.md`; its number's median and 90 % "
-             f"interval ({PERCENTILES[0]:g}–{PERCENTILES[1]:g} %) over the seeds that evaluate it.", "",
-             "| # | claim | number | median | 90 % interval | holds in | other verdicts | Cramér–Rao bound permits "
-             "the requirement |",
-             "|---|---|---|---|---|---|---|---|"]
-    for k, c in enumerate(claims_over_seeds(per_seed, duration), 1):
-        med, lo, hi = c["interval"]
-        counts = c["counts"]
-        other = ", ".join(f"{v} {m}" for v, m in counts.items() if v != "PASS" and m) or "–"
-        spread = f"{_g(lo)}–{_g(hi)}" if np.isfinite(med) else "–"
-        yes, of = c["bound"]
-        bound = f"in {yes} of {of} seeds" if of else "–"
-        lines.append(f"| {k} | {c['text'].split('. ', 1)[1]} | {c['measure']} | {_g(med)} | {spread} | "
-                     f"{counts['PASS']} of {c['seeds']} seeds | {other} | {bound} |")
+             "Each claim is judged per seed exactly as the single run is in `claims.md`, in both readings of the "
+             "requirement; its number's median and 90 % interval "
+             f"({PERCENTILES[0]:g}–{PERCENTILES[1]:g} %) over the seeds that evaluate it. Claims 3 and 6 are judged "
+             "over the seeds with the seed-to-seed spread (std over seeds, ddof 1) in place of the fit's covariance; "
+             "the verdict over seeds of the others is PASS if the claim holds in every judged seed, FAIL if in none.",
+             "", "| # | claim | reading | number | median | 90 % interval | holds in | other verdicts | over seeds | "
+             "Cramér–Rao bound permits the requirement |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for k, c in enumerate(claims, 1):
+        for name, conv in c["conventions"].items():
+            med, lo, hi = conv["interval"]
+            counts = conv["counts"]
+            other = ", ".join(f"{v} {m}" for v, m in counts.items() if v != "PASS" and m) or "–"
+            spread = f"{_g(lo)}–{_g(hi)}" if np.isfinite(med) else "–"
+            yes, of = conv["bound"]
+            bound = f"in {yes} of {of} seeds" if of else "–"
+            over = _seed_verdict(conv) + (f" ({conv['spread'][1]})" if conv["spread"] else "")
+            lines.append(f"| {k} | {c['text'].split('. ', 1)[1]} | {name} | {c['measure']} | {_g(med)} | {spread} | "
+                         f"{counts['PASS']} of {c['seeds']} seeds | {other} | {over} | {bound} |")
     lines += ["", "### Headline numbers over seeds", "",
               "| variant | channel | band | estimator | combination | max residual / flat 0.3 pm: median [90 %] | "
-              "/ NSF through X: median [90 %] | coefficient rms error (m/rad): median [90 %] | fit_ok |",
+              "/ 0.3 pm x NSF per link: median [90 %] | coefficient rms error (m/rad): median [90 %] | fit_ok |",
               "|---|---|---|---|---|---|---|---|---|"]
     groups: dict[tuple, list] = {}
     for _seed, key, est, comb, ds, st in _entries(per_seed):
@@ -346,9 +381,10 @@ def residual_band(datasets: Sequence[xr.Dataset]) -> xr.Dataset:
             out[f"{name}_{suffix}"] = (("channel", "frequency"), arr)
     first = datasets[0]
     for name in ("requirement_asd", "requirement_flat_asd"):
-        out[name] = (("frequency",), first[name].values)
+        out[name] = (first[name].dims, first[name].values)
     ratios = [float(ds.attrs["max_residual_ratio_flat"]) for ds in datasets]
     med, lo, hi = interval(ratios)
     return xr.Dataset(out, coords={"channel": first["channel"].values, "frequency": freq},
-                      attrs={"seeds": len(datasets), "ratio_flat_median": med, "ratio_flat_low": lo,
+                      attrs={"requirement_convention": first.attrs.get("requirement_convention", "both"),
+                             "seeds": len(datasets), "ratio_flat_median": med, "ratio_flat_low": lo,
                              "ratio_flat_high": hi})

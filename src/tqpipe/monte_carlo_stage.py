@@ -31,7 +31,8 @@ def monte_carlo_params(config: Mapping[str, Any]) -> dict:
     check = config["variants"]["dws_bias_check"]
     channels = sorted(set(config["variants"]["channels"]) | ({check["channel"]} if check["enabled"] else set()))
     return {"seeds": seeds(config), "rule": seed_rule(config), "duration": config["duration"], "fs": config["fs"],
-            "channels": channels, "bands": sorted(config["estimation"]["bands"])}
+            "channels": channels, "bands": sorted(config["estimation"]["bands"]),
+            "requirement_convention": config["requirement"]["convention"]}
 
 
 def run_monte_carlo(params: Mapping[str, Any], entries: Sequence[Sequence], paths: Sequence[PathLike],
@@ -42,7 +43,7 @@ def run_monte_carlo(params: Mapping[str, Any], entries: Sequence[Sequence], path
     from . import monte_carlo as mc
     from .plots.monte_carlo import plot_residual_band
     from .plots.residuals import describe
-    from .report import Key
+    from .keys import Key
 
     entries = [(int(seed), str(stem)) for seed, stem in entries]
     if len(entries) != len(paths):

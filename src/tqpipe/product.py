@@ -44,6 +44,16 @@ class BandProduct:
     diag: dict               # diagnostics and self-checks, incl. fisher and failed estimators
     dws_bias: float
     bounds: dict = field(default_factory=dict)  # label -> feasibility.ProductBound
+    requirement_convention: str = "both"        # what figures draw and headlines use (requirement.convention)
+
+
+def peak_attrs(ratio: np.ndarray, sigma_ratio: np.ndarray, suffix: str) -> dict:
+    """Where the residual/requirement ``ratio`` (channel, bin) peaks (``worst_channel``,
+    ``peak_frequency_index``) and the estimate's σ there on the same scale (``spread_ratio``:
+    the seed-to-seed scatter of the peak ratio the fit's own covariance predicts)."""
+    c, k = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    return {f"worst_channel{suffix}": MICHELSON[c], f"peak_frequency_index{suffix}": int(k),
+            f"spread_ratio{suffix}": float(sigma_ratio[c, k])}
 
 
 def estimate_dataset(p: BandProduct) -> xr.Dataset:
@@ -56,8 +66,8 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
     mosas = list(labels.MOSAS)
     names = estimation.parameter_names()
     methods = list(results)
-    ratio = residual / fixed["requirement"][None, :]
-    ratio_flat = residual / fixed["requirement_flat"][None, :]
+    ratio = residual / fixed["requirement"]
+    ratio_flat = residual / fixed["requirement_flat"]
     sigma = np.sqrt(np.diag(cov))
     err = theta - truth
     const = np.array([n.endswith("constant") for n in names])
@@ -104,28 +114,33 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
                                 np.array([[g[2] for g in row] for row in grid]),
                                 cf_attrs("m Hz-1/2", "TTL residual ASD per estimator and combination")),
         "method_max_residual_ratio": (("estimator", "combination"),
-                                      np.array([[float((g[2] / req[None, :]).max()) for g in row] for row in grid]),
+                                      np.array([[float((g[2] / req).max()) for g in row] for row in grid]),
                                       cf_attrs("1", "max residual/requirement per estimator and combination")),
         "method_coefficient_rms_error": (("estimator", "combination"),
                                          np.array([[float(np.sqrt(np.mean((g[0] - truth)[const] ** 2))) for g in row]
                                                    for row in grid]),
                                          cf_attrs("m rad-1", "rms error of the 24 constants per estimator and combination")),
         "residual_asd": (("channel", "frequency"), residual, cf_attrs("m Hz-1/2", "ASD of the TTL residual X_TTL - X_TTL_hat")),
+        "residual_sigma_asd": (("channel", "frequency"), diag["residual_sigma"],
+                               cf_attrs("m Hz-1/2", "the estimate's covariance propagated to the residual: "
+                                        "sqrt(tr(C S)), S the regressors' cross-spectra in the channel")),
         "ttl_asd": (("channel", "frequency"), fixed["ttl"], cf_attrs("m Hz-1/2", "ASD of the true TTL in the channel")),
         "before_asd": (("channel", "frequency"), fixed["before"], cf_attrs("m Hz-1/2", "ASD of the channel before TTL subtraction")),
         "after_asd": (("channel", "frequency"), after, cf_attrs("m Hz-1/2", "ASD of the channel after TTL subtraction")),
-        "requirement_asd": (("frequency",), req, cf_attrs("m Hz-1/2", "0.3 pm/Hz^1/2 x NSF single-link noise through X")),
-        "requirement_flat_asd": (("frequency",), fixed["requirement_flat"],
-                                 cf_attrs("m Hz-1/2", "flat 0.3 pm/Hz^1/2 in X (the paper's stated threshold)")),
+        "requirement_asd": (("channel", "frequency"), req,
+                            cf_attrs("m Hz-1/2", "per_link_nsf: 0.3 pm/Hz^1/2 x NSF single-link noise through the channel "
+                                     "(analytic, mean delays)")),
+        "requirement_flat_asd": (("channel", "frequency"), fixed["requirement_flat"],
+                                 cf_attrs("m Hz-1/2", "flat: 0.3 pm/Hz^1/2 in the channel itself")),
         "residual_ratio": (("channel", "frequency"), ratio, cf_attrs("1", "residual_asd / requirement_asd")),
         "residual_ratio_flat": (("channel", "frequency"), ratio_flat,
                                 cf_attrs("1", "residual_asd / requirement_flat_asd")),
         "method_max_residual_ratio_flat": (("estimator", "combination"),
-                                           np.array([[float((g[2] / fixed["requirement_flat"][None, :]).max())
+                                           np.array([[float((g[2] / fixed["requirement_flat"]).max())
                                                       for g in row] for row in grid]),
                                            cf_attrs("1", "max residual / flat requirement per estimator and combination")),
     }
-    bound_coords, bound_data = bound_variables(p.bounds, fixed["requirement_flat"])
+    bound_coords, bound_data = bound_variables(p.bounds, fixed["requirement"], fixed["requirement_flat"])
     coords |= bound_coords
     data |= bound_data
     attrs_fd = {}
@@ -146,10 +161,13 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
     attrs = {
         "channel_family": channel, "band": band_name, "band_low": band[0], "band_high": band[1],
         "dws_bias": float(dws_bias),
+        "requirement_convention": str(p.requirement_convention),
         "max_residual_ratio": float(ratio.max()),
         "passes": int(ratio.max() < 1.0),
         "max_residual_ratio_flat": float(ratio_flat.max()),
         "passes_flat": int(ratio_flat.max() < 1.0),
+        **peak_attrs(ratio, diag["residual_sigma"] / fixed["requirement"], ""),
+        **peak_attrs(ratio_flat, diag["residual_sigma"] / fixed["requirement_flat"], "_flat"),
         "fit_ok": int(checks["ok"]),
         "failed_checks": ";".join(checks["failed"]),
         **{f"check_{name}": float(value) for name, value in checks["values"].items()},

@@ -64,7 +64,8 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tab
     paths; ``appendices`` (sensitivity.md, monte_carlo.md) are appended to the claims in order."""
     from .plots.residuals import (describe, plot_channel_comparison, plot_coefficients, plot_condition_numbers,
                                   plot_residuals)
-    from .report import Key, claims_markdown, summary_csv
+    from .keys import Key
+    from .report import claims_markdown, summary_csv
 
     channels = list(params["channels"])
     bands = list(params["bands"])
@@ -75,7 +76,7 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tab
 
     io.write_text(tables["summary"], summary_csv(keyed))
     io.write_text(tables["feasibility"], feasibility_csv(keyed))
-    text = claims_markdown(keyed, params["duration"], params["fs"])
+    text = claims_markdown(keyed, params["duration"], params["fs"], params.get("requirement_convention", "both"))
     for extra in appendices:
         with open(extra, encoding="utf-8") as fh:
             text += "\n" + fh.read()

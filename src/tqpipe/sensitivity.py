@@ -17,8 +17,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import xarray as xr
 
-from .feasibility import bound_records
-from .report import Key, claims
+from .feasibility import worst_records
+from .keys import Key
+from .report import claims
 from .sweep import BASE, Point
 
 #: the variant each claim is judged on (claim number -> (mode, modulation, channel, band))
@@ -88,7 +89,7 @@ def sensitivity_rows(estimates: Mapping[str, Mapping[Key, xr.Dataset]], points: 
                        "max_residual_ratio_flat": "method_max_residual_ratio_flat",
                        "coefficient_rms_error": "method_coefficient_rms_error"}[q]
                 row[col] = f"{float(ds[var].sel(estimator=m, combination=c)):.6g}" if have else ""
-            records = {r.bound: r for r in bound_records(ds)}
+            records = {r.bound: r for r in worst_records(ds)}
             for col in bound_cols:
                 b, q = col[len("bound_"):].split("_", 1)
                 r = records.get(b)
@@ -211,7 +212,7 @@ def plot_estimator_comparison(datasets: Mapping[str, xr.Dataset], path, dpi: int
     """Residual ASD in X per estimator (IVW and joint), one panel per variant, with the requirement."""
     import matplotlib.pyplot as plt
 
-    from .plots.common import DOUBLE_WIDTH, save_figure
+    from .plots.common import DOUBLE_WIDTH, requirement_lines, save_figure
 
     if not datasets:
         raise ValueError("plot_estimator_comparison: no estimate with several estimators")
@@ -223,10 +224,11 @@ def plot_estimator_comparison(datasets: Mapping[str, xr.Dataset], path, dpi: int
         for m in ds["estimator"].values:
             for comb, ls in (("ivw", "-"), ("joint", ":")):
                 r = ds["method_residual_asd"].sel(estimator=m, combination=comb, channel="X").values
-                ratio = float(ds["method_max_residual_ratio"].sel(estimator=m, combination=comb))
+                flat = float(ds["method_max_residual_ratio_flat"].sel(estimator=m, combination=comb))
+                per_link = float(ds["method_max_residual_ratio"].sel(estimator=m, combination=comb))
                 ax.loglog(f, r * 1e12, ls, color=colours.get(str(m), "k"), lw=1.1,
-                          label=f"{m} {comb} (max {ratio:.2g}x)")
-        ax.loglog(f, ds["requirement_asd"].values * 1e12, "k--", lw=1.0, label="requirement")
+                          label=f"{m} {comb} (max {flat:.2g}x flat, {per_link:.2g}x per link)")
+        requirement_lines(ax, ds, "X", 1e12)
         ax.set_title(textwrap.fill(title, 38), fontsize=7)
         ax.set_xlabel("frequency [Hz]")
         ax.legend(fontsize=5, loc="lower left")

@@ -195,6 +195,26 @@ def tdi_asd(
     return log_asd(y, fs, fmin=fmin, fmax=min(fmax, lowpass), bins_per_decade=bins_per_decade)
 
 
+def tdi_model_asd(psd, n: int, fs: float, fmin: float | None = None, fmax: float = 1.0, lowpass: float = 1.2,
+                  bins_per_decade: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """What :func:`tdi_asd` gives on average for a series of ``n`` samples whose PSD is the
+    model ``psd(f)`` (m²/Hz): the same bins, each the mean of the model over the Fourier
+    frequencies the bin averages, times the zero-phase low-pass's power response. No random
+    numbers; window leakage, negligible for the smooth curves it is used for, is left out."""
+    if not 0 < lowpass < fs / 2:
+        raise ValueError(f"tdi_model_asd: lowpass must be in (0, fs/2), got {lowpass}")
+    crop = int(400 * fs / lowpass)
+    m = n - 2 * crop if n > 4 * crop else n  # the length _tdi_lowpassed leaves
+    sos = signal.butter(20, lowpass, fs=fs, output="sos")
+    centres, values = [], []
+    for centre, nseg, sel in log_bins(m, fs, fmin, min(fmax, lowpass), bins_per_decade):
+        f = sp_fft.rfftfreq(nseg, 1 / fs)[sel]
+        gain = np.abs(signal.sosfreqz(sos, worN=f, fs=fs)[1]) ** 4  # filtfilt: |H|^2 in amplitude
+        centres.append(centre)
+        values.append(np.mean(np.asarray(psd(f), dtype=float) * gain))
+    return np.array(centres), np.sqrt(np.array(values))
+
+
 def tdi_cross_psd(x: np.ndarray, fs: float, fmin: float | None = None, fmax: float = 1.0, lowpass: float = 1.2,
                   bins_per_decade: int = 10) -> tuple[np.ndarray, np.ndarray]:
     """:func:`log_cross_psd` of TDI outputs (p, n) after :func:`tdi_asd`'s low-pass: its

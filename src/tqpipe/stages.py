@@ -113,7 +113,7 @@ def budget_params(config: Mapping[str, Any]) -> dict:
     """The part of a validated config that the noise-budget figure depends on."""
     return {"seed": config["seed"], "fs": config["fs"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
             "instrument": dict(config["instrument"]), "tdi": dict(config["tdi"]),
-            "requirement": dict(config["estimation"]["requirement"]),
+            "requirement": dict(config["requirement"]),
             "budget_duration": config["figures"]["noise_budget"]["duration"]}
 
 
@@ -342,7 +342,8 @@ def read_tdi(path: PathLike, fs: float | None = None):
 def estimate_params(config: Mapping[str, Any]) -> dict:
     """The part of a validated config that the estimation stage depends on."""
     return {"fs": config["fs"], "duration": config["duration"], "seed": config["seed"],
-            "estimation": dict(config["estimation"]), "tdi": dict(config["tdi"])}
+            "estimation": dict(config["estimation"]), "requirement": dict(config["requirement"]),
+            "tdi": dict(config["tdi"])}
 
 
 def needs_noise_only(config: Mapping[str, Any]) -> bool:
@@ -382,7 +383,8 @@ def run_estimate(params: Mapping[str, Any], inputs: Mapping[str, PathLike], chan
         read_tdi(inputs["tdi"], fs=fs),
         None if noise_only is None else read_jitter(noise_only, fs=fs, duration=duration))
     products = estimate_channel(data, load_tdi_catalogue(params["tdi"]["catalogue_extra"]), channel, list(outputs),
-                                params["estimation"], params["tdi"], params["seed"], dws_bias)
+                                {**params["estimation"], "requirement": params["requirement"]}, params["tdi"],
+                                params["seed"], dws_bias)
     # search-found channels: their path string and link count travel with the product
     meta = channel_metadata(channel, params["tdi"]["catalogue_extra"])
     for band, out in outputs.items():
@@ -396,7 +398,7 @@ def run_estimate(params: Mapping[str, Any], inputs: Mapping[str, PathLike], chan
 def read_estimate(path: PathLike):
     return io.read_dataset(path, required={"estimate": ("param",), "truth": ("param",),
                                            "residual_asd": ("channel", "frequency"),
-                                           "requirement_asd": ("frequency",)})
+                                           "requirement_asd": ("channel", "frequency")})
 
 
 def sweep_variants(config: Mapping[str, Any]) -> dict[str, list]:
@@ -437,7 +439,7 @@ def run_sensitivity(params: Mapping[str, Any], entries, paths, csv_out: PathLike
     """``results/sensitivity.csv``, ``sensitivity.md`` and ``figures/sensitivity.png`` from the
     estimates of every sweep point (``entries``: (point, stem) pairs in the order of ``paths``)."""
     from . import sensitivity
-    from .report import Key
+    from .keys import Key
     from .sweep import Point
 
     entries = [tuple(e) for e in entries]

@@ -111,7 +111,8 @@ def report_params():
     bands = sorted(set(BANDS) | ({BIAS_CHECK["band"]} if BIAS_CHECK["enabled"] else set()))
     return {"duration": config["duration"], "fs": config["fs"], "channels": channels, "bands": bands,
             "channel_comparisons": config["figures"]["channel_comparisons"],
-            "estimators": config["estimation"]["estimators"]}
+            "estimators": config["estimation"]["estimators"],
+            "requirement_convention": config["requirement"]["convention"]}
 
 
 def all_outputs():
@@ -285,7 +286,7 @@ def report_figure_caption(name):
 def estimate_labels(name):
     """Report labels of a figure of one estimate (``residual_{stem}``, ``coefficients_{stem}``,
     ``monte_carlo_residual_{stem}``): its mode, modulation, channel, band, DWS bias; else the name."""
-    from tqpipe.report import Key
+    from tqpipe.keys import Key
 
     params = report_params()
     for prefix in ("monte_carlo_residual_", "residual_", "coefficients_"):

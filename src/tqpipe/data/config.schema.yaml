@@ -369,14 +369,6 @@ properties:
         maxItems: 2
         default: [1.0e-4, 1.0]
         description: "frequency range (Hz) of residual ASDs and of the pass/fail check"
-      requirement:
-        type: object
-        default: {}
-        additionalProperties: false
-        properties:
-          level: {type: number, exclusiveMinimum: 0, default: 3.0e-13, description: "single-link requirement (m/Hz^1/2)"}
-          f_knee: {type: number, minimum: 0, default: 4.0e-3, description: "NSF knee of the requirement (Hz); 0 = flat"}
-          flat_level: {type: number, exclusiveMinimum: 0, default: 3.0e-13, description: "the second convention: a flat level in X itself (m/Hz^1/2), the paper's literal 0.3 pm/Hz^1/2"}
       self_checks:
         type: object
         default: {}
@@ -388,6 +380,20 @@ properties:
           subtraction_gain_min: {type: number, exclusiveMinimum: 0, default: 1.0, description: "rms of the TTL in X, Y, Z over the rms of its residual, over the ASD band"}
           sigma_prior_max: {type: number, exclusiveMinimum: 0, default: 1.0, description: "largest 1-sigma of a TTL constant over the prior half range ttl.magnitude"}
           condition_max: {type: number, exclusiveMinimum: 1, default: 1.0e+8, description: "condition number of the column-scaled design"}
+  requirement:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: "the requirement on the TTL residual in X, Y, Z, in the paper's two readings (docs/requirement.md); every verdict is given in both"
+    properties:
+      level: {type: number, exclusiveMinimum: 0, default: 3.0e-13, description: "per_link_nsf: single-link allocation (m/Hz^1/2) x NSF in each of the six eta, through the channel"}
+      f_knee: {type: number, minimum: 0, default: 4.0e-3, description: "NSF knee of the per-link requirement (Hz); 0 = flat per link"}
+      flat_level: {type: number, exclusiveMinimum: 0, default: 3.0e-13, description: "flat: the level in the channel itself (m/Hz^1/2), the paper's literal 0.3 pm/Hz^1/2 in X"}
+      convention:
+        type: string
+        enum: [both, per_link_nsf, flat]
+        default: both
+        description: "which reading the figures draw and the headline uses: both (default), per_link_nsf or flat; products and claims carry both verdicts either way"
   variants:
     type: object
     default: {}

@@ -1,4 +1,4 @@
-r"""TTL subtraction in X, Y, Z and the requirement curve (``docs/estimation.md``, paper eq:deltaX_corr^TTL).
+r"""TTL subtraction in X, Y, Z (``docs/estimation.md``, paper eq:deltaX_corr^TTL).
 
 With estimates :math:`\hat C` from a null channel and the regressors :math:`\hat X_p` built
 from the *measured* DWS angles through X,
@@ -9,10 +9,6 @@ from the *measured* DWS angles through X,
 where :math:`X^{\rm TTL}` is X of the true TTL contributions (``ttl_true`` of the
 measurement file, which enter η with weight +1). X after subtraction is
 :math:`X - \hat X^{\rm TTL}`.
-
-The requirement is a single-link noise of 0.3 pm/Hz^1/2 × NSF(f) in each of the six η,
-pushed through the *same* TDI evaluation as the data (time-varying delays, same interpolation),
-so that the residual and the requirement share their transfer function exactly.
 """
 
 from __future__ import annotations
@@ -21,8 +17,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .. import labels, noise
-from ..rng import stream_rng
+from .. import labels
 from ..tdi.evaluate import evaluate
 
 
@@ -36,14 +31,6 @@ def tdi_of_eta(combinations: Mapping, eta: np.ndarray, delays, fs: float, order:
     """Each η-level combination evaluated on η = ``eta`` (6, n)."""
     sig = eta_signals(eta)
     return {name: evaluate(comb, sig, delays, fs, order) for name, comb in combinations.items()}
-
-
-def requirement_eta(n: int, fs: float, seed: int, level: float, f_knee: float, f_min: float) -> np.ndarray:
-    """Six independent single-link noises with ASD level·NSF(f) (m/Hz^1/2), (6, n) m."""
-    return np.stack([
-        noise.generate("optical", n, fs, level, stream_rng(seed, "requirement", m), f_min, f_knee)
-        for m in labels.MOSAS
-    ])
 
 
 def align(series: Mapping[str, tuple[np.ndarray, slice]], offset: int = 0) -> tuple[dict[str, np.ndarray], slice]:

@@ -42,3 +42,21 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 150) -> Path:
     finally:
         plt.close(fig)
     return path
+
+
+#: line style of each requirement convention in every figure
+REQUIREMENT_STYLES = {"flat": ("k-", "requirement: flat 0.3 pm in {ch}"),
+                      "per_link_nsf": ("k--", "requirement: 0.3 pm·NSF per link through {ch}")}
+
+
+def requirement_lines(ax, ds, channel: str = "X", scale: float = 1e12, lw: float = 1.0) -> None:
+    """Draw the requirement curve(s) of ``channel`` that ``requirement_convention`` (an attribute
+    of the estimate product, ``both`` when absent) names: the curves the claims use."""
+    convention = str(ds.attrs.get("requirement_convention", "both"))
+    names = ("per_link_nsf", "flat") if convention == "both" else (convention,)
+    f = ds["frequency"].values
+    for name in names:
+        var = ds["requirement_flat_asd" if name == "flat" else "requirement_asd"]
+        values = var.sel(channel=channel).values if "channel" in var.dims else var.values
+        style, label = REQUIREMENT_STYLES[name]
+        ax.loglog(f, values * scale, style, lw=lw, label=label.format(ch=channel))

@@ -8,7 +8,7 @@ import os
 import matplotlib.pyplot as plt
 import xarray as xr
 
-from .common import DOUBLE_WIDTH, save_figure
+from .common import DOUBLE_WIDTH, requirement_lines, save_figure
 from .residuals import COLOURS, PM
 
 logger = logging.getLogger(__name__)
@@ -33,8 +33,7 @@ def plot_residual_band(band: xr.Dataset, title: str, path: str | os.PathLike, dp
                         label="residual 5–95 %")
         ax.loglog(f, band["residual_asd_median"].sel(sel).values * PM, color=colour, lw=1.3,
                   label="residual (median)")
-        ax.loglog(f, band["requirement_flat_asd"].values * PM, "k-", lw=0.9, label="requirement: flat 0.3 pm in X")
-        ax.loglog(f, band["requirement_asd"].values * PM, "k--", lw=0.9, label="0.3 pm·NSF per link through X")
+        requirement_lines(ax, band, ch, PM, lw=0.9)
         ax.set_title(f"TTL residual in {ch}", fontsize=8)
         ax.set_xlabel("frequency [Hz]")
     axes[0, 0].set_ylabel("ASD [pm/Hz$^{1/2}$]")

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
 
-from .common import DOUBLE_WIDTH, save_figure
+from .common import DOUBLE_WIDTH, requirement_lines, save_figure
 
 logger = logging.getLogger(__name__)
 
@@ -28,13 +28,12 @@ def _panel(ax, ds: xr.Dataset, title: str) -> None:
                   label=f"TTL in {ch} (before)")
         ax.loglog(f, ds["residual_asd"].sel(channel=ch).values * PM, color=c, lw=1.3,
                   label=f"TTL residual in {ch}")
-    ax.loglog(f, ds["requirement_flat_asd"].values * PM, "k-", lw=1.0, label="requirement: flat 0.3 pm in X")
-    ax.loglog(f, ds["requirement_asd"].values * PM, "k--", lw=1.0, label="0.3 pm·NSF per link through X")
-    ratio = float(ds.attrs["max_residual_ratio_flat"])
-    verdict = "below" if ratio < 1 else "above"
+    requirement_lines(ax, ds, "X", PM)
+    flat, per_link = float(ds.attrs["max_residual_ratio_flat"]), float(ds.attrs["max_residual_ratio"])
     flag = "" if int(ds.attrs["fit_ok"]) else f"; fit self-checks failed: {ds.attrs['failed_checks']}"
-    ax.set_title(f"{title}\nmax residual / 0.3 pm = {ratio:.2g} ({verdict}); / NSF through X = "
-                 f"{float(ds.attrs['max_residual_ratio']):.2g}{flag}", fontsize=8)
+    ax.set_title(f"{title}\nmax residual over X, Y, Z / flat 0.3 pm = {flat:.2g} "
+                 f"({'below' if flat < 1 else 'above'}); / 0.3 pm·NSF per link = {per_link:.2g} "
+                 f"({'below' if per_link < 1 else 'above'}){flag}", fontsize=8)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("ASD [pm/Hz$^{1/2}$]")
 
@@ -74,11 +73,7 @@ def plot_channel_comparison(datasets: Sequence[xr.Dataset], names: Sequence[str]
             ax.loglog(ds["frequency"].values, ds["residual_asd"].sel(channel=ch).values * PM,
                       color="k" if k == 0 else colours(k - 1), lw=1.6 if k == 0 else 1.0,
                       label=f"{channel_label(name, ds.attrs)}  (max residual / 0.3 pm in X/Y/Z: {ratios})")
-        ref = datasets[0]
-        ax.loglog(ref["frequency"].values, ref["requirement_flat_asd"].values * PM, "k-", lw=0.8,
-                  label="requirement: flat 0.3 pm")
-        ax.loglog(ref["frequency"].values, ref["requirement_asd"].values * PM, "k--", lw=0.8,
-                  label="0.3 pm·NSF per link through X")
+        requirement_lines(ax, datasets[0], ch, PM, lw=0.8)
         ax.set_title(f"TTL residual in {ch}", fontsize=8)
         ax.set_xlabel("frequency [Hz]")
     axes[0].set_ylabel("ASD [pm/Hz$^{1/2}$]")
