@@ -139,14 +139,32 @@ def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: in
             "covs": [e.covariance for e in own], "ivw": combined, "joint": combined, "info": info}
 
 
-def rx_tx_correlation(cov: np.ndarray) -> np.ndarray:
-    """Correlation of the RX and TX estimate of each (MOSA, angle, term), (24,) in
-    ``parameter_names`` order of the RX entries."""
-    names = estimation.parameter_names()
+def rx_tx_correlation(cov: np.ndarray, model: str = "linear") -> np.ndarray:
+    """Correlation of the RX and TX estimate of each (MOSA, angle, term) (and quadratic term),
+    (24,) (quadratic model: 42) in ``parameter_names(model)`` order of the RX entries."""
+    names = estimation.parameter_names(model)
     rx = [k for k, n in enumerate(names) if "_rx_" in n]
     tx = [names.index(names[k].replace("_rx_", "_tx_")) for k in rx]
     d = np.sqrt(np.diag(cov))
     return np.array([cov[i, j] / (d[i] * d[j]) for i, j in zip(rx, tx)])
+
+
+def _truth(measurements: xr.Dataset, model: str) -> np.ndarray:
+    """The true parameters in ``parameter_names(model)`` order: the 48 linear coefficients, for
+    ``quadratic`` followed by ``ttl_quadratic_coefficients`` (zero when the file has none:
+    the simulation's second-order TTL was off)."""
+    mosas = list(labels.MOSAS)
+    truth = measurements["ttl_coefficients"].sel(mosa=mosas).values.reshape(-1)
+    if model == "linear":
+        return truth
+    if "ttl_quadratic_coefficients" in measurements:
+        quad = measurements["ttl_quadratic_coefficients"].sel(mosa=mosas).transpose(
+            "mosa", "direction", "quadratic_term").values
+        if quad.shape != (len(mosas), 2, 3):
+            raise ValueError(f"measurements: ttl_quadratic_coefficients has shape {quad.shape}, expected (6, 2, 3)")
+    else:
+        quad = np.zeros((len(mosas), 2, 3))
+    return np.concatenate([truth, quad.reshape(-1)])
 
 
 def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, bands: Sequence[str],
@@ -180,6 +198,10 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     if primary not in methods:
         raise ValueError(f"estimation.subtract_with: {primary!r} is not among estimation.estimators {methods}")
     linear = [m for m in methods if m != "fd"]
+    model = estimation.check_model(cfg.get("model", "linear"))
+    if model != "linear" and any(m not in estimation.QUADRATIC_ESTIMATORS for m in methods):
+        raise ValueError(f"estimation.model {model!r} supports estimation.estimators "
+                         f"{list(estimation.QUADRATIC_ESTIMATORS)} only, got {methods}")
     fd_eiv = "fd" in methods and bool(cfg["fd"]["eiv_correction"])
     fd_extra = _fd_extra_rotations(cfg, channel, catalogue) if "fd" in methods else []
     if combination not in COMBINATIONS:
@@ -198,7 +220,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
         angles.update(_noise_only_angles(inputs))
     log.info("estimate %s: bands %s, estimators %s", channel, list(bands), methods)
     dt = t_all - float(measurements.attrs["ttl_drift_epoch"])
-    truth = measurements["ttl_coefficients"].sel(mosa=mosas).values.reshape(-1)
+    truth = _truth(measurements, model)
     prior = float(measurements.attrs["ttl_magnitude"])
     aa = phasemeter_filter(measurements)
 
@@ -217,8 +239,8 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     fd_kinds = [i for i, k in enumerate(kinds) if k in ("measured", "sim_measured", "sim_noise")]
     for rot in rotations + fd_extra:  # every angle set of a rotation in one pass (shared interpolation weights)
         use = list(range(len(kinds))) if rot in rotations else fd_kinds  # the other families: fd's sets only
-        regs, sl = estimation.build_regressors(catalogue[rot], eta_sets[use], phi_sets[use], dt, delays, order,
-                                             prefilter=aa)
+        regs, sl = estimation.model_regressors(catalogue[rot], eta_sets[use], phi_sets[use], dt, delays, order,
+                                               prefilter=aa, model=model)
         # the true-angle regressors feed a diagnostic only: float32 is plenty
         built[rot] = {kinds[i]: ((regs[j].astype(np.float32) if kinds[i] == "true" else regs[j].copy()), sl)
                       for j, i in enumerate(use)}
@@ -337,7 +359,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     thetas = np.array([fits[b][1][m][c][0] for b, m, c in order_keys])
     models, regressors_x = {}, None
     for ch in MICHELSON:
-        regs, sl = estimation.build_regressors(xyz[ch], eta_m, phi_m, dt, delays, order, prefilter=aa)
+        regs, sl = estimation.model_regressors(xyz[ch], eta_m, phi_m, dt, delays, order, prefilter=aa, model=model)
         models[ch] = (estimation.weighted_sum(thetas, regs), sl)
         if ch == "X":
             regressors_x = (regs, sl)
@@ -375,8 +397,8 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
                 (fixed["requirement"], fixed["requirement_flat"])) if covs else {}
             regressors_x = None  # the bound was the last user
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
-        diag["rx_tx"] = rx_tx_correlation(cov)
-        diag["checks"] = _self_checks(diag, fixed, residual, cov, results[primary], prior, cfg["self_checks"])
+        diag["rx_tx"] = rx_tx_correlation(cov, model)
+        diag["checks"] = _self_checks(diag, fixed, residual, cov, results[primary], prior, cfg["self_checks"], model)
         own = {}
         if band_name in bounds:
             own["band"] = feasibility.ProductBound(bounds[band_name], band, "+".join(rotations), primary, residual[0],
@@ -387,14 +409,15 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
                                                  *fd_ach, bound_info["duration"])
         out[band_name] = estimate_dataset(BandProduct(channel, band_name, band, rotations, results, summary,
                                                         primary, combination, theta, cov, truth, fixed, residual,
-                                                        after, diag, dws_bias, own))
+                                                        after, diag, dws_bias, own, model))
     return out
 
 
 def _self_checks(diag: Mapping[str, Any], fixed: Mapping[str, np.ndarray], residual: np.ndarray, cov: np.ndarray,
-                 primary: Mapping[str, Any], prior: float, bounds: Mapping[str, float]) -> dict[str, Any]:
+                 primary: Mapping[str, Any], prior: float, bounds: Mapping[str, float],
+                 model: str = "linear") -> dict[str, Any]:
     """The :mod:`tqpipe.selfcheck` values of the subtracting estimate and their verdict."""
-    const = np.array([n.endswith("constant") for n in estimation.parameter_names()])
+    const = np.array([n.endswith("constant") for n in estimation.parameter_names(model)])
     values = {
         "chi2": diag["chi2"],
         "stationarity": diag["stationarity"],

@@ -188,6 +188,16 @@ def check_config(config: Mapping[str, Any]) -> None:
     if est["subtract_with"] is not None and est["subtract_with"] not in est["estimators"]:
         raise _err("estimation.subtract_with", f"{est['subtract_with']!r} is not among estimation.estimators "
                                                f"{est['estimators']}")
+    if est["model"] != "linear":
+        from .estimation import QUADRATIC_ESTIMATORS
+
+        refused = [m for m in est["estimators"] if m not in QUADRATIC_ESTIMATORS]
+        if refused:
+            raise _err("estimation.estimators", f"{refused} cannot fit estimation.model = {est['model']!r} (supported: "
+                                                f"{list(QUADRATIC_ESTIMATORS)}): corrected's and fd's errors-in-variables "
+                                                "term comes from a noise-only simulation without the signal the "
+                                                "quadratic regressors' errors depend on, and fd's Fisher bound is "
+                                                "built for the linear model")
     if "fd" in est["estimators"]:
         try:
             fd_band = check_band(est["fd"]["band"], fs, name="estimation.fd.band")
@@ -263,6 +273,9 @@ def check_import(config: Mapping[str, Any]) -> None:
     if needs_noise_only(config):
         raise _err("estimation.estimators", "corrected and fd's errors-in-variables term need tqpipe's noise-only "
                                             "loop simulation, which an imported file does not have")
+    if config["ttl"]["quadratic"]["enabled"]:
+        raise _err("ttl.quadratic.enabled", "an imported file carries its own TTL; tqpipe cannot add second-order "
+                                            "TTL to it")
     if config["tdi"]["clock_correction"] == "on":
         raise _err("tdi.clock_correction", "'on' needs the clock-correction inputs, which the importer does not map "
                                            "(use 'off' or 'auto')")

@@ -24,7 +24,9 @@ spacecraft i and :math:`a, b, c` the signed beatnote frequencies of the frequenc
           \rho^{N}_{m} = C^{N}_{m,\eta}(t)\,\eta_m + C^{N}_{m,\varphi}(t)\,\varphi_m,\quad
           C(t) = C_0 + C_1 (t - t_0)
 
-from the *true* DWS angles. Sidebands (``docs/clock.md``, ν the GHz modulation frequencies,
+from the *true* DWS angles, plus with ``ttl.quadratic`` the second-order terms
+:math:`Q_{\eta\eta}\eta_m^2 + Q_{\varphi\varphi}\varphi_m^2 + Q_{\eta\varphi}\eta_m\varphi_m` in each ρ
+(:mod:`tqpipe.quadratic`). Sidebands (``docs/clock.md``, ν the GHz modulation frequencies,
 :math:`M` the modulation timing jitter):
 
 .. math::
@@ -58,7 +60,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import labels, noise, phasemeter
+from . import labels, noise, phasemeter, quadratic
 from .config import deep_merge, section_defaults
 from .constants import NU0, WAVELENGTH
 from .io import cf_attrs
@@ -317,6 +319,8 @@ def simulate_measurements(
     # TTL parameters first: every config error is raised before any noise is synthesised
     tcfg = merge("ttl", ttl_cfg)
     coeffs = ttl_coefficients(tcfg, seed, float(n / fs))
+    # second-order TTL (ttl.quadratic): its own streams, None when off (then nothing below changes)
+    q_coeffs = quadratic.quadratic_coefficients(tcfg["quadratic"], seed)
     t0 = drift_epoch(tcfg, t)
     oversample = int(icfg["laser_oversample"])
     aa = phasemeter.design(fs, oversample, icfg["anti_aliasing"])
@@ -341,6 +345,9 @@ def simulate_measurements(
     phi = jitter["dws_phi"].sel(mosa=list(labels.MOSAS)).values
     rho_rx = rho(coeffs, 0, eta, phi, t - t0)
     rho_tx = rho(coeffs, 1, eta, phi, t - t0)
+    if q_coeffs is not None:
+        rho_rx = rho_rx + quadratic.rho_quadratic(q_coeffs, 0, eta, phi)
+        rho_tx = rho_tx + quadratic.rho_quadratic(q_coeffs, 1, eta, phi)
     if not tcfg["enabled"]:
         rho_rx = np.zeros_like(rho_rx)
         rho_tx = np.zeros_like(rho_tx)
@@ -438,4 +445,10 @@ def simulate_measurements(
              "cut_stop": int(n - sl.stop), "ttl_drift_epoch": t0, "ttl_magnitude": float(tcfg["magnitude"]),
              "sign_convention": "LISA/pytdi: isi_ij = D_ij p_ji - p_ij (distant minus local), metres",
              **aa.attrs(float(icfg["anti_aliasing"]["pass_band"]), float(icfg["anti_aliasing"]["stop_band"]))}
+    if q_coeffs is not None:
+        coords["quadratic_term"] = ("quadratic_term", list(quadratic.QUADRATIC_TERMS),
+                                    cf_attrs("1", "second-order TTL term: eta^2, phi^2, eta*phi of the true angles"))
+        data["ttl_quadratic_coefficients"] = (("mosa", "direction", "quadratic_term"), q_coeffs,
+                                              cf_attrs("m rad-2", "true second-order TTL coupling coefficients"))
+        attrs["ttl_quadratic_magnitude"] = float(tcfg["quadratic"]["magnitude"])
     return xr.Dataset(data, coords=coords, attrs=attrs)

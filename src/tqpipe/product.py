@@ -44,6 +44,7 @@ class BandProduct:
     diag: dict               # diagnostics and self-checks, incl. fisher and failed estimators
     dws_bias: float
     bounds: dict = field(default_factory=dict)  # label -> feasibility.ProductBound
+    model: str = "linear"    # estimation.model: the parameters are parameter_names(model)
 
 
 def estimate_dataset(p: BandProduct) -> xr.Dataset:
@@ -54,7 +55,7 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
     residual, after, diag, dws_bias = p.residual, p.after, p.diag, p.dws_bias
     fisher, failed = diag["fisher"], diag["failed"]
     mosas = list(labels.MOSAS)
-    names = estimation.parameter_names()
+    names = estimation.parameter_names(p.model)
     methods = list(results)
     ratio = residual / fixed["requirement"][None, :]
     ratio_flat = residual / fixed["requirement_flat"][None, :]
@@ -73,7 +74,7 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
         "combination": ("combination", list(COMBINATIONS), cf_attrs("1", "combination over rotations: ivw, joint")),
         "pair": ("pair", rx_names, cf_attrs("1", "RX/TX parameter pair {mosa}_{angle}_{term}")),
     }
-    punit = "m rad-1 (constant); m rad-1 s-1 (drift)"
+    punit = "m rad-1 (constant); m rad-1 s-1 (drift)" + ("; m rad-2 (quadratic)" if p.model != "linear" else "")
     grid = [[summary[(m, c)] for c in COMBINATIONS] for m in methods]
     req = fixed["requirement"]
     prim = results[primary]
@@ -169,4 +170,6 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
         "combination": {"ivw": "inverse-variance weighted over rotations (treats them as independent)",
                         "joint": "joint GLS over rotations with their shared noise"}[combination],
     }
+    if p.model != "linear":  # the linear model's product keeps its attributes unchanged
+        attrs["estimation_model"] = p.model
     return xr.Dataset(data, coords=coords, attrs=attrs)

@@ -246,6 +246,15 @@ properties:
       magnitude: {type: number, minimum: 0, default: 3.0e-3, description: "bound of the constant coefficients (m/rad)"}
       drift_fraction: {type: number, minimum: 0, default: 0.03, description: "|drift| <= drift_fraction x |constant| per day"}
       drift_epoch: {type: string, enum: [start, middle], default: middle, description: "t0 of C(t) = C0 + C1 (t - t0)"}
+      quadratic:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: "second-order TTL of the true angles, Q_ee eta^2 + Q_pp phi^2 + Q_ep eta phi per MOSA and direction (36 constant coefficients, own random streams ttl_quadratic/...); off: the products are those of the linear model bit for bit"
+        properties:
+          enabled: {type: boolean, default: false}
+          distribution: {type: string, enum: [uniform], default: uniform, description: "coefficients uniform within +-magnitude"}
+          magnitude: {type: number, minimum: 0, default: 0.1, description: "bound of the quadratic coefficients (m/rad^2): a lever arm d ~ 0.2 m between rotation centre and beam reference point along the beam gives the piston d (1 - cos theta) ~ (d/2) theta^2"}
   instrument:
     type: object
     default: {}
@@ -320,6 +329,7 @@ properties:
       filter_order: {type: integer, minimum: 1, default: 8, description: "Butterworth order of the zero-phase band-pass (per pass)"}
       edge_tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 1.0e-6, description: "the seconds discarded at both ends after band-passing are the band-pass's settling time: the last lag where its impulse response exceeds this fraction of its peak (order 8: ~1030 s for 0.01-0.1 Hz, ~100 s for 0.1-1 Hz)"}
       smooth_bins: {type: integer, minimum: 1, default: 64, description: "periodogram bins averaged for the residual spectrum in the covariance"}
+      model: {type: string, enum: [linear, quadratic], default: linear, description: "TTL model fitted: linear = the 48 parameters (constant + drift per MOSA, direction, angle); quadratic = those and 36 constant coefficients of eta^2, phi^2, eta phi of the measured angles per MOSA and direction (84); quadratic supports the ls and iv estimators"}
       estimators:
         type: array
         minItems: 1

@@ -5,6 +5,9 @@ Least-squares estimation of the TTL coupling parameters (``docs/estimation.md``)
 Model in a null channel :math:`y(t) = \sum_p \theta_p\, r_p(t) + n(t)` with the 48
 regressors :math:`r_p` (measured DWS angles, and the same angles times :math:`t - t_0`,
 propagated through the channel as RX or TX contributions) and noise :math:`n`.
+With ``estimation.model: quadratic`` 36 more regressors follow: the products
+:math:`\eta^2, \varphi^2, \eta\varphi` of the measured angles per MOSA and direction (constant
+coefficients), 84 parameters in all (:func:`parameter_names`).
 
 Procedure:
 
@@ -56,13 +59,19 @@ from .band import bandpass, check_band, filter_edge, prepare
 from .combine import combine_ivw, combine_ivw_estimates, combine_joint, stacked_covariance
 from .frequency import FdEstimate, FdOptions, fd_estimate
 from .fit import GRAM_MAX_CONDITION, METHODS, FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
-from .regressors import ANGLES, DIRECTIONS, TERMS, build_regressors, parameter_names, weighted_sum
+from .regressors import (ANGLES, DIRECTIONS, MODELS, TERMS, build_regressors, check_model, model_regressors,
+                         parameter_names, quadratic_regressors, weighted_sum)
 from .spectral import JOINT_RCOND, residual_psd_bins
 
 #: every estimator the pipeline runs: the linear ones of :func:`linear_estimate` and fd
 ESTIMATORS = (*METHODS, "fd")
+#: the estimators that support ``estimation.model: quadratic`` (corrected's and fd's
+#: errors-in-variables term G comes from a noise-only simulation, whose angles lack the signal
+#: the quadratic regressors' errors 2 eta e + e^2 depend on; fd and its bound are linear-only)
+QUADRATIC_ESTIMATORS = ("ls", "iv")
 
-__all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "TERMS", "FdEstimate",
+__all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "MODELS", "TERMS",
+           "FdEstimate", "check_model", "model_regressors", "quadratic_regressors", "QUADRATIC_ESTIMATORS",
            "FdOptions", "FitResult", "fd_estimate",
            "LinearEstimate", "bandpass", "build_regressors", "weighted_sum", "check_band", "combine_ivw", "combine_ivw_estimates",
            "combine_joint", "filter_edge", "fisher_covariance", "fit", "linear_estimate", "parameter_names",

@@ -1,4 +1,4 @@
-"""The 48 TTL regressors: measured DWS angles pushed through a TDI combination as RX or TX terms."""
+"""The TTL regressors (48 linear, 36 more quadratic): measured DWS angles through a TDI combination as RX or TX terms."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import logging
 import numpy as np
 
 from ..labels import MOSAS, reverse
+from ..quadratic import QUADRATIC_TERMS, quadratic_signals
 from ..tdi.delays import DelayModel
 from ..tdi.evaluate import apply_regressors
 from .band import _check_finite
@@ -17,11 +18,49 @@ log = logging.getLogger(__name__)
 DIRECTIONS = ("rx", "tx")
 ANGLES = ("eta", "phi")
 TERMS = ("constant", "drift")
+#: TTL models of ``estimation.model``: the paper's linear one, and linear + second order
+MODELS = ("linear", "quadratic")
 
 
-def parameter_names() -> list[str]:
-    """The 48 parameter labels ``{mosa}_{direction}_{angle}_{term}`` in storage order."""
-    return [f"{m}_{d}_{a}_{t}" for m in MOSAS for d in DIRECTIONS for a in ANGLES for t in TERMS]
+def check_model(model: str) -> str:
+    """``model`` if it is one of :data:`MODELS`, else an error naming ``estimation.model``."""
+    if model not in MODELS:
+        raise ValueError(f"estimation.model must be one of {list(MODELS)}, got {model!r}")
+    return model
+
+
+def parameter_names(model: str = "linear") -> list[str]:
+    """The parameter labels in storage order: the 48 linear ``{mosa}_{direction}_{angle}_{term}``,
+    then for ``quadratic`` the 36 ``{mosa}_{direction}_{qterm}_quadratic`` (qterm in
+    :data:`QUADRATIC_TERMS`, constant coefficients of the measured angles' products)."""
+    names = [f"{m}_{d}_{a}_{t}" for m in MOSAS for d in DIRECTIONS for a in ANGLES for t in TERMS]
+    if check_model(model) == "quadratic":
+        names += [f"{m}_{d}_{q}_quadratic" for m in MOSAS for d in DIRECTIONS for q in QUADRATIC_TERMS]
+    return names
+
+
+def model_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarray, delays: DelayModel,
+                     order: int = 31, prefilter=None, model: str = "linear") -> tuple[np.ndarray, slice]:
+    """The regressors of ``model`` in :func:`parameter_names` order: :func:`build_regressors`
+    (linear: exactly that call), for ``quadratic`` followed by :func:`quadratic_regressors`
+    on the same valid slice."""
+    lin, valid = build_regressors(combination, eta, phi, dt, delays, order, prefilter=prefilter)
+    if check_model(model) == "linear":
+        return lin, valid
+    quad, valid_q = quadratic_regressors(combination, eta, phi, delays, order, prefilter=prefilter)
+    if valid_q != valid:
+        raise RuntimeError(f"{combination.name}: linear and quadratic regressors on different samples "
+                           f"({valid} vs {valid_q})")
+    return np.concatenate([lin, quad], axis=-2), valid
+
+
+def quadratic_regressors(combination, eta: np.ndarray, phi: np.ndarray, delays: DelayModel, order: int = 31,
+                         weights: np.ndarray | None = None, prefilter=None) -> tuple[np.ndarray, slice]:
+    r"""The 36 second-order regressors of ``combination``, (36, n_valid) or (S, 36, n_valid): the
+    signals :math:`\eta_m^2, \varphi_m^2, \eta_m\varphi_m` per MOSA and direction through the
+    channel as RX or TX terms, like :func:`build_regressors` (same arguments, no drift term)."""
+    return _channel_regressors(combination, eta, phi, delays, order, weights, prefilter, quadratic_signals,
+                               len(QUADRATIC_TERMS))
 
 
 def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarray, delays: DelayModel,
@@ -48,6 +87,14 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     passes it before the channel (it loses ``half_length`` samples at each end; the returned
     slice still indexes the input grid).
     """
+    dt = np.asarray(dt, dtype=float)
+    return _channel_regressors(combination, eta, phi, delays, order, weights, prefilter,
+                               lambda e, f: np.stack([e, e * dt, f, f * dt], axis=1), len(ANGLES) * len(TERMS))
+
+
+def _channel_regressors(combination, eta, phi, delays, order, weights, prefilter, make, width):
+    """Signals ``make(e, f)`` (S, width, n) of each MOSA's angles through ``combination`` as RX and
+    TX terms: (S or 1, 12 width, n_valid), parameter p = (mosa·2 + direction)·width + term."""
     eta = np.asarray(eta, dtype=float)
     phi = np.asarray(phi, dtype=float)
     single_set = eta.ndim == 2
@@ -69,7 +116,7 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
         dm = dm.sliced(slice(lost, n - lost))
     index = {m: k for k, m in enumerate(MOSAS)}
 
-    n_par = len(parameter_names())
+    n_par = 12 * width
     if weights is not None:
         weights = np.asarray(weights, dtype=float)
         one_model = weights.ndim == 1
@@ -81,12 +128,12 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     def signals(m: str, direction: str) -> np.ndarray:
         k = index[m]
         e, f = eta[:, k], phi[:, k]
-        s = np.stack([e, e * dt, f, f * dt], axis=1)  # (S, 4 (angle, term), n)
+        s = make(e, f)  # (S, width (e.g. angle, term), n)
         if weights is None:
-            s = s.reshape(4 * n_sets, n)
+            s = s.reshape(width * n_sets, n)
         else:
-            base = (k * 2 + DIRECTIONS.index(direction)) * 4
-            s = weights[:, base: base + 4] @ s[0]  # (K, n)
+            base = (k * 2 + DIRECTIONS.index(direction)) * width
+            s = weights[:, base: base + width] @ s[0]  # (K, n)
         return s if prefilter is None else prefilter.apply(s)
 
     # one pass over the union of the channel's chains (one cached plan, one kernel per chain)
@@ -102,8 +149,8 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     out = np.zeros((n_sets, n_par, valid.stop - valid.start))
     for name, v in vals.items():
         direction, m = name.split("_")
-        base = (index[m] * 2 + DIRECTIONS.index(direction)) * 4
-        out[:, base: base + 4] = v.reshape(n_sets, 4, -1)
+        base = (index[m] * 2 + DIRECTIONS.index(direction)) * width
+        out[:, base: base + width] = v.reshape(n_sets, width, -1)
     return (out[0] if single_set else out), valid
 
 
