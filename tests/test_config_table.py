@@ -105,6 +105,12 @@ CASES = [
     ("monte_carlo: {enabled: true, seeds: [3, 3]}", "monte_carlo.seeds", "non-unique"),
     ("monte_carlo: {enabled: true, seeds: [3, -1]}", "monte_carlo.seeds.1", "minimum of 0"),
     ("{seed: 9223372036854775806, monte_carlo: {enabled: true, seeds: 3}}", "monte_carlo.seeds", "int64"),
+    # --- second-order TTL and the quadratic estimation model
+    ("ttl: {quadratic: {magnitude: -0.1}}", "ttl.quadratic.magnitude", "minimum of 0"),
+    ("ttl: {quadratic: {distribution: normal}}", "ttl.quadratic.distribution", "is not one of"),
+    ("estimation: {model: cubic}", "estimation.model", "is not one of"),
+    ("estimation: {model: quadratic, estimators: [ls, fd]}", "estimation.estimators", "estimation.model"),
+    ("estimation: {model: quadratic, estimators: [corrected]}", "estimation.estimators", "errors-in-variables"),
     # --- the subtracting estimator and fd
     ("estimation: {subtract_with: fd}", "estimation.subtract_with", "not among estimation.estimators"),
     ("estimation: {subtract_with: lsq}", "estimation.subtract_with", "is not one of"),
