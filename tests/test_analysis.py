@@ -104,7 +104,7 @@ def test_claims_on_failed_fits_are_unreliable_with_the_reason(ttl_only):
     key = Key("single", "off", "C3_12", "hf")
     assert ds.attrs["fit_ok"] == 1 and ds.attrs["failed_checks"] == ""
     text, verdict, evidence = claims({key: ds}, DURATION)[0]
-    assert verdict == "PASS" and "flat 0.3 pm" in evidence
+    assert verdict == "PASS" and "flat: " in evidence and "per_link_nsf: " in evidence
     bad = ds.copy()
     bad.attrs = dict(ds.attrs, fit_ok=0, failed_checks="stationarity;subtraction_gain")
     text, verdict, evidence = claims({key: bad}, DURATION)[0]

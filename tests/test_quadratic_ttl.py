@@ -141,22 +141,30 @@ def test_true_angle_offset_shifts_the_linear_constants_by_minus_2qb(chain):
     assert np.abs((ds["estimate"] - ref["estimate"]).values[drift]).max() < 1e-6 * np.abs(ref["truth"].values[drift]).max()
 
 
-def test_the_quadratic_model_moves_a_readout_bias_into_the_linear_constants(chain):
-    """A bias b added to the measured angles only (the claim-7 re-estimate): the linear model is
-    blind to it (a constant is outside the band), the quadratic model re-expands
-    Q (eta_m - b)^2 and its linear constants move by -2 Q b (+ the cross term); its quadratic
-    coefficients stay. Measured: 0.45 % (the quadratic columns (eta + b)^2 become nearly
-    collinear with the linear ones, 2 b eta >> eta^2)."""
-    ref = _estimate(chain, QUAD_ON, "quadratic")
-    ds = _estimate(chain, QUAD_ON, "quadratic", dws_bias=BIAS)
-    const, quad = _kind(ds, "constant"), _kind(ds, "quadratic")
-    expect = _shift(chain[3](QUAD_ON)[0], BIAS, BIAS)
-    np.testing.assert_allclose((ds["estimate"] - ref["estimate"]).values[const], expect, rtol=0.02)
-    assert np.abs((ds["estimate"] - ref["estimate"]).values[quad]).max() < 0.01 * QUAD_ON["magnitude"]
-    lin_ref = _estimate(chain, QUAD_ON, "linear")
-    lin = _estimate(chain, QUAD_ON, "linear", dws_bias=BIAS)
-    moved = np.abs((lin["estimate"] - lin_ref["estimate"]).values[_kind(lin, "constant")])
-    assert moved.max() < 1e-3 * np.abs(expect).min()
+def test_dws_bias_estimate_equals_a_chain_resimulated_around_the_new_operating_point(chain):
+    """The claim-7 re-estimate (``dws_bias`` = b) models the closed loop: the readouts stay, the
+    true angles move to -b, and the data gain ΔC·R_true through every channel. It must give the
+    estimate of a chain re-simulated with the true angles at -b (measurements and TDI redone),
+    for the linear and the quadratic model, and move nothing under linear TTL."""
+    _, _, jit, run = chain
+    biased = jit.copy(deep=True)
+    biased["dws_eta"] = biased["dws_eta"] - BIAS
+    biased["dws_phi"] = biased["dws_phi"] - BIAS
+    expect = _shift(run(QUAD_ON)[0], BIAS, BIAS)
+    for model in ("linear", "quadratic"):
+        ref = _estimate(chain, QUAD_ON, model)
+        resim = _estimate(chain, QUAD_ON, model, jitter=biased, tag="true_offset")
+        inplace = _estimate(chain, QUAD_ON, model, dws_bias=BIAS)
+        const = _kind(ref, "constant")
+        moved = (inplace["estimate"] - ref["estimate"]).values
+        np.testing.assert_allclose(moved[const], (resim["estimate"] - ref["estimate"]).values[const], rtol=1e-4)
+        np.testing.assert_allclose(moved[const], expect, rtol=0.02 if model == "quadratic" else 1e-5)
+        # the product's truth is the coupling the shifted data carry
+        np.testing.assert_allclose((inplace["truth"] - ref["truth"]).values[const], expect, rtol=1e-9)
+    lin_ref = _estimate(chain, None, "linear")
+    lin = _estimate(chain, None, "linear", dws_bias=BIAS)
+    assert float(lin.attrs["ttl_quadratic_magnitude"]) == 0.0
+    np.testing.assert_array_equal(lin["estimate"].values, lin_ref["estimate"].values)
 
 
 def test_linear_shift_formula():

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import estimation, feasibility, labels, phasemeter, requirement
+from . import estimation, feasibility, labels, phasemeter, quadratic, requirement
 from .estimation import selfcheck, subtract
 from .config import section_defaults
 from .orbits import tdi_delays
@@ -168,6 +168,32 @@ def _truth(measurements: xr.Dataset, model: str) -> np.ndarray:
     return np.concatenate([truth, quad.reshape(-1)])
 
 
+def operating_point_shift(measurements: xr.Dataset, dws_bias: float) -> np.ndarray | None:
+    r"""The change of the 48 linear coefficients that a constant DWS readout bias b causes in
+    the closed loop, or None where it causes none.
+
+    The pointing control nulls the *measured* angle, so with a readout bias b the true angle
+    settles at −b (the loops integrate; the transient is discarded) and the readout is what it
+    was. TTL linear in the angles then changes by a constant only, which the band-pass removes;
+    second-order TTL (``ttl_quadratic_coefficients``) re-expands around the new operating
+    point, :math:`Q(\eta - b)^2 = Q\eta^2 - 2Qb\,\eta + Qb^2`, so the constants become
+    C + ΔC with ΔC = :func:`tqpipe.quadratic.linear_shift` (drifts unchanged)."""
+    if dws_bias == 0.0 or "ttl_quadratic_coefficients" not in measurements:
+        return None
+    q = measurements["ttl_quadratic_coefficients"].sel(mosa=list(labels.MOSAS)).transpose(
+        "mosa", "direction", "quadratic_term").values
+    shift = np.zeros((len(labels.MOSAS), 2, 2, 2))  # mosa, direction, angle, term: parameter_names() order
+    shift[..., 0] = quadratic.linear_shift(q, dws_bias, dws_bias)
+    return shift.reshape(-1)
+
+
+def quadratic_magnitude(measurements: xr.Dataset) -> float:
+    """``ttl.quadratic.magnitude`` of the data's second-order TTL (0 when it was off)."""
+    if "ttl_quadratic_coefficients" not in measurements:
+        return 0.0
+    return float(measurements.attrs.get("ttl_quadratic_magnitude", 0.0))
+
+
 def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, bands: Sequence[str],
                      cfg: Mapping[str, Any], tdi_cfg: Mapping[str, Any], seed: int,
                      dws_bias: float = 0.0) -> dict[str, xr.Dataset]:
@@ -214,14 +240,23 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     ltt = tdi_delays(orbits, t_all, tdi_cfg["use_ranging_bias"])
     delays = DelayModel(ltt, fs, delay_order=int(tdi_cfg["delay_order"]))
     mosas = list(labels.MOSAS)
-    angles = {"measured": _angles(jitter, "_measured", dws_bias), "true": _angles(jitter, "")}
+    # a readout bias leaves the readouts as they were: the loop moves the true angle instead
+    angles = {"measured": _angles(jitter, "_measured"), "true": _angles(jitter, "")}
     if "iv" in methods:
-        angles["redundant"] = _angles(jitter, "_redundant", dws_bias)
+        angles["redundant"] = _angles(jitter, "_redundant")
     if "corrected" in methods or fd_eiv:
         angles.update(_noise_only_angles(inputs))
     log.info("estimate %s: bands %s, estimators %s", channel, list(bands), methods)
     dt = t_all - float(measurements.attrs["ttl_drift_epoch"])
     truth = _truth(measurements, model)
+    bias_shift = operating_point_shift(measurements, float(dws_bias))
+    if bias_shift is not None:  # the coupling the data now carry
+        truth = truth + np.concatenate([bias_shift, np.zeros(truth.size - bias_shift.size)])
+        log.info("DWS bias %g rad: linear constants shift by up to %.3g m/rad", dws_bias, np.abs(bias_shift).max())
+
+    def shift_series(comb) -> tuple[np.ndarray, slice]:
+        """ΔC·R_true through ``comb``: what the operating point's move adds to its data."""
+        return estimation.build_regressors(comb, *angles["true"], dt, delays, order, weights=bias_shift, prefilter=aa)
     prior = float(measurements.attrs["ttl_magnitude"])
     aa = phasemeter_filter(measurements)
 
@@ -263,6 +298,11 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
         if rot in ttl_null:
             vals, sl = ttl_null[rot]
             arrays["noise"] = arrays["y"] - vals[lo - m_off - sl.start: hi - m_off - sl.start]
+        if bias_shift is not None:  # after the noise: the shift is TTL, not noise
+            values, sl = shift_series(catalogue[rot])
+            if sl.start > lo or sl.stop < hi:
+                raise AssertionError("the bias shift does not cover the fit window")  # same chains, same delays
+            arrays["y"] = arrays["y"] + values[0, lo - sl.start: hi - sl.start]
         design.append(arrays)
     del built, ttl_null
     # fd: band-independent, once over the raw rotations (its transforms freed before the bands)
@@ -287,6 +327,11 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     true_ttl = subtract.tdi_of_eta(xyz, ttl_eta, meas_delays, fs, order)
     series = {f"true_{c}": (v, slice(s.start + m_off, s.stop + m_off)) for c, (v, s) in true_ttl.items()}
     series |= {f"before_{c}": (tdi["tdi"].sel(channel=c).values, slice(offset, offset + t_tdi.size)) for c in MICHELSON}
+    if bias_shift is not None:  # the true TTL and the data in X, Y, Z move alike
+        for c in MICHELSON:
+            values, sl = shift_series(xyz[c])
+            for kind in ("true", "before"):
+                series[f"{kind}_{c}"] = subtract.add_aligned(series[f"{kind}_{c}"], (values[0], sl))
     asd_kw = {"fmin": float(cfg["asd_band"][0]), "fmax": float(cfg["asd_band"][1])}
     # the requirement section travels with the estimation one (stages.run_estimate); the schema fills the rest
     req_cfg = {**section_defaults("requirement"), **dict(cfg.get("requirement") or {})}
@@ -414,7 +459,8 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
         out[band_name] = estimate_dataset(BandProduct(channel, band_name, band, rotations, results, summary,
                                                         primary, combination, theta, cov, truth, fixed, residual,
                                                         after, diag, dws_bias, own, model,
-                                                        requirement.check_convention(req_cfg["convention"])))
+                                                        requirement.check_convention(req_cfg["convention"]),
+                                                        quadratic_magnitude(measurements)))
     return out
 
 

@@ -328,7 +328,9 @@ def _claim7(b: _Builder, estimates, get) -> None:
                     "the angles, so a DC bias cannot act (set ttl.quadratic to test it).")
         return
     b.add_fixed({stem: ref, f"{stem}_dwsbias": ds}, "PASS" if shift < BIAS_SIGMAS else "FAIL", shift,
-                text + f" with second-order TTL of magnitude {quadratic:g} m/rad^2 (PASS below {BIAS_SIGMAS:g} sigma).")
+                text + f" with second-order TTL of magnitude {quadratic:g} m/rad^2: in the closed loop the bias moves the "
+                "true operating point by -b and the linear coupling by -2Qb (PASS below "
+                f"{BIAS_SIGMAS:g} sigma).")
 
 
 def bound_permits(estimates: Mapping[Key, xr.Dataset], claim: int) -> dict[str, bool] | None:

@@ -25,7 +25,7 @@ import xarray as xr
 
 from . import estimation
 from .estimation import bound as crb
-from .estimation.subtract import align
+from .estimation.subtract import add_aligned, align
 from .io import cf_attrs
 from .spectra import tdi_asd, tdi_cross_psd
 
@@ -82,9 +82,17 @@ def channel_spectra(inputs: BoundInputs, window: Mapping[str, tuple[np.ndarray, 
     """
     (eta_m, phi_m), (eta_t, phi_t) = inputs.measured, inputs.true
     floors, crosses = [], []
+    lin = inputs.truth[:48]
+    quad = inputs.truth[48:]  # the quadratic model's second-order coefficients (none for linear)
     for ch, comb in inputs.combinations.items():
         floor = estimation.build_regressors(comb, eta_m - eta_t, phi_m - phi_t, inputs.dt, inputs.delays,
-                                            inputs.order, weights=inputs.truth, prefilter=inputs.prefilter)
+                                            inputs.order, weights=lin, prefilter=inputs.prefilter)
+        if quad.size:  # Q·(η_m² − η_t²): the second-order signals are not linear in the noise
+            meas, sl = estimation.quadratic_regressors(comb, eta_m, phi_m, inputs.delays, inputs.order, weights=quad,
+                                                       prefilter=inputs.prefilter)
+            true = estimation.quadratic_regressors(comb, eta_t, phi_t, inputs.delays, inputs.order, weights=quad,
+                                                   prefilter=inputs.prefilter)[0]
+            floor = add_aligned(floor, (meas - true, sl))
         common = align({**window, "bound_floor": floor, "bound_regressors": inputs.regressors[ch]})[0]
         floors.append(tdi_asd(common["bound_floor"][0], fs, **asd_kw)[1])
         # the error term of a covariance C is Σ_k PSD(w_k·R) with W^T W = C: tr(C S) with S the

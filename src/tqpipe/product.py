@@ -46,6 +46,7 @@ class BandProduct:
     bounds: dict = field(default_factory=dict)  # label -> feasibility.ProductBound
     model: str = "linear"    # estimation.model: the parameters are parameter_names(model)
     requirement_convention: str = "both"        # what figures draw and headlines use (requirement.convention)
+    ttl_quadratic_magnitude: float = 0.0        # second-order TTL in the data (0: linear TTL)
 
 
 def peak_attrs(ratio: np.ndarray, sigma_ratio: np.ndarray, suffix: str) -> dict:
@@ -162,6 +163,7 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
     attrs = {
         "channel_family": channel, "band": band_name, "band_low": band[0], "band_high": band[1],
         "dws_bias": float(dws_bias),
+        "ttl_quadratic_magnitude": float(p.ttl_quadratic_magnitude),
         "requirement_convention": str(p.requirement_convention),
         "max_residual_ratio": float(ratio.max()),
         "passes": int(ratio.max() < 1.0),

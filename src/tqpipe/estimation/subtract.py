@@ -41,3 +41,9 @@ def align(series: Mapping[str, tuple[np.ndarray, slice]], offset: int = 0) -> tu
         raise ValueError("no common valid range between the TDI outputs")
     out = {k: v[..., start - sl.start: stop - sl.start] for k, (v, sl) in series.items()}
     return out, slice(start + offset, stop + offset)
+
+
+def add_aligned(a: tuple[np.ndarray, slice], b: tuple[np.ndarray, slice]) -> tuple[np.ndarray, slice]:
+    """The sum of two (values, slice) series on their common range."""
+    common, sl = align({"a": a, "b": b})
+    return common["a"] + common["b"], sl
