@@ -142,6 +142,9 @@ def test_tqpipe_recovers_every_lisainstrument_coefficient_within_three_sigma(rou
     assert np.abs(pull).max() < 3.0, pull  # measured 2.47 (48 parameters, seed 5)
     assert 0.6 < pull.std() < 1.5, pull.std()  # measured 1.10: σ is calibrated, not inflated
     assert int(est.attrs["fit_ok"]) == 1, est.attrs["failed_checks"]
+    # no noise-only loop simulation behind an imported file: no errors-in-variables prediction
+    assert np.isnan(est.attrs["predicted_projection"]) and "imported" in est.attrs["predicted_projection_note"]
+    assert "eiv_predicted_estimate" not in est
     # the estimate resolves the coefficients: σ is a few % of their size
     assert np.median(est["sigma"].values[constant] / np.abs(est["truth"].values[constant])) < 0.1
 

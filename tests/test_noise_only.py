@@ -67,9 +67,10 @@ def _jobs(text: str) -> dict[str, int]:
     return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", block, flags=re.M)}
 
 
-@pytest.mark.parametrize("estimators, expected", [("[ls, corrected]", 1), ("[ls, iv]", 0)])
-def test_dag_has_one_noise_only_job_per_mode_only_for_corrected(tmp_path, estimators, expected):
-    """Both modulations of a mode share one noise-only product; without corrected there is none."""
+@pytest.mark.parametrize("estimators, expected", [("[ls, corrected]", 1), ("[ls, iv]", 1), ("[ls]", 1)])
+def test_dag_has_one_noise_only_job_per_mode_for_every_estimator(tmp_path, estimators, expected):
+    """Both modulations of a mode share one noise-only product; every estimate reads it (the
+    errors-in-variables prediction of the LS bias), whatever the estimators."""
     work = _workdir(tmp_path, "dag")
     (work / "noise_only.yaml").write_text(
         f"duration: 3600.0\nestimation: {{estimators: {estimators}}}\n"

@@ -11,8 +11,8 @@ from tqpipe.rng import stream_rng
 
 FS = 5.0
 LF = (0.01, 0.1)
-BOUNDS = {"chi2_max": 100.0, "stationarity_max": 3.0, "subtraction_gain_min": 1.0, "sigma_prior_max": 1.0,
-          "condition_max": 1e8}
+BOUNDS = {"chi2_max": 100.0, "stationarity_max": 3.0, "subtraction_gain_min": 1.0, "subtraction_harm_max": 0.05,
+          "subtraction_harm_sigma": 3.0, "sigma_prior_max": 1.0, "condition_max": 1e8}
 
 
 def _coloured(rng, n, band, scale):
@@ -70,8 +70,8 @@ def test_chi2_flags_a_residual_100x_the_model_and_passes_a_clean_one():
     bad = selfcheck.chi2_dof(100 * other, noise, FS, band)
     assert 0.7 < clean < 1.4
     assert bad > 5e3
-    ok, failed = selfcheck.verdict({"chi2": bad, "stationarity": 1.0, "subtraction_gain": 2.0, "sigma_prior": 0.1,
-                                    "condition": 10.0}, BOUNDS)
+    ok, failed = selfcheck.verdict({"chi2": bad, "stationarity": 1.0, "subtraction_gain": 2.0,
+                                    "subtraction_harm": 0.0, "sigma_prior": 0.1, "condition": 10.0}, BOUNDS)
     assert not ok and failed == ["chi2"]
     # no noise at all (a noiseless simulation): not applicable, not failed
     assert np.isnan(selfcheck.chi2_dof(other, 0 * noise, FS, band, data_rms=1e-12))
@@ -103,9 +103,71 @@ def test_subtraction_gain_below_one_when_the_residual_exceeds_the_ttl():
 
 
 def test_verdict_names_every_failed_check_in_order():
-    values = {"chi2": 1e4, "stationarity": 50.0, "subtraction_gain": 0.5, "sigma_prior": 30.0, "condition": 1e9}
+    values = {"chi2": 1e4, "stationarity": 50.0, "subtraction_gain": 0.5, "subtraction_harm": 0.5, "sigma_prior": 30.0,
+              "condition": 1e9}
     ok, failed = selfcheck.verdict(values, BOUNDS)
-    assert not ok and failed == ["chi2", "stationarity", "subtraction_gain", "sigma_prior", "condition"]
+    assert not ok and failed == ["chi2", "stationarity", "subtraction_gain", "subtraction_harm", "sigma_prior",
+                                 "condition"]
     ok, failed = selfcheck.verdict(dict(values, chi2=float("nan"), stationarity=1.0, subtraction_gain=3.0,
-                                        sigma_prior=0.2, condition=5.0), BOUNDS)
+                                        subtraction_harm=0.0, sigma_prior=0.2, condition=5.0), BOUNDS)
     assert ok and failed == []
+
+
+def _harm_case(seed: int, added_rms: float, independent_noise: bool = False):
+    """A Michelson channel over 2 h: red instrument noise plus a TTL dominating below 0.1 Hz;
+    the estimated TTL is 0.9 of the truth plus ``added_rms`` of 0.35-1 Hz noise (the fault:
+    the subtraction adds noise at the top of the band). Returns the self-check inputs."""
+    from tqpipe.spectra import tdi_asd, tdi_asd_averages
+
+    rng = stream_rng(seed, "test", "harm")
+    n = 36000
+    noise = _coloured(rng, n, (1e-4, 1.5), 1e-12) + _coloured(rng, n, (1e-4, 0.05), 1e-11)
+    ttl = _coloured(rng, n, (1e-3, 0.1), 1e-10)
+    est = 0.9 * ttl + (_coloured(rng, n, (0.35, 1.0), added_rms) if added_rms else 0.0)
+    # independent_noise: the channel after subtraction carries a new realisation of its noise,
+    # so before and after scatter independently (harsher than a real subtraction)
+    after_noise = _coloured(rng, n, (1e-4, 1.5), 1e-12) + _coloured(rng, n, (1e-4, 0.05), 1e-11) \
+        if independent_noise else noise
+    kw = {"fmin": 1e-4, "fmax": 1.0}
+    f, before = tdi_asd(noise + ttl, FS, **kw)
+    after = tdi_asd(after_noise + ttl - est, FS, **kw)[1]
+    ttl_asd, residual = tdi_asd(ttl, FS, **kw)[1], tdi_asd(ttl - est, FS, **kw)[1]
+    f_k, k, width = tdi_asd_averages(n, FS, **kw)
+    assert np.array_equal(f, f_k)
+    raises = selfcheck.subtraction_raises(before, after, k, BOUNDS["subtraction_harm_sigma"])
+    values = {"chi2": 1.0, "stationarity": 1.0, "subtraction_gain": selfcheck.subtraction_gain(f, ttl_asd, residual),
+              "subtraction_harm": selfcheck.subtraction_harm(raises, width), "sigma_prior": 0.1, "condition": 10.0}
+    return f, raises[0], values
+
+
+def test_subtraction_that_adds_noise_at_the_top_of_the_band_is_flagged_bin_by_bin():
+    """The fault lowers the band's integral (integrated gain >= 1, not flagged) while raising X
+    above 0.35 Hz: the per-frequency check flags it, and the flagged bins are those above 0.35 Hz."""
+    f, raises, values = _harm_case(11, 3e-12)
+    assert values["subtraction_gain"] >= BOUNDS["subtraction_gain_min"]  # measured 9.6
+    ok, failed = selfcheck.verdict(values, BOUNDS)
+    assert not ok and failed == ["subtraction_harm"]
+    assert np.all(f[raises] > 0.3) and raises[f > 0.45].all()
+    assert values["subtraction_harm"] > 0.1  # measured 0.19: 0.35-1 Hz is 0.5 of the 2.7 decades 2 h resolve
+
+
+@pytest.mark.parametrize("independent", [False, True])
+def test_a_clean_subtraction_is_not_flagged_by_the_scatter(independent):
+    """Same channel, no added noise: after <= before, nothing flagged. With an independent noise
+    realisation after the subtraction (each ASD scattering on its own) the 3-sigma criterion
+    still stays below the bound."""
+    for seed in (11, 12, 13):
+        _, raises, values = _harm_case(seed, 0.0, independent_noise=independent)
+        ok, failed = selfcheck.verdict(values, BOUNDS)
+        assert ok, (seed, failed, values)
+        if not independent:
+            assert not raises.any()
+
+
+def test_subtraction_harm_weights_bins_by_their_width_in_decades():
+    raises = np.array([[True, False, False], [True, True, False]])
+    assert selfcheck.subtraction_harm(raises, np.array([0.1, 0.1, 0.05])) == pytest.approx(0.2 / 0.25)
+    with pytest.raises(ValueError, match="frequency grid"):
+        selfcheck.subtraction_harm(raises, np.array([0.1, 0.1]))
+    with pytest.raises(ValueError, match="subtraction_harm_sigma"):
+        selfcheck.subtraction_raises(np.ones(3), np.ones(3), np.ones(3), 0.0)

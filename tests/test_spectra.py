@@ -94,3 +94,23 @@ def test_cross_spectra_give_the_psd_of_every_combination():
         assert np.all(asd(x[0] - x[1], fs, fmin=1e-3)[1] ** 2 < 0.05 * diag_only)
     with pytest.raises(ValueError, match=r"must be \(p, n\)"):
         log_cross_psd(x[0], fs)
+
+
+def test_log_bin_averages_give_the_scatter_of_the_log_asd():
+    """White noise, 300 realisations: the relative scatter of each log bin's PSD is 1/sqrt(k)
+    (k from the window's correlation over overlapping segments and adjacent bins); counting
+    every averaged periodogram value as independent would understate it by up to ~2x."""
+    from tqpipe.spectra import log_asd, log_bin_averages, log_bins
+
+    rng = np.random.default_rng(3)
+    n, fs = 12000, 5.0
+    f, k, width = log_bin_averages(n, fs, 1e-3, 2.0)
+    psd = np.array([log_asd(rng.standard_normal(n), fs, 1e-3, 2.0)[1] ** 2 for _ in range(300)])
+    assert np.array_equal(f, log_asd(np.zeros(n) + 1.0, fs, 1e-3, 2.0)[0])
+    ratio = (psd.std(axis=0) / psd.mean(axis=0)) * np.sqrt(k)
+    assert np.all(np.abs(ratio - 1) < 0.2), ratio  # 300 draws: ~4 % sampling error per bin
+    assert abs(np.median(ratio) - 1) < 0.05
+    naive = np.array([np.count_nonzero(sel) * ((n - nseg) // (nseg - nseg // 2) + 1) for _, nseg, sel in
+                      log_bins(n, fs, 1e-3, 2.0)])
+    assert np.all(naive > k) and np.max(naive / k) > 2
+    assert np.allclose(width[:-1], 0.1)

@@ -18,10 +18,10 @@ import numpy as np
 import xarray as xr
 
 from . import estimation, feasibility, labels, noise, phasemeter
-from .estimation import selfcheck, subtract
+from .estimation import eiv, selfcheck, subtract
 from .orbits import tdi_delays
 from .product import COMBINATIONS, MICHELSON, BandProduct, estimate_dataset
-from .spectra import tdi_asd
+from .spectra import tdi_asd, tdi_asd_averages
 from .tdi.delays import DelayModel
 
 log = logging.getLogger(__name__)
@@ -71,7 +71,9 @@ class ChannelInputs:
     measurements: xr.Dataset
     tdi: xr.Dataset
     #: the noise-only jitter product of the same mode (``results/jitter/{mode}_noise_only.nc``,
-    #: :func:`tqpipe.closedloop.noise_only_jitter`); only the ``corrected`` estimator reads it
+    #: :func:`tqpipe.closedloop.noise_only_jitter`): the ``corrected`` estimator, fd's EIV term
+    #: and the errors-in-variables prediction (:func:`tqpipe.estimation.eiv.subtracting_prediction`)
+    #: read it; None (an imported lisainstrument file) leaves the prediction NaN with the reason
     noise_only: xr.Dataset | None = None
 
 
@@ -196,6 +198,10 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
         angles["redundant"] = _angles(jitter, "_redundant", dws_bias)
     if "corrected" in methods or fd_eiv:
         angles.update(_noise_only_angles(inputs))
+    elif inputs.noise_only is not None:  # the errors-in-variables prediction: the sensing noise alone
+        angles["sim_noise"] = _noise_only_angles(inputs)["sim_noise"]
+    # regressor sets that feed diagnostics only: float32 is plenty
+    diagnostic = {"true"} | ({"sim_noise"} if "sim_measured" not in angles else set())
     log.info("estimate %s: bands %s, estimators %s", channel, list(bands), methods)
     dt = t_all - float(measurements.attrs["ttl_drift_epoch"])
     truth = measurements["ttl_coefficients"].sel(mosa=mosas).values.reshape(-1)
@@ -214,13 +220,12 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     eta_sets = np.stack([angles[k][0] for k in kinds])
     phi_sets = np.stack([angles[k][1] for k in kinds])
     built = {}
-    fd_kinds = [i for i, k in enumerate(kinds) if k in ("measured", "sim_measured", "sim_noise")]
+    fd_kinds = [i for i, k in enumerate(kinds) if k == "measured" or (fd_eiv and k in ("sim_measured", "sim_noise"))]
     for rot in rotations + fd_extra:  # every angle set of a rotation in one pass (shared interpolation weights)
         use = list(range(len(kinds))) if rot in rotations else fd_kinds  # the other families: fd's sets only
         regs, sl = estimation.build_regressors(catalogue[rot], eta_sets[use], phi_sets[use], dt, delays, order,
                                              prefilter=aa)
-        # the true-angle regressors feed a diagnostic only: float32 is plenty
-        built[rot] = {kinds[i]: ((regs[j].astype(np.float32) if kinds[i] == "true" else regs[j].copy()), sl)
+        built[rot] = {kinds[i]: ((regs[j].astype(np.float32) if kinds[i] in diagnostic else regs[j].copy()), sl)
                       for j, i in enumerate(use)}
         del regs
     del eta_sets, phi_sets
@@ -273,11 +278,12 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
 
     fits = {}
     for band_name, band in checked.items():
-        prepared, nsr_regressor = [], []
+        prepared, nsr_regressor, grams = [], [], []
         for arrays in design:
             y, a = estimation.prepare(arrays["y"], arrays["measured"], fs, band, **filt)
             true = estimation.prepare(arrays["y"], arrays["true"], fs, band, **filt)[1]
             nsr_regressor.append(np.var(a - true, axis=1) / np.var(true, axis=1))
+            grams.append(eiv.rotation_grams(arrays, true, fs, band, filt))
             del true
             p = {"y": y, "a": a, "noise": estimation.prepare(arrays["noise"], None, fs, band, **filt)[0]}
             if "redundant" in arrays:
@@ -299,9 +305,10 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
                 failed[method] = str(exc)
                 continue
             covs = [e.covariance(smooth) for e in ests]
+            joint = estimation.combine_joint(ests, smooth)
             results[method] = {"ests": ests, "covs": covs,
                                "ivw": estimation.combine_ivw([e.estimate for e in ests], covs),
-                               "joint": estimation.combine_joint(ests, smooth)[:2]}
+                               "joint": joint[:2], "stacked": joint[2]}
         if fd_result is not None:
             results["fd"] = fd_result
         results = {m: results[m] for m in methods if m in results}
@@ -323,6 +330,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
             "signal_to_noise": float(np.mean([np.std(p["y"] - r) / np.std(r) for p, r in zip(prepared, own)])),
             "fisher": estimation.combine_ivw([e.estimate for e in ls_like], fishers)[1],
             "failed": failed,
+            "eiv": eiv.subtracting_prediction(grams, results, primary, combination, truth),
         }
         for m, r in results.items():  # keep what the product needs, free the spectra
             if m != "fd":  # fd's are kept small from the start
@@ -375,6 +383,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
                 (fixed["requirement"], fixed["requirement_flat"])) if covs else {}
             regressors_x = None  # the bound was the last user
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
+        diag["after"], diag["asd_averages"] = after, _asd_averages(common["before_X"].size, fs, asd_kw, fixed)
         diag["rx_tx"] = rx_tx_correlation(cov)
         diag["checks"] = _self_checks(diag, fixed, residual, cov, results[primary], prior, cfg["self_checks"])
         own = {}
@@ -395,12 +404,25 @@ def _self_checks(diag: Mapping[str, Any], fixed: Mapping[str, np.ndarray], resid
                  primary: Mapping[str, Any], prior: float, bounds: Mapping[str, float]) -> dict[str, Any]:
     """The :mod:`tqpipe.selfcheck` values of the subtracting estimate and their verdict."""
     const = np.array([n.endswith("constant") for n in estimation.parameter_names()])
+    raises = selfcheck.subtraction_raises(fixed["before"], diag["after"], diag["asd_averages"][1],
+                                          float(bounds["subtraction_harm_sigma"]))
     values = {
         "chi2": diag["chi2"],
         "stationarity": diag["stationarity"],
         "subtraction_gain": selfcheck.subtraction_gain(fixed["frequency"], fixed["ttl"], residual),
+        "subtraction_harm": selfcheck.subtraction_harm(raises, diag["asd_averages"][2]),
         "sigma_prior": float(np.sqrt(np.diag(cov))[const].max() / prior) if prior > 0 else float("inf"),
         "condition": float(max(e[1] for e in primary["ests"])),
     }
     ok, failed = selfcheck.verdict(values, bounds)
-    return {"values": values, "ok": ok, "failed": failed}
+    return {"values": values, "ok": ok, "failed": failed, "raises": raises}
+
+
+def _asd_averages(n: int, fs: float, asd_kw: Mapping[str, float], fixed: Mapping[str, np.ndarray]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`tdi_asd_averages` of the product's ASDs (``n`` samples), checked to be on their grid."""
+    out = tdi_asd_averages(n, fs, **asd_kw)
+    if not np.array_equal(out[0], fixed["frequency"]):
+        raise RuntimeError("the ASD averages are not on the product's frequency grid")
+    return out
+

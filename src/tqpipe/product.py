@@ -13,6 +13,7 @@ import numpy as np
 import xarray as xr
 
 from . import estimation, labels
+from .estimation import eiv
 from .feasibility import bound_variables
 from .io import cf_attrs
 
@@ -142,7 +143,19 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
     checks = diag["checks"]
     nsr_const = diag["nsr_regressor"][:, const]
     data["expected_attenuation"] = (("rotation", "param"), 1.0 / (1.0 + diag["nsr_regressor"]),
-                                    cf_attrs("1", "expected least-squares attenuation 1/(1 + regressor_noise_to_signal)"))
+                                    cf_attrs("1", "one-parameter approximation of the least-squares attenuation, "
+                                                  "1/(1 + regressor_noise_to_signal): no cross-terms between "
+                                                  "regressors (the multivariate prediction: predicted_projection)"))
+    data["subtraction_raises"] = (("channel", "frequency"), np.asarray(checks["raises"], dtype=bool),
+                                  cf_attrs("1", "the subtraction raises the channel here: ln(after_asd/before_asd) "
+                                                "above subtraction_harm_sigma standard deviations of the ratio"))
+    predicted, eiv_note = diag["eiv"]
+    if predicted is not None:  # NaN is not allowed in a variable: absent when not applicable
+        data["eiv_predicted_estimate"] = (("param",), predicted,
+                                          cf_attrs(punit, "multivariate errors-in-variables prediction of the LS "
+                                                          "estimate, (Sigma_x + Sigma_n)^-1 Sigma_x truth, combined "
+                                                          "over rotations like the estimate"))
+    observed = float(np.dot(theta[const], truth[const]) / np.dot(truth[const], truth[const]))
     attrs = {
         "channel_family": channel, "band": band_name, "band_low": band[0], "band_high": band[1],
         "dws_bias": float(dws_bias),
@@ -155,7 +168,10 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
         **{f"check_{name}": float(value) for name, value in checks["values"].items()},
         "edge": float(diag["edge"]),
         "expected_attenuation_median": float(np.median(1.0 / (1.0 + nsr_const))),
-        "observed_attenuation": float(np.dot(theta[const], truth[const]) / np.dot(truth[const], truth[const])),
+        "observed_attenuation": observed,
+        "observed_projection": observed,
+        "predicted_projection": float("nan") if predicted is None else eiv.projection(predicted, truth, const),
+        "predicted_projection_note": eiv_note,
         "coefficient_rms_error": float(np.sqrt(np.mean(err[const] ** 2))),
         "coefficient_rms_truth": float(np.sqrt(np.mean(truth[const] ** 2))),
         "condition_number_max": float(max(e[1] for e in prim["ests"])),

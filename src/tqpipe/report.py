@@ -24,8 +24,9 @@ log = logging.getLogger(__name__)
 
 SUMMARY_COLUMNS = ("mode", "modulation", "band", "channel", "condition_number", "coefficient_rms_error",
                    "max_residual_ratio", "passes", "max_residual_ratio_flat", "passes_flat", "fit_ok",
-                   "failed_checks", "chi2_dof", "stationarity", "subtraction_gain", "sigma_prior_ratio",
-                   "regressor_noise_to_signal", "expected_attenuation", "observed_attenuation", "edge", "dws_bias")
+                   "failed_checks", "chi2_dof", "stationarity", "subtraction_gain", "subtraction_harm",
+                   "sigma_prior_ratio", "regressor_noise_to_signal", "expected_attenuation", "predicted_projection",
+                   "observed_projection", "edge", "dws_bias")
 
 #: the convention every verdict uses, and why it is the paper's reading
 CONVENTION = ("flat 0.3 pm/Hz^1/2 in X (`max_residual_ratio_flat`): the paper states its criterion as the "
@@ -84,10 +85,12 @@ def summary_rows(estimates: Mapping[Key, xr.Dataset]) -> list[dict]:
             "chi2_dof": f"{float(ds.attrs['check_chi2']):.6g}",
             "stationarity": f"{float(ds.attrs['check_stationarity']):.6g}",
             "subtraction_gain": f"{float(ds.attrs['check_subtraction_gain']):.6g}",
+            "subtraction_harm": f"{float(ds.attrs['check_subtraction_harm']):.6g}",
             "sigma_prior_ratio": f"{float(ds.attrs['check_sigma_prior']):.6g}",
             "regressor_noise_to_signal": f"{float(ds.attrs['regressor_noise_to_signal_median']):.6g}",
             "expected_attenuation": f"{float(ds.attrs['expected_attenuation_median']):.6g}",
-            "observed_attenuation": f"{float(ds.attrs['observed_attenuation']):.6g}",
+            "predicted_projection": f"{float(ds.attrs['predicted_projection']):.6g}",
+            "observed_projection": f"{float(ds.attrs['observed_projection']):.6g}",
             "edge": f"{float(ds.attrs['edge']):.6g}",
             "dws_bias": f"{float(ds.attrs['dws_bias']):.6g}",
         })

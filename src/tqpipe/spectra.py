@@ -46,6 +46,13 @@ def log_bins(n: int, fs: float, fmin: float | None = None, fmax: float | None = 
              min_bins: int = 2, guard: float = 4.0) -> list[tuple[float, int, np.ndarray]]:
     """The bins of :func:`log_asd` for ``n`` samples: ``(centre, nseg, selection)`` per resolved
     log bin, ``selection`` the mask of the Welch frequencies of segment length ``nseg`` it averages."""
+    return [(c, nseg, sel) for _, _, c, nseg, sel in _log_bin_table(n, fs, fmin, fmax, bins_per_decade, min_bins,
+                                                                      guard)]
+
+
+def _log_bin_table(n: int, fs: float, fmin: float | None, fmax: float | None, bins_per_decade: int,
+                   min_bins: int, guard: float) -> list[tuple[float, float, float, int, np.ndarray]]:
+    """:func:`log_bins` with each bin's edges: ``(low, high, centre, nseg, selection)``."""
     if fs <= 0:
         raise ValueError(f"log_asd: fs must be positive, got {fs}")
     nyq = fs / 2
@@ -69,7 +76,7 @@ def log_bins(n: int, fs: float, fmin: float | None = None, fmax: float | None = 
             f = freqs[nseg]
             sel = (f >= lo) & (f < hi) & (f > 0)
             if np.count_nonzero(sel) >= min_bins and lo >= guard * fs / nseg:
-                out.append((float(np.sqrt(lo * hi)), nseg, sel))
+                out.append((float(lo), float(hi), float(np.sqrt(lo * hi)), nseg, sel))
                 break
         # a bin no length resolves is dropped: not resolvable without leakage from lower frequencies
     if not out:
@@ -167,14 +174,56 @@ def welch(x: np.ndarray, fs: float, nseg: int, window: str | tuple = "nuttall") 
     return sp_fft.rfftfreq(nseg, 1 / fs), p
 
 
+def log_bin_averages(n: int, fs: float, fmin: float | None = None, fmax: float | None = None,
+                     bins_per_decade: int = 10, min_bins: int = 2, window: str | tuple = "nuttall",
+                     guard: float = 4.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""How many independent periodogram values each bin of :func:`log_asd` averages, for ``n`` samples.
+
+    Returns ``(f, k, width)``: the bin centres (as :func:`log_asd`), the equivalent number k of
+    independent averages, and the bin's width in decades. A bin averages m adjacent Welch
+    frequencies of S segments (50 % overlap). For noise with a locally flat spectrum the
+    periodogram values of segments offset by s samples at frequencies d bins apart correlate as
+    :math:`\rho(s, d) = |\sum_u w_u w_{u+s} e^{-2\pi i d u/N}|^2 / (\sum_u w_u^2)^2` (window w,
+    segment length N), so :math:`k = (S m)^2 / \sum_{a,b,i,j} \rho((a-b)N/2, i-j)`; the PSD
+    estimate scatters as :math:`\chi^2_{2k}/2k`, relative standard deviation :math:`1/\sqrt k`
+    (its ASD :math:`\approx 1/(2\sqrt k)`). The per-segment linear detrend is neglected (it
+    removes two of N degrees of freedom, all at the lowest frequencies).
+    """
+    if n < 16:
+        raise ValueError(f"log_bin_averages needs at least 16 samples, got {n}")
+    table = _log_bin_table(n, fs, fmin, fmax, bins_per_decade, min_bins, guard)
+    rho: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    k = np.empty(len(table))
+    for b, (_, _, _, nseg, sel) in enumerate(table):
+        step = nseg - nseg // 2
+        if nseg not in rho:
+            w = signal.get_window(window, nseg)
+            norm = (w @ w) ** 2
+            rho[nseg] = tuple(np.abs(sp_fft.fft(w[: nseg - s] * w[s:], nseg)) ** 2 / norm for s in (0, step))
+        same, next_ = rho[nseg]
+        m, segments = int(np.count_nonzero(sel)), (n - nseg) // step + 1
+        d = np.arange(-(m - 1), m)
+        pairs = (m - np.abs(d)) * (segments * same[np.abs(d)] + 2 * (segments - 1) * next_[np.abs(d)])
+        k[b] = (segments * m) ** 2 / pairs.sum()
+    f = np.array([t[2] for t in table])
+    width = np.array([np.log10(t[1] / t[0]) for t in table])
+    return f, k, width
+
+
+def _tdi_crop(n: int, fs: float, lowpass: float) -> int:
+    """Samples :func:`tdi_asd` drops at each end after its low-pass (none for a short series)."""
+    crop = int(400 * fs / lowpass)
+    return crop if n > 4 * crop else 0
+
+
 def _tdi_lowpassed(x: np.ndarray, fs: float, lowpass: float, name: str) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if not 0 < lowpass < fs / 2:
         raise ValueError(f"{name}: lowpass must be in (0, fs/2), got {lowpass}")
     sos = signal.butter(20, lowpass, fs=fs, output="sos")
-    crop = int(400 * fs / lowpass)
+    crop = _tdi_crop(x.shape[-1], fs, lowpass)
     y = signal.sosfiltfilt(sos, x, axis=-1)
-    return y[..., crop:-crop] if y.shape[-1] > 4 * crop else y
+    return y[..., crop: y.shape[-1] - crop]
 
 
 def tdi_asd(
@@ -193,6 +242,13 @@ def tdi_asd(
     """
     y = _tdi_lowpassed(x, fs, lowpass, "tdi_asd")
     return log_asd(y, fs, fmin=fmin, fmax=min(fmax, lowpass), bins_per_decade=bins_per_decade)
+
+
+def tdi_asd_averages(n: int, fs: float, fmin: float | None = None, fmax: float = 1.0, lowpass: float = 1.2,
+                     bins_per_decade: int = 10) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`log_bin_averages` of :func:`tdi_asd` on ``n`` samples (after its edge crop)."""
+    return log_bin_averages(n - 2 * _tdi_crop(n, fs, lowpass), fs, fmin=fmin, fmax=min(fmax, lowpass),
+                            bins_per_decade=bins_per_decade)
 
 
 def tdi_cross_psd(x: np.ndarray, fs: float, fmin: float | None = None, fmax: float = 1.0, lowpass: float = 1.2,

@@ -352,7 +352,16 @@ def needs_noise_only(config: Mapping[str, Any]) -> bool:
     return "corrected" in est["estimators"] or ("fd" in est["estimators"] and bool(est["fd"]["eiv_correction"]))
 
 
-#: input files of the estimation stage (``noise_only`` only when :func:`needs_noise_only`)
+def estimate_reads_noise_only(config: Mapping[str, Any]) -> bool:
+    """Whether the estimate jobs take the noise-only jitter product as input: always on
+    tqpipe's own simulation (the errors-in-variables prediction of every estimate needs the
+    sensing noise alone, one extra jitter run per mode), never on an imported lisainstrument
+    file, which has none (the prediction is then NaN with the reason; :func:`needs_noise_only`
+    estimators are refused there)."""
+    return config["input"]["lisainstrument"] is None
+
+
+#: input files of the estimation stage (``noise_only`` when :func:`estimate_reads_noise_only`)
 ESTIMATE_INPUTS = ("orbits", "jitter", "measurements", "tdi")
 
 
@@ -362,7 +371,7 @@ def run_estimate(params: Mapping[str, Any], inputs: Mapping[str, PathLike], chan
     band of ``outputs`` (band name -> path), sharing the regressors between the bands.
 
     ``inputs`` maps :data:`ESTIMATE_INPUTS` (and ``noise_only``, the noise-only jitter product
-    the ``corrected`` estimator reads) to files."""
+    of the errors-in-variables prediction, the ``corrected`` estimator and fd's EIV term) to files."""
     # imported here: common.smk imports this module to build the DAG, which needs no numba
     from .analysis import ChannelInputs, estimate_channel
 

@@ -63,8 +63,9 @@ def estimate_outputs():
 
 
 def noise_only_input(path):
-    """``{"noise_only": path}`` when the corrected estimator or fd's EIV correction runs (stages.needs_noise_only), else nothing."""
-    return {"noise_only": path} if stages.needs_noise_only(config) else {}
+    """``{"noise_only": path}`` unless the run imports a lisainstrument file (stages.estimate_reads_noise_only):
+    every estimate's errors-in-variables prediction reads it, as do corrected and fd's EIV correction."""
+    return {"noise_only": path} if stages.estimate_reads_noise_only(config) else {}
 
 
 def jitter_figure_inputs(wildcards=None):
@@ -161,9 +162,9 @@ def sweep_product(stage, key, name=""):
 
 
 def sweep_noise_only_input(wildcards):
-    """The noise-only jitter of a sweep estimate (keyed like its jitter) when the point's
-    estimators include corrected, else nothing."""
-    if not stages.needs_noise_only(sweep_config(wildcards.key)):
+    """The noise-only jitter of a sweep estimate (keyed like its jitter): every estimate reads it
+    (stages.estimate_reads_noise_only)."""
+    if not stages.estimate_reads_noise_only(sweep_config(wildcards.key)):
         return {}
     return {"noise_only": sweep_product("jitter", wildcards.key, f"{wildcards.mode}_noise_only")}
 
@@ -218,7 +219,7 @@ def mc_config(seed):
 
 def mc_estimate_inputs(wildcards):
     """Inputs of a seed's estimate: the shared orbits and the seed's own jitter, measurements
-    and TDI (and noise-only jitter when the corrected estimator runs)."""
+    and TDI, and the noise-only jitter of its mode (stages.estimate_reads_noise_only)."""
     seed_dir, variant = f"{MC_DIR}/seed{wildcards.seed}", f"{wildcards.mode}_{wildcards.modulation}"
     return {"orbits": f"{RESULTS}/orbits.nc", "jitter": f"{seed_dir}/jitter/{variant}.nc",
             "measurements": f"{seed_dir}/measurements/{variant}.nc", "tdi": f"{seed_dir}/tdi/{variant}.nc",

@@ -386,6 +386,8 @@ properties:
           chi2_max: {type: number, exclusiveMinimum: 0, default: 100.0, description: "residual power over the channel's own noise power in the fit band (10x in amplitude)"}
           stationarity_max: {type: number, exclusiveMinimum: 1, default: 3.0, description: "rms of the worst tenth of the fit residual over the median tenth"}
           subtraction_gain_min: {type: number, exclusiveMinimum: 0, default: 1.0, description: "rms of the TTL in X, Y, Z over the rms of its residual, over the ASD band"}
+          subtraction_harm_max: {type: number, minimum: 0, maximum: 1, default: 0.05, description: "largest fraction of the ASD band (log frequency) where the subtraction may raise X, Y or Z beyond the ASD scatter (0.05: two 0.1-decade log bins of the 4-decade default band; an isolated bin can be scatter, a stretch of 0.2 decade or more is a real degradation)"}
+          subtraction_harm_sigma: {type: number, exclusiveMinimum: 0, default: 3.0, description: "a log bin raises the channel where ln(after/before ASD) exceeds this many standard deviations of the ratio of two independent ASD estimates, 1/sqrt(2K) with K the bin's independent periodogram averages"}
           sigma_prior_max: {type: number, exclusiveMinimum: 0, default: 1.0, description: "largest 1-sigma of a TTL constant over the prior half range ttl.magnitude"}
           condition_max: {type: number, exclusiveMinimum: 1, default: 1.0e+8, description: "condition number of the column-scaled design"}
   variants:

@@ -53,7 +53,7 @@ errors-in-variables correction as ``corrected`` and its Fisher matrix as covaria
 """
 
 from .band import bandpass, check_band, filter_edge, prepare
-from .combine import combine_ivw, combine_ivw_estimates, combine_joint, stacked_covariance
+from .combine import combine_ivw, combine_ivw_estimates, combine_joint, combine_stacked, stacked_covariance
 from .frequency import FdEstimate, FdOptions, fd_estimate
 from .fit import GRAM_MAX_CONDITION, METHODS, FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
 from .regressors import ANGLES, DIRECTIONS, TERMS, build_regressors, parameter_names, weighted_sum
@@ -65,5 +65,5 @@ ESTIMATORS = (*METHODS, "fd")
 __all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "TERMS", "FdEstimate",
            "FdOptions", "FitResult", "fd_estimate",
            "LinearEstimate", "bandpass", "build_regressors", "weighted_sum", "check_band", "combine_ivw", "combine_ivw_estimates",
-           "combine_joint", "filter_edge", "fisher_covariance", "fit", "linear_estimate", "parameter_names",
+           "combine_joint", "combine_stacked", "filter_edge", "fisher_covariance", "fit", "linear_estimate", "parameter_names",
            "prepare", "residual_psd_bins", "stacked_covariance"]

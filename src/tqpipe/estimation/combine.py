@@ -98,14 +98,26 @@ def combine_joint(
 
     Returns ``(theta, covariance, stacked_covariance)``.
     """
-    _, p = _check_rotations(estimates)
+    _check_rotations(estimates)
     c = stacked_covariance(estimates, smooth_bins)
-    c_inv = _scaled_pinvh(c, rcond, "the stacked covariance C")
-    stack = np.concatenate([e.estimate for e in estimates])
+    theta, cov = combine_stacked([e.estimate for e in estimates], c, rcond)
+    return theta, cov, c
+
+
+def combine_stacked(estimates: list[np.ndarray], stacked: np.ndarray, rcond: float = JOINT_RCOND
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    r"""The GLS step of :func:`combine_joint` for given vectors and stacked covariance C (Rp, Rp):
+    :math:`(H^\top C^{+} H)^{-1} H^\top C^{+}\Theta`, and its covariance. Linear in the vectors,
+    so it also combines expectations of the per-rotation estimates with the same weights."""
+    r, p = len(estimates), estimates[0].size if estimates else 0
+    if not r or stacked.shape != (r * p, r * p):
+        raise ValueError(f"combine_stacked: {r} vectors of {p} need a ({r * p}, {r * p}) stacked covariance, "
+                         f"got {stacked.shape}")
+    c_inv = _scaled_pinvh(stacked, rcond, "the stacked covariance C")
+    stack = np.concatenate(estimates)
     # H^T C^+ H and H^T C^+ stack: sums of blocks
-    r = len(estimates)
     info = c_inv.reshape(r, p, r, p).sum(axis=(0, 2))
     cov = _scaled_pinvh((info + info.T) / 2, rcond,
                         f"the joint information H^T C^+ H (is rcond = {rcond:g} below the rounding level?)")
     theta = cov @ (c_inv @ stack).reshape(r, p).sum(axis=0)
-    return theta, cov, c
+    return theta, cov

@@ -1,6 +1,6 @@
 r"""Self-checks of a fit: is the estimate one whose numbers can be trusted?
 
-Five checks, each a number and a bound (``estimation.self_checks``), computed for the
+Six checks, each a number and a bound (``estimation.self_checks``), computed for the
 estimate that drives the subtraction:
 
 ``chi2``
@@ -16,6 +16,12 @@ estimate that drives the subtraction:
 ``subtraction_gain``
     :math:`\sqrt{\int S_{\rm TTL}\,df / \int S_{\delta X}\,df}` over the ASD band, for X, Y
     and Z (smallest): below 1 the subtraction put more TTL into the channel than it removed.
+``subtraction_harm``
+    the fraction of the ASD band (in log frequency, bins weighted by their width in decades)
+    where the subtraction raises a Michelson channel: ``after_asd`` above ``before_asd`` by
+    more than ``subtraction_harm_sigma`` times the scatter of their ratio (largest over X, Y,
+    Z). The integrated gain can stay above 1 while the top of the band gets worse; this
+    catches it bin by bin.
 ``sigma_prior``
     the largest 1σ of a TTL constant over the prior half-range ``ttl.magnitude``: above 1 the
     data constrain that coefficient less than the prior already does.
@@ -41,6 +47,7 @@ CHECKS: dict[str, tuple[str, bool]] = {
     "chi2": ("chi2_max", True),
     "stationarity": ("stationarity_max", True),
     "subtraction_gain": ("subtraction_gain_min", False),
+    "subtraction_harm": ("subtraction_harm_max", True),
     "sigma_prior": ("sigma_prior_max", True),
     "condition": ("condition_max", True),
 }
@@ -97,6 +104,39 @@ def subtraction_gain(f: np.ndarray, ttl_asd: np.ndarray, residual_asd: np.ndarra
     with np.errstate(divide="ignore"):
         gain = np.sqrt(np.where(after > 0, before / after, np.inf))
     return float(gain.min())
+
+
+def subtraction_raises(before_asd: np.ndarray, after_asd: np.ndarray, averages: np.ndarray, k_sigma: float
+                       ) -> np.ndarray:
+    r"""Where the subtraction raises a channel beyond the ASDs' own scatter, (channel, frequency) bool.
+
+    ``averages`` (frequency,) is the equivalent number K of independent periodogram values per
+    log bin (:func:`tqpipe.spectra.tdi_asd_averages`): each ASD's log scatters by
+    :math:`1/(2\sqrt K)`, the log of the ratio of two independent ones by :math:`1/\sqrt{2K}`.
+    A bin raises the channel where :math:`\ln(\mathrm{after}/\mathrm{before}) > k/\sqrt{2K}`.
+    Before and after share the channel's noise realisation, so their ratio scatters less than
+    for independent estimates: the criterion is conservative (fewer false flags, not more).
+    """
+    before, after = np.atleast_2d(before_asd), np.atleast_2d(after_asd)
+    k = np.asarray(averages, dtype=float)
+    if before.shape != after.shape or before.shape[-1] != k.size:
+        raise ValueError(f"before {before.shape}, after {after.shape} and averages {k.shape} do not share one "
+                         "frequency grid")
+    if not k_sigma > 0:
+        raise ValueError(f"estimation.self_checks.subtraction_harm_sigma must be positive, got {k_sigma!r}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_ratio = np.log(after / before)
+    return np.nan_to_num(log_ratio, nan=0.0, posinf=np.inf) > k_sigma / np.sqrt(2.0 * k)
+
+
+def subtraction_harm(raises: np.ndarray, width: np.ndarray) -> float:
+    """Largest over channels of the fraction of the band (bins weighted by ``width``, decades)
+    where :func:`subtraction_raises` holds."""
+    raises = np.atleast_2d(np.asarray(raises, dtype=bool))
+    width = np.asarray(width, dtype=float)
+    if raises.shape[-1] != width.size or not np.all(width > 0):
+        raise ValueError(f"raises {raises.shape} and bin widths {width.shape} (all > 0) must share the frequency grid")
+    return float((raises @ width).max() / width.sum())
 
 
 def verdict(values: Mapping[str, float], bounds: Mapping[str, float]) -> tuple[bool, list[str]]:

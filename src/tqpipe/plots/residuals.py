@@ -28,6 +28,7 @@ def _panel(ax, ds: xr.Dataset, title: str) -> None:
                   label=f"TTL in {ch} (before)")
         ax.loglog(f, ds["residual_asd"].sel(channel=ch).values * PM, color=c, lw=1.3,
                   label=f"TTL residual in {ch}")
+    _shade_raises(ax, ds)
     ax.loglog(f, ds["requirement_flat_asd"].values * PM, "k-", lw=1.0, label="requirement: flat 0.3 pm in X")
     ax.loglog(f, ds["requirement_asd"].values * PM, "k--", lw=1.0, label="0.3 pm·NSF per link through X")
     ratio = float(ds.attrs["max_residual_ratio_flat"])
@@ -37,6 +38,25 @@ def _panel(ax, ds: xr.Dataset, title: str) -> None:
                  f"{float(ds.attrs['max_residual_ratio']):.2g}{flag}", fontsize=8)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("ASD [pm/Hz$^{1/2}$]")
+
+
+def _shade_raises(ax, ds: xr.Dataset) -> None:
+    """Shade the log bins where the subtraction raises X, Y or Z beyond the ASD scatter
+    (``subtraction_raises``; products without it are drawn unshaded)."""
+    if "subtraction_raises" not in ds:
+        return
+    flags = ds["subtraction_raises"].values.astype(bool)
+    f = ds["frequency"].values
+    if not flags.any() or f.size < 2:
+        return
+    mid = np.sqrt(f[1:] * f[:-1])
+    edges = np.concatenate([[f[0] ** 2 / mid[0]], mid, [f[-1] ** 2 / mid[-1]]])
+    chans = [str(c) for c in ds["channel"].values]
+    label = (f"subtraction raises {'/'.join(c for c, row in zip(chans, flags) if row.any())} "
+             f"(worst channel {100 * float(ds.attrs.get('check_subtraction_harm', np.nan)):.0f} % of the band)")
+    for k in np.flatnonzero(flags.any(axis=0)):
+        ax.axvspan(edges[k], edges[k + 1], color="tab:red", alpha=0.12, lw=0, label=label)
+        label = None
 
 
 def plot_residuals(datasets: Sequence[xr.Dataset], titles: Sequence[str], path: str | os.PathLike,
