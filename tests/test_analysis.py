@@ -336,3 +336,28 @@ def test_cramer_rao_bound_of_each_band_and_of_fd_in_the_products(with_dws_noise)
     assert [r["band"] for r in rows] == ["fd", "hf", "lf"]  # fd's bound listed once
     print({r["band"]: (r["bound_residual_ratio_flat"], r["floor_ratio_flat"], r["achieved_residual_ratio_flat"])
            for r in rows})
+
+
+@pytest.mark.parametrize("combination", ["ivw", "joint"])
+def test_multivariate_eiv_prediction_matches_the_observed_ls_projection(with_dws_noise, combination):
+    """End to end, 1 h with DWS sensing noise in the loop: (Σ_x + Σ_n)⁻¹Σ_x θ from the true-angle
+    regressors and the noise-only realisation's sensing noise, combined like the estimate,
+    predicts the observed projection of the LS estimate on the truth; the one-parameter
+    1/(1 + r) does not. Without the noise-only product the prediction is NaN with the reason."""
+    cfg, inputs = with_dws_noise
+    est_cfg = dict(cfg["estimation"], estimators=["ls"], combination=combination)
+    ds = estimate_variant(inputs, load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"], 1)
+    a = ds.attrs
+    print(combination, a["predicted_projection"], a["observed_projection"], a["expected_attenuation_median"])
+    assert a["observed_projection"] == a["observed_attenuation"] and a["predicted_projection_note"] == ""
+    # measured: predicted 0.746 / 0.770 against observed 0.718 / 0.742 (ivw / joint), scalar 0.828
+    # (6 h: 0.626 against 0.627, scalar 0.832)
+    miss = abs(a["predicted_projection"] - a["observed_projection"])
+    assert miss < 0.05
+    assert abs(a["expected_attenuation_median"] - a["observed_projection"]) > max(0.08, 2 * miss)
+    assert ds["eiv_predicted_estimate"].shape == (48,)
+    bare = ChannelInputs(inputs.orbits, inputs.jitter, inputs.measurements, inputs.tdi)
+    none = estimate_variant(bare, load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"], 1)
+    assert np.isnan(none.attrs["predicted_projection"]) and "noise-only" in none.attrs["predicted_projection_note"]
+    assert "eiv_predicted_estimate" not in none
+    np.testing.assert_array_equal(none["estimate"].values, ds["estimate"].values)  # the fit does not change
