@@ -89,3 +89,29 @@ def linear_shift(coeffs: np.ndarray, bias_eta: float, bias_phi: float) -> np.nda
     q_ee, q_pp, q_ep = coeffs[..., 0], coeffs[..., 1], coeffs[..., 2]
     return np.stack([-(2.0 * q_ee * bias_eta + q_ep * bias_phi),
                      -(2.0 * q_pp * bias_phi + q_ep * bias_eta)], axis=-1)
+
+
+def operating_point_shift(measurements, dws_bias: float) -> np.ndarray | None:
+    r"""The change of the 48 linear coefficients that a constant DWS readout bias b causes in
+    the closed loop, or None where it causes none.
+
+    The pointing control nulls the *measured* angle, so with a readout bias b the true angle
+    settles at −b (the loops integrate; the transient is discarded) and the readout is what it
+    was. TTL linear in the angles then changes by a constant only, which the band-pass removes;
+    second-order TTL (``ttl_quadratic_coefficients``) re-expands around the new operating
+    point, :math:`Q(\eta - b)^2 = Q\eta^2 - 2Qb\,\eta + Qb^2`, so the constants become
+    C + ΔC with ΔC = :func:`linear_shift` (drifts unchanged)."""
+    if dws_bias == 0.0 or "ttl_quadratic_coefficients" not in measurements:
+        return None
+    q = measurements["ttl_quadratic_coefficients"].sel(mosa=list(labels.MOSAS)).transpose(
+        "mosa", "direction", "quadratic_term").values
+    shift = np.zeros((len(labels.MOSAS), 2, 2, 2))  # mosa, direction, angle, term: parameter_names() order
+    shift[..., 0] = linear_shift(q, dws_bias, dws_bias)
+    return shift.reshape(-1)
+
+
+def magnitude_of(measurements) -> float:
+    """``ttl.quadratic.magnitude`` of the data's second-order TTL (0 when it was off)."""
+    if "ttl_quadratic_coefficients" not in measurements:
+        return 0.0
+    return float(measurements.attrs.get("ttl_quadratic_magnitude", 0.0))
