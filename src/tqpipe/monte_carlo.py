@@ -300,6 +300,35 @@ def bounds_markdown(per_seed: Mapping[int, Mapping[Key, xr.Dataset]]) -> list[st
     return lines
 
 
+def projection_markdown(per_seed: Mapping[int, Mapping[Key, xr.Dataset]]) -> list[str]:
+    """The mean over seeds of the LS estimate's projection on the truth against the mean
+    multivariate errors-in-variables prediction (and the one-parameter approximation), per
+    variant, channel and band whose subtracting estimate is LS."""
+    groups: dict[tuple, list[tuple[float, float, float]]] = {}
+    for seed in sorted(per_seed):
+        for key, ds in per_seed[seed].items():
+            if key.bias or str(ds.attrs.get("estimator")) != "ls":
+                continue
+            groups.setdefault((f"{key.mode}_{key.modulation}", key.channel, key.band), []).append(
+                (float(ds.attrs["observed_projection"]), float(ds.attrs["predicted_projection"]),
+                 float(ds.attrs["expected_attenuation_median"])))
+    if not groups:
+        return []
+    lines = ["", "### Errors-in-variables bias over seeds", "",
+             "LS estimate projected on the truth (θ̂·θ/θ·θ over the 24 constants) against the multivariate prediction "
+             "(Σx + Σn)⁻¹ Σx θ of each seed and the one-parameter approximation 1/(1 + r): mean over seeds, and the "
+             "standard error of the observed mean.", "",
+             "| variant | channel | band | seeds | observed | predicted | observed − predicted | one-parameter |",
+             "|---|---|---|---|---|---|---|---|"]
+    for group, vals in sorted(groups.items()):
+        obs, pred, scalar = (np.array(v) for v in zip(*vals))
+        err = np.std(obs, ddof=1) / np.sqrt(obs.size) if obs.size > 1 else np.nan
+        lines.append("| " + " | ".join(group) + f" | {obs.size} | {np.mean(obs):.3f} ± {_g(err)} | "
+                     f"{_g(float(np.nanmean(pred))) if np.isfinite(pred).any() else '–'} | "
+                     f"{_g(float(np.mean(obs - pred))) if np.isfinite(pred).all() else '–'} | {np.mean(scalar):.3f} |")
+    return lines
+
+
 def _g(x: float) -> str:
     return "–" if not np.isfinite(x) else f"{x:.3g}"
 
@@ -350,6 +379,7 @@ def monte_carlo_markdown(per_seed: Mapping[int, Mapping[Key, xr.Dataset]], durat
         ok = sum(flag for _, flag in items)
         lines.append("| " + " | ".join(group) + " | " + " | ".join(cells) + f" | {ok} of {len(items)} |")
     lines += bounds_markdown(per_seed)
+    lines += projection_markdown(per_seed)
     lo, hi = PULL_STD_RANGE
     lines += ["", "### Pull calibration per parameter", "",
               f"Pull = (estimate − truth)/σ with the estimator's own σ; per parameter its std over the seeds "
