@@ -152,6 +152,24 @@ def test_claims_over_seeds_use_the_single_run_logic():
     assert "| 1 | " in text and "2 of 3 seeds" in text and "FAIL 1" in text and "| 2 of 3 |" in text
 
 
+def test_mean_ls_projection_over_seeds_against_the_prediction():
+    """The errors-in-variables table: the mean observed projection over seeds, its standard
+    error, and the mean prediction beside it."""
+    rng = np.random.default_rng(7)
+    per_seed = {}
+    for seed, (obs, pred) in enumerate(((0.60, 0.62), (0.64, 0.63), (0.62, 0.61)), 1):
+        ds = _product(rng, 1.0)
+        ds.attrs.update(estimator="ls", observed_projection=obs, predicted_projection=pred,
+                        expected_attenuation_median=0.83)
+        per_seed[seed] = {Key("single", "off", "C3_14", "hf"): ds}
+    lines = mc.projection_markdown(per_seed)
+    row = [ln for ln in lines if ln.startswith("| single_off")][0].split(" | ")
+    assert row[3] == "3" and row[4].startswith("0.620 ± 0.0115") and row[5] == "0.62" and row[7] == "0.830 |"
+    for est in per_seed.values():  # a subtracting estimator other than LS has no prediction to compare
+        next(iter(est.values())).attrs["estimator"] = "fd"
+    assert mc.projection_markdown(per_seed) == []
+
+
 # ---- the DAG
 
 

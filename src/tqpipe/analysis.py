@@ -419,11 +419,10 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
             # floors and regressor cross-spectra in X, Y, Z on the residual's time range: the
             # Cramér–Rao residual of fd's whole-band fit and of data limited to each fit band (fd's
             # Fisher matrix on those bins), and every estimate's σ propagated to the residual
-            spectra = feasibility.channel_spectra(
+            spectra = feasibility.ChannelSpectra(
                 feasibility.BoundInputs(xyz, regressors_xyz, angles["measured"], angles["true"], dt, delays, order,
                                         aa, truth),
                 {**series, **{f"est_{c}": (models[c][0][0], models[c][1]) for c in MICHELSON}}, fs, asd_kw)
-            regressors_xyz = None  # the spectra were the last user
             covs = {}
             if bound_info is not None:
                 covs = {**bound_info["sub_band_fisher"], "fd": bound_info["fisher"]}
@@ -431,7 +430,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
         diag["after"], diag["asd_averages"] = after, _asd_averages(common["before_X"].size, fs, asd_kw, fixed)
         diag["rx_tx"] = rx_tx_correlation(cov, model)
-        diag["residual_sigma"] = np.sqrt(spectra.error_psd(cov))
+        diag["sigma_asd"] = lambda ch, cov=cov: np.sqrt(spectra.error_psd(cov, ch))  # at the peaks only
         diag["checks"] = _self_checks(diag, fixed, residual, cov, results[primary], prior, cfg["self_checks"], model)
         own = {}
         if band_name in bounds:
@@ -446,6 +445,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
                                                         after, diag, dws_bias, own, model,
                                                         requirement.check_convention(req_cfg["convention"]),
                                                         quadratic.magnitude_of(measurements)))
+    del regressors_xyz, spectra  # the spectra's regressors, held to the last band
     return out
 
 

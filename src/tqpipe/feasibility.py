@@ -48,21 +48,6 @@ class BoundInputs:
 
 
 @dataclass(frozen=True)
-class ChannelSpectra:
-    """The spectra every bound of one estimate job is built from, per channel (X, Y, Z)."""
-
-    channels: tuple[str, ...]
-    floor_asd: np.ndarray     # (channel, bin): true coefficients x measured-minus-true angles, measured
-    cross: np.ndarray         # (channel, bin, 48, 48): cross-spectral matrices of the measured regressors
-
-    def error_psd(self, covariance: np.ndarray) -> np.ndarray:
-        """tr(C S) per channel and bin: the PSD an estimate error of covariance C leaves, (channel, bin)."""
-        w = crb.bound_weights(covariance)
-        # tr(C S) >= 0 for C, S positive semi-definite; rounding may leave -0-ish values
-        return np.maximum(np.einsum("pq,cbpq->cb", w.T @ w, self.cross).real, 0.0)
-
-
-@dataclass(frozen=True)
 class Bound:
     """The Cramér–Rao residual of one fit in each channel, on the product's frequency grid."""
 
@@ -72,19 +57,56 @@ class Bound:
     summary: dict             # bound_summary(...)
 
 
-def channel_spectra(inputs: BoundInputs, window: Mapping[str, tuple[np.ndarray, slice]], fs: float,
-                    asd_kw: Mapping[str, float]) -> ChannelSpectra:
-    """Floor ASDs and regressor cross-spectra of every channel of ``inputs``.
+class ChannelSpectra:
+    """The spectra the bounds and the residual's σ of one estimate job are built from, per
+    channel (X, Y, Z), each computed when first asked for: a run without fd needs the
+    cross-spectra of the channels where a ratio peaks only, and no floor.
 
-    ``window`` is the series the achieved residual is aligned with (e.g. the true TTL, the data
-    and the fitted models in X, Y, Z): the bound series are cut to the same common range and
-    use the same estimator, so the bound's frequency grid is the product's.
+    ``window`` is the series the achieved residual is aligned with (e.g. the true TTL, the
+    data and the fitted models in X, Y, Z): the bound series are cut to the same common range
+    and use the same estimator, so the bound's frequency grid is the product's.
     """
-    (eta_m, phi_m), (eta_t, phi_t) = inputs.measured, inputs.true
-    floors, crosses = [], []
-    lin = inputs.truth[:48]
-    quad = inputs.truth[48:]  # the quadratic model's second-order coefficients (none for linear)
-    for ch, comb in inputs.combinations.items():
+
+    def __init__(self, inputs: BoundInputs, window: Mapping[str, tuple[np.ndarray, slice]], fs: float,
+                 asd_kw: Mapping[str, float]):
+        self.inputs, self.window, self.fs, self.asd_kw = inputs, window, fs, dict(asd_kw)
+        self.channels = tuple(inputs.combinations)
+        self._cross: dict[str, np.ndarray] = {}
+        self._floor: dict[str, np.ndarray] = {}
+
+    def cross(self, channel: str) -> np.ndarray:
+        """(bin, 48, 48) cross-spectral matrices of the measured regressors in ``channel``."""
+        if channel not in self._cross:
+            # the error term of a covariance C is Σ_k PSD(w_k·R) with W^T W = C: tr(C S) with S the
+            # cross-spectral matrices of the regressors R in the channel, transformed once for all C
+            rows = align({**self.window, "bound_regressors": self.inputs.regressors[channel]})[0]["bound_regressors"]
+            self._cross[channel] = tdi_cross_psd(rows, self.fs, **self.asd_kw)[1]
+        return self._cross[channel]
+
+    def floor(self, channel: str) -> np.ndarray:
+        """(bin,) ASD of the true coefficients times the measured-minus-true angles in ``channel`` (measured)."""
+        if channel not in self._floor:
+            self._floor[channel] = self._floor_asd(channel)
+        return self._floor[channel]
+
+    @property
+    def floor_asd(self) -> np.ndarray:
+        return np.array([self.floor(c) for c in self.channels])
+
+    def error_psd(self, covariance: np.ndarray, channel: str | None = None) -> np.ndarray:
+        """tr(C S) per bin: the PSD an estimate error of covariance C leaves, in ``channel``
+        (bin,) or in every channel (channel, bin)."""
+        if channel is None:
+            return np.array([self.error_psd(covariance, c) for c in self.channels])
+        w = crb.bound_weights(covariance)
+        # tr(C S) >= 0 for C, S positive semi-definite; rounding may leave -0-ish values
+        return np.maximum(np.einsum("pq,bpq->b", w.T @ w, self.cross(channel)).real, 0.0)
+
+    def _floor_asd(self, channel: str) -> np.ndarray:
+        inputs = self.inputs
+        comb = inputs.combinations[channel]
+        (eta_m, phi_m), (eta_t, phi_t) = inputs.measured, inputs.true
+        lin, quad = inputs.truth[:48], inputs.truth[48:]  # quad: the quadratic model's (none for linear)
         floor = estimation.build_regressors(comb, eta_m - eta_t, phi_m - phi_t, inputs.dt, inputs.delays,
                                             inputs.order, weights=lin, prefilter=inputs.prefilter)
         if quad.size:  # Q·(η_m² − η_t²): the second-order signals are not linear in the noise
@@ -93,13 +115,8 @@ def channel_spectra(inputs: BoundInputs, window: Mapping[str, tuple[np.ndarray, 
             true = estimation.quadratic_regressors(comb, eta_t, phi_t, inputs.delays, inputs.order, weights=quad,
                                                    prefilter=inputs.prefilter)[0]
             floor = add_aligned(floor, (meas - true, sl))
-        common = align({**window, "bound_floor": floor, "bound_regressors": inputs.regressors[ch]})[0]
-        floors.append(tdi_asd(common["bound_floor"][0], fs, **asd_kw)[1])
-        # the error term of a covariance C is Σ_k PSD(w_k·R) with W^T W = C: tr(C S) with S the
-        # cross-spectral matrices of the regressors R in the channel, transformed once for all C
-        crosses.append(tdi_cross_psd(common["bound_regressors"], fs, **asd_kw)[1])
-        del common
-    return ChannelSpectra(tuple(inputs.combinations), np.array(floors), np.array(crosses))
+        common = align({**self.window, "bound_floor": floor, "bound_regressors": inputs.regressors[channel]})[0]
+        return tdi_asd(common["bound_floor"][0], self.fs, **self.asd_kw)[1]
 
 
 def bounds(spectra: ChannelSpectra, covariances: Mapping[str, np.ndarray],

@@ -50,13 +50,14 @@ class BandProduct:
     ttl_quadratic_magnitude: float = 0.0        # second-order TTL in the data (0: linear TTL)
 
 
-def peak_attrs(ratio: np.ndarray, sigma_ratio: np.ndarray, suffix: str) -> dict:
+def peak_attrs(ratio: np.ndarray, sigma_asd, requirement: np.ndarray, suffix: str) -> dict:
     """Where the residual/requirement ``ratio`` (channel, bin) peaks (``worst_channel``,
-    ``peak_frequency_index``) and the estimate's σ there on the same scale (``spread_ratio``:
-    the seed-to-seed scatter of the peak ratio the fit's own covariance predicts)."""
+    ``peak_frequency_index``) and the estimate's covariance propagated to the residual there
+    over the requirement (``spread_ratio``: the seed-to-seed scatter of the peak ratio the
+    fit's own covariance predicts); ``sigma_asd(channel)`` gives that ASD (bin,)."""
     c, k = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     return {f"worst_channel{suffix}": MICHELSON[c], f"peak_frequency_index{suffix}": int(k),
-            f"spread_ratio{suffix}": float(sigma_ratio[c, k])}
+            f"spread_ratio{suffix}": float(sigma_asd(MICHELSON[c])[k] / requirement[c, k])}
 
 
 def estimate_dataset(p: BandProduct) -> xr.Dataset:
@@ -124,9 +125,6 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
                                                    for row in grid]),
                                          cf_attrs("m rad-1", "rms error of the 24 constants per estimator and combination")),
         "residual_asd": (("channel", "frequency"), residual, cf_attrs("m Hz-1/2", "ASD of the TTL residual X_TTL - X_TTL_hat")),
-        "residual_sigma_asd": (("channel", "frequency"), diag["residual_sigma"],
-                               cf_attrs("m Hz-1/2", "the estimate's covariance propagated to the residual: "
-                                        "sqrt(tr(C S)), S the regressors' cross-spectra in the channel")),
         "ttl_asd": (("channel", "frequency"), fixed["ttl"], cf_attrs("m Hz-1/2", "ASD of the true TTL in the channel")),
         "before_asd": (("channel", "frequency"), fixed["before"], cf_attrs("m Hz-1/2", "ASD of the channel before TTL subtraction")),
         "after_asd": (("channel", "frequency"), after, cf_attrs("m Hz-1/2", "ASD of the channel after TTL subtraction")),
@@ -182,8 +180,8 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
         "passes": int(ratio.max() < 1.0),
         "max_residual_ratio_flat": float(ratio_flat.max()),
         "passes_flat": int(ratio_flat.max() < 1.0),
-        **peak_attrs(ratio, diag["residual_sigma"] / fixed["requirement"], ""),
-        **peak_attrs(ratio_flat, diag["residual_sigma"] / fixed["requirement_flat"], "_flat"),
+        **peak_attrs(ratio, diag["sigma_asd"], fixed["requirement"], ""),
+        **peak_attrs(ratio_flat, diag["sigma_asd"], fixed["requirement_flat"], "_flat"),
         "fit_ok": int(checks["ok"]),
         "failed_checks": ";".join(checks["failed"]),
         **{f"check_{name}": float(value) for name, value in checks["values"].items()},
