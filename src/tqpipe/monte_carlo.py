@@ -41,8 +41,8 @@ PULL_STD_RANGE = (0.7, 1.4)
 PERCENTILES = (5.0, 95.0)
 
 ROW_COLUMNS = ("seed", "mode", "modulation", "channel", "band", "estimator", "combination", "primary",
-               "max_residual_ratio", "max_residual_ratio_flat", "coefficient_rms_error", "pull_mean", "pull_std",
-               "fit_ok")
+               "max_residual_ratio", "passes", "max_residual_ratio_flat", "passes_flat", "coefficient_rms_error",
+               "pull_mean", "pull_std", "fit_ok")
 PULL_COLUMNS = ("seed", "variant", "channel", "band", "estimator", "combination", "param", "error", "sigma", "pull")
 
 
@@ -181,7 +181,8 @@ def monte_carlo_csv(per_seed: Mapping[int, Mapping[Key, xr.Dataset]]) -> str:
         rows.append({"seed": seed, "mode": key.mode, "modulation": key.modulation, "channel": key.channel,
                      "band": key.band, "estimator": est, "combination": comb,
                      "primary": str(st.primary).lower(), "max_residual_ratio": _f(st.max_ratio),
-                     "max_residual_ratio_flat": _f(st.max_ratio_flat),
+                     "passes": str(st.max_ratio < 1.0).lower(), "max_residual_ratio_flat": _f(st.max_ratio_flat),
+                     "passes_flat": str(st.max_ratio_flat < 1.0).lower(),
                      "coefficient_rms_error": _f(st.coefficient_rms_error),
                      "pull_mean": _f(float(np.mean(pull))), "pull_std": _f(float(np.std(pull, ddof=1))),
                      "fit_ok": str(bool(int(ds.attrs["fit_ok"]))).lower()})

@@ -114,7 +114,7 @@ def plot_jitter_asd(ds: xr.Dataset, path: str | os.PathLike, sc: str = "1", fmin
         ax.legend(loc="lower left", ncol=2, fontsize=6)
     dws_floor = ds.attrs.get("dws_sensing_asd")
     if dws_floor:
-        axes[1].axhline(float(dws_floor) * NRAD, color="0.5", ls=":", lw=1.0, label="DWS sensing noise")
+        axes[1].axhline(float(dws_floor) * NRAD, color="0.5", ls=":", lw=1.0, label="DWS sensing noise (model)")
         axes[1].legend(loc="lower left", ncol=2, fontsize=6)
     axes[1].set_xlabel("frequency [Hz]")
     mode = ds.attrs.get("mode", "")
