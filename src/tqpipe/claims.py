@@ -195,11 +195,7 @@ def evaluate_claims(estimates: Mapping[Key, xr.Dataset], duration: float, headli
 
     b = _Builder(check_convention(headline))
     c1 = get("single", "off", "C3_12", "hf")
-    if c1 is None:
-        b.missing("needs single_off_C3_12_hf")
-    else:
-        b.add({"single_off_C3_12_hf": c1}, lambda c: (ratio(c1, c) < 1, ratio(c1, c), _describe(c1, c)),
-              "PASS needs the ratio below 1.")
+    _below(b, c1, "single_off_C3_12_hf")
     c2 = get("single", "off", "C3_12", "lf")
     if c1 is None or c2 is None:
         b.missing("needs single_off_C3_12_hf and _lf")
@@ -213,15 +209,18 @@ def evaluate_claims(estimates: Mapping[Key, xr.Dataset], duration: float, headli
               f"PASS needs lf > hf, lf above the requirement and its peak within {lo:g}–{hi:g} Hz.")
     _claim3(b, get)
     _claim4(b, get)
-    c5 = get("symmetric", "on", "C3_12", "hf")
-    if c5 is None:
-        b.missing("needs symmetric_on_C3_12_hf")
-    else:
-        b.add({"symmetric_on_C3_12_hf": c5}, lambda c: (ratio(c5, c) < 1, ratio(c5, c), _describe(c5, c)),
-              "PASS needs the ratio below 1.")
+    _below(b, get("symmetric", "on", "C3_12", "hf"), "symmetric_on_C3_12_hf")
     _claim6(b, estimates, get)
     _claim7(b, estimates, get)
     return [_with_bound(c, estimates, k) for k, c in enumerate(b.out)]
+
+
+def _below(b: _Builder, ds: xr.Dataset | None, name: str) -> None:
+    """A claim that the estimate ``name`` leaves its residual below the requirement (1, 5)."""
+    if ds is None:
+        b.missing(f"needs {name}")
+        return
+    b.add({name: ds}, lambda c: (ratio(ds, c) < 1, ratio(ds, c), _describe(ds, c)), "PASS needs the ratio below 1.")
 
 
 def _with_bound(claim: Claim, estimates: Mapping[Key, xr.Dataset], k: int) -> Claim:
