@@ -160,12 +160,8 @@ def _truth(measurements: xr.Dataset, model: str) -> np.ndarray:
     truth = measurements["ttl_coefficients"].sel(mosa=mosas).values.reshape(-1)
     if model == "linear":
         return truth
-    if "ttl_quadratic_coefficients" in measurements:
-        quad = measurements["ttl_quadratic_coefficients"].sel(mosa=mosas).transpose(
-            "mosa", "direction", "quadratic_term").values
-        if quad.shape != (len(mosas), 2, 3):
-            raise ValueError(f"measurements: ttl_quadratic_coefficients has shape {quad.shape}, expected (6, 2, 3)")
-    else:
+    quad = quadratic.coefficients_of(measurements)
+    if quad is None:
         quad = np.zeros((len(mosas), 2, 3))
     return np.concatenate([truth, quad.reshape(-1)])
 

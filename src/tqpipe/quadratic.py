@@ -101,10 +101,9 @@ def operating_point_shift(measurements, dws_bias: float) -> np.ndarray | None:
     second-order TTL (``ttl_quadratic_coefficients``) re-expands around the new operating
     point, :math:`Q(\eta - b)^2 = Q\eta^2 - 2Qb\,\eta + Qb^2`, so the constants become
     C + ΔC with ΔC = :func:`linear_shift` (drifts unchanged)."""
-    if dws_bias == 0.0 or "ttl_quadratic_coefficients" not in measurements:
+    q = coefficients_of(measurements)
+    if dws_bias == 0.0 or q is None:
         return None
-    q = measurements["ttl_quadratic_coefficients"].sel(mosa=list(labels.MOSAS)).transpose(
-        "mosa", "direction", "quadratic_term").values
     shift = np.zeros((len(labels.MOSAS), 2, 2, 2))  # mosa, direction, angle, term: parameter_names() order
     shift[..., 0] = linear_shift(q, dws_bias, dws_bias)
     return shift.reshape(-1)
@@ -115,3 +114,15 @@ def magnitude_of(measurements) -> float:
     if "ttl_quadratic_coefficients" not in measurements:
         return 0.0
     return float(measurements.attrs.get("ttl_quadratic_magnitude", 0.0))
+
+
+def coefficients_of(measurements) -> np.ndarray | None:
+    """``ttl_quadratic_coefficients`` of a measurement product as (mosa, direction, term) in
+    ``labels.MOSAS`` order, or None when its second-order TTL was off."""
+    if "ttl_quadratic_coefficients" not in measurements:
+        return None
+    q = measurements["ttl_quadratic_coefficients"].sel(mosa=list(labels.MOSAS)).transpose(
+        "mosa", "direction", "quadratic_term").values
+    if q.shape != (len(labels.MOSAS), len(DIRECTIONS), len(QUADRATIC_TERMS)):
+        raise ValueError(f"measurements: ttl_quadratic_coefficients has shape {q.shape}, expected (6, 2, 3)")
+    return q
