@@ -7,6 +7,15 @@ bit for bit, dtypes, dims and attributes equal) and the same global attributes, 
 Prints each difference; exit status 1 if there is any. Never part of the test suite.
 
     .venv/bin/python benchmarks/compare_products.py DIR_A DIR_B [--ignore-attr params_hash]
+
+With ``--numbers REL`` it checks agreement instead of identity (a change of numerics, e.g. a
+faster kernel): every numeric column of the CSV files present in both (``summary.csv``,
+``feasibility.csv``, ``monte_carlo.csv``) within REL relative, every text column (verdicts,
+channels) equal, and the estimates of every estimate product (``estimate``,
+``method_estimate``, ``rotation_estimate``) within ``--sigma`` (default 0.05) of their Fisher
+σ. It prints the worst column and coefficient per file.
+
+    .venv/bin/python benchmarks/compare_products.py DIR_A DIR_B --numbers 0.01
 """
 
 from __future__ import annotations
@@ -87,13 +96,95 @@ def compare_dirs(dir_a: Path, dir_b: Path, ignored: set[str]) -> tuple[list[str]
     return diffs, new, compared
 
 
+def _numeric(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def _relative(a: float, b: float) -> float:
+    if a == b or (a != a and b != b):  # equal, both inf of one sign, or both NaN
+        return 0.0
+    scale = max(abs(a), abs(b))
+    return abs(a - b) / scale if np.isfinite(scale) and scale > 0 else float("inf")
+
+
+def compare_csv_numbers(path_a: Path, path_b: Path, rel: float) -> tuple[list[str], dict[str, float]]:
+    """(failures, worst relative difference per numeric column) of two CSV files row by row."""
+    import csv
+
+    with open(path_a, newline="") as fa, open(path_b, newline="") as fb:
+        rows_a, rows_b = list(csv.DictReader(fa)), list(csv.DictReader(fb))
+    if len(rows_a) != len(rows_b) or (rows_a and rows_a[0].keys() != rows_b[0].keys()):
+        return [f"{path_b}: rows or columns differ ({len(rows_a)} vs {len(rows_b)} rows)"], {}
+    worst: dict[str, float] = {}
+    fails = []
+    for k, (ra, rb) in enumerate(zip(rows_a, rows_b)):
+        for col, ta in ra.items():
+            tb = rb[col]
+            na, nb = _numeric(ta), _numeric(tb)
+            if na is None or nb is None:
+                if ta != tb:
+                    fails.append(f"{path_b}: row {k + 2} column {col!r}: {ta!r} != {tb!r}")
+                continue
+            d = _relative(na, nb)
+            worst[col] = max(worst.get(col, 0.0), d)
+    fails += [f"{path_b}: column {c!r} differs by {d:.3g} relative (> {rel:g})" for c, d in worst.items() if d > rel]
+    return fails, worst
+
+
+def compare_estimates(path_a: Path, path_b: Path, sigma: float) -> tuple[list[str], dict[str, float]]:
+    """(failures, worst |difference| / Fisher σ per estimate variable) of two estimate products."""
+    worst, fails = {}, []
+    with xr.open_dataset(path_a) as a, xr.open_dataset(path_b) as b:
+        if "fisher_sigma" not in a:
+            return [], {}
+        scale = a["fisher_sigma"].values
+        for var in ("estimate", "method_estimate", "rotation_estimate"):
+            if var in a and var in b:
+                d = float(np.nanmax(np.abs(a[var].values - b[var].values) / scale))
+                worst[var] = d
+                if not d <= sigma:
+                    fails.append(f"{path_b}: {var} differs by {d:.3g} Fisher sigma (> {sigma:g})")
+    return fails, worst
+
+
+def compare_numbers(dir_a: Path, dir_b: Path, rel: float, sigma: float) -> tuple[list[str], int]:
+    """Agreement of the CSV numbers and the estimates of two results directories."""
+    fails, compared = [], 0
+    for pa in sorted(p for p in dir_a.rglob("*") if p.suffix in (".nc", ".csv")):
+        pb = dir_b / pa.relative_to(dir_a)
+        if not pb.exists():
+            fails.append(f"{pa.relative_to(dir_a)}: missing in {dir_b}")
+            continue
+        f, worst = compare_csv_numbers(pa, pb, rel) if pa.suffix == ".csv" else compare_estimates(pa, pb, sigma)
+        if worst:
+            compared += 1
+            col, d = max(worst.items(), key=lambda kv: kv[1])
+            unit = "relative" if pa.suffix == ".csv" else "Fisher sigma"
+            print(f"{pa.relative_to(dir_a)}: worst {col} {d:.3g} {unit}")
+        fails += f
+    return fails, compared
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dir_a", type=Path)
     ap.add_argument("dir_b", type=Path)
     ap.add_argument("--ignore-attr", action="append", default=[],
                     help="a further global attribute to leave out (repeatable)")
+    ap.add_argument("--numbers", type=float, metavar="REL",
+                    help="check agreement within REL (CSV numbers) and --sigma (estimates) instead of identity")
+    ap.add_argument("--sigma", type=float, default=0.05, help="estimates: tolerance in Fisher sigma")
     args = ap.parse_args(argv)
+    if args.numbers is not None:
+        fails, compared = compare_numbers(args.dir_a, args.dir_b, args.numbers, args.sigma)
+        for f in fails:
+            print(f)
+        print(f"{compared} file(s) compared, {len(fails)} outside tolerance (CSV {args.numbers:g} relative, "
+              f"estimates {args.sigma:g} Fisher sigma)")
+        return 1 if fails else 0
     ignored = set(ALWAYS_IGNORED) | set(args.ignore_attr)
     diffs, new, compared = compare_dirs(args.dir_a, args.dir_b, ignored)
     for d in diffs:

@@ -98,6 +98,7 @@ tdi:
   use_ranging_bias: true
 
 estimation:
+  estimators: [ls, corrected, iv, fd]   # LS (the paper) subtracts; fd carries the Cramér–Rao map (feasibility.csv)
   bands: {hf: [0.1, 1.0], lf: [0.01, 0.1]}   # Hz
   filter_order: 8             # zero-phase Butterworth band-pass
   edge_tolerance: 1.0e-6      # edge discarded = band-pass settling time to this fraction of its impulse-response peak

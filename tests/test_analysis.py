@@ -26,7 +26,8 @@ def ttl_only():
     in the regressor chains). Measured: constants 3e-12, drifts 5e-9 relative, residual 3e-12
     of the requirement. (An unscaled pseudo-inverse in the rotation average once set a false
     floor of 1e-6 here: it dropped the drift directions, whose variances are ~1e10 smaller.)"""
-    cfg = validate_config({"tdi": {"order": 51, "use_ranging_bias": False}, "instrument": {"delay_order": 51}})
+    cfg = validate_config({"tdi": {"order": 51, "use_ranging_bias": False}, "instrument": {"delay_order": 51},
+                           "estimation": {"regressor_order": 51}})  # the algebra to rounding: data's order
     orb = simulate_orbits(DURATION, FS, cfg["orbit"], 1)
     cl = dict(cfg["closed_loop"])
     cl["dws"] = dict(cl["dws"], enabled=False)
@@ -51,6 +52,26 @@ def test_noiseless_ttl_is_recovered_and_subtracted(ttl_only):
     assert ds.attrs["max_residual_ratio"] < 1e-9
     assert np.all(ds["residual_asd"].values < 1e-9 * ds["ttl_asd"].values)
     assert ds.attrs["passes"] == 1
+
+
+def test_default_regressor_order_costs_far_less_than_the_noise(ttl_only):
+    """At estimation.regressor_order's default (21, not the data's 51) the noiseless fit is
+    limited by the regressors' interpolation error alone, far below any sensing noise; order 5
+    is visibly worse (the test would fail with such a default)."""
+    cfg, orb, jit, meas, td = ttl_only
+    def worst(order):
+        est = dict(cfg["estimation"], regressor_order=order)
+        ds = estimate_variant(ChannelInputs(orb, jit, meas, td), load_catalogue(), "C3_14", "hf", est, cfg["tdi"], 1)
+        rel = np.abs(ds["error"].values) / np.abs(ds["truth"].values)
+        const = np.array([p.endswith("constant") for p in ds["param"].values])
+        return rel[const].max(), ds.attrs["max_residual_ratio"]
+
+    default = validate_config({})["estimation"]["regressor_order"]
+    rel, ratio = worst(default)
+    rel_low, _ = worst(5)
+    print(f"order {default}: {rel:.2e} relative, residual {ratio:.2e} of the requirement; order 5: {rel_low:.2e}")
+    assert rel < 1e-5 and ratio < 1e-4
+    assert rel_low > 10 * rel
 
 
 def test_dws_noise_biases_the_fit_and_is_reported(ttl_only):
@@ -253,7 +274,10 @@ def test_fd_is_fitted_once_stored_in_every_band_and_can_drive_the_subtraction(wi
     cov = hf["fd_fisher_covariance"].values
     assert cov.shape == (48, 48) and np.allclose(cov, cov.T) and np.all(np.diag(cov) > 0)
     a = hf.attrs
-    assert (a["fd_band_low"], a["fd_band_high"]) == tuple(cfg["estimation"]["fd"]["band"])
+    # the lower edge follows the record: 10 cycles of the hour, not the configured 1 mHz
+    fd_cfg = cfg["estimation"]["fd"]
+    assert (a["fd_band_low"], a["fd_band_high"]) == (fd_cfg["min_cycles"] / DURATION, fd_cfg["band"][1])
+    assert a["fd_band_low"] > fd_cfg["band"][0]
     assert a["fd_eiv_corrected"] == 1 and a["fd_iterations"] == 3 and a["fd_n_channels"] == 3 and a["fd_n_bins"] > 1000
     for band in (hf, lf):  # self-checks of the subtracting fd estimate, per band
         assert np.isfinite(band.attrs["check_stationarity"]) and band.attrs["check_condition"] > 1

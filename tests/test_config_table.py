@@ -113,10 +113,12 @@ CASES = [
     ("estimation: {model: quadratic, estimators: [ls, fd]}", "estimation.estimators", "estimation.model"),
     ("estimation: {model: quadratic, estimators: [corrected]}", "estimation.estimators", "errors-in-variables"),
     # --- the subtracting estimator and fd
-    ("estimation: {subtract_with: fd}", "estimation.subtract_with", "not among estimation.estimators"),
+    ("estimation: {estimators: [ls], subtract_with: fd}", "estimation.subtract_with", "not among estimation.estimators"),
     ("estimation: {subtract_with: lsq}", "estimation.subtract_with", "is not one of"),
     ("estimation: {estimators: [ls, fd], fd: {band: [1.0e-3, 3.0]}}", "estimation.fd.band", "fs/2"),
-    ("estimation: {estimators: [ls, fd], fd: {band: [1.0e-6, 1.0]}}", "estimation.fd.band", "below 1/duration"),
+    ("{duration: 3600.0, estimation: {estimators: [ls, fd], fd: {band: [1.0e-3, 2.0e-3]}}}", "estimation.fd.band",
+     "fewer than estimation.fd.min_cycles"),
+    ("estimation: {estimators: [ls, fd], fd: {min_cycles: 0}}", "estimation.fd.min_cycles", "minimum of 0"),
     ("estimation: {estimators: [ls, fd], fd: {joint_channels: [C9_99]}}", "estimation.fd.joint_channels.0",
      "C9_99"),
     ("{estimation: {estimators: [ls, fd], fd: {joint_channels: [C3_12]}}, tdi: {channels: [X, Y, Z, C3_14_r1, "

@@ -24,6 +24,7 @@ NOISE_OFF = {s: {"enabled": False} for s in noise.SOURCES}
 
 def _config(quad=None, **est):
     ttl = {} if quad is None else {"quadratic": quad}
+    est = {"regressor_order": 51, **est}  # the algebra to rounding: the regressors at the data's order
     return validate_config({"tdi": {"order": 51, "use_ranging_bias": False}, "instrument": {"delay_order": 51},
                             "ttl": ttl, "estimation": est})
 

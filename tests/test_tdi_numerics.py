@@ -7,7 +7,7 @@ import pytest
 
 from tqpipe import labels
 from tqpipe.config import section_defaults
-from tqpipe.tdi import (Combination, DelayModel, apply_polynomial, evaluate, load_catalogue,
+from tqpipe.tdi import (Combination, DelayModel, apply_polynomial, apply_regressors, evaluate, load_catalogue,
                         on_carriers)
 from tqpipe.testing import toy
 
@@ -110,6 +110,25 @@ def test_batch_equals_single_rows_and_polynomial_api(short, cat):
     np.testing.assert_array_equal(rx, ref_rx)
     np.testing.assert_array_equal(tx, ref_tx)
     assert s_rx == s1 and s_tx == s2
+
+
+@pytest.mark.parametrize("order", [41, 15])
+def test_regressor_kernel_equals_the_laser_kernel(short, cat, order):
+    """All rows of every RX/TX term through one weight set per sample (rows innermost) give the
+    compensated per-row kernel's values to rounding, on the same valid range."""
+    n, ltt, dm = short
+    c = cat["C3_14_r2"]
+    mosas = [m[4:] for m in c.measurements if m.startswith("eta_")]
+    rx = {m: rng(5, k).standard_normal((6, n)) for k, m in enumerate(mosas)}
+    tx = {labels.reverse(m): rng(6, k).standard_normal((6, n)) for k, m in enumerate(mosas)}
+    got, sl = apply_regressors(c, rx, tx, dm, order=order)
+    for m in mosas:
+        p = c.polynomial(f"eta_{m}")
+        ref_rx, s_rx = apply_polynomial(p, rx[m], dm, order=order)
+        ref_tx, s_tx = apply_polynomial(p, tx[labels.reverse(m)], dm, order=order, append=[f"D_{m}"])
+        for ref, s_ref, key in ((ref_rx, s_rx, f"rx_{m}"), (ref_tx, s_tx, f"tx_{labels.reverse(m)}")):
+            ref = ref[:, sl.start - s_ref.start: sl.stop - s_ref.start]
+            assert np.abs(got[key] - ref).max() < 1e-12 * np.abs(ref).max(), key
 
 
 # --------------------------------------------------------------------------- bad input

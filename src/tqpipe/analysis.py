@@ -120,12 +120,12 @@ def _fd_extra_rotations(cfg: Mapping[str, Any], channel: str, catalogue: Mapping
 
 
 def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: int, eiv: bool,
-                sub_bands: Mapping[str, tuple[float, float]]) -> dict:
+                sub_bands: Mapping[str, tuple[float, float]], fd_band: tuple[float, float]) -> dict:
     """The fd estimate over all rotations in ``design`` (the channel's own ``n_own`` first), in
     the layout of the linear estimators' results (per-rotation fits: each own rotation alone)."""
     fd_cfg = cfg["fd"]
     window = fd_cfg["window"]
-    options = estimation.FdOptions(estimation.check_band(fd_cfg["band"], fs, name="estimation.fd.band"),
+    options = estimation.FdOptions(fd_band,
                                    int(fd_cfg["iterations"]), int(cfg["smooth_bins"]),
                                    window[0] if len(window) == 1 else tuple(window),
                                    sub_bands=tuple(sub_bands.values()))
@@ -205,7 +205,8 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     fd_extra = _fd_extra_rotations(cfg, channel, catalogue) if "fd" in methods else []
     if combination not in COMBINATIONS:
         raise ValueError(f"estimation.combination must be one of {COMBINATIONS}, got {combination!r}")
-    order = int(tdi_cfg["order"])
+    order = int(tdi_cfg["order"])  # data and true TTL
+    reg_order = int(cfg["regressor_order"])  # regressors: slow signals, a measured error bound
     filt = {"edge_tolerance": float(cfg["edge_tolerance"]), "filter_order": int(cfg["filter_order"])}
     smooth = int(cfg["smooth_bins"])
     t_all = orbits["time"].values
@@ -232,7 +233,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
 
     def shift_series(comb) -> tuple[np.ndarray, slice]:
         """ΔC·R_true through ``comb``: what the operating point's move adds to its data."""
-        return estimation.build_regressors(comb, *angles["true"], dt, delays, order, weights=bias_shift, prefilter=aa)
+        return estimation.channel_regressors(comb, filtered, ["true"], delays, reg_order, weights=bias_shift)
     prior = float(measurements.attrs["ttl_magnitude"])
     aa = phasemeter_filter(measurements)
 
@@ -245,18 +246,17 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     if missing:
         raise ValueError(f"TDI file lacks channels {missing}; add them to tdi.channels")
     kinds = list(angles)
-    eta_sets = np.stack([angles[k][0] for k in kinds])
-    phi_sets = np.stack([angles[k][1] for k in kinds])
+    # every angle set passes the phasemeter filter once, for all rotations and X, Y, Z
+    filtered = estimation.FilteredAngles(angles, dt, aa)
     built = {}
-    fd_kinds = [i for i, k in enumerate(kinds) if k == "measured" or (fd_eiv and k in ("sim_measured", "sim_noise"))]
+    fd_kinds = [k for k in kinds if k == "measured" or (fd_eiv and k in ("sim_measured", "sim_noise"))]
     for rot in rotations + fd_extra:  # every angle set of a rotation in one pass (shared interpolation weights)
-        use = list(range(len(kinds))) if rot in rotations else fd_kinds  # the other families: fd's sets only
-        regs, sl = estimation.model_regressors(catalogue[rot], eta_sets[use], phi_sets[use], dt, delays, order,
-                                               prefilter=aa, model=model)
-        built[rot] = {kinds[i]: ((regs[j].astype(np.float32) if kinds[i] in diagnostic else regs[j].copy()), sl)
-                      for j, i in enumerate(use)}
+        use = kinds if rot in rotations else fd_kinds  # the other families: fd's sets only
+        regs, sl = estimation.channel_regressors(catalogue[rot], filtered, use, delays, reg_order, model)
+        built[rot] = {k: ((regs[j].astype(np.float32) if k in diagnostic else regs[j].copy()), sl)
+                      for j, k in enumerate(use)}
         del regs
-    del eta_sets, phi_sets
+    filtered.release([k for k in kinds if k not in ("measured", "true")])
     # the noise the null channel carries: the channel minus its true TTL (the self-checks' model)
     m_off = int(np.searchsorted(t_all, measurements["time"].values[0]))
     meas_delays = delays.sliced(slice(m_off, m_off + measurements.sizes["time"]))
@@ -284,17 +284,17 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     fd_result, fd_failed, bound_info = None, {}, None
     if "fd" in methods:
         # fd's Fisher matrix restricted to each fit band: the Cramér–Rao bound of band-limited data
-        fd_lo, fd_hi = estimation.check_band(cfg["fd"]["band"], fs, name="estimation.fd.band")
+        fd_lo, fd_hi = estimation.fit_band(cfg["fd"]["band"], float(cfg["fd"]["min_cycles"]), t_all.size / fs, fs)
         inside = {b: band for b, band in checked.items() if fd_lo <= band[0] and band[1] <= fd_hi}
         try:
-            fd_result = _fd_results(design, fs, cfg, len(rotations), fd_eiv, inside)
+            fd_result = _fd_results(design, fs, cfg, len(rotations), fd_eiv, inside, (fd_lo, fd_hi))
             bound_info = fd_result["info"]
         except ValueError as exc:  # e.g. N - G not positive definite: reported, not fatal unless it subtracts
             if primary == "fd" or not fd_eiv:
                 raise
             fd_failed["fd"] = str(exc)
             # the bound needs no errors-in-variables correction: its Fisher matrix from plain fd
-            bound_info = _fd_results(design, fs, cfg, len(rotations), False, inside)["info"]
+            bound_info = _fd_results(design, fs, cfg, len(rotations), False, inside, (fd_lo, fd_hi))["info"]
     design = design[:len(rotations)]
 
     # band-independent subtraction products: true TTL (from ttl_true), data before, requirement
@@ -383,7 +383,8 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     thetas = np.array([fits[b][1][m][c][0] for b, m, c in order_keys])
     models, regressors_xyz = {}, {}
     for ch in MICHELSON:
-        regs, sl = estimation.model_regressors(xyz[ch], eta_m, phi_m, dt, delays, order, prefilter=aa, model=model)
+        regs, sl = estimation.channel_regressors(xyz[ch], filtered, ["measured"], delays, reg_order, model)
+        regs = regs[0]
         models[ch] = (estimation.weighted_sum(thetas, regs), sl)
         regressors_xyz[ch] = (regs, sl)
         del regs
@@ -416,7 +417,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
             # Cramér–Rao residual of fd's whole-band fit and of data limited to each fit band (fd's
             # Fisher matrix on those bins), and every estimate's σ propagated to the residual
             spectra = feasibility.ChannelSpectra(
-                feasibility.BoundInputs(xyz, regressors_xyz, angles["measured"], angles["true"], dt, delays, order,
+                feasibility.BoundInputs(xyz, regressors_xyz, angles["measured"], angles["true"], dt, delays, reg_order,
                                         aa, truth),
                 {**series, **{f"est_{c}": (models[c][0][0], models[c][1]) for c in MICHELSON}}, fs, asd_kw)
             covs = {}

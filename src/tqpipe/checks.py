@@ -199,13 +199,12 @@ def check_config(config: Mapping[str, Any]) -> None:
                                                 "quadratic regressors' errors depend on, and fd's Fisher bound is "
                                                 "built for the linear model")
     if "fd" in est["estimators"]:
+        from .estimation import fit_band
+
         try:
-            fd_band = check_band(est["fd"]["band"], fs, name="estimation.fd.band")
+            fit_band(est["fd"]["band"], float(est["fd"]["min_cycles"]), duration, fs, name="estimation.fd.band")
         except ValueError as exc:
             raise _err("estimation.fd.band", str(exc)) from None
-        if duration * fd_band[0] < 1.0:
-            raise _err("estimation.fd.band", f"{fd_band[0]!r} Hz is below 1/duration = {1 / duration!r} Hz: no "
-                                             "Fourier bin of the run lies there")
 
     # TDI channel names
     from .stages import load_tdi_catalogue

@@ -327,6 +327,7 @@ properties:
           maxItems: 2
         description: "fit bands (Hz) by name; zero-phase band-pass of data and regressors"
       filter_order: {type: integer, minimum: 1, default: 8, description: "Butterworth order of the zero-phase band-pass (per pass)"}
+      regressor_order: {type: integer, minimum: 1, maximum: 169, default: 21, description: "odd Lagrange order of the TTL regressors through TDI (slow signals; the data and the true TTL keep tdi.order). 21: the error of theta.R in X is 5e-6 of the noise floor in X over 1e-3-1 Hz with the 1 Hz modulation on, and moves the most precise estimate (fd, modulation on) by 0.003 Fisher sigma; measured per order in docs/estimation.md"}
       edge_tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 1.0e-6, description: "the seconds discarded at both ends after band-passing are the band-pass's settling time: the last lag where its impulse response exceeds this fraction of its peak (order 8: ~1030 s for 0.01-0.1 Hz, ~100 s for 0.1-1 Hz)"}
       smooth_bins: {type: integer, minimum: 1, default: 64, description: "periodogram bins averaged for the residual spectrum in the covariance"}
       model: {type: string, enum: [linear, quadratic], default: linear, description: "TTL model fitted: linear = the 48 parameters (constant + drift per MOSA, direction, angle); quadratic = those and 36 constant coefficients of eta^2, phi^2, eta phi of the measured angles per MOSA and direction (84); quadratic supports the ls and iv estimators"}
@@ -354,7 +355,8 @@ properties:
             minItems: 2
             maxItems: 2
             default: [1.0e-3, 1.0]
-            description: "Fourier bins fitted (Hz): the whole usable band; a band-independent estimate"
+            description: "Fourier bins fitted (Hz): the whole usable band; a band-independent estimate. The lower edge is raised to min_cycles/duration for short runs"
+          min_cycles: {type: number, exclusiveMinimum: 0, default: 10, description: "cycles of the lowest fitted frequency the run must hold: fd's lower edge is max(band[0], min_cycles/duration) (10: the Tukey taper's leakage and the first smoothing block stay off the fitted bins); a run too short for the upper edge is refused"}
           iterations: {type: integer, minimum: 1, default: 3, description: "noise-spectrum re-estimations (from the residual) after the unweighted start; converged after 3 in the tests"}
           window:
             type: array

@@ -57,10 +57,10 @@ errors-in-variables correction as ``corrected`` and its Fisher matrix as covaria
 
 from .band import bandpass, check_band, filter_edge, prepare
 from .combine import combine_ivw, combine_ivw_estimates, combine_joint, combine_stacked, stacked_covariance
-from .frequency import FdEstimate, FdOptions, fd_estimate
+from .frequency import FdEstimate, FdOptions, fd_estimate, fit_band
 from .fit import GRAM_MAX_CONDITION, METHODS, FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
-from .regressors import (ANGLES, DIRECTIONS, MODELS, TERMS, build_regressors, check_model, model_regressors,
-                         parameter_names, quadratic_regressors, weighted_sum)
+from .regressors import (ANGLES, DIRECTIONS, MODELS, TERMS, FilteredAngles, build_regressors, channel_regressors,
+                         check_model, model_regressors, parameter_names, quadratic_regressors, weighted_sum)
 from .spectral import JOINT_RCOND, residual_psd_bins
 
 #: every estimator the pipeline runs: the linear ones of :func:`linear_estimate` and fd
@@ -71,8 +71,8 @@ ESTIMATORS = (*METHODS, "fd")
 QUADRATIC_ESTIMATORS = ("ls", "iv")
 
 __all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "MODELS", "TERMS",
-           "FdEstimate", "check_model", "model_regressors", "quadratic_regressors", "QUADRATIC_ESTIMATORS",
-           "FdOptions", "FitResult", "fd_estimate",
+           "FdEstimate", "FilteredAngles", "channel_regressors", "check_model", "model_regressors", "quadratic_regressors", "QUADRATIC_ESTIMATORS",
+           "FdOptions", "FitResult", "fd_estimate", "fit_band",
            "LinearEstimate", "bandpass", "build_regressors", "weighted_sum", "check_band", "combine_ivw", "combine_ivw_estimates",
            "combine_joint", "combine_stacked", "filter_edge", "fisher_covariance", "fit", "linear_estimate", "parameter_names",
            "prepare", "residual_psd_bins", "stacked_covariance"]

@@ -6,7 +6,7 @@ import logging
 from functools import lru_cache
 
 import numpy as np
-from scipy import signal
+from scipy import fft, signal
 
 from ..spectra import fast_length
 
@@ -24,13 +24,35 @@ def check_band(band: tuple[float, float], fs: float, name: str = "band") -> tupl
 
 def bandpass(x: np.ndarray, fs: float, band: tuple[float, float], order: int = 8, pad: int | None = None
              ) -> np.ndarray:
-    """Zero-phase Butterworth band-pass along the last axis (``order`` per pass), the series
-    extended by ``pad`` samples of odd reflection at both ends (scipy's short default if None)."""
+    r"""Zero-phase Butterworth band-pass along the last axis: the gain :math:`|H(f)|^2` of a
+    forward-backward pass of the order-``order`` filter, applied in the frequency domain.
+
+    The series is extended by ``pad`` samples of odd reflection at both ends (None: the
+    filter's settling time :func:`filter_edge` at 1e-6) and transformed once at a fast length
+    :math:`\ge n + 2\,\text{pad}`. Away from the ends (beyond the settling time, where every
+    caller keeps its samples) this is ``scipy.signal.sosfiltfilt`` to ~1e-9 of the signal
+    (``tests/test_band.py``), and 2-3x faster than its recursion on 48 rows.
+    """
     lo, hi = check_band(band, fs)
-    sos = signal.butter(order, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    x = np.asarray(x, dtype=float)
+    n = x.shape[-1]
     if pad is None:
-        return signal.sosfiltfilt(sos, x, axis=-1)
-    return signal.sosfiltfilt(sos, x, axis=-1, padtype="odd", padlen=min(int(pad), np.shape(x)[-1] - 1))
+        pad = int(np.ceil(filter_edge(float(fs), (lo, hi), int(order), 1e-6) * fs))
+    pad = max(0, min(int(pad), n - 1))
+    if pad:
+        first, last = x[..., :1], x[..., -1:]
+        x = np.concatenate([2 * first - x[..., pad:0:-1], x, 2 * last - x[..., -2:-pad - 2:-1]], axis=-1)
+    m = fft.next_fast_len(x.shape[-1], real=True)
+    gain = _zero_phase_gain(float(fs), lo, hi, int(order), m)
+    return fft.irfft(fft.rfft(x, m, axis=-1) * gain, m, axis=-1)[..., pad:pad + n]
+
+
+@lru_cache(maxsize=16)
+def _zero_phase_gain(fs: float, lo: float, hi: float, order: int, m: int) -> np.ndarray:
+    """:math:`|H|^2` of the Butterworth band-pass on the rfft bins of ``m`` samples."""
+    sos = signal.butter(order, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    _, h = signal.sosfreqz(sos, worN=fft.rfftfreq(m, 1.0 / fs), fs=fs)
+    return np.abs(h) ** 2
 
 
 @lru_cache(maxsize=64)

@@ -138,6 +138,25 @@ class _Spectra:
         return _flat(self.sim_a)
 
 
+def fit_band(band: Sequence[float], min_cycles: float, duration: float, fs: float,
+             name: str = "estimation.fd.band") -> tuple[float, float]:
+    """The bins fd fits: ``band`` (Hz) with its lower edge raised to ``min_cycles / duration``.
+
+    The lowest bins of a short record hold few cycles of the signal and are the most leaked by
+    the taper, so the lower edge follows the data length; a record too short to hold
+    ``min_cycles`` cycles below the upper edge is refused, naming the keys to change.
+    """
+    lo, hi = check_band(band, fs, name=name)
+    if not (np.isfinite(duration) and duration > 0 and min_cycles > 0):
+        raise ValueError(f"{name}: duration {duration!r} s and estimation.fd.min_cycles {min_cycles!r} must be positive")
+    low = max(lo, float(min_cycles) / float(duration))
+    if low >= hi:
+        raise ValueError(f"{name}: {duration:g} s of data hold fewer than estimation.fd.min_cycles = {min_cycles:g} "
+                         f"cycles below the upper edge {hi:g} Hz (the lower edge would be {low:g} Hz); "
+                         "lengthen duration, lower estimation.fd.min_cycles or leave fd out of estimation.estimators")
+    return low, hi
+
+
 def _channels(x: np.ndarray | Sequence[np.ndarray], name: str, ndim: int) -> list[np.ndarray]:
     """Per-channel float arrays of ``ndim`` dimensions each, checked finite (no stacking copy)."""
     if isinstance(x, np.ndarray) and x.ndim == ndim + 1:

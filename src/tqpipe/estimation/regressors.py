@@ -39,19 +39,103 @@ def parameter_names(model: str = "linear") -> list[str]:
     return names
 
 
+class FilteredAngles:
+    r"""Angle sets and the signals of the TTL model per MOSA after the phasemeter filter, each
+    filtered once and shared by every channel, rotation and direction that reads it.
+
+    ``sets`` maps a name (e.g. ``measured``, ``true``) to (eta, phi), each (6, n) rad; ``dt``
+    (n,) is :math:`t - t_0` of the drift terms; ``prefilter`` is the phasemeter's
+    anti-aliasing filter (:class:`tqpipe.phasemeter.PhasemeterFilter`) or None. The linear
+    signals of a MOSA are :math:`(\eta, \eta\,dt, \varphi, \varphi\,dt)`, the quadratic
+    ones :func:`tqpipe.quadratic.quadratic_signals`.
+    """
+
+    def __init__(self, sets: dict[str, tuple[np.ndarray, np.ndarray]], dt: np.ndarray, prefilter=None):
+        if not sets:
+            raise ValueError("FilteredAngles needs at least one angle set")
+        self.sets = {}
+        for kind, (eta, phi) in sets.items():
+            eta, phi = np.asarray(eta, dtype=float), np.asarray(phi, dtype=float)
+            for name, arr in (("eta", eta), ("phi", phi)):
+                if arr.shape != eta.shape or arr.ndim != 2 or arr.shape[0] != len(MOSAS):
+                    raise ValueError(f"DWS {name} angles ({kind}) must be (6, n), got {arr.shape}")
+                _check_finite(f"DWS {name} angles ({kind})", arr)
+            self.sets[kind] = (eta, phi)
+        self.n = next(iter(self.sets.values()))[0].shape[-1]
+        if any(e.shape[-1] != self.n for e, _ in self.sets.values()):
+            raise ValueError("every angle set must have the same number of samples")
+        self.dt = np.asarray(dt, dtype=float)
+        if self.dt.shape != (self.n,):
+            raise ValueError(f"dt must be ({self.n},), got {self.dt.shape}")
+        self.prefilter = prefilter
+        self.lost = 0 if prefilter is None else prefilter.half_length
+        if prefilter is not None and self.n <= 2 * self.lost:
+            raise ValueError(f"{self.n} samples are too few for the phasemeter filter ({2 * self.lost + 1} taps)")
+        self._cache: dict[tuple[str, str, int], np.ndarray] = {}
+
+    def signals(self, kind: str, part: str, mosa: int) -> np.ndarray:
+        """The filtered signals (width, n - 2 lost) of MOSA index ``mosa`` for ``part``
+        (``linear``: width 4, ``quadratic``: width 3)."""
+        key = (kind, part, mosa)
+        if key not in self._cache:
+            e, f = self.sets[kind][0][mosa], self.sets[kind][1][mosa]
+            raw = np.stack([e, e * self.dt, f, f * self.dt]) if part == "linear" else quadratic_signals(e, f)
+            self._cache[key] = raw if self.prefilter is None else self.prefilter.apply(raw)
+        return self._cache[key]
+
+    def release(self, kinds) -> None:
+        """Drop the cached signals of ``kinds`` (their regressors are built)."""
+        for key in [k for k in self._cache if k[0] in set(kinds)]:
+            del self._cache[key]
+
+
+def channel_regressors(combination, angles: FilteredAngles, kinds, delays: DelayModel, order: int = 31,
+                       model: str = "linear", weights: np.ndarray | None = None) -> tuple[np.ndarray, slice]:
+    r"""The regressors of ``model`` (:func:`parameter_names` order) of the angle sets ``kinds``
+    of ``angles`` through ``combination``: (S, P, n_valid) for S kinds, one pass sharing the
+    interpolation weights; with ``weights`` (P,) or (K, P) and one kind, the models
+    :math:`\sum_p w_p r_p` (K, n_valid) instead (see :func:`build_regressors`)."""
+    kinds = list(kinds)
+    lin_w = quad_w = weights
+    n_lin = 12 * len(ANGLES) * len(TERMS)
+    if weights is not None and check_model(model) == "quadratic":
+        w = np.atleast_2d(np.asarray(weights, dtype=float))
+        lin_w, quad_w = w[:, :n_lin], w[:, n_lin:]
+    lin, valid = _channel_regressors(combination, angles, kinds, delays, order, lin_w, "linear",
+                                     len(ANGLES) * len(TERMS))
+    if check_model(model) == "linear":
+        return lin, valid
+    quad, valid_q = _channel_regressors(combination, angles, kinds, delays, order, quad_w, "quadratic",
+                                        len(QUADRATIC_TERMS))
+    if valid_q != valid:
+        raise RuntimeError(f"{combination.name}: linear and quadratic regressors on different samples "
+                           f"({valid} vs {valid_q})")
+    if weights is not None:
+        return lin + quad, valid
+    return np.concatenate([lin, quad], axis=-2), valid
+
+
+def _as_angles(eta, phi, dt, prefilter) -> tuple[FilteredAngles, list[str], bool]:
+    """(6, n) or (S, 6, n) angle arrays as a :class:`FilteredAngles` of S sets."""
+    eta, phi = np.asarray(eta, dtype=float), np.asarray(phi, dtype=float)
+    single = eta.ndim == 2
+    eta, phi = (eta[None], phi[None]) if single else (eta, phi)
+    if eta.ndim != 3 or phi.shape != eta.shape:
+        raise ValueError(f"DWS angles must be (6, n) or (S, 6, n), got {eta.shape} and {phi.shape}")
+    n = eta.shape[-1]
+    dt = np.zeros(n) if dt is None else dt
+    kinds = [str(k) for k in range(eta.shape[0])]
+    return FilteredAngles({k: (eta[i], phi[i]) for i, k in enumerate(kinds)}, dt, prefilter), kinds, single
+
+
 def model_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarray, delays: DelayModel,
                      order: int = 31, prefilter=None, model: str = "linear") -> tuple[np.ndarray, slice]:
     """The regressors of ``model`` in :func:`parameter_names` order: :func:`build_regressors`
     (linear: exactly that call), for ``quadratic`` followed by :func:`quadratic_regressors`
     on the same valid slice."""
-    lin, valid = build_regressors(combination, eta, phi, dt, delays, order, prefilter=prefilter)
-    if check_model(model) == "linear":
-        return lin, valid
-    quad, valid_q = quadratic_regressors(combination, eta, phi, delays, order, prefilter=prefilter)
-    if valid_q != valid:
-        raise RuntimeError(f"{combination.name}: linear and quadratic regressors on different samples "
-                           f"({valid} vs {valid_q})")
-    return np.concatenate([lin, quad], axis=-2), valid
+    angles, kinds, single = _as_angles(eta, phi, dt, prefilter)
+    out, valid = channel_regressors(combination, angles, kinds, delays, order, model)
+    return (out[0] if single else out), valid
 
 
 def quadratic_regressors(combination, eta: np.ndarray, phi: np.ndarray, delays: DelayModel, order: int = 31,
@@ -59,8 +143,10 @@ def quadratic_regressors(combination, eta: np.ndarray, phi: np.ndarray, delays: 
     r"""The 36 second-order regressors of ``combination``, (36, n_valid) or (S, 36, n_valid): the
     signals :math:`\eta_m^2, \varphi_m^2, \eta_m\varphi_m` per MOSA and direction through the
     channel as RX or TX terms, like :func:`build_regressors` (same arguments, no drift term)."""
-    return _channel_regressors(combination, eta, phi, delays, order, weights, prefilter, quadratic_signals,
-                               len(QUADRATIC_TERMS))
+    angles, kinds, single = _as_angles(eta, phi, None, prefilter)
+    out, valid = _channel_regressors(combination, angles, kinds, delays, order, weights, "quadratic",
+                                     len(QUADRATIC_TERMS))
+    return (out[0] if single and weights is None else out), valid
 
 
 def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarray, delays: DelayModel,
@@ -85,56 +171,39 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     ``prefilter`` (a :class:`tqpipe.phasemeter.PhasemeterFilter`) is the phasemeter's
     anti-aliasing filter: the measurements carry it, so each signal :math:`\alpha (t-t_0)^\tau`
     passes it before the channel (it loses ``half_length`` samples at each end; the returned
-    slice still indexes the input grid).
+    slice still indexes the input grid). :class:`FilteredAngles` with
+    :func:`channel_regressors` does the same and filters each set once for many channels.
     """
-    dt = np.asarray(dt, dtype=float)
-    return _channel_regressors(combination, eta, phi, delays, order, weights, prefilter,
-                               lambda e, f: np.stack([e, e * dt, f, f * dt], axis=1), len(ANGLES) * len(TERMS))
+    angles, kinds, single = _as_angles(eta, phi, dt, prefilter)
+    out, valid = _channel_regressors(combination, angles, kinds, delays, order, weights, "linear",
+                                     len(ANGLES) * len(TERMS))
+    return (out[0] if single and weights is None else out), valid
 
 
-def _channel_regressors(combination, eta, phi, delays, order, weights, prefilter, make, width):
-    """Signals ``make(e, f)`` (S, width, n) of each MOSA's angles through ``combination`` as RX and
-    TX terms: (S or 1, 12 width, n_valid), parameter p = (mosa·2 + direction)·width + term."""
-    eta = np.asarray(eta, dtype=float)
-    phi = np.asarray(phi, dtype=float)
-    single_set = eta.ndim == 2
-    eta, phi = (eta[None], phi[None]) if single_set else (eta, phi)
-    n = eta.shape[-1]
-    for name, arr in (("eta", eta), ("phi", phi)):
-        if arr.ndim != 3 or arr.shape[1:] != (len(MOSAS), n) or arr.shape[0] != eta.shape[0]:
-            raise ValueError(f"DWS {name} angles must be (6, n) or (S, 6, n), got {arr.shape}")
-        _check_finite(f"DWS {name} angles", arr)
-    n_sets = eta.shape[0]
+def _channel_regressors(combination, angles: FilteredAngles, kinds, delays, order, weights, part, width):
+    """Signals ``part`` (width per set) of each MOSA's angles through ``combination`` as RX and
+    TX terms: (S, 12 width, n_valid) (or (K, n_valid) with ``weights``), parameter
+    p = (mosa·2 + direction)·width + term."""
     if not isinstance(delays, DelayModel):
         raise TypeError(f"delays must be a tqpipe.tdi.DelayModel, got {type(delays).__name__}")
-    dm = delays
-    lost = 0
-    if prefilter is not None:
-        lost = prefilter.half_length
-        if n <= 2 * lost:
-            raise ValueError(f"{n} samples are too few for the phasemeter filter ({2 * lost + 1} taps)")
-        dm = dm.sliced(slice(lost, n - lost))
+    kinds = list(kinds)
+    n_sets, lost, n = len(kinds), angles.lost, angles.n
+    dm = delays.sliced(slice(lost, n - lost)) if lost else delays
     index = {m: k for k, m in enumerate(MOSAS)}
-
     n_par = 12 * width
     if weights is not None:
-        weights = np.asarray(weights, dtype=float)
-        one_model = weights.ndim == 1
-        weights = weights[None] if one_model else weights
+        weights = np.atleast_2d(np.asarray(weights, dtype=float))
         if weights.ndim != 2 or weights.shape[1] != n_par or n_sets != 1:
             raise ValueError(f"weights must have shape ({n_par},) or (K, {n_par}) with one angle set, "
                              f"got {weights.shape} and {n_sets} set(s)")
 
     def signals(m: str, direction: str) -> np.ndarray:
         k = index[m]
-        e, f = eta[:, k], phi[:, k]
-        s = make(e, f)  # (S, width (e.g. angle, term), n)
-        if weights is None:
-            s = s.reshape(width * n_sets, n)
-        else:
-            base = (k * 2 + DIRECTIONS.index(direction)) * width
-            s = weights[:, base: base + width] @ s[0]  # (K, n)
-        return s if prefilter is None else prefilter.apply(s)
+        if weights is None:  # (S width, n): the sets one after the other
+            parts = [angles.signals(kind, part, k) for kind in kinds]
+            return parts[0] if n_sets == 1 else np.concatenate(parts)
+        base = (k * 2 + DIRECTIONS.index(direction)) * width
+        return weights[:, base: base + width] @ angles.signals(kinds[0], part, k)  # (K, n)
 
     # one pass over the union of the channel's chains (one cached plan, one kernel per chain)
     rx = {ij: signals(ij, "rx") for ij in MOSAS if f"eta_{ij}" in combination.measurements}
@@ -144,14 +213,13 @@ def _channel_regressors(combination, eta, phi, delays, order, weights, prefilter
     vals, valid = apply_regressors(combination, rx, tx, dm, dm.fs, order)
     valid = slice(valid.start + lost, valid.stop + lost)
     if weights is not None:
-        total = np.sum(list(vals.values()), axis=0)
-        return total, valid
+        return np.sum(list(vals.values()), axis=0), valid
     out = np.zeros((n_sets, n_par, valid.stop - valid.start))
     for name, v in vals.items():
         direction, m = name.split("_")
         base = (index[m] * 2 + DIRECTIONS.index(direction)) * width
         out[:, base: base + width] = v.reshape(n_sets, width, -1)
-    return (out[0] if single_set else out), valid
+    return out, valid
 
 
 def weighted_sum(weights: np.ndarray, regressors: np.ndarray) -> np.ndarray:

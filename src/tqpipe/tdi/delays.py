@@ -36,7 +36,8 @@ import numpy as np
 
 from .. import labels
 from .combination import Chain, parse_chain, split_operator
-from .kernels import _accumulate, _add_identity, _advance, _combine2, _interp_shift, _nest, _valid_mask
+from .kernels import (_accumulate, _add_identity, _advance, _combine2, _copy_rows, _interp_shift, _nest, _shift_rows,
+                      _valid_mask)
 
 # ----------------------------------------------------------------------------- delay model
 
@@ -328,4 +329,34 @@ class ChainPlan:
                     coefs = np.ones(2)
                 _accumulate(x, o, cp, coefs, tau, start, self.h)
         out += comp
+        return out
+
+    def apply_blocks(self, chain_blocks: Mapping[Chain, Sequence[tuple[int, float, int]]], xt: np.ndarray,
+                     width: int, n_out: int) -> np.ndarray:
+        r"""Blocks of ``width`` rows of ``xt`` (n, R), sample-major, through the chains at once.
+
+        ``chain_blocks[chain]`` lists ``(source row, coefficient, output row)``: rows
+        ``source … source+width-1`` of ``xt``, shifted by the chain and scaled, add to output rows
+        ``output …``. One kernel call per chain computes the interpolation weights once per
+        sample for all its blocks. Returns (n_out, n_valid).
+        """
+        xt = np.ascontiguousarray(xt, dtype=float)
+        if xt.shape[0] != self.delays.n:
+            raise ValueError(f"{self.label}: signals have {xt.shape[0]} samples, the delays have {self.delays.n}")
+        blocks = {parse_chain(ch): list(b) for ch, b in chain_blocks.items() if b}
+        unknown = set(blocks) - set(self.chains)
+        if unknown:
+            raise ValueError(f"{self.label}: chains {sorted(unknown)} are not in this plan")
+        start = self.valid.start
+        out = np.zeros((n_out, self.n_valid))
+        wanted = sorted(blocks)
+        source = ((ch, self.tau[ch]) for ch in wanted) if self._store else self._walk(wanted)
+        for ch, tau in source:
+            src = np.array([b[0] for b in blocks[ch]], dtype=np.int64)
+            coefs = np.array([b[1] for b in blocks[ch]], dtype=float)
+            dst = np.array([b[2] for b in blocks[ch]], dtype=np.int64)
+            if not ch:
+                _copy_rows(xt, out, src, dst, coefs, width, start)
+            else:
+                _shift_rows(xt, out, src, dst, coefs, width, tau, start, self.h)
         return out

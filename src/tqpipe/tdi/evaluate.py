@@ -14,6 +14,7 @@ import numpy as np
 
 from .combination import Chain, Combination, Polynomial, parse_chain
 from .delays import ChainPlan, DelayModel
+from .kernels import _transpose_into
 
 
 def as_delay_model(ltt, fs: float, delay_order: int = 5, n: int | None = None) -> DelayModel:
@@ -172,13 +173,16 @@ def apply_regressors(combination: Combination, rx: Mapping[str, np.ndarray], tx:
         items.append(((f"tx_{mosa}" if is_tx else f"rx_{mosa}"), np.ascontiguousarray(x), poly))
         chains |= set(poly)
     p = ChainPlan(chains or {()}, dm, order=order, label=f"regressors of {combination.name or 'combination'}")
-    terms: dict[Chain, list[tuple]] = {}
-    row = 0
-    rows: dict[str, tuple[int, int]] = {}
-    for name, x, poly in items:
-        rows[name] = (row, x.shape[0])
+    widths = {x.shape[0] for _, x, _ in items}
+    if len(widths) != 1:
+        raise ValueError(f"regressors must all have the same number of rows, got {sorted(widths)}")
+    width = widths.pop()
+    # sample-major: the kernel's inner loop runs over the rows (:meth:`ChainPlan.apply_blocks`)
+    xt = np.empty((dm.n, width * len(items)))
+    blocks: dict[Chain, list[tuple[int, float, int]]] = {}
+    for k, (_, x, poly) in enumerate(items):
+        _transpose_into(x, xt, k * width)
         for c, v in poly.items():
-            terms.setdefault(c, []).append((x, v, row))
-        row += x.shape[0]
-    out = p.apply(terms, row)
-    return {name: out[r0:r0 + b] for name, (r0, b) in rows.items()}, p.valid
+            blocks.setdefault(c, []).append((k * width, float(v), k * width))
+    out = p.apply_blocks(blocks, xt, width, width * len(items))
+    return {name: out[k * width:(k + 1) * width] for k, (name, _, _) in enumerate(items)}, p.valid

@@ -257,3 +257,104 @@ def _combine2(hi: np.ndarray, lo: np.ndarray, x: np.ndarray, c: float) -> None:
             bp = s_ - h
             lo[b, i] += (h - (s_ - bp)) + (y - bp)
             hi[b, i] = s_
+
+
+@nb.njit(cache=True, boundscheck=False)
+def _shift_rows(xt: np.ndarray, out: np.ndarray, src: np.ndarray, dst: np.ndarray, coefs: np.ndarray, width: int,
+                tau: np.ndarray, start: int, h: int) -> None:
+    """out[dst[k] + b, i] += coefs[k] * (shifted xt[:, src[k] + b])(start + i) for blocks k, b < width.
+
+    ``xt`` (n, R) is sample-major: the weights are computed once per sample for every block
+    and row, and the rows are the innermost loop -- eight (then four) rows at a time in
+    independent sums, so the loads are contiguous vectors and no sum is reordered (strict
+    IEEE, the same bits fresh or from the cache). ``out`` (R_out, m) is row-major; its
+    writes for one sample stride across rows but stay in cache from one sample to the next.
+    No compensation: regressors are small, slowly varying signals with no terms that cancel.
+    """
+    m = out.shape[1]
+    nt = 2 * h
+    invden = _denominators(h)
+    w = np.empty(nt)
+    b8 = width - width % 8
+    b4 = width - width % 4
+    for i in range(m):
+        ki, eps = _split(start + i, tau[start + i])
+        base = ki - (h - 1)
+        if eps != 0.0:
+            _weights_fast(eps, h, invden, w)
+        for k in range(src.shape[0]):
+            s0 = src[k]
+            d0 = dst[k]
+            cf = coefs[k]
+            if eps == 0.0:
+                for b in range(width):
+                    out[d0 + b, i] += cf * xt[ki, s0 + b]
+                continue
+            for b0 in range(0, b8, 8):
+                a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
+                c0 = s0 + b0
+                for j in range(nt):
+                    wj = w[j]
+                    row = xt[base + j, c0:c0 + 8]  # constant indices below: no wraparound checks
+                    a0 += wj * row[0]
+                    a1 += wj * row[1]
+                    a2 += wj * row[2]
+                    a3 += wj * row[3]
+                    a4 += wj * row[4]
+                    a5 += wj * row[5]
+                    a6 += wj * row[6]
+                    a7 += wj * row[7]
+                e0 = d0 + b0
+                out[e0, i] += cf * a0
+                out[e0 + 1, i] += cf * a1
+                out[e0 + 2, i] += cf * a2
+                out[e0 + 3, i] += cf * a3
+                out[e0 + 4, i] += cf * a4
+                out[e0 + 5, i] += cf * a5
+                out[e0 + 6, i] += cf * a6
+                out[e0 + 7, i] += cf * a7
+            if b4 > b8:
+                a0 = a1 = a2 = a3 = 0.0
+                c0 = s0 + b8
+                for j in range(nt):
+                    wj = w[j]
+                    row = xt[base + j, c0:c0 + 4]
+                    a0 += wj * row[0]
+                    a1 += wj * row[1]
+                    a2 += wj * row[2]
+                    a3 += wj * row[3]
+                e0 = d0 + b8
+                out[e0, i] += cf * a0
+                out[e0 + 1, i] += cf * a1
+                out[e0 + 2, i] += cf * a2
+                out[e0 + 3, i] += cf * a3
+            for b in range(b4, width):
+                a0 = 0.0
+                for j in range(nt):
+                    a0 += w[j] * xt[base + j, s0 + b]
+                out[d0 + b, i] += cf * a0
+
+
+@nb.njit(cache=True, boundscheck=False)
+def _copy_rows(xt: np.ndarray, out: np.ndarray, src: np.ndarray, dst: np.ndarray, coefs: np.ndarray, width: int,
+               start: int) -> None:
+    """The identity chain of :func:`_shift_rows`: out[dst[k] + b, i] += coefs[k] * xt[start + i, src[k] + b]."""
+    for k in range(src.shape[0]):
+        for b in range(width):
+            for i in range(out.shape[1]):
+                out[dst[k] + b, i] += coefs[k] * xt[start + i, src[k] + b]
+
+
+@nb.njit(cache=True)
+def _transpose_into(x: np.ndarray, out: np.ndarray, col: int) -> None:
+    """out[i, col + r] = x[r, i] in 64 x 64 tiles, the inner loop along ``out``'s rows (a plain
+    strided copy misses the cache on every element: 10x slower for 192 x 1e5)."""
+    rows, n = x.shape
+    for r0 in range(0, rows, 64):
+        r1 = min(r0 + 64, rows)
+        for i0 in range(0, n, 64):
+            i1 = min(i0 + 64, n)
+            for i in range(i0, i1):
+                for r in range(r0, r1):
+                    out[i, col + r] = x[r, i]
+
