@@ -45,3 +45,16 @@ def test_fd_band_follows_the_duration_and_refuses_a_record_too_short():
         estimation.fit_band([1e-3, 2e-3], 10, 3600.0, FS)
     with pytest.raises(ValueError, match="fs/2"):
         estimation.fit_band([1e-3, 3.0], 10, 3600.0, FS)
+
+
+def test_tdi_lowpass_matches_sosfiltfilt_inside_the_crop():
+    from tqpipe import spectra
+
+    rng = np.random.default_rng(11)
+    x = np.cumsum(rng.standard_normal((2, 40_000)), axis=1)
+    sos = signal.butter(20, 1.2, fs=FS, output="sos")
+    crop = spectra._tdi_crop(x.shape[-1], FS, 1.2)
+    ref = signal.sosfiltfilt(sos, x, axis=-1)[:, crop:-crop]
+    got = spectra._tdi_lowpassed(x, FS, 1.2, "test")
+    assert crop > 0 and got.shape == ref.shape
+    assert np.abs(got - ref).max() < 1e-9 * np.abs(ref).max()

@@ -15,6 +15,8 @@ detrended.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy import fft as sp_fft
 from scipy import signal
@@ -216,13 +218,40 @@ def _tdi_crop(n: int, fs: float, lowpass: float) -> int:
     return crop if n > 4 * crop else 0
 
 
+def zero_phase(x: np.ndarray, fs: float, sos: np.ndarray, pad: int) -> np.ndarray:
+    r"""Zero-phase filtering along the last axis: the gain :math:`|H(f)|^2` of a forward-backward
+    pass of the second-order sections ``sos``, applied to one FFT of the series extended by
+    ``pad`` samples of odd reflection at both ends (at a fast length). Beyond the filter's
+    settling time from the ends it equals ``scipy.signal.sosfiltfilt`` to rounding
+    (``tests/test_band.py``), at a fraction of the recursion's cost on many rows."""
+    x = np.asarray(x, dtype=float)
+    n = x.shape[-1]
+    pad = max(0, min(int(pad), n - 1))
+    if pad:
+        first, last = x[..., :1], x[..., -1:]
+        x = np.concatenate([2 * first - x[..., pad:0:-1], x, 2 * last - x[..., -2:-pad - 2:-1]], axis=-1)
+    m = sp_fft.next_fast_len(x.shape[-1], real=True)
+    gain = _zero_phase_gain(np.asarray(sos, dtype=float).tobytes(), float(fs), m)
+    return sp_fft.irfft(sp_fft.rfft(x, m, axis=-1) * gain, m, axis=-1)[..., pad:pad + n]
+
+
+@lru_cache(maxsize=16)
+def _zero_phase_gain(sos_bytes: bytes, fs: float, m: int) -> np.ndarray:
+    """:math:`|H|^2` of the sections (as bytes, hashable) on the rfft bins of ``m`` samples."""
+    sos = np.frombuffer(sos_bytes).reshape(-1, 6)
+    _, h = signal.sosfreqz(sos, worN=sp_fft.rfftfreq(m, 1.0 / fs), fs=fs)
+    return np.abs(h) ** 2
+
+
 def _tdi_lowpassed(x: np.ndarray, fs: float, lowpass: float, name: str) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if not 0 < lowpass < fs / 2:
         raise ValueError(f"{name}: lowpass must be in (0, fs/2), got {lowpass}")
     sos = signal.butter(20, lowpass, fs=fs, output="sos")
     crop = _tdi_crop(x.shape[-1], fs, lowpass)
-    y = signal.sosfiltfilt(sos, x, axis=-1)
+    # the reflection covers the crop (the order-20 low-pass settles within ~100 samples), or
+    # sosfiltfilt's own default length for a series too short to crop
+    y = zero_phase(x, fs, sos, crop or 3 * (2 * len(sos) + 1))
     return y[..., crop: y.shape[-1] - crop]
 
 

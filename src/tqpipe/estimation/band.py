@@ -6,9 +6,9 @@ import logging
 from functools import lru_cache
 
 import numpy as np
-from scipy import fft, signal
+from scipy import signal
 
-from ..spectra import fast_length
+from ..spectra import fast_length, zero_phase
 
 log = logging.getLogger(__name__)
 
@@ -34,25 +34,9 @@ def bandpass(x: np.ndarray, fs: float, band: tuple[float, float], order: int = 8
     (``tests/test_band.py``), and 2-3x faster than its recursion on 48 rows.
     """
     lo, hi = check_band(band, fs)
-    x = np.asarray(x, dtype=float)
-    n = x.shape[-1]
     if pad is None:
         pad = int(np.ceil(filter_edge(float(fs), (lo, hi), int(order), 1e-6) * fs))
-    pad = max(0, min(int(pad), n - 1))
-    if pad:
-        first, last = x[..., :1], x[..., -1:]
-        x = np.concatenate([2 * first - x[..., pad:0:-1], x, 2 * last - x[..., -2:-pad - 2:-1]], axis=-1)
-    m = fft.next_fast_len(x.shape[-1], real=True)
-    gain = _zero_phase_gain(float(fs), lo, hi, int(order), m)
-    return fft.irfft(fft.rfft(x, m, axis=-1) * gain, m, axis=-1)[..., pad:pad + n]
-
-
-@lru_cache(maxsize=16)
-def _zero_phase_gain(fs: float, lo: float, hi: float, order: int, m: int) -> np.ndarray:
-    """:math:`|H|^2` of the Butterworth band-pass on the rfft bins of ``m`` samples."""
-    sos = signal.butter(order, [lo, hi], btype="bandpass", fs=fs, output="sos")
-    _, h = signal.sosfreqz(sos, worN=fft.rfftfreq(m, 1.0 / fs), fs=fs)
-    return np.abs(h) ** 2
+    return zero_phase(x, fs, signal.butter(order, [lo, hi], btype="bandpass", fs=fs, output="sos"), pad)
 
 
 @lru_cache(maxsize=64)
