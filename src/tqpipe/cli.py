@@ -20,6 +20,7 @@ import sys
 from . import __version__, stages
 from .checks import build_config
 from .config import ConfigError, load_config
+from .errors import error_line
 from .io import DataContractError
 
 
@@ -78,13 +79,26 @@ def _import(argv: list[str]) -> int:
         stages.run_import_lisainstrument(stages.import_params(config), args.file,
                                          {"orbits": args.orbits_out, "jitter": args.jitter_out,
                                           "measurements": args.out})
-    except (ConfigError, DataContractError, ValueError) as exc:
-        print(f"tqpipe import lisainstrument: error: {exc}", file=sys.stderr)
+    except (ConfigError, DataContractError, ValueError, OSError) as exc:
+        print(error_line("import lisainstrument", exc), file=sys.stderr)
         return 2
-    except OSError as exc:
-        where = f": {exc.filename}" if exc.filename else ""
-        print(f"tqpipe import lisainstrument: error: {exc.strerror or exc}{where}", file=sys.stderr)
+    return 0
+
+
+def _check(argv: list[str]) -> int:
+    """``tqpipe check CONFIG...``: the DAG build's validation of the deep-merged files."""
+    p = argparse.ArgumentParser(prog="tqpipe check", description=(
+        "Validate config files as the workflow's DAG build does: deep-merged in the given order, the "
+        "schema with its defaults and every cross-check. To check what `snakemake --configfile X` "
+        "runs, give config/config.yaml first: tqpipe check config/config.yaml X"))
+    p.add_argument("configs", nargs="+", metavar="CONFIG")
+    args = p.parse_args(argv)
+    try:
+        build_config(load_config(*args.configs))
+    except (ConfigError, ValueError, OSError) as exc:
+        print(error_line("check", exc), file=sys.stderr)
         return 2
+    print(f"tqpipe check: {' + '.join(args.configs)}: valid")
     return 0
 
 
@@ -94,7 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run one tqpipe stage without Snakemake. Stages: " + ", ".join(STAGES)
         + ". Also: `tqpipe import lisainstrument FILE.h5 --out FILE` imports a lisainstrument file; "
         "`tqpipe tdi search --links 16 --out FILE` searches second-generation TDI "
-        "combinations (virtual photon paths) and writes a catalogue file.",
+        "combinations (virtual photon paths) and writes a catalogue file; "
+        "`tqpipe check CONFIG...` validates config files as the workflow does.",
     )
     parser.add_argument("--version", action="version", version=f"tqpipe {__version__}")
     sub = parser.add_subparsers(dest="stage", required=True, metavar="STAGE")
@@ -114,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         from .tdi.search import main as search_main
 
         return search_main(argv[2:])
+    if argv[:1] == ["check"]:
+        return _check(argv[1:])
     if argv[:1] == ["import"]:
         if argv[1:2] != ["lisainstrument"]:
             print("tqpipe import: error: the one importer is 'lisainstrument': "
@@ -125,12 +142,9 @@ def main(argv: list[str] | None = None) -> int:
         # the same checks as the workflow's DAG build: a config is valid for both or neither
         config = build_config(load_config(*args.config))
         STAGES[args.stage][0](args, config)
-    except (ConfigError, DataContractError, ValueError) as exc:
-        print(f"tqpipe {args.stage}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:  # unwritable --out/--figure, missing folder, disk full: one line, no traceback
-        where = f": {exc.filename}" if exc.filename else ""
-        print(f"tqpipe {args.stage}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+    except (ConfigError, DataContractError, ValueError, OSError) as exc:
+        # unwritable --out/--figure, missing folder, disk full: one line, no traceback
+        print(error_line(args.stage, exc), file=sys.stderr)
         return 2
     return 0
 

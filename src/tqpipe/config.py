@@ -47,7 +47,13 @@ def load_yaml(path: str | Path) -> dict:
     path = Path(path)
     if not path.exists():
         raise ConfigError(f"config file {path} does not exist")
-    data = yaml.safe_load(path.read_text()) or {}
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:  # name the file, line and column (Snakemake's loader names neither)
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = " ".join(str(getattr(exc, "problem", None) or exc).split())
+        raise ConfigError(f"config file {path}: YAML syntax error{at}: {problem}") from None
     if not isinstance(data, Mapping):
         raise ConfigError(f"config file {path}: top level must be a mapping, got {type(data).__name__}")
     return dict(data)

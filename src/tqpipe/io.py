@@ -17,12 +17,14 @@ Readers call :func:`read_dataset` with what they need; any mismatch raises
 
 from __future__ import annotations
 
+import errno
 import glob
 import hashlib
 import json
 import logging
 import os
 import re
+import shutil
 import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -152,10 +154,26 @@ def write_dataset(
     try:
         out.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
+        # the HDF5 library reports a full disk as "NetCDF: HDF error": name it (before the
+        # temporary is removed, which frees the space again)
+        full = isinstance(exc, Exception) and not isinstance(exc, OSError) and _disk_full(path.parent)
         Path(tmp).unlink(missing_ok=True)
+        if full:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path)) from exc
         raise
     return path
+
+
+#: free bytes below which a failed write is reported as a full disk
+DISK_FULL_BYTES = 1 << 20
+
+
+def _disk_full(folder: Path) -> bool:
+    try:
+        return shutil.disk_usage(folder).free < DISK_FULL_BYTES
+    except OSError:
+        return False
 
 
 def read_dataset(

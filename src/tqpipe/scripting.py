@@ -1,4 +1,5 @@
-"""Glue for Snakemake ``script:`` adapters: send the log to the rule's ``log:`` file."""
+"""Glue for Snakemake ``script:`` adapters: the log goes to the rule's ``log:`` file, and a failure
+ends in one line on the console."""
 
 from __future__ import annotations
 
@@ -9,15 +10,31 @@ import traceback
 from collections.abc import Callable
 from typing import Any
 
+from .errors import DEBUG_VARIABLE, debugging, error_line
 from .steps import step, to_stream
 
 
 def run_script(main: Callable[[Any], None], snakemake: Any) -> None:
-    """Run ``main(snakemake)`` with stdout/stderr redirected to the rule's log file."""
+    """Run ``main(snakemake)`` with stdout/stderr redirected to the rule's log file.
+
+    A failure prints ``tqpipe RULE: error: …`` (and where the traceback is) as the last line on
+    the console and exits with status 1; the traceback goes to the log. With ``TQPIPE_DEBUG=1``
+    the exception propagates with its traceback instead."""
     log = snakemake.log[0] if len(snakemake.log) else None
-    if log is None:
-        main(snakemake)
-        return
+    try:
+        if log is None:
+            main(snakemake)
+        else:
+            _logged(main, snakemake, log)
+    except Exception as exc:
+        if debugging():
+            raise
+        where = f" (traceback in {log})" if log else f" ({DEBUG_VARIABLE}=1 for the traceback)"
+        print(error_line(snakemake.rule, exc) + where, file=sys.stderr, flush=True)
+        sys.exit(1)
+
+
+def _logged(main: Callable[[Any], None], snakemake: Any, log: str) -> None:
     with open(log, "w") as handle, contextlib.redirect_stdout(handle), contextlib.redirect_stderr(handle):
         handler = to_stream(handle)  # the library's step lines, with their timing
         try:
@@ -28,5 +45,4 @@ def run_script(main: Callable[[Any], None], snakemake: Any) -> None:
             raise
         finally:
             logging.getLogger("tqpipe").removeHandler(handler)
-    # keep the failure visible on the console too
     sys.stdout.flush()

@@ -1,7 +1,9 @@
 # Helpers shared by the rules. The config is validated (and defaults filled in from
 # workflow/schemas/config.schema.yaml) and cross-checked here, when the DAG is built: an
 # invalid value stops the run before any job starts, naming the key.
+import os
 import re
+import sys
 from pathlib import Path
 
 from tqpipe.checks import build_config
@@ -27,10 +29,18 @@ BENCH = "benchmarks/out"
 
 
 onstart:
-    # a kill -9 during a write leaves a .{name}.XXXXXXXX.tmp beside the product; no job runs
-    # yet, so every such file is stale
+    # one run per results folder (tqpipe.runlock: a flock the kernel drops when the run dies,
+    # so kill -9 needs no --unlock); a second run is refused here, before any job
     from tqpipe.io import remove_stale_temporaries
+    from tqpipe.runlock import RunLocked, acquire
 
+    try:
+        acquire(RESULTS)
+    except RunLocked as exc:
+        print(f"tqpipe: error: {exc}", file=sys.stderr, flush=True)
+        os._exit(1)  # at once: this run must not touch the holder's files, nor clean up after itself
+    # only the lock holder gets here: a kill -9 during a write leaves a .{name}.XXXXXXXX.tmp
+    # beside the product; no job of this run has started, so every such file is stale
     remove_stale_temporaries(RESULTS)
 
 

@@ -1,0 +1,73 @@
+"""The run lock: a second run in the same results folder is refused at once, naming the first's
+PID; the kernel releases the lock when its holder dies (kill -9 needs no --unlock)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tqpipe import runlock
+
+ROOT = Path(__file__).resolve().parents[1]
+HOLD = "import sys, time; from tqpipe import runlock; runlock.acquire(sys.argv[1]); print('held', flush=True); time.sleep(600)"
+
+
+def _holder(results: Path) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(results)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "held"
+    return proc
+
+
+def test_a_second_holder_is_refused_until_the_first_is_killed(tmp_path):
+    results = tmp_path / "results"
+    proc = _holder(results)
+    try:
+        with pytest.raises(runlock.RunLocked, match=rf"another run \(PID {proc.pid}\) is using"):
+            runlock.acquire(results)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    path = runlock.acquire(results)  # the kernel dropped the dead holder's lock
+    try:
+        assert path.read_text().strip() == str(os.getpid())
+        assert runlock.acquire(results) == path  # the holder may ask again
+    finally:
+        runlock.release(results)
+
+
+def test_snakemake_beside_a_live_run_stops_in_one_line_and_touches_nothing(tmp_path):
+    work = tmp_path / "work"
+    work.mkdir()
+    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
+    for sub in ("workflow", "config", "profiles"):
+        shutil.copytree(ROOT / sub, work / sub)
+    stale = work / "results" / ".orbits.nc.abcd1234.tmp"  # what a live run may be writing
+    stale.parent.mkdir()
+    stale.write_bytes(b"in flight")
+    cmd = [sys.executable, "-m", "snakemake", "--cores", "1", "--configfile", "config/ci.yaml", "--",
+           "results/orbits.nc"]
+    proc = _holder(work / "results")
+    try:
+        t0 = time.perf_counter()
+        res = subprocess.run(cmd, cwd=work, capture_output=True, text=True, timeout=120)
+        elapsed = time.perf_counter() - t0
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    last = res.stderr.strip().splitlines()[-1]
+    assert res.returncode != 0, res.stderr[-2000:]
+    assert last.startswith(f"tqpipe: error: another run (PID {proc.pid}) is using results/"), res.stderr[-2000:]
+    assert "Traceback" not in res.stderr
+    assert elapsed < 15  # the DAG build and the refusal, no job (measured 3.5 s on a loaded machine)
+    assert stale.exists() and not (work / "results" / "orbits.nc").exists()
+    # the holder is gone: the same command runs (and, holding the lock, clears the stale temporary)
+    res = subprocess.run(cmd, cwd=work, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert (work / "results" / "orbits.nc").exists() and not stale.exists()
