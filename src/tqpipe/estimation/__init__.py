@@ -11,7 +11,7 @@ coefficients), 84 parameters in all (:func:`parameter_names`).
 
 Procedure:
 
-1. the same zero-phase band-pass (Butterworth, ``sosfiltfilt``) on data and regressors,
+1. the same zero-phase band-pass (Butterworth, forward-backward gain |H|², one FFT) on data and regressors,
    each series first extended at both ends by its odd reflection (no step, no kink for the
    filter to ring on); then ``edge`` seconds are discarded at both ends, where ``edge`` is
    the settling time of that band and order: the last lag at which the filter's impulse
