@@ -201,6 +201,7 @@ MC_CONFIG = """duration: 600.0
 tdi:
   channels: [X, Y, Z, C3_14_r1, C3_14_r2, C3_14_r3]
 estimation:
+  estimators: [ls]   # the plumbing of the seeds, not the estimators (config/config.yaml runs all four)
   edge_tolerance: 1.0e-2
 variants:
   modes: [single]
