@@ -22,12 +22,14 @@ from pathlib import Path
 
 import pytest
 
+from tqpipe.runlock import LOCK_NAME
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "workflow" / "cluster" / "local-slurm.sh"
 CLUSTER_ARGS = ("--profile", "profiles/slurm", "--workflow-profile", "none", "--configfile", "config/ci.yaml")
 #: files under results/ that no rule writes: the placeholder git keeps so the folder exists, and
 #: the screenshot tests/test_html_report.py leaves there (`.ci/run` runs the tests before the DAG)
-NOT_PRODUCTS = {".gitkeep", "report_screenshot.png"}
+NOT_PRODUCTS = {".gitkeep", "report_screenshot.png", LOCK_NAME}  # the run lock holds its PID
 
 
 def _cluster_problem() -> str | None:
