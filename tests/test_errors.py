@@ -69,7 +69,7 @@ def test_a_full_disk_is_named_and_leaves_nothing(tmp_path):
         subprocess.run(["umount", str(mount)])
 
 
-def _check(*args, cwd=None):
+def _check(*args):
     from tqpipe import cli
 
     return cli.main(["check", *map(str, args)])
