@@ -17,7 +17,7 @@ import time
 import numpy as np
 from scipy import signal
 
-from tqpipe import closedloop as cl
+from tqpipe.physics import closedloop as cl
 from tqpipe import labels
 from tqpipe.config import validate_config
 

@@ -13,13 +13,13 @@ import sys
 
 import numpy as np
 
-from tqpipe import noise
-from tqpipe.analysis import ChannelInputs, channel_rotations, estimate_variant
-from tqpipe.closedloop import simulate_jitter
+from tqpipe.physics import noise
+from tqpipe.study.channel import ChannelInputs, channel_rotations, estimate_variant
+from tqpipe.physics.closedloop import simulate_jitter
 from tqpipe.config import load_config
-from tqpipe.instrument import simulate_measurements
-from tqpipe.orbits import simulate_orbits
-from tqpipe.orbits import tdi_delays
+from tqpipe.physics.instrument import simulate_measurements
+from tqpipe.physics.orbits import simulate_orbits
+from tqpipe.physics.orbits import tdi_delays
 from tqpipe.tdi import TdiSettings, load_catalogue, run_tdi
 
 

@@ -34,11 +34,11 @@ def main() -> None:
     ap.add_argument("--config", default=str(ROOT / "config" / "config.yaml"))
     args = ap.parse_args()
 
-    from tqpipe.closedloop import simulate_jitter
+    from tqpipe.physics.closedloop import simulate_jitter
     from tqpipe.config import load_config
-    from tqpipe.instrument import simulate_measurements
-    from tqpipe.orbits import simulate_orbits
-    from tqpipe.orbits import tdi_delays
+    from tqpipe.physics.instrument import simulate_measurements
+    from tqpipe.physics.orbits import simulate_orbits
+    from tqpipe.physics.orbits import tdi_delays
     from tqpipe.stages import load_tdi_catalogue
     from tqpipe.tdi import TdiSettings, run_tdi
 

@@ -1,4 +1,4 @@
-"""Benchmark of tqpipe.noise: the full noise set for one day at 5 Hz vs lisainstrument.
+"""Benchmark of tqpipe.physics.noise: the full noise set for one day at 5 Hz vs lisainstrument.
 
 tqpipe: ``generate_all`` — 6 lasers, 3 clocks, 6 modulation, 6 optical, 6 × (isi, tmi, rfi) ×
 (carrier, sideband) readout, 6 test masses, 6 backlinks = 69 float64 streams.
@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from tqpipe import noise
+from tqpipe.physics import noise
 
 
 def time_tqpipe(n: int, fs: float, f_min: float, workers: int, repeat: int) -> tuple[float, int]:
@@ -95,7 +95,7 @@ def main() -> None:
           f"FFT buffer {noise.pad_length(n, args.fs, args.f_min)} samples")
 
     t_tq, count = time_tqpipe(n, args.fs, args.f_min, args.workers, args.repeat)
-    print(f"tqpipe.noise.generate_all, {count} streams, workers={args.workers}: "
+    print(f"tqpipe.physics.noise.generate_all, {count} streams, workers={args.workers}: "
           f"{t_tq:.2f} s (best of {args.repeat}), {t_tq / count * 1e3:.1f} ms/stream")
 
     if not args.skip_noise_only:

@@ -20,9 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tqpipe import analysis, estimation, labels, stages
+from tqpipe.study import channel as one_channel
+
+from tqpipe import estimation, labels, stages
 from tqpipe.estimation import subtract
-from tqpipe.orbits import tdi_delays
+from tqpipe.physics.orbits import tdi_delays
 from tqpipe.spectra import tdi_asd
 
 from tqpipe.tdi.delays import DelayModel
@@ -46,9 +48,9 @@ def main() -> None:
     ltt = tdi_delays(orbits, t, True)
     delays = DelayModel(ltt, fs, delay_order=5)
     x_comb = stages.load_tdi_catalogue([])["X"]
-    eta, phi = analysis._angles(jitter, "_measured")
+    eta, phi = one_channel._angles(jitter, "_measured")
     dt = t - float(meas.attrs["ttl_drift_epoch"])
-    aa = analysis.phasemeter_filter(meas)
+    aa = one_channel.phasemeter_filter(meas)
     truth = meas["ttl_coefficients"].sel(mosa=list(labels.MOSAS)).values.reshape(-1)
 
     def model(order: int) -> tuple[np.ndarray, slice]:

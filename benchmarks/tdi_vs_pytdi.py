@@ -1,6 +1,6 @@
 """Benchmark of the tqpipe TDI engine against pytdi (measured in the same run).
 
-1. X2 over one day at 5 Hz with time-varying delays (toy TianQin delays; tqpipe.orbits if
+1. X2 over one day at 5 Hz with time-varying delays (toy TianQin delays; tqpipe.physics.orbits if
    ``--orbits``): from the carrier beatnotes (η composed, pytdi ``X2``) and on η
    (pytdi ``X2_ETA``), build + evaluation, order 31 (delays order 5 for both).
 2. 48 signals through one C3^14 rotation vs one single-signal evaluation:
@@ -41,13 +41,13 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=24.0)
     ap.add_argument("--fs", type=float, default=5.0)
     ap.add_argument("--no-pytdi", action="store_true")
-    ap.add_argument("--orbits", action="store_true", help="use tqpipe.orbits.simulate_orbits delays")
+    ap.add_argument("--orbits", action="store_true", help="use tqpipe.physics.orbits.simulate_orbits delays")
     args = ap.parse_args()
     fs = args.fs
     n = int(args.hours * 3600 * fs)
     if args.orbits:
         from tqpipe.config import section_defaults
-        from tqpipe.orbits import simulate_orbits
+        from tqpipe.physics.orbits import simulate_orbits
         ltt = simulate_orbits(n / fs, fs, section_defaults("orbit"), 1)["ltt"].values
     else:
         ltt = toy.toy_delays(n, fs)

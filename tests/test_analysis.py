@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 
-from tqpipe import noise
-from tqpipe.analysis import ChannelInputs, estimate_channel, estimate_variant
-from tqpipe.closedloop import noise_only_jitter, simulate_jitter
+from tqpipe.physics import noise
+from tqpipe.study.channel import ChannelInputs, estimate_channel, estimate_variant
+from tqpipe.physics.closedloop import noise_only_jitter, simulate_jitter
 from tqpipe.config import validate_config
-from tqpipe.instrument import simulate_measurements
-from tqpipe.orbits import simulate_orbits
-from tqpipe.keys import Key
-from tqpipe.report import claims, summary_csv
-from tqpipe.orbits import tdi_delays
+from tqpipe.physics.instrument import simulate_measurements
+from tqpipe.physics.orbits import simulate_orbits
+from tqpipe.study.keys import Key
+from tqpipe.study.summary import claims, summary_csv
+from tqpipe.physics.orbits import tdi_delays
 from tqpipe.tdi import TdiSettings, load_catalogue, run_tdi
 
 DURATION = 3600.0
@@ -177,7 +177,7 @@ def test_corrected_and_iv_estimators_reduce_the_errors_in_variables_bias(ttl_onl
 
 
 def test_channel_links_of_catalogue_names_and_search_channels():
-    from tqpipe.keys import channel_links
+    from tqpipe.study.keys import channel_links
     from tqpipe.stages import channel_metadata
 
     assert channel_links("C28_16") == 16 and channel_links("C3_14") == 14 and channel_links("X") is None
@@ -194,8 +194,8 @@ def test_channel_links_of_catalogue_names_and_search_channels():
 
 def test_sensitivity_table_claims_and_figure_from_estimates(ttl_only, tmp_path):
     """The sensitivity summary keys rows by point, says where a claim holds, and plots."""
-    from tqpipe import sensitivity
-    from tqpipe.sweep import Point
+    from tqpipe.study import sensitivity
+    from tqpipe.study.sweep import Point
 
     cfg, orb, jit, meas, td = ttl_only
     ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
@@ -335,8 +335,8 @@ def test_cramer_rao_bound_of_each_band_and_of_fd_in_the_products(with_dws_noise)
     the whole-band one at every frequency (same Welch cross-spectra: an exact inequality); every
     bound lies above its sensing-noise floor; the data lengths that meet the requirement follow
     from the stored spectra and agree with the ratios."""
-    from tqpipe.feasibility import feasibility_rows, product_days
-    from tqpipe.keys import Key
+    from tqpipe.study.feasibility import feasibility_rows, product_days
+    from tqpipe.study.keys import Key
 
     cfg, inputs = with_dws_noise
     est_cfg = dict(cfg["estimation"], estimators=["ls", "fd"])

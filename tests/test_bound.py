@@ -93,7 +93,7 @@ def test_days_to_requirement_refuses_bad_input():
 def test_the_feasibility_figure_is_drawn_only_when_fd_gives_a_bound():
     """Only fd's Fisher matrix makes a bound: without fd the report draws no feasibility map
     (an empty map would stop the report job)."""
-    from tqpipe.report_stage import residual_figures
+    from tqpipe.stages.report import residual_figures
 
     stems = ["single_off_C3_14_hf", "single_off_C3_14_lf"]
     assert "feasibility_map" not in residual_figures(stems, {}, ["ls"])

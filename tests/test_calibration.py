@@ -9,13 +9,13 @@ import os
 import numpy as np
 import pytest
 
-from tqpipe import noise
-from tqpipe.analysis import ChannelInputs, estimate_variant
-from tqpipe.closedloop import simulate_jitter
+from tqpipe.physics import noise
+from tqpipe.study.channel import ChannelInputs, estimate_variant
+from tqpipe.physics.closedloop import simulate_jitter
 from tqpipe.config import validate_config
-from tqpipe.instrument import simulate_measurements
-from tqpipe.orbits import simulate_orbits
-from tqpipe.orbits import tdi_delays
+from tqpipe.physics.instrument import simulate_measurements
+from tqpipe.physics.orbits import simulate_orbits
+from tqpipe.physics.orbits import tdi_delays
 from tqpipe.tdi import TdiSettings, load_catalogue, run_tdi
 
 pytestmark = [pytest.mark.slow,

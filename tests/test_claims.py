@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from tqpipe import claims
+from tqpipe.study import claims
 from tqpipe.estimation import parameter_names
-from tqpipe.keys import Key
+from tqpipe.study.keys import Key
 
 FREQ = np.geomspace(1e-3, 1.0, 20)
 

@@ -1,4 +1,4 @@
-"""Closed-loop drag-free and pointing control (tqpipe.closedloop; model in docs/assumptions.md)."""
+"""Closed-loop drag-free and pointing control (tqpipe.physics.closedloop; model in docs/assumptions.md)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from tqpipe import closedloop as cl
+from tqpipe.physics import closedloop as cl
 from tqpipe import labels
 from tqpipe.config import deep_merge, validate_config
 
@@ -422,7 +422,7 @@ def test_no_closedloop_module_carries_defaults():
     names = [m.name for m in pkgutil.iter_modules(cl.__path__)]
     assert {"mechanics", "control", "kernel", "setpoints", "simulate"} <= set(names)
     for name in names:
-        mod = importlib.import_module(f"tqpipe.closedloop.{name}")
+        mod = importlib.import_module(f"tqpipe.physics.closedloop.{name}")
         for attr, value in vars(mod).items():
             assert "DEFAULT" not in attr.upper(), (name, attr)
             # no mapping holding closed_loop keys (e.g. a renamed defaults dict)

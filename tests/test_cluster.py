@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from tqpipe.runlock import LOCK_NAME
+from tqpipe.dag.runlock import LOCK_NAME
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "workflow" / "cluster" / "local-slurm.sh"

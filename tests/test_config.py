@@ -50,7 +50,7 @@ def test_missing_config_file_is_named(tmp_path):
 
 
 def test_channel_comparison_names_its_key():
-    from tqpipe.stages import check_variants
+    from tqpipe.dag.variants import check_variants
 
     comp = {"figures": {"channel_comparisons": {"cmp": {"variant": "single_off", "band": "hf",
                                                         "channels": ["C3_14", "C9_99"]}}}}

@@ -2,7 +2,7 @@
 
 Each row: a YAML override deep-merged onto config/config.yaml (exactly like
 ``--configfile``), the key the message must name, and a fragment of the reason.
-``tqpipe.checks.build_config`` is what ``workflow/rules/common.smk`` runs at DAG build; a few
+``tqpipe.dag.validate.build_config`` is what ``workflow/rules/common.smk`` runs at DAG build; a few
 rows are also run through Snakemake itself to show no job starts.
 """
 
@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tqpipe.checks import build_config
+from tqpipe.dag.validate import build_config
 from tqpipe.config import ConfigError, deep_merge, load_yaml
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,7 +5,7 @@ import ast
 from pathlib import Path
 
 import tqpipe
-from tqpipe import instrument, noise, orbits
+from tqpipe.physics import instrument, noise, orbits
 from tqpipe.config import section_defaults, validate_config
 
 SRC = Path(tqpipe.__file__).parent

@@ -13,8 +13,8 @@ import pytest
 import xarray as xr
 
 from tqpipe import io
-from tqpipe.errors import error_line
-from tqpipe.scripting import run_script
+from tqpipe.dag.errors import error_line
+from tqpipe.dag.scripting import run_script
 
 
 def _snakemake(log):

@@ -1,10 +1,10 @@
-"""Acceptance: measurement model (tqpipe.instrument) through the TDI engine.
+"""Acceptance: measurement model (tqpipe.physics.instrument) through the TDI engine.
 
 Data: 6 h at 5 Hz (orbit + symmetric-mode jitter built once per module), 1-2 h crops for the
 bookkeeping tests. With 6 h the spectra (tqpipe.testing.toy.residual_asd, long segment n/4)
 resolve down to ~2e-4 Hz; every spectral check is restricted to what the data resolve and
 says so. The requirement curve is 0.3 pm/Hz^1/2 NSF single-link noise in every eta pushed
-through the channel's own polynomials with constant delays (tqpipe.requirement.per_link_asd).
+through the channel's own polynomials with constant delays (tqpipe.study.requirement.per_link_asd).
 """
 
 from __future__ import annotations
@@ -13,12 +13,16 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from tqpipe import budget, labels, noise, phasemeter, requirement
+from tqpipe.study import budget, requirement
+
+from tqpipe import labels
+
+from tqpipe.physics import noise, phasemeter
 from tqpipe.tdi import response
-from tqpipe.closedloop import simulate_jitter
+from tqpipe.physics.closedloop import simulate_jitter
 from tqpipe.config import section_defaults, validate_config
-from tqpipe.instrument import simulate_measurements
-from tqpipe.orbits import simulate_orbits
+from tqpipe.physics.instrument import simulate_measurements
+from tqpipe.physics.orbits import simulate_orbits
 from tqpipe.tdi import DEFAULT_CHANNELS, TdiSettings, apply_polynomial, evaluate, load_catalogue, run_tdi
 from tqpipe.testing.toy import residual_asd
 

@@ -25,8 +25,9 @@ h5py = pytest.importorskip("h5py")
 from scipy import signal  # noqa: E402
 
 from tqpipe import cli, labels, stages  # noqa: E402
-from tqpipe import lisainstrument_import as li  # noqa: E402
-from tqpipe.checks import build_config  # noqa: E402
+from tqpipe.dag import params as stage_params  # noqa: E402
+from tqpipe.interop import lisainstrument as li  # noqa: E402
+from tqpipe.dag.validate import build_config  # noqa: E402
 from tqpipe.config import load_config  # noqa: E402
 from tqpipe.io import read_dataset  # noqa: E402
 
@@ -126,9 +127,9 @@ def round_trip(tmp_path_factory):
     _simulate(folder / "sim.h5", DURATION, 5)
     cfg = _config(DURATION)
     out = _outputs(folder)
-    stages.run_import_lisainstrument(stages.import_params(cfg), folder / "sim.h5", out)
-    stages.run_tdi_stage(stages.tdi_params(cfg), out["orbits"], out["measurements"], folder / "tdi.nc")
-    stages.run_estimate(stages.estimate_params(cfg), {**out, "tdi": folder / "tdi.nc"}, "C3_14",
+    stages.run_import_lisainstrument(stage_params.import_params(cfg), folder / "sim.h5", out)
+    stages.run_tdi_stage(stage_params.tdi_params(cfg), out["orbits"], out["measurements"], folder / "tdi.nc")
+    stages.run_estimate(stage_params.estimate_params(cfg), {**out, "tdi": folder / "tdi.nc"}, "C3_14",
                         {"hf": folder / "estimate.nc"})
     return read_dataset(folder / "estimate.nc", required={"estimate": ("param",)})
 
@@ -197,7 +198,7 @@ def test_a_bad_file_fails_naming_file_and_dataset_and_leaves_nothing(tmp_path, t
 def test_a_config_that_does_not_match_the_file_is_refused_before_writing(tmp_path, ttl_only):
     out = _outputs(tmp_path)
     with pytest.raises(ValueError, match="duration"):
-        stages.run_import_lisainstrument(stages.import_params(_config(1200.0)), ttl_only[0], out)
+        stages.run_import_lisainstrument(stage_params.import_params(_config(1200.0)), ttl_only[0], out)
     assert not any(p.exists() for p in out.values())
 
 

@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from tqpipe import feasibility
-from tqpipe import monte_carlo as mc
-from tqpipe.checks import build_config
+from tqpipe.study import feasibility
+from tqpipe.study import monte_carlo as mc
+from tqpipe.dag.validate import build_config
 from tqpipe.config import ConfigError, load_config, validate_config
 from tqpipe.estimation import parameter_names
-from tqpipe.claims import CLAIM_MEASURES, evaluate_claims
-from tqpipe.keys import Key
-from tqpipe.report import claims
+from tqpipe.study.claims import CLAIM_MEASURES, evaluate_claims
+from tqpipe.study.keys import Key
+from tqpipe.study.summary import claims
 from test_sweep import _job_counts
 from test_workflow import _snakemake, _workdir
 
@@ -322,7 +322,7 @@ def test_cramer_rao_bound_over_seeds_counts_the_seeds_it_permits():
     assert all(r.endswith("in 0 of 3 seeds |") for r in rows if r.split(" | ")[3] == "per_link_nsf")
     # days: error 0.36 r^2 with floor 0.64 r^2 at ratio 1 scale; seed 3 (floor 1.6 r) never
     assert "inf" not in flat[0].split(" | ")[6]
-    from tqpipe.claims import bound_permits
+    from tqpipe.study.claims import bound_permits
 
     assert [bound_permits(per_seed[s], 0)["flat"] for s in (1, 2, 3)] == [True, True, False]  # claim 1: C3_12 hf
     assert [bound_permits(per_seed[s], 0)["per_link_nsf"] for s in (1, 2, 3)] == [False, False, False]

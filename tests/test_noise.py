@@ -1,4 +1,4 @@
-"""Tests of tqpipe.noise: spectra against the models, seeding, independence, bad input.
+"""Tests of tqpipe.physics.noise: spectra against the models, seeding, independence, bad input.
 
 ASD estimation. The noises span up to 15 decades of PSD over 1e-4–2 Hz (laser phase: f^-6
 below 4 mHz), far beyond the leakage floor of a Hann window, so each series is pre-whitened
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from tqpipe import noise
+from tqpipe.physics import noise
 from tqpipe.constants import WAVELENGTH
 
 FS = 5.0

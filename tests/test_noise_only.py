@@ -9,8 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from tqpipe import analysis, stages
-from tqpipe.closedloop import simulate_jitter
+from tqpipe.study import channel as one_channel
+
+from tqpipe import stages
+from tqpipe.dag import params as stage_params
+from tqpipe.physics.closedloop import simulate_jitter
 from tqpipe.config import validate_config
 from tqpipe.rng import stream_rng
 from test_workflow import _workdir
@@ -23,8 +26,8 @@ def products(tmp_path_factory):
     """orbits.nc and single_noise_only.nc written by the stage functions (what the DAG runs)."""
     cfg = validate_config({"duration": DURATION})
     out = tmp_path_factory.mktemp("noise_only")
-    stages.run_orbits(stages.orbit_params(cfg), out / "orbits.nc")
-    stages.run_noise_only_jitter(stages.jitter_params(cfg), out / "orbits.nc", "single", out / "single_noise_only.nc")
+    stages.run_orbits(stage_params.orbit_params(cfg), out / "orbits.nc")
+    stages.run_noise_only_jitter(stage_params.jitter_params(cfg), out / "orbits.nc", "single", out / "single_noise_only.nc")
     return cfg, out
 
 
@@ -54,11 +57,11 @@ def test_corrected_reads_a_matching_noise_only_product(products):
     cfg, out = products
     sim = stages.read_jitter(out / "single_noise_only.nc")
     with pytest.raises(ValueError, match="noise-only jitter product"):
-        analysis._noise_only_angles(analysis.ChannelInputs(None, sim, None, None))
+        one_channel._noise_only_angles(one_channel.ChannelInputs(None, sim, None, None))
     other = sim.assign_attrs(mode="symmetric")
     with pytest.raises(ValueError, match="does not belong"):
-        analysis._noise_only_angles(analysis.ChannelInputs(None, other, None, None, noise_only=sim))
-    angles = analysis._noise_only_angles(analysis.ChannelInputs(None, sim, None, None, noise_only=sim))
+        one_channel._noise_only_angles(one_channel.ChannelInputs(None, other, None, None, noise_only=sim))
+    angles = one_channel._noise_only_angles(one_channel.ChannelInputs(None, sim, None, None, noise_only=sim))
     np.testing.assert_array_equal(angles["sim_noise"][1], sim["dws_phi_measured"].values - sim["dws_phi"].values)
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from tqpipe import labels
 from tqpipe.constants import C, GM_EARTH
-from tqpipe.orbits import OrbitParams, sc_state, simulate_orbits, time_grid
+from tqpipe.physics.orbits import OrbitParams, sc_state, simulate_orbits, time_grid
 
 DAY = 86400.0
 

@@ -1,11 +1,11 @@
-"""The phasemeter's anti-aliasing filter (tqpipe.phasemeter): response, zero phase, and the
+"""The phasemeter's anti-aliasing filter (tqpipe.physics.phasemeter): response, zero phase, and the
 polyphase branch that stands for the physics-rate path of series band-limited at fs."""
 
 import numpy as np
 import pytest
 from scipy import fft
 
-from tqpipe import phasemeter
+from tqpipe.physics import phasemeter
 from tqpipe.rng import stream_rng
 
 FS = 5.0

@@ -12,6 +12,7 @@ from pathlib import Path
 import xarray as xr
 
 from tqpipe import provenance, stages
+from tqpipe.dag import params as stage_params
 from tqpipe.config import validate_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,7 +37,7 @@ def test_the_hash_changes_with_any_source_byte(tmp_path):
 def test_products_record_the_source_hash(tmp_path):
     cfg = validate_config({"duration": 120.0})
     out = tmp_path / "orbits.nc"
-    stages.run_orbits(stages.orbit_params(cfg), out)
+    stages.run_orbits(stage_params.orbit_params(cfg), out)
     with xr.open_dataset(out) as ds:
         assert ds.attrs["tqpipe_source_hash"] == provenance.source_hash()
         assert "tqpipe_version" in ds.attrs
@@ -62,7 +63,7 @@ def test_editing_the_library_reruns_the_rules(tmp_path):
     # the same library with one edited comment, first on the path
     edited = tmp_path / "lib"
     shutil.copytree(PACKAGE, edited / "tqpipe", ignore=shutil.ignore_patterns("__pycache__"))
-    mod = edited / "tqpipe" / "orbits.py"
+    mod = edited / "tqpipe" / "physics" / "orbits.py"
     mod.write_text(mod.read_text() + "\n# an edit\n")
     env["PYTHONPATH"] = str(edited) + os.pathsep + env.get("PYTHONPATH", "")
     res = _snakemake(work, env, "-n", "results/orbits.nc")

@@ -4,13 +4,15 @@ shift of the linear constants, defaults unchanged, config errors."""
 import numpy as np
 import pytest
 
-from tqpipe import estimation, labels, noise, quadratic
-from tqpipe.analysis import ChannelInputs, estimate_variant
-from tqpipe.checks import check_config
-from tqpipe.closedloop import simulate_jitter
+from tqpipe import estimation, labels
+
+from tqpipe.physics import noise, quadratic
+from tqpipe.study.channel import ChannelInputs, estimate_variant
+from tqpipe.dag.validate import check_config
+from tqpipe.physics.closedloop import simulate_jitter
 from tqpipe.config import ConfigError, validate_config
-from tqpipe.instrument import simulate_measurements, ttl_coefficients
-from tqpipe.orbits import simulate_orbits, tdi_delays
+from tqpipe.physics.instrument import simulate_measurements, ttl_coefficients
+from tqpipe.physics.orbits import simulate_orbits, tdi_delays
 from tqpipe.tdi import TdiSettings, load_catalogue, run_tdi
 
 DURATION = 3600.0

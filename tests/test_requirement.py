@@ -9,9 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tqpipe import labels, noise, requirement
+from tqpipe import labels
+
+from tqpipe.physics import noise
+
+from tqpipe.study import requirement
 from tqpipe.config import section_defaults, validate_config
-from tqpipe.orbits import simulate_orbits
+from tqpipe.physics.orbits import simulate_orbits
 from tqpipe.spectra import tdi_asd, tdi_model_asd
 from tqpipe.tdi import load_catalogue
 from tqpipe.tdi.response import constant_delays

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from tqpipe import runlock
+from tqpipe.dag import runlock
 
 ROOT = Path(__file__).resolve().parents[1]
-HOLD = "import sys, time; from tqpipe import runlock; runlock.acquire(sys.argv[1]); print('held', flush=True); time.sleep(600)"
+HOLD = "import sys, time; from tqpipe.dag import runlock; runlock.acquire(sys.argv[1]); print('held', flush=True); time.sleep(600)"
 
 
 def _holder(results: Path) -> subprocess.Popen:

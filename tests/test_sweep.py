@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from tqpipe import sweep
+from tqpipe.study import sweep
 from tqpipe.config import ConfigError, validate_config
 from test_workflow import _workdir
 

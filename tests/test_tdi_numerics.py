@@ -220,13 +220,13 @@ def test_null_channel_laser_residual_scales_with_drift(cat):
 
 @pytest.mark.slow
 def test_with_orbit_module_delays(cat):
-    orbits = pytest.importorskip("tqpipe.orbits")
+    orbits = pytest.importorskip("tqpipe.physics.orbits")
     if not hasattr(orbits, "simulate_orbits"):
-        pytest.skip("tqpipe.orbits.simulate_orbits not available")
+        pytest.skip("tqpipe.physics.orbits.simulate_orbits not available")
     ds = orbits.simulate_orbits(3 * 3600.0, FS, section_defaults("orbit"), 3)
     ltt = ds["ltt"].values + ds["ranging_bias"].values[:, None] * 0  # true delays (biases tested in estimation)
     meas, _ = toy.laser_measurements(ltt, FS, rng(30), split=3e-4)
     v, _ = evaluate(on_carriers(cat["X"]), meas, ltt, FS)
     f, a = _band_max(v, fmin=3e-4)
-    print(f"\nX with tqpipe.orbits delays: max {a.max() * 1e12:.4f} pm/Hz^1/2")
+    print(f"\nX with tqpipe.physics.orbits delays: max {a.max() * 1e12:.4f} pm/Hz^1/2")
     assert a.max() < REQ_LASER

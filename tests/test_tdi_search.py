@@ -10,7 +10,7 @@ import yaml
 
 sp = pytest.importorskip("sympy")
 
-from tqpipe import analysis  # noqa: E402
+from tqpipe.study import channel as one_channel  # noqa: E402
 from tqpipe.tdi import Combination, load_catalogue  # noqa: E402
 from tqpipe.tdi.combination import inverse_operator  # noqa: E402
 from tqpipe.tdi import search as S  # noqa: E402
@@ -232,7 +232,7 @@ def test_write_catalogue_roundtrip(r12, tmp_path):
     # the rotation family is an estimation channel, r1 the class itself
     f = r12.found[0]
     assert cat[f"{f.name}_r1"] == f.combination
-    assert analysis.channel_rotations(f.name, cat) == [f"{f.name}_r{k}" for k in (1, 2, 3)]
+    assert one_channel.channel_rotations(f.name, cat) == [f"{f.name}_r{k}" for k in (1, 2, 3)]
     for k in (2, 3):
         assert laser_content(cat[f"{f.name}_r{k}"]) == 0
 
@@ -286,7 +286,7 @@ def test_shipped_16_link_catalogue_is_what_the_search_writes(tmp_path):
     nulls = {k for k, v in yaml.safe_load(shipped.read_text())["combinations"].items() if "rotation_of" not in v}
     assert len(nulls) == 4
     for name in nulls:
-        for member in analysis.channel_rotations(name, cat):
+        for member in one_channel.channel_rotations(name, cat):
             assert not S.commuting_laser_content(cat[member]), member
 
 

@@ -88,7 +88,7 @@ def test_every_job_has_one_thread_and_resources_computed_from_the_duration(tmp_p
     """Dry runs of a 1 h and a 3 d config: every job declares threads 1 (so Snakemake sets
     the BLAS thread variables of its job to 1) and mem_mb/runtime that grow with the duration."""
     from tqpipe.config import validate_config
-    from tqpipe.resources import job_resources
+    from tqpipe.dag.resources import job_resources
 
     work = _workdir(tmp_path, "resources")
     res = _snakemake(work, "-n", "--configfile", "tiny.yaml")

@@ -11,7 +11,7 @@ executor: slurm
 jobs: 20
 rerun-incomplete: true
 printshellcmds: true
-# every rule sets threads, mem_mb and runtime itself (tqpipe.resources, from the duration);
+# every rule sets threads, mem_mb and runtime itself (tqpipe.dag.resources, from the duration);
 # these only fill what a rule leaves out. Each job goes out as
 #   sbatch -A tqpipe -p main -t <runtime> --mem <mem_mb> --ntasks=1 --cpus-per-task=<threads>
 default-resources:

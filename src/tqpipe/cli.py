@@ -18,27 +18,28 @@ import argparse
 import sys
 
 from . import __version__, stages
-from .checks import build_config
+from .dag import params as stage_params
+from .dag.validate import build_config
 from .config import ConfigError, load_config
-from .errors import error_line
+from .dag.errors import error_line
 from .io import DataContractError
 
 
 def _orbits(args: argparse.Namespace, config: dict) -> None:
-    stages.run_orbits(stages.orbit_params(config), args.out, figure=args.figure,
+    stages.run_orbits(stage_params.orbit_params(config), args.out, figure=args.figure,
                       dpi=config["figures"]["dpi"])
 
 
 def _jitter(args: argparse.Namespace, config: dict) -> None:
-    stages.run_jitter(stages.jitter_params(config), args.orbits, args.mode, args.modulation, args.out)
+    stages.run_jitter(stage_params.jitter_params(config), args.orbits, args.mode, args.modulation, args.out)
 
 
 def _measurements(args: argparse.Namespace, config: dict) -> None:
-    stages.run_measurements(stages.measurement_params(config), args.orbits, args.jitter, args.out)
+    stages.run_measurements(stage_params.measurement_params(config), args.orbits, args.jitter, args.out)
 
 
 def _tdi(args: argparse.Namespace, config: dict) -> None:
-    stages.run_tdi_stage(stages.tdi_params(config), args.orbits, args.measurements, args.out)
+    stages.run_tdi_stage(stage_params.tdi_params(config), args.orbits, args.measurements, args.out)
 
 
 STAGES = {
@@ -76,7 +77,7 @@ def _import(argv: list[str]) -> int:
     args = import_parser().parse_args(argv)
     try:
         config = build_config(load_config(*args.config))
-        stages.run_import_lisainstrument(stages.import_params(config), args.file,
+        stages.run_import_lisainstrument(stage_params.import_params(config), args.file,
                                          {"orbits": args.orbits_out, "jitter": args.jitter_out,
                                           "measurements": args.out})
     except (ConfigError, DataContractError, ValueError, OSError) as exc:

@@ -8,7 +8,7 @@ rule noise_budget:
         nc=f"{RESULTS}/budget/{{mode}}_{{modulation}}.nc",
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stages.budget_params(config),
+        stage=stage_params.budget_params(config),
         dpi=config["figures"]["dpi"],
     log:
         f"{LOGS}/budget/{{mode}}_{{modulation}}.log",

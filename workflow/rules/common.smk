@@ -6,13 +6,15 @@ import re
 import sys
 from pathlib import Path
 
-from tqpipe.checks import build_config
-from tqpipe import monte_carlo, monte_carlo_stage, report_stage, stages, sweep
+from tqpipe.dag.validate import build_config
+from tqpipe.study import monte_carlo, sweep
+from tqpipe.stages import monte_carlo as monte_carlo_stage, report as report_stage
+from tqpipe.dag import params as stage_params, variants
 from tqpipe.provenance import source_hash
-from tqpipe import resources as job_model
+from tqpipe.dag import resources as job_model
 
 
-# schema + defaults, cross-checks, variant grid and every sweep point (tqpipe.checks)
+# schema + defaults, cross-checks, variant grid and every sweep point (tqpipe.dag.validate)
 _validated = build_config(config)
 config.clear()
 config.update(_validated)
@@ -29,10 +31,10 @@ BENCH = "benchmarks/out"
 
 
 onstart:
-    # one run per results folder (tqpipe.runlock: a flock the kernel drops when the run dies,
+    # one run per results folder (tqpipe.dag.runlock: a flock the kernel drops when the run dies,
     # so kill -9 needs no --unlock); a second run is refused here, before any job
     from tqpipe.io import remove_stale_temporaries
-    from tqpipe.runlock import RunLocked, acquire
+    from tqpipe.dag.runlock import RunLocked, acquire
 
     try:
         acquire(RESULTS)
@@ -56,8 +58,8 @@ BIAS_SUFFIX = "_dwsbias"
 ESTIMATE_BANDS = sorted(set(BANDS) | ({BIAS_CHECK["band"]} if BIAS_CHECK["enabled"] else set()))
 
 wildcard_constraints:
-    mode="|".join(stages.MODES),
-    modulation="|".join(stages.MODULATIONS),
+    mode="|".join(variants.MODES),
+    modulation="|".join(variants.MODULATIONS),
     # channel names are escaped: a catalogue name may hold regex characters
     channel="|".join(re.escape(c) for c in sorted(set(CHANNELS) | {BIAS_CHECK["channel"]}, key=len, reverse=True)),
     band="|".join(sorted(config["estimation"]["bands"], key=len, reverse=True)),
@@ -73,9 +75,9 @@ def estimate_outputs():
 
 
 def noise_only_input(path):
-    """``{"noise_only": path}`` unless the run imports a lisainstrument file (stages.estimate_reads_noise_only):
+    """``{"noise_only": path}`` unless the run imports a lisainstrument file (variants.estimate_reads_noise_only):
     every estimate's errors-in-variables prediction reads it, as do corrected and fd's EIV correction."""
-    return {"noise_only": path} if stages.estimate_reads_noise_only(config) else {}
+    return {"noise_only": path} if variants.estimate_reads_noise_only(config) else {}
 
 
 def jitter_figure_inputs(wildcards=None):
@@ -105,7 +107,7 @@ def report_inputs(wildcards=None):
 
 
 def report_figure_paths():
-    """Figures the report stage draws, by name (tqpipe.report_stage.residual_figures)."""
+    """Figures the report stage draws, by name (tqpipe.stages.report.residual_figures)."""
     layout = report_stage.residual_figures(estimate_stems(), config["figures"]["channel_comparisons"],
                                      config["estimation"]["estimators"])
     return {name: f"{RESULTS}/figures/{name}.png" for name in layout}
@@ -140,15 +142,15 @@ def all_outputs():
         f"{RESULTS}/feasibility.csv",
         f"{RESULTS}/claims.md",
         *report_figure_paths().values(),
-        *[f"{RESULTS}/figures/noise_budget_{v}.png" for v in stages.budget_variants(config)],
+        *[f"{RESULTS}/figures/noise_budget_{v}.png" for v in variants.budget_variants(config)],
     ]
 
 
-# ---- one-at-a-time parameter sweep (config `sweep:`, tqpipe.sweep; rules in sweep.smk)
+# ---- one-at-a-time parameter sweep (config `sweep:`, tqpipe.study.sweep; rules in sweep.smk)
 SWEEP = config["sweep"]
 SWEEP_DIR = f"{RESULTS}/sweeps/{SWEEP['name']}"
 SWEEP_POINTS = sweep.points(config) if SWEEP["enabled"] else {}
-SWEEP_VARIANTS = stages.sweep_variants(config) if SWEEP["enabled"] else {"estimates": [], "bands": []}
+SWEEP_VARIANTS = variants.sweep_variants(config) if SWEEP["enabled"] else {"estimates": [], "bands": []}
 SWEEP_BANDS = SWEEP_VARIANTS["bands"]
 _sweep_configs = {}
 
@@ -174,8 +176,8 @@ def sweep_product(stage, key, name=""):
 
 def sweep_noise_only_input(wildcards):
     """The noise-only jitter of a sweep estimate (keyed like its jitter): every estimate reads it
-    (stages.estimate_reads_noise_only)."""
-    if not stages.estimate_reads_noise_only(sweep_config(wildcards.key)):
+    (variants.estimate_reads_noise_only)."""
+    if not variants.estimate_reads_noise_only(sweep_config(wildcards.key)):
         return {}
     return {"noise_only": sweep_product("jitter", wildcards.key, f"{wildcards.mode}_noise_only")}
 
@@ -202,7 +204,7 @@ def sensitivity_outputs():
 
 def job_resources(stage):
     """``resources:`` of a main-run job (memory MB, runtime min), computed from the run's
-    duration by ``tqpipe.resources``. Each job also has ``threads`` 1, so Snakemake sets the
+    duration by ``tqpipe.dag.resources``. Each job also has ``threads`` 1, so Snakemake sets the
     BLAS/OpenMP thread variables of the job to 1 and ``--cores`` jobs run side by side
     without oversubscribing the cores."""
     return job_model.job_resources(stage, config)
@@ -213,7 +215,7 @@ def sweep_resources(stage):
     return job_model.rule_resources(stage, sweep_config)
 
 
-# ---- Monte Carlo over seeds (config `monte_carlo:`, tqpipe.monte_carlo; rules in monte_carlo.smk)
+# ---- Monte Carlo over seeds (config `monte_carlo:`, tqpipe.study.monte_carlo; rules in monte_carlo.smk)
 MC = config["monte_carlo"]
 MC_DIR = f"{RESULTS}/monte_carlo"
 MC_SEEDS = monte_carlo.seeds(config) if MC["enabled"] else []
@@ -230,7 +232,7 @@ def mc_config(seed):
 
 def mc_estimate_inputs(wildcards):
     """Inputs of a seed's estimate: the shared orbits and the seed's own jitter, measurements
-    and TDI, and the noise-only jitter of its mode (stages.estimate_reads_noise_only)."""
+    and TDI, and the noise-only jitter of its mode (variants.estimate_reads_noise_only)."""
     seed_dir, variant = f"{MC_DIR}/seed{wildcards.seed}", f"{wildcards.mode}_{wildcards.modulation}"
     return {"orbits": f"{RESULTS}/orbits.nc", "jitter": f"{seed_dir}/jitter/{variant}.nc",
             "measurements": f"{seed_dir}/measurements/{variant}.nc", "tdi": f"{seed_dir}/tdi/{variant}.nc",
@@ -297,7 +299,7 @@ def report_figure_caption(name):
 def estimate_labels(name):
     """Report labels of a figure of one estimate (``residual_{stem}``, ``coefficients_{stem}``,
     ``monte_carlo_residual_{stem}``): its mode, modulation, channel, band, DWS bias; else the name."""
-    from tqpipe.keys import Key
+    from tqpipe.study.keys import Key
 
     params = report_params()
     for prefix in ("monte_carlo_residual_", "residual_", "coefficients_"):

@@ -11,7 +11,7 @@ rule estimate:
         [f"{RESULTS}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in ESTIMATE_BANDS],
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stages.estimate_params(config),
+        stage=stage_params.estimate_params(config),
         bands=ESTIMATE_BANDS,
         dws_bias=0.0,
     log:
@@ -33,7 +33,7 @@ use rule estimate as estimate_dwsbias with:
         f"{RESULTS}/estimates/{{mode}}_{{modulation}}_{{channel}}_{{band}}{BIAS_SUFFIX}.nc",
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stages.estimate_params(config),
+        stage=stage_params.estimate_params(config),
         bands=lambda wildcards: [wildcards.band],
         dws_bias=float(BIAS_CHECK["bias"]),
     log:

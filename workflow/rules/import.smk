@@ -1,5 +1,5 @@
 # input.lisainstrument: the orbit, jitter and measurement products of the run's one variant
-# come from a lisainstrument 2.x file (tqpipe.lisainstrument_import); TDI and estimation follow.
+# come from a lisainstrument 2.x file (tqpipe.interop.lisainstrument); TDI and estimation follow.
 rule import_lisainstrument:
     input:
         h5=IMPORTED,
@@ -9,7 +9,7 @@ rule import_lisainstrument:
         measurements=f"{RESULTS}/measurements/{VARIANTS[0]}.nc",
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stages.import_params(config),
+        stage=stage_params.import_params(config),
     log:
         f"{LOGS}/import_lisainstrument.log",
     benchmark:

@@ -5,7 +5,7 @@ rule jitter:
         nc=f"{RESULTS}/jitter/{{mode}}_{{modulation}}.nc",
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stages.jitter_params(config),
+        stage=stage_params.jitter_params(config),
     log:
         f"{LOGS}/jitter/{{mode}}_{{modulation}}.log",
     benchmark:
@@ -28,7 +28,7 @@ rule jitter_noise_only:
         nc=f"{RESULTS}/jitter/{{mode}}_noise_only.nc",
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stages.jitter_params(config),
+        stage=stage_params.jitter_params(config),
     log:
         f"{LOGS}/jitter/{{mode}}_noise_only.log",
     benchmark:

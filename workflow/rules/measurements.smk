@@ -6,7 +6,7 @@ rule measurements:
         nc=f"{RESULTS}/measurements/{{mode}}_{{modulation}}.nc",
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stages.measurement_params(config),
+        stage=stage_params.measurement_params(config),
     log:
         f"{LOGS}/measurements/{{mode}}_{{modulation}}.log",
     benchmark:

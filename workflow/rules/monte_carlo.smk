@@ -1,4 +1,4 @@
-# Monte Carlo over seeds (config `monte_carlo:`, tqpipe.monte_carlo). Every stage after the
+# Monte Carlo over seeds (config `monte_carlo:`, tqpipe.study.monte_carlo). Every stage after the
 # orbits runs once per seed under results/monte_carlo/seed{seed}/, with the seed of the jitter,
 # noise-only jitter, measurements, TDI and estimation replaced; the orbits (and their ranging
 # bias) are the main run's results/orbits.nc, shared by every seed. Each rule is its main-run
@@ -13,7 +13,7 @@ if MC["enabled"]:
             nc=f"{MC_DIR}/seed{{seed}}/jitter/{{mode}}_{{modulation}}.nc",
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.jitter_params(mc_config(wildcards.seed)),
+            stage=lambda wildcards: stage_params.jitter_params(mc_config(wildcards.seed)),
         log:
             f"{LOGS}/monte_carlo/seed{{seed}}/jitter/{{mode}}_{{modulation}}.log",
         benchmark:
@@ -24,7 +24,7 @@ if MC["enabled"]:
             nc=f"{MC_DIR}/seed{{seed}}/jitter/{{mode}}_noise_only.nc",
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.jitter_params(mc_config(wildcards.seed)),
+            stage=lambda wildcards: stage_params.jitter_params(mc_config(wildcards.seed)),
         log:
             f"{LOGS}/monte_carlo/seed{{seed}}/jitter/{{mode}}_noise_only.log",
         benchmark:
@@ -38,7 +38,7 @@ if MC["enabled"]:
             nc=f"{MC_DIR}/seed{{seed}}/measurements/{{mode}}_{{modulation}}.nc",
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.measurement_params(mc_config(wildcards.seed)),
+            stage=lambda wildcards: stage_params.measurement_params(mc_config(wildcards.seed)),
         log:
             f"{LOGS}/monte_carlo/seed{{seed}}/measurements/{{mode}}_{{modulation}}.log",
         benchmark:
@@ -63,7 +63,7 @@ if MC["enabled"]:
             [f"{MC_DIR}/seed{{seed}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in ESTIMATE_BANDS],
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.estimate_params(mc_config(wildcards.seed)),
+            stage=lambda wildcards: stage_params.estimate_params(mc_config(wildcards.seed)),
             bands=ESTIMATE_BANDS,
             dws_bias=0.0,
         log:
@@ -79,7 +79,7 @@ if MC["enabled"]:
             f"{MC_DIR}/seed{{seed}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{{band}}{BIAS_SUFFIX}.nc",
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.estimate_params(mc_config(wildcards.seed)),
+            stage=lambda wildcards: stage_params.estimate_params(mc_config(wildcards.seed)),
             bands=lambda wildcards: [wildcards.band],
             dws_bias=float(BIAS_CHECK["bias"]),
         log:

@@ -4,7 +4,7 @@ rule orbits:
         figure=in_report(f"{RESULTS}/figures/orbits.png", "orbits", "Orbits"),
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stages.orbit_params(config),
+        stage=stage_params.orbit_params(config),
         dpi=config["figures"]["dpi"],
     log:
         f"{LOGS}/orbits.log",

@@ -1,4 +1,4 @@
-# One-at-a-time parameter sweep (config `sweep:`, tqpipe.sweep). A product is keyed by the
+# One-at-a-time parameter sweep (config `sweep:`, tqpipe.study.sweep). A product is keyed by the
 # point's label only if the swept parameter can change it; otherwise the main run's file is
 # used, so a readout-level sweep reruns no orbits or jitter. Each sweep rule is its main-run
 # rule with the point's inputs, outputs, parameters and resources.
@@ -14,7 +14,7 @@ if SWEEP_POINTS:
                              point="{key}"),
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.orbit_params(sweep_config(wildcards.key)),
+            stage=lambda wildcards: stage_params.orbit_params(sweep_config(wildcards.key)),
             dpi=config["figures"]["dpi"],
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/orbits.log",
@@ -30,7 +30,7 @@ if SWEEP_POINTS:
             nc=f"{SWEEP_DIR}/{{key}}/jitter/{{mode}}_{{modulation}}.nc",
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.jitter_params(sweep_config(wildcards.key)),
+            stage=lambda wildcards: stage_params.jitter_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_{{modulation}}.log",
         benchmark:
@@ -45,7 +45,7 @@ if SWEEP_POINTS:
             nc=f"{SWEEP_DIR}/{{key}}/jitter/{{mode}}_noise_only.nc",
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.jitter_params(sweep_config(wildcards.key)),
+            stage=lambda wildcards: stage_params.jitter_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_noise_only.log",
         benchmark:
@@ -61,7 +61,7 @@ if SWEEP_POINTS:
             nc=f"{SWEEP_DIR}/{{key}}/measurements/{{mode}}_{{modulation}}.nc",
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.measurement_params(sweep_config(wildcards.key)),
+            stage=lambda wildcards: stage_params.measurement_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/measurements/{{mode}}_{{modulation}}.log",
         benchmark:
@@ -79,7 +79,7 @@ if SWEEP_POINTS:
             nc=f"{SWEEP_DIR}/{{key}}/tdi/{{mode}}_{{modulation}}.nc",
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.tdi_params(sweep_config(wildcards.key)),
+            stage=lambda wildcards: stage_params.tdi_params(sweep_config(wildcards.key)),
         log:
             f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/tdi/{{mode}}_{{modulation}}.log",
         benchmark:
@@ -100,7 +100,7 @@ if SWEEP_POINTS:
             [f"{SWEEP_DIR}/{{key}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in SWEEP_BANDS],
         params:
             code=CODE_HASH,
-            stage=lambda wildcards: stages.estimate_params(sweep_config(wildcards.key)),
+            stage=lambda wildcards: stage_params.estimate_params(sweep_config(wildcards.key)),
             bands=SWEEP_BANDS,
             dws_bias=0.0,
         log:
@@ -122,7 +122,7 @@ if SWEEP["enabled"]:
             figure=in_report(f"{RESULTS}/figures/sensitivity.png", "sensitivity", "Sensitivity", "Residual over the sweep"),
         params:
             code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-            stage=stages.sensitivity_params(config),
+            stage=stage_params.sensitivity_params(config),
             entries=sensitivity_entries(),
             dpi=config["figures"]["dpi"],
         log:

@@ -7,7 +7,7 @@ rule tdi:
         nc=f"{RESULTS}/tdi/{{mode}}_{{modulation}}.nc",
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stages.tdi_params(config),
+        stage=stage_params.tdi_params(config),
     log:
         f"{LOGS}/tdi/{{mode}}_{{modulation}}.log",
     benchmark:

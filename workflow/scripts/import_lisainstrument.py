@@ -1,6 +1,6 @@
 """Snakemake adapter of the lisainstrument import (no physics here)."""
 
-from tqpipe.scripting import run_script
+from tqpipe.dag.scripting import run_script
 from tqpipe.stages import run_import_lisainstrument
 
 

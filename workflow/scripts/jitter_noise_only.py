@@ -1,6 +1,6 @@
 """Snakemake adapter of the noise-only closed-loop realisation (no physics here)."""
 
-from tqpipe.scripting import run_script
+from tqpipe.dag.scripting import run_script
 from tqpipe.stages import run_noise_only_jitter
 
 

@@ -1,6 +1,6 @@
 """Snakemake adapter of the measurement stage (no physics here)."""
 
-from tqpipe.scripting import run_script
+from tqpipe.dag.scripting import run_script
 from tqpipe.stages import run_measurements
 
 

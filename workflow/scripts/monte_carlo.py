@@ -1,7 +1,7 @@
 """Snakemake adapter of the Monte Carlo aggregation (no physics here)."""
 
-from tqpipe.monte_carlo_stage import run_monte_carlo
-from tqpipe.scripting import run_script
+from tqpipe.stages.monte_carlo import run_monte_carlo
+from tqpipe.dag.scripting import run_script
 
 
 def main(snakemake) -> None:

@@ -1,7 +1,7 @@
 """Snakemake adapter of the noise-budget figure."""
 
 from tqpipe.stages import run_noise_budget
-from tqpipe.scripting import run_script
+from tqpipe.dag.scripting import run_script
 
 
 def main(snakemake) -> None:

@@ -1,7 +1,7 @@
 """Snakemake adapter of the summary, feasibility table, claims and residual figures."""
 
-from tqpipe.scripting import run_script
-from tqpipe.report_stage import run_report
+from tqpipe.dag.scripting import run_script
+from tqpipe.stages.report import run_report
 
 
 def main(snakemake) -> None:

@@ -62,7 +62,7 @@ properties:
     type: object
     default: {}
     additionalProperties: false
-    description: closed-loop drag-free and pointing control (tqpipe.closedloop)
+    description: closed-loop drag-free and pointing control (tqpipe.physics.closedloop)
     properties:
       transient: {type: number, minimum: 0, default: 500.0, description: "simulated before t = 0 and discarded (s)"}
       inertia_sc:
@@ -135,7 +135,7 @@ properties:
     default: {}
     additionalProperties: false
     description: >
-      Instrument noise sources (tqpipe.noise). Every source has enabled and level (native
+      Instrument noise sources (tqpipe.physics.noise). Every source has enabled and level (native
       units, given per key); f_knee is the knee of its shape (Hz). All red spectra flatten
       below f_min.
     properties:
@@ -239,7 +239,7 @@ properties:
     type: object
     default: {}
     additionalProperties: false
-    description: TTL coupling (tqpipe.instrument); 6 MOSAs x {rx, tx} x {eta, phi} x {constant, drift} = 48 parameters
+    description: TTL coupling (tqpipe.physics.instrument); 6 MOSAs x {rx, tx} x {eta, phi} x {constant, drift} = 48 parameters
     properties:
       enabled: {type: boolean, default: true}
       distribution: {type: string, enum: [uniform], default: uniform, description: "constants uniform within +-magnitude"}
@@ -259,7 +259,7 @@ properties:
     type: object
     default: {}
     additionalProperties: false
-    description: Frequency plan and numerics of the measurement simulation (tqpipe.instrument)
+    description: Frequency plan and numerics of the measurement simulation (tqpipe.physics.instrument)
     properties:
       laser_offsets:
         type: object
@@ -455,7 +455,7 @@ properties:
     type: object
     default: {}
     additionalProperties: false
-    description: "one-at-a-time parameter sweep around this config (tqpipe.sweep); results/sensitivity.csv"
+    description: "one-at-a-time parameter sweep around this config (tqpipe.study.sweep); results/sensitivity.csv"
     properties:
       enabled: {type: boolean, default: false}
       name: {type: string, pattern: "^[A-Za-z][A-Za-z0-9_-]*$", default: sensitivity, description: "results/sweeps/{name}/"}
@@ -488,7 +488,7 @@ properties:
     type: object
     default: {}
     additionalProperties: false
-    description: "Monte Carlo over seeds (tqpipe.monte_carlo): the run's variant grid estimated once per seed under results/monte_carlo/seed{seed}/; results/monte_carlo.csv, monte_carlo_pulls.csv, monte_carlo.md"
+    description: "Monte Carlo over seeds (tqpipe.study.monte_carlo): the run's variant grid estimated once per seed under results/monte_carlo/seed{seed}/; results/monte_carlo.csv, monte_carlo_pulls.csv, monte_carlo.md"
     properties:
       enabled: {type: boolean, default: false}
       seeds:
@@ -509,7 +509,7 @@ properties:
         type: object
         default: {}
         additionalProperties: false
-        description: "noise-budget figure: X and C3_12_r1 with each source alone (tqpipe.budget)"
+        description: "noise-budget figure: X and C3_12_r1 with each source alone (tqpipe.study.budget)"
         properties:
           variants:
             type: array

@@ -59,8 +59,7 @@ from .band import bandpass, check_band, filter_edge, prepare
 from .combine import combine_ivw, combine_ivw_estimates, combine_joint, combine_stacked, stacked_covariance
 from .frequency import FdEstimate, FdOptions, fd_estimate, fit_band
 from .fit import GRAM_MAX_CONDITION, METHODS, FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
-from .regressors import (ANGLES, DIRECTIONS, MODELS, TERMS, FilteredAngles, build_regressors, channel_regressors,
-                         check_model, model_regressors, parameter_names, quadratic_regressors, weighted_sum)
+from .regressors import (ANGLES, DIRECTIONS, MODELS, TERMS, FilteredAngles, build_regressors, channel_regressors, check_model, model_regressors, parameter_names, quadratic_regressors, weighted_sum)
 from .spectral import JOINT_RCOND, residual_psd_bins
 
 #: every estimator the pipeline runs: the linear ones of :func:`linear_estimate` and fd

@@ -7,7 +7,7 @@ import logging
 import numpy as np
 
 from ..labels import MOSAS, reverse
-from ..quadratic import QUADRATIC_TERMS, quadratic_signals
+from ..ttl import QUADRATIC_TERMS, quadratic_signals
 from ..tdi.delays import DelayModel
 from ..tdi.evaluate import apply_regressors
 from .band import _check_finite
@@ -45,9 +45,9 @@ class FilteredAngles:
 
     ``sets`` maps a name (e.g. ``measured``, ``true``) to (eta, phi), each (6, n) rad; ``dt``
     (n,) is :math:`t - t_0` of the drift terms; ``prefilter`` is the phasemeter's
-    anti-aliasing filter (:class:`tqpipe.phasemeter.PhasemeterFilter`) or None. The linear
+    anti-aliasing filter (:class:`tqpipe.physics.phasemeter.PhasemeterFilter`) or None. The linear
     signals of a MOSA are :math:`(\eta, \eta\,dt, \varphi, \varphi\,dt)`, the quadratic
-    ones :func:`tqpipe.quadratic.quadratic_signals`.
+    ones :func:`tqpipe.ttl.quadratic_signals`.
     """
 
     def __init__(self, sets: dict[str, tuple[np.ndarray, np.ndarray]], dt: np.ndarray, prefilter=None):
@@ -168,7 +168,7 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     one weighted signal per model (the TTL estimate in a channel). That pass costs 12 signals
     per model against 48 for the regressors, so for more than 3 models θ·R is cheaper.
 
-    ``prefilter`` (a :class:`tqpipe.phasemeter.PhasemeterFilter`) is the phasemeter's
+    ``prefilter`` (a :class:`tqpipe.physics.phasemeter.PhasemeterFilter`) is the phasemeter's
     anti-aliasing filter: the measurements carry it, so each signal :math:`\alpha (t-t_0)^\tau`
     passes it before the channel (it loses ``half_length`` samples at each end; the returned
     slice still indexes the input grid). :class:`FilteredAngles` with

@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
-from .common import DOUBLE_WIDTH, save_figure  # noqa: E402
+from .common import DOUBLE_WIDTH, save_figure
 
 logger = logging.getLogger(__name__)
 
@@ -45,7 +45,7 @@ COLOURS = {
 
 def plot_noise_budget(budget: xr.Dataset, path: str | os.PathLike, dpi: int = 150,
                       channels: Sequence[str] | None = None, title: str | None = None):
-    """Figure from :func:`tqpipe.budget.noise_budget` output: one log-log panel per channel
+    """Figure from :func:`tqpipe.study.budget.noise_budget` output: one log-log panel per channel
     (default: all channels of ``budget``, X first), pm/Hz^1/2; simulated solid, analytic
     constant-delay transfer dashed in the same colour, requirement thick black dotted."""
     chans = list(channels) if channels is not None else [str(c) for c in budget["channel"].values]

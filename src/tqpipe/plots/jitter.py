@@ -1,5 +1,5 @@
 """Figures of the closed-loop jitter product (paper fig:Jitter_timedomain, fig:Jitter_double,
-fig:Jitter_single). Inputs are the Datasets of :func:`tqpipe.closedloop.simulate_jitter`."""
+fig:Jitter_single). Inputs are the Datasets of :func:`tqpipe.physics.closedloop.simulate_jitter`."""
 
 from __future__ import annotations
 

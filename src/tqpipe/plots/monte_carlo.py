@@ -17,7 +17,7 @@ logger = logging.getLogger(__name__)
 def plot_residual_band(band: xr.Dataset, title: str, path: str | os.PathLike, dpi: int = 150):
     """One panel per channel (X, Y, Z): TTL before and the residual, median over seeds with the
     5–95 % band shaded, and both requirement curves. ``band`` is
-    :func:`tqpipe.monte_carlo.residual_band`."""
+    :func:`tqpipe.study.monte_carlo.residual_band`."""
     channels = [str(c) for c in band["channel"].values]
     f = band["frequency"].values
     fig, axes = plt.subplots(1, len(channels), figsize=(DOUBLE_WIDTH, 3.4), sharey=True, squeeze=False)

@@ -36,8 +36,7 @@ import numpy as np
 
 from .. import labels
 from .combination import Chain, parse_chain, split_operator
-from .kernels import (_accumulate, _add_identity, _advance, _combine2, _copy_rows, _interp_shift, _nest, _shift_rows,
-                      _valid_mask)
+from .kernels import (_accumulate, _add_identity, _advance, _combine2, _copy_rows, _interp_shift, _nest, _shift_rows, _valid_mask)
 
 # ----------------------------------------------------------------------------- delay model
 

@@ -20,7 +20,7 @@ import numpy as np
 import xarray as xr
 
 from .. import labels
-from ..steps import step
+from ..steplog import step
 from .catalogue import DEFAULT_CHANNELS, load_catalogue
 from .clock import ClockInputs, check_validity, clock_correction
 from .combination import Combination

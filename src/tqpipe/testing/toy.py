@@ -181,10 +181,10 @@ def laser_measurements(ltt: np.ndarray, fs: float, rng: np.random.Generator, *,
 def default_frequency_plan(n: int, fs: float, ltt: np.ndarray, *, drift: bool = True
                            ) -> dict[str, np.ndarray]:
     r"""The instrument's default beatnote-frequency plan (Hz, signed recorded rates, as the clock-noise correction expects):
-    :func:`tqpipe.instrument.beatnote_frequencies` with the default laser offsets, Doppler
+    :func:`tqpipe.physics.instrument.beatnote_frequencies` with the default laser offsets, Doppler
     from the finite-difference rate of ``ltt`` when ``drift`` (else constant beatnotes)."""
     from ..config import section_defaults
-    from ..instrument import beatnote_frequencies
+    from ..physics.instrument import beatnote_frequencies
 
     rate = np.gradient(ltt, 1 / fs, axis=1) if drift else np.zeros((len(labels.LINKS), n))
     return beatnote_frequencies(section_defaults("instrument")["laser_offsets"], rate)

@@ -13,9 +13,7 @@ from .cli import build_parser, format_summary, main
 from .find import KNOWN, Found, SearchResult, search
 from .names import assign_names, class_letter, sequence_letters
 from .residuals import ResidualMeter, ResidualSetup, measure_residuals, reference_delays
-from .walks import (HOPS, RELABELS, SC, Hop, Walk, canonical_codes, decode, enumerate_walks, hop_link, hop_operator,
-                    is_closed, is_laser_free_commuting, is_retrace, link_balance, parse_path, path_string,
-                    relabel_walk, reverse_walk, rotate_walk, total_chain, walk_classes, walk_combination)
+from .walks import (HOPS, RELABELS, SC, Hop, Walk, canonical_codes, decode, enumerate_walks, hop_link, hop_operator, is_closed, is_laser_free_commuting, is_retrace, link_balance, parse_path, path_string, relabel_walk, reverse_walk, rotate_walk, total_chain, walk_classes, walk_combination)
 from .write import write_catalogue
 
 __all__ = [

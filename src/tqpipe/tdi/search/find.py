@@ -19,8 +19,7 @@ from .algebra import commuting_key, commuting_laser_content, exact_shift_match
 from .classify import classify, equal_arm_kind, symmetric_factor
 from .names import assign_names
 from .residuals import ResidualMeter, ResidualSetup
-from .walks import (RELABELS, Walk, is_laser_free_commuting, path_string, relabel_walk, reverse_walk,
-                    rotate_walk, walk_classes, walk_combination)
+from .walks import (RELABELS, Walk, is_laser_free_commuting, path_string, relabel_walk, reverse_walk, rotate_walk, walk_classes, walk_combination)
 
 logger = logging.getLogger(__name__)
 

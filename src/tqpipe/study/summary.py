@@ -1,6 +1,6 @@
 """``results/summary.csv`` and ``results/claims.md`` from the estimate products (the claims: docs/claims.md).
 
-The claims themselves are judged in :mod:`tqpipe.claims`; this module writes them down, with
+The claims themselves are judged in :mod:`tqpipe.study.claims`; this module writes them down, with
 the paper's passages for each reading of the requirement and where each reading is the
 stricter one on this run's frequency grid.
 """
@@ -12,13 +12,12 @@ import io as _io
 import logging
 from collections.abc import Mapping
 
-import numpy as np
 import xarray as xr
 
 from . import requirement
 from .claims import evaluate_claims, verdict_table
 from .keys import Key
-from .steps import logged
+from ..steplog import logged
 
 log = logging.getLogger(__name__)
 

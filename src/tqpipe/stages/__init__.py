@@ -13,8 +13,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from . import io
-from .orbits import simulate_orbits, tdi_delays
+from .. import io
+from ..physics.orbits import simulate_orbits, tdi_delays
 
 logger = logging.getLogger(__name__)
 
@@ -24,12 +24,6 @@ MODULATIONS = ("off", "on")
 PathLike = str | os.PathLike
 
 
-def orbit_params(config: Mapping[str, Any]) -> dict:
-    """The part of a validated config that the orbit stage depends on."""
-    return {"duration": config["duration"], "fs": config["fs"], "seed": config["seed"],
-            "orbit": dict(config["orbit"])}
-
-
 def run_orbits(params: Mapping[str, Any], out: PathLike, figure: PathLike | None = None,
                dpi: int = 150) -> None:
     """Orbit stage: ``results/orbits.nc`` (+ optional figure)."""
@@ -37,7 +31,7 @@ def run_orbits(params: Mapping[str, Any], out: PathLike, figure: PathLike | None
     io.write_dataset(ds, out, stage="orbits", title="TianQin orbits and light travel times",
                      params=params, seed=params["seed"])
     if figure is not None:
-        from .plots.orbits import plot_orbits
+        from ..plots.orbits import plot_orbits
 
         try:
             plot_orbits(ds, figure, dpi=dpi)
@@ -58,69 +52,10 @@ def read_orbits(path: PathLike, fs: float | None = None, duration: float | None 
     )
 
 
-def check_variants(config: Mapping[str, Any]) -> None:
-    """Cross-checks the schema cannot express; errors name the key."""
-    from .config import ConfigError
-
-    bands = config["estimation"]["bands"]
-    for k, name in enumerate(config["variants"]["bands"]):
-        if name not in bands:
-            raise ConfigError(f"invalid config key variants.bands.{k}: {name!r} is not defined under "
-                              f"estimation.bands (have {sorted(bands)})")
-    fs = config["fs"]
-    for name, (lo, hi) in bands.items():
-        if not 0 < lo < hi < fs / 2:
-            raise ConfigError(f"invalid config key estimation.bands.{name}: ({lo}, {hi}) Hz must satisfy "
-                              f"0 < low < high < fs/2 = {fs / 2} Hz")
-    catalogue = load_tdi_catalogue(config["tdi"]["catalogue_extra"])
-    from .analysis import channel_rotations
-
-    check = config["variants"]["dws_bias_check"]
-    for key, channel in [*((f"variants.channels.{k}", c) for k, c in enumerate(config["variants"]["channels"])),
-                         *((("variants.dws_bias_check.channel", check["channel"]),) if check["enabled"] else ())]:
-        try:
-            members = channel_rotations(channel, catalogue)
-        except ValueError as exc:
-            raise ConfigError(f"invalid config key {key}: {exc}") from None
-        absent = [m for m in members if m not in config["tdi"]["channels"]]
-        if absent:
-            raise ConfigError(f"invalid config key {key}: {channel!r} needs TDI channels {absent}, "
-                              "which tdi.channels does not compute")
-    # a comparison figure is drawn when the run estimates all its panels (a reduced run skips it)
-    for name, comp in config["figures"]["channel_comparisons"].items():
-        key = f"figures.channel_comparisons.{name}"
-        if comp["band"] not in bands:
-            raise ConfigError(f"invalid config key {key}.band: {comp['band']!r} is not defined under estimation.bands")
-        for k, ch in enumerate(comp["channels"]):
-            try:
-                channel_rotations(ch, catalogue)
-            except ValueError as exc:
-                raise ConfigError(f"invalid config key {key}.channels.{k}: {exc}") from None
-    if check["enabled"] and check["band"] not in bands:
-        raise ConfigError(f"invalid config key variants.dws_bias_check.band: {check['band']!r} is not in estimation.bands")
-
-
-def budget_variants(config: Mapping[str, Any]) -> list[str]:
-    """Noise-budget figures to draw: the configured variants that this run includes (none on an
-    imported lisainstrument file: the budget simulates tqpipe's own noises)."""
-    if config.get("input", {}).get("lisainstrument"):
-        return []
-    run = {f"{m}_{mod}" for m in config["variants"]["modes"] for mod in config["variants"]["modulations"]}
-    return [v for v in config["figures"]["noise_budget"]["variants"] if v in run]
-
-
-def budget_params(config: Mapping[str, Any]) -> dict:
-    """The part of a validated config that the noise-budget figure depends on."""
-    return {"seed": config["seed"], "fs": config["fs"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
-            "instrument": dict(config["instrument"]), "tdi": dict(config["tdi"]),
-            "requirement": dict(config["requirement"]),
-            "budget_duration": config["figures"]["noise_budget"]["duration"]}
-
-
 def run_noise_budget(params: Mapping[str, Any], orbits: str, jitter: str, figure: str,
                      out: str | None = None, dpi: int = 150):
     """Snakemake/CLI entry point: read the orbit and jitter products, run
-    :func:`tqpipe.budget.noise_budget`,
+    :func:`tqpipe.study.budget.noise_budget`,
     write the figure (and optionally the budget Dataset as netCDF).
 
     ``params`` keys: ``seed``, ``fs``, ``noise``, ``ttl``, ``instrument``, ``tdi``, optional
@@ -128,8 +63,8 @@ def run_noise_budget(params: Mapping[str, Any], orbits: str, jitter: str, figure
     """
     import numpy as np
 
-    from .budget import noise_budget
-    from .plots.budget import plot_noise_budget
+    from ..study.budget import noise_budget
+    from ..plots.budget import plot_noise_budget
 
     orb = read_orbits(orbits, fs=params["fs"])
     jit = read_jitter(jitter, fs=params["fs"])
@@ -150,12 +85,6 @@ def run_noise_budget(params: Mapping[str, Any], orbits: str, jitter: str, figure
     return ds
 
 
-def jitter_params(config: Mapping[str, Any]) -> dict:
-    """The part of a validated config that the closed-loop stage depends on."""
-    return {"duration": config["duration"], "fs": config["fs"], "seed": config["seed"],
-            "closed_loop": dict(config["closed_loop"])}
-
-
 def _check_variant(mode: str, modulation: str) -> None:
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
@@ -167,7 +96,7 @@ def run_jitter(params: Mapping[str, Any], orbits: PathLike, mode: str, modulatio
                out: PathLike) -> None:
     """Closed-loop stage: ``results/jitter/{mode}_{modulation}.nc`` from the orbit file."""
     # imported here: common.smk imports this module to build the DAG, which needs no numba
-    from .closedloop import simulate_jitter
+    from ..physics.closedloop import simulate_jitter
 
     _check_variant(mode, modulation)
     orb = read_orbits(orbits, fs=params["fs"], duration=params["duration"])
@@ -182,7 +111,7 @@ def run_noise_only_jitter(params: Mapping[str, Any], orbits: PathLike, mode: str
     DWS sensing noise alone through the loop of ``mode`` (what the ``corrected`` estimator
     knows about the sensing noise; its seed is derived from the run's seed and the mode)."""
     # imported here: common.smk imports this module to build the DAG, which needs no numba
-    from .closedloop import noise_only_jitter
+    from ..physics.closedloop import noise_only_jitter
 
     _check_variant(mode, "off")
     orb = read_orbits(orbits, fs=params["fs"], duration=params["duration"])
@@ -204,7 +133,7 @@ def run_jitter_figures(jitter_files: Mapping[str, PathLike], outputs: Mapping[st
                        dpi: int = 150) -> None:
     """Jitter figures. ``jitter_files`` maps ``"{mode}_{modulation}"`` to files; ``outputs``
     maps figure names (``timedomain``, ``asd_{mode}_{modulation}``) to PNG paths."""
-    from .plots import jitter as plots
+    from ..plots import jitter as plots
 
     data = {key: read_jitter(path) for key, path in jitter_files.items()}
     for name, path in outputs.items():
@@ -219,27 +148,15 @@ def run_jitter_figures(jitter_files: Mapping[str, PathLike], outputs: Mapping[st
             raise ValueError(f"unknown jitter figure {name!r}")
 
 
-def measurement_params(config: Mapping[str, Any]) -> dict:
-    """The part of a validated config that the measurement stage depends on."""
-    return {"seed": config["seed"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
-            "instrument": dict(config["instrument"]), "fs": config["fs"], "duration": config["duration"]}
-
-
 def run_measurements(params: Mapping[str, Any], orbits: PathLike, jitter: PathLike, out: PathLike) -> None:
     """Measurement stage: ``results/measurements/{mode}_{modulation}.nc``."""
-    from .instrument import simulate_measurements
+    from ..physics.instrument import simulate_measurements
 
     orb = read_orbits(orbits, fs=params["fs"], duration=params["duration"])
     jit = read_jitter(jitter, fs=params["fs"], duration=params["duration"])
     ds = simulate_measurements(orb, jit, params["noise"], params["ttl"], params["instrument"], params["seed"])
     io.write_dataset(ds, out, stage="measurements", title="TianQin interferometric measurements (carrier, sideband)",
                      params=params, seed=params["seed"])
-
-
-def import_params(config: Mapping[str, Any]) -> dict:
-    """The part of a validated config that the lisainstrument import depends on."""
-    return {"fs": config["fs"], "duration": config["duration"], "ttl": dict(config["ttl"]),
-            "delay_order": config["instrument"]["delay_order"], "order": config["tdi"]["order"]}
 
 
 #: products of the lisainstrument import (keys of ``outputs``)
@@ -252,7 +169,7 @@ def run_import_lisainstrument(params: Mapping[str, Any], source: PathLike, outpu
     before the first write, and a failed write removes what was already written."""
     import numpy as np
 
-    from .lisainstrument_import import import_lisainstrument
+    from ..interop.lisainstrument import import_lisainstrument
 
     missing = [k for k in IMPORT_OUTPUTS if k not in outputs]
     if missing:
@@ -292,13 +209,8 @@ def read_measurements(path: PathLike, fs: float | None = None):
         units={v: "m" for v in MEASUREMENT_VARS}, fs=fs)
 
 
-def tdi_params(config: Mapping[str, Any]) -> dict:
-    """The part of a validated config that the TDI stage depends on."""
-    return {"fs": config["fs"], "tdi": dict(config["tdi"])}
-
-
 def load_tdi_catalogue(extra):
-    from .tdi import load_catalogue
+    from ..tdi import load_catalogue
 
     return load_catalogue(extra=list(extra)) if extra else load_catalogue()
 
@@ -306,7 +218,7 @@ def load_tdi_catalogue(extra):
 def channel_metadata(channel: str, extra) -> dict[str, Any]:
     """``channel_paths`` and ``channel_links`` of a channel family from the catalogue files
     (entry ``channel`` or ``channel_r1``); empty for channels whose entry holds neither."""
-    from .tdi.catalogue import catalogue_metadata
+    from ..tdi.catalogue import catalogue_metadata
 
     meta: dict[str, dict[str, Any]] = {}
     for path in [None, *list(extra)]:
@@ -322,7 +234,7 @@ def channel_metadata(channel: str, extra) -> dict[str, Any]:
 
 def run_tdi_stage(params: Mapping[str, Any], orbits: PathLike, measurements: PathLike, out: PathLike) -> None:
     """TDI stage: ``results/tdi/{mode}_{modulation}.nc`` (clock-corrected and uncorrected)."""
-    from .tdi import TdiSettings, run_tdi
+    from ..tdi import TdiSettings, run_tdi
 
     cfg = params["tdi"]
     meas = read_measurements(measurements, fs=params["fs"])
@@ -339,30 +251,7 @@ def read_tdi(path: PathLike, fs: float | None = None):
                            units={"tdi": "m", "tdi_uncorrected": "m"}, fs=fs)
 
 
-def estimate_params(config: Mapping[str, Any]) -> dict:
-    """The part of a validated config that the estimation stage depends on."""
-    return {"fs": config["fs"], "duration": config["duration"], "seed": config["seed"],
-            "estimation": dict(config["estimation"]), "requirement": dict(config["requirement"]),
-            "tdi": dict(config["tdi"])}
-
-
-def needs_noise_only(config: Mapping[str, Any]) -> bool:
-    """Whether the estimates read the noise-only jitter product (the ``corrected`` estimator,
-    ``fd`` with its errors-in-variables correction)."""
-    est = config["estimation"]
-    return "corrected" in est["estimators"] or ("fd" in est["estimators"] and bool(est["fd"]["eiv_correction"]))
-
-
-def estimate_reads_noise_only(config: Mapping[str, Any]) -> bool:
-    """Whether the estimate jobs take the noise-only jitter product as input: always on
-    tqpipe's own simulation (the errors-in-variables prediction of every estimate needs the
-    sensing noise alone, one extra jitter run per mode), never on an imported lisainstrument
-    file, which has none (the prediction is then NaN with the reason; :func:`needs_noise_only`
-    estimators are refused there)."""
-    return config["input"]["lisainstrument"] is None
-
-
-#: input files of the estimation stage (``noise_only`` when :func:`estimate_reads_noise_only`)
+#: input files of the estimation stage (``noise_only`` when :func:`tqpipe.dag.variants.estimate_reads_noise_only`)
 ESTIMATE_INPUTS = ("orbits", "jitter", "measurements", "tdi")
 
 
@@ -374,7 +263,7 @@ def run_estimate(params: Mapping[str, Any], inputs: Mapping[str, PathLike], chan
     ``inputs`` maps :data:`ESTIMATE_INPUTS` (and ``noise_only``, the noise-only jitter product
     of the errors-in-variables prediction, the ``corrected`` estimator and fd's EIV term) to files."""
     # imported here: common.smk imports this module to build the DAG, which needs no numba
-    from .analysis import ChannelInputs, estimate_channel
+    from ..study.channel import ChannelInputs, estimate_channel
 
     unknown = [b for b in outputs if b not in params["estimation"]["bands"]]
     if unknown:
@@ -410,46 +299,13 @@ def read_estimate(path: PathLike):
                                            "requirement_asd": ("channel", "frequency")})
 
 
-def sweep_variants(config: Mapping[str, Any]) -> dict[str, list]:
-    """Estimates of every sweep point: ``{"estimates": [(mode, modulation, channel)], "bands": [...]}``.
-    They must lie inside the run's grid (the baseline point is the main run)."""
-    from .config import ConfigError
-
-    main = config["variants"]
-    bands = list(config["sweep"]["bands"] or main["bands"])
-    outside = [b for b in bands if b not in main["bands"]]
-    if outside:
-        raise ConfigError(f"invalid config key sweep.bands: {outside} not in variants.bands")
-    estimates = []
-    for k, name in enumerate(config["sweep"]["estimates"]):
-        mode, modulation, channel = name.split("_", 2)
-        if mode not in main["modes"] or modulation not in main["modulations"] or channel not in main["channels"]:
-            raise ConfigError(f"invalid config key sweep.estimates.{k}: {name!r} is not in the run's variant grid "
-                              "(variants.modes/modulations/channels; the baseline point is the main run)")
-        estimates.append((mode, modulation, channel))
-    return {"estimates": estimates, "bands": bands}
-
-
-def sensitivity_params(config: Mapping[str, Any]) -> dict:
-    """What the sensitivity summary needs: the sweep points and the durations per point."""
-    from . import sweep
-
-    pts = sweep.points(config)
-    durations = {sweep.BASE: float(config["duration"])}
-    durations.update({label: float(sweep.point_config(config, p)["duration"]) for label, p in pts.items()})
-    channels = sorted(set(config["variants"]["channels"]))
-    return {"points": {label: {"parameter": p.parameter, "value": p.value, "factor": p.factor,
-                               "overrides": [list(o) for o in p.overrides]} for label, p in pts.items()},
-            "durations": durations, "channels": channels, "bands": sorted(config["estimation"]["bands"])}
-
-
 def run_sensitivity(params: Mapping[str, Any], entries, paths, csv_out: PathLike, md_out: PathLike,
                     figure: PathLike, dpi: int = 150) -> None:
     """``results/sensitivity.csv``, ``sensitivity.md`` and ``figures/sensitivity.png`` from the
     estimates of every sweep point (``entries``: (point, stem) pairs in the order of ``paths``)."""
-    from . import sensitivity
-    from .keys import Key
-    from .sweep import Point
+    from ..study import sensitivity
+    from ..study.keys import Key
+    from ..study.sweep import Point
 
     entries = [tuple(e) for e in entries]
     if len(entries) != len(paths):

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
-from .. import labels
+from ... import labels
 from ._checks import check_mode
 
 

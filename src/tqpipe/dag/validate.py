@@ -2,7 +2,7 @@
 
 :func:`build_config` is what the workflow runs when the DAG is built (``common.smk``): schema
 validation with defaults, the checks below, the variant-grid checks of
-:func:`tqpipe.stages.check_variants`, and the same again for every sweep point. Every error is
+:func:`tqpipe.dag.variants.check_variants`, and the same again for every sweep point. Every error is
 a :class:`~tqpipe.config.ConfigError` whose message starts ``invalid config key <dotted.key>:``
 and says which bound was broken and why it exists (docs/assumptions.md lists them all).
 """
@@ -16,8 +16,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .config import ConfigError, validate_config
+from ..config import ConfigError, validate_config
+from ..stages import load_tdi_catalogue
 from .resources import FD_MB_PER_SAMPLE
+from .variants import budget_variants, check_variants, needs_noise_only, sweep_variants
 
 log = logging.getLogger(__name__)
 
@@ -84,7 +86,7 @@ def fitted_bands(config: Mapping[str, Any]) -> list[str]:
 
 def check_catalogue_files(config: Mapping[str, Any]) -> None:
     """Every ``tdi.catalogue_extra`` file exists and is a readable TDI catalogue."""
-    from .tdi import load_catalogue
+    from ..tdi import load_catalogue
 
     for k, name in enumerate(config["tdi"]["catalogue_extra"]):
         key = f"tdi.catalogue_extra.{k}"
@@ -141,7 +143,7 @@ def check_config(config: Mapping[str, Any]) -> None:
     # noise and instrument frequencies that are sampled at fs
     _below_nyquist("noise.f_min", float(config["noise"]["f_min"]), fs)
     _below_nyquist("instrument.laser_common_below", float(config["instrument"]["laser_common_below"]), fs)
-    from .phasemeter import design
+    from ..physics.phasemeter import design
 
     try:
         aa = design(fs, int(config["instrument"]["laser_oversample"]), config["instrument"]["anti_aliasing"])
@@ -158,7 +160,7 @@ def check_config(config: Mapping[str, Any]) -> None:
         raise _err("estimation.asd_band", f"[{lo!r}, {hi!r}] Hz needs low < high")
     _below_nyquist("estimation.asd_band.1", hi, fs, inclusive=True)
     # the band-pass edges: each band's settling time (tqpipe.estimation.filter_edge)
-    from .estimation import check_band, filter_edge
+    from ..estimation import check_band, filter_edge
 
     spans = {}
     for name in fitted_bands(config):
@@ -189,7 +191,7 @@ def check_config(config: Mapping[str, Any]) -> None:
         raise _err("estimation.subtract_with", f"{est['subtract_with']!r} is not among estimation.estimators "
                                                f"{est['estimators']}")
     if est["model"] != "linear":
-        from .estimation import QUADRATIC_ESTIMATORS
+        from ..estimation import QUADRATIC_ESTIMATORS
 
         refused = [m for m in est["estimators"] if m not in QUADRATIC_ESTIMATORS]
         if refused:
@@ -199,7 +201,7 @@ def check_config(config: Mapping[str, Any]) -> None:
                                                 "quadratic regressors' errors depend on, and fd's Fisher bound is "
                                                 "built for the linear model")
     if "fd" in est["estimators"]:
-        from .estimation import fit_band
+        from ..estimation import fit_band
 
         try:
             fit_band(est["fd"]["band"], float(est["fd"]["min_cycles"]), duration, fs, name="estimation.fd.band")
@@ -207,8 +209,6 @@ def check_config(config: Mapping[str, Any]) -> None:
             raise _err("estimation.fd.band", str(exc)) from None
 
     # TDI channel names
-    from .stages import load_tdi_catalogue
-
     check_catalogue_files(config)
     catalogue = load_tdi_catalogue(config["tdi"]["catalogue_extra"])
     for k, name in enumerate(config["tdi"]["channels"]):
@@ -216,7 +216,7 @@ def check_config(config: Mapping[str, Any]) -> None:
             raise _err(f"tdi.channels.{k}", f"{name!r} is not a TDI catalogue entry "
                                             f"(known: {', '.join(sorted(catalogue)[:12])}, ...)")
     if "fd" in est["estimators"]:
-        from .analysis import channel_rotations
+        from ..study.channel import channel_rotations
 
         for k, family in enumerate(est["fd"]["joint_channels"]):
             try:
@@ -227,8 +227,6 @@ def check_config(config: Mapping[str, Any]) -> None:
                 raise _err(f"estimation.fd.joint_channels.{k}", f"{family!r} needs {missing} in tdi.channels")
 
     # noise-budget figure
-    from .stages import budget_variants
-
     nb = config["figures"]["noise_budget"]
     b_dur = float(nb["duration"])
     n_b = _whole_samples("figures.noise_budget.duration", b_dur, fs)
@@ -245,7 +243,7 @@ def check_config(config: Mapping[str, Any]) -> None:
     # memory, before anything is allocated
     ram = physical_memory()
     if ram is not None:
-        # fd's transforms and bound series (tqpipe.resources.FD_MB_PER_SAMPLE, in bytes)
+        # fd's transforms and bound series (tqpipe.dag.resources.FD_MB_PER_SAMPLE, in bytes)
         per_sample = MEMORY_PER_SAMPLE + (FD_MB_PER_SAMPLE * 1e6 if "fd" in config["estimation"]["estimators"] else 0.0)
         jobs = [("duration", MEMORY_BASE + per_sample * n),
                 ("closed_loop.transient", MEMORY_BASE + JITTER_MEMORY_PER_SAMPLE * (n + n_tr))]
@@ -267,8 +265,6 @@ def check_import(config: Mapping[str, Any]) -> None:
         if len(variants[key]) != 1:
             raise _err(f"variants.{key}", f"{variants[key]!r}: an imported file is one variant (give one value; "
                                           "it only names the products)")
-    from .stages import needs_noise_only
-
     if needs_noise_only(config):
         raise _err("estimation.estimators", "corrected and fd's errors-in-variables term need tqpipe's noise-only "
                                             "loop simulation, which an imported file does not have")
@@ -288,17 +284,17 @@ def build_config(config: Mapping[str, Any]) -> dict:
 
     What the workflow runs when the DAG is built: any bad value stops the run before the first
     job. Returns the validated config."""
-    from . import stages, sweep
+    from ..study import sweep
 
     cfg = validate_config(config)
     check_config(cfg)
-    stages.check_variants(cfg)
+    check_variants(cfg)
     if cfg["monte_carlo"]["enabled"]:
-        from .monte_carlo import seeds
+        from ..study.monte_carlo import seeds
 
         seeds(cfg)  # derived seeds fit an int64; names monte_carlo.seeds
     if cfg["sweep"]["enabled"]:
-        stages.sweep_variants(cfg)
+        sweep_variants(cfg)
         for label, point in sweep.points(cfg).items():
             try:
                 check_config(sweep.point_config(cfg, point))

@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from .. import labels
-from ..rng import stream_rng
+from ... import labels
+from ...rng import stream_rng
 from ._checks import AXES, check_fs, check_mode, check_positive, check_section
 from .control import input_asds, loop_margins, spectral_radius
 from .kernel import simulate_satellite
@@ -83,7 +83,7 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
     n_tr = int(round(float(cfg["transient"]) * fs))
     ntot = n_tr + n
     t_all = (np.arange(ntot) - n_tr) * dt
-    t_out = np.arange(n) / fs  # identical to tqpipe.orbits.time_grid
+    t_out = np.arange(n) / fs  # identical to tqpipe.physics.orbits.time_grid
 
     m_phys, emb, _ = mass_matrices(mode, cfg)
     locked = math.radians(float(cfg["locked_opening_angle"]))

@@ -1,7 +1,7 @@
 """Sensitivity study: the claims and headline numbers over the sweep points (``docs/stages.md``).
 
 Inputs are the estimate products of every point (the baseline = the main run) keyed by
-:class:`tqpipe.report.Key`; outputs are ``results/sensitivity.csv`` (one row per point and
+:class:`tqpipe.study.summary.Key`; outputs are ``results/sensitivity.csv`` (one row per point and
 variant), a markdown section saying per claim where in the swept space it holds, and the
 figures (residual/requirement against each swept parameter, one panel per claim variant;
 estimator comparison as residual ASDs).
@@ -19,7 +19,7 @@ import xarray as xr
 
 from .feasibility import worst_records
 from .keys import Key
-from .report import claims
+from .summary import claims
 from .sweep import BASE, Point
 
 #: the variant each claim is judged on (claim number -> (mode, modulation, channel, band))
@@ -181,7 +181,7 @@ def plot_sensitivity(series: Mapping[str, Mapping[str, Sequence[tuple[float, flo
     """One panel per claim variant: max residual/requirement against each swept parameter."""
     import matplotlib.pyplot as plt
 
-    from .plots.common import DOUBLE_WIDTH, save_figure
+    from ..plots.common import DOUBLE_WIDTH, save_figure
 
     if not series:
         raise ValueError("plot_sensitivity: no claim variant was estimated at any point")
@@ -212,7 +212,7 @@ def plot_estimator_comparison(datasets: Mapping[str, xr.Dataset], path, dpi: int
     """Residual ASD in X per estimator (IVW and joint), one panel per variant, with the requirement."""
     import matplotlib.pyplot as plt
 
-    from .plots.common import DOUBLE_WIDTH, requirement_lines, save_figure
+    from ..plots.common import DOUBLE_WIDTH, requirement_lines, save_figure
 
     if not datasets:
         raise ValueError("plot_estimator_comparison: no estimate with several estimators")

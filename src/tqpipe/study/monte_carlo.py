@@ -8,7 +8,7 @@ orbits and their ranging bias keep the root seed and are shared by every seed
 (``docs/assumptions.md``, "Monte Carlo").
 
 The aggregation reads the estimate products of every seed keyed by
-:class:`tqpipe.report.Key`. Every estimator a product carries (``method_*`` variables with an
+:class:`tqpipe.study.summary.Key`. Every estimator a product carries (``method_*`` variables with an
 ``estimator`` or ``method`` coordinate) is picked up, with every rotation ``combination``.
 """
 
@@ -26,7 +26,7 @@ import xarray as xr
 from typing import Any
 
 from .claims import CLAIM_MEASURES, bound_permits, evaluate_claims, spread_claims
-from .config import ConfigError
+from ..config import ConfigError
 from .feasibility import worst_records
 from .keys import Key
 from .requirement import CONVENTIONS
@@ -232,10 +232,10 @@ VERDICTS = ("PASS", "FAIL", "UNRELIABLE", "NOT EVALUATED", "NOT INFORMATIVE")
 
 
 def claims_over_seeds(per_seed: Mapping[int, Mapping[Key, xr.Dataset]], duration: float) -> list[dict]:
-    """Each claim judged per seed with :func:`tqpipe.claims.evaluate_claims`, per convention: its
+    """Each claim judged per seed with :func:`tqpipe.study.claims.evaluate_claims`, per convention: its
     statistic's median and 90 % interval over seeds, in how many seeds it holds (PASS), in how
     many the Cramér–Rao bound permits the requirement, and for claims 3 and 6 the verdict with
-    the seed-to-seed spread (:func:`tqpipe.claims.spread_claims`)."""
+    the seed-to-seed spread (:func:`tqpipe.study.claims.spread_claims`)."""
     judged = {seed: evaluate_claims(per_seed[seed], duration) for seed in sorted(per_seed)}
     spread = spread_claims(per_seed)
     out = []

@@ -26,14 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from . import labels
-from .rng import stream_rng
+from .. import labels
+from ..rng import stream_rng
+from ..ttl import QUADRATIC_TERMS
 
 log = logging.getLogger(__name__)
 
 DIRECTIONS = ("rx", "tx")
-#: the three second-order terms, in storage order: eta^2, phi^2, eta*phi
-QUADRATIC_TERMS = ("eta_eta", "phi_phi", "eta_phi")
 #: the random-stream name of the quadratic coefficients (new: no linear stream moves)
 STREAM = "ttl_quadratic"
 
@@ -69,11 +68,6 @@ def quadratic_coefficients(cfg: Mapping[str, Any], seed: int) -> np.ndarray | No
             for q, term in enumerate(QUADRATIC_TERMS):
                 out[m, d, q] = stream_rng(seed, STREAM, mosa, direction, term).uniform(-mag, mag)
     return out
-
-
-def quadratic_signals(eta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """The three second-order signals (..., 3, n) of angles (..., n): eta², phi², eta·phi."""
-    return np.stack([eta * eta, phi * phi, eta * phi], axis=-2)
 
 
 def rho_quadratic(coeffs: np.ndarray, direction: int, eta: np.ndarray, phi: np.ndarray) -> np.ndarray:

@@ -1,6 +1,6 @@
 r"""The paper's seven claims judged on one run's estimates, in both readings of the requirement.
 
-Every claim gets a verdict per convention (:data:`tqpipe.requirement.CONVENTIONS`) and an
+Every claim gets a verdict per convention (:data:`tqpipe.study.requirement.CONVENTIONS`) and an
 overall one: PASS or FAIL when both agree, ``DEPENDS ON THE CONVENTION`` when they do not,
 UNRELIABLE when an estimate it rests on fails a fit self-check, NOT EVALUATED when the run
 lacks the variants it needs, NOT INFORMATIVE when the run cannot tell (claim 7 under linear
@@ -12,7 +12,7 @@ A ratio is the largest residual/requirement over X, Y, Z and the ASD band (``max
 per link × NSF, ``max_residual_ratio_flat``). The *spread* of a ratio is the seed-to-seed
 scatter of that maximum: over the seeds of a Monte Carlo where one ran
 (:func:`spread_claims`), otherwise the estimate's covariance propagated to the residual at the
-peak (``spread_ratio`` of the product, :func:`tqpipe.product.peak_attrs`).
+peak (``spread_ratio`` of the product, :func:`tqpipe.study.product.peak_attrs`).
 """
 
 from __future__ import annotations

@@ -6,8 +6,8 @@ import logging
 from collections.abc import Mapping
 from typing import Any
 
-from . import io
-from .stages import PathLike, read_estimate
+from .. import io
+from . import PathLike, read_estimate
 
 logger = logging.getLogger(__name__)
 
@@ -62,17 +62,16 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tab
     """Summary table, feasibility table, claims and residual figures from the estimate
     products (keyed by stem); ``tables`` names the ``summary``, ``feasibility`` and ``claims``
     paths; ``appendices`` (sensitivity.md, monte_carlo.md) are appended to the claims in order."""
-    from .plots.residuals import (describe, plot_channel_comparison, plot_coefficients, plot_condition_numbers,
-                                  plot_residuals)
-    from .keys import Key
-    from .report import claims_markdown, summary_csv
+    from ..plots.residuals import (describe, plot_channel_comparison, plot_coefficients, plot_condition_numbers, plot_residuals)
+    from ..study.keys import Key
+    from ..study.summary import claims_markdown, summary_csv
 
     channels = list(params["channels"])
     bands = list(params["bands"])
     data = {stem: read_estimate(path) for stem, path in estimates.items()}
     keyed = {Key.parse(stem, channels, bands): ds for stem, ds in data.items()}
-    from .feasibility import feasibility_csv, feasibility_rows
-    from .plots.feasibility import plot_feasibility
+    from ..study.feasibility import feasibility_csv, feasibility_rows
+    from ..plots.feasibility import plot_feasibility
 
     io.write_text(tables["summary"], summary_csv(keyed))
     io.write_text(tables["feasibility"], feasibility_csv(keyed))
@@ -80,7 +79,7 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tab
     for extra in appendices:
         with open(extra, encoding="utf-8") as fh:
             text += "\n" + fh.read()
-    from .provenance import markdown_footer
+    from ..provenance import markdown_footer
 
     io.write_text(tables["claims"], text + markdown_footer())
     comparisons = params.get("channel_comparisons", {})
@@ -92,7 +91,7 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tab
         if name == "feasibility_map":
             plot_feasibility(feasibility_rows({k: data[s] for s, k in zip(stems, keys)}), path, dpi=dpi)
         elif name == "estimator_comparison":
-            from .sensitivity import plot_estimator_comparison
+            from ..study.sensitivity import plot_estimator_comparison
 
             plot_estimator_comparison({t: data[s] for s, t in zip(stems, titles)}, path, dpi=dpi)
         elif name in comparisons:

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 from .errors import DEBUG_VARIABLE, debugging, error_line
-from .steps import step, to_stream
+from ..steplog import step, to_stream
 
 
 def run_script(main: Callable[[Any], None], snakemake: Any) -> None:

@@ -26,7 +26,7 @@ spacecraft i and :math:`a, b, c` the signed beatnote frequencies of the frequenc
 
 from the *true* DWS angles, plus with ``ttl.quadratic`` the second-order terms
 :math:`Q_{\eta\eta}\eta_m^2 + Q_{\varphi\varphi}\varphi_m^2 + Q_{\eta\varphi}\eta_m\varphi_m` in each ρ
-(:mod:`tqpipe.quadratic`). Sidebands (``docs/clock.md``, ν the GHz modulation frequencies,
+(:mod:`tqpipe.physics.quadratic`). Sidebands (``docs/clock.md``, ν the GHz modulation frequencies,
 :math:`M` the modulation timing jitter):
 
 .. math::
@@ -40,7 +40,7 @@ from the *true* DWS angles, plus with ``ttl.quadratic`` the second-order terms
        + \lambda\,(\nu_{ik} M_{ik} - \nu_{ij} M_{ij}).
 
 Delayed terms use the *true* light travel times. Every measurement passes the phasemeter's
-anti-aliasing stage (:mod:`tqpipe.phasemeter`): the lasers, which carry eight orders of
+anti-aliasing stage (:mod:`tqpipe.physics.phasemeter`): the lasers, which carry eight orders of
 magnitude more phase than the requirement, are simulated at the physics rate
 ``laser_oversample`` × fs with their full spectrum, read there at the delayed times (31st-order
 Lagrange interpolation at that rate is exact to ~1e-16 below the stop band), filtered and
@@ -60,14 +60,15 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import labels, noise, phasemeter, quadratic
-from .config import deep_merge, section_defaults
-from .constants import NU0, WAVELENGTH
-from .io import cf_attrs
-from .rng import stream_rng
-from .steps import step
-from .tdi.delays import BandLimitedSeries, DelayModel
-from .tdi.evaluate import apply_polynomial
+from .. import labels
+from . import noise, phasemeter, quadratic
+from ..config import deep_merge, section_defaults
+from ..constants import NU0, WAVELENGTH
+from ..io import cf_attrs
+from ..rng import stream_rng
+from ..steplog import step
+from ..tdi.delays import BandLimitedSeries, DelayModel
+from ..tdi.evaluate import apply_polynomial
 
 log = logging.getLogger(__name__)
 

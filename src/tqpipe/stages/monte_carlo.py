@@ -1,7 +1,7 @@
 """Monte Carlo aggregation stage: the estimates of every seed in, monte_carlo.{csv,md}, the pulls and figures out.
 
 The per-seed products come from the ordinary stages run with each seed's config
-(:func:`tqpipe.monte_carlo.seed_config`); this module only gathers them. No Snakemake here.
+(:func:`tqpipe.study.monte_carlo.seed_config`); this module only gathers them. No Snakemake here.
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ import logging
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from . import io
-from .stages import PathLike, read_estimate
+from .. import io
+from . import PathLike, read_estimate
 
 logger = logging.getLogger(__name__)
 
@@ -26,7 +26,7 @@ def seed_rule(config: Mapping[str, Any]) -> str:
 
 def monte_carlo_params(config: Mapping[str, Any]) -> dict:
     """What the aggregation needs: the seeds, how they were chosen, the names to parse."""
-    from .monte_carlo import seeds
+    from ..study.monte_carlo import seeds
 
     check = config["variants"]["dws_bias_check"]
     channels = sorted(set(config["variants"]["channels"]) | ({check["channel"]} if check["enabled"] else set()))
@@ -40,10 +40,10 @@ def run_monte_carlo(params: Mapping[str, Any], entries: Sequence[Sequence], path
     """``outputs`` ``csv`` (monte_carlo.csv), ``pulls`` (monte_carlo_pulls.csv) and ``md``
     (monte_carlo.md) and the residual band figures (``monte_carlo_residual_{stem}`` -> path)
     from the estimates of every seed (``entries``: (seed, stem) pairs in the order of ``paths``)."""
-    from . import monte_carlo as mc
-    from .plots.monte_carlo import plot_residual_band
-    from .plots.residuals import describe
-    from .keys import Key
+    from ..study import monte_carlo as mc
+    from ..plots.monte_carlo import plot_residual_band
+    from ..plots.residuals import describe
+    from ..study.keys import Key
 
     entries = [(int(seed), str(stem)) for seed, stem in entries]
     if len(entries) != len(paths):

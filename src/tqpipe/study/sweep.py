@@ -19,7 +19,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .config import ConfigError, validate_config
+from ..config import ConfigError, validate_config
 
 BASE = "base"
 

@@ -40,8 +40,7 @@ validated ``closed_loop`` config section; its defaults live in the configuration
 """
 
 from ._checks import AXES, LOOPS, MODES, check_section
-from .control import (LOCAL_OUTPUTS, build_controllers, build_plant, closed_loop, controller_gain, controller_tf,
-                      frequency_response, input_asds, loop_margins, loop_transfer, predicted_asd, spectral_radius)
+from .control import (LOCAL_OUTPUTS, build_controllers, build_plant, closed_loop, controller_gain, controller_tf, frequency_response, input_asds, loop_margins, loop_transfer, predicted_asd, spectral_radius)
 from .kernel import simulate_satellite
 from .mechanics import attitude_matrix, dws_matrix, effective_inertias, mass_matrices
 from .setpoints import band_correlation, modulation_signal, setpoints

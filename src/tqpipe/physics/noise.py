@@ -392,7 +392,7 @@ def generate(name: str, n: int, fs: float, level: float | None = None,
     src, level, f_min, f_knee = _resolve(name, level, f_min, f_knee)
     n, fs = _check_n_fs(n, fs)
     if rng is None:
-        raise ValueError("generate needs an explicit rng (e.g. tqpipe.noise.stream_rng(seed, name, label))")
+        raise ValueError("generate needs an explicit rng (e.g. tqpipe.physics.noise.stream_rng(seed, name, label))")
     return _synthesise(src, n, fs, level, rng, f_min, f_knee, native=False, weight=weight)
 
 
@@ -404,7 +404,7 @@ def generate_native(name: str, n: int, fs: float, level: float | None = None,
     src, level, f_min, f_knee = _resolve(name, level, f_min, f_knee)
     n, fs = _check_n_fs(n, fs)
     if rng is None:
-        raise ValueError("generate_native needs an explicit rng (e.g. tqpipe.noise.stream_rng(seed, name, label))")
+        raise ValueError("generate_native needs an explicit rng (e.g. tqpipe.physics.noise.stream_rng(seed, name, label))")
     return _synthesise(src, n, fs, level, rng, f_min, f_knee, native=True)
 
 

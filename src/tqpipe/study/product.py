@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from . import estimation, labels
-from .estimation import eiv
+from .. import estimation, labels
+from ..estimation import eiv
 from .feasibility import bound_variables
-from .io import cf_attrs
+from ..io import cf_attrs
 
 log = logging.getLogger(__name__)
 

@@ -7,7 +7,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from ..config import load_schema
+from ...config import load_schema
 
 MODES: tuple[str, ...] = ("symmetric", "single")
 LOOPS: tuple[str, ...] = ("roll", "pitch", "yaw", "mosa")
@@ -47,7 +47,7 @@ def check_section(cfg: Any) -> Mapping[str, Any]:
     """``cfg`` if it is a validated ``closed_loop`` section (every schema key present).
 
     The values were checked by :func:`tqpipe.config.validate_config` and
-    :func:`tqpipe.checks.check_config`; a partial mapping would silently lack defaults."""
+    :func:`tqpipe.dag.validate.check_config`; a partial mapping would silently lack defaults."""
     if not isinstance(cfg, Mapping):
         raise ValueError(f"cfg must be the validated closed_loop config section, got {type(cfg).__name__}")
     missing = sorted(_section_keys() - set(cfg))

@@ -15,7 +15,7 @@ Nothing is written by hand: the polynomials are the catalogue's, and for noise e
 ξ/η definitions (:func:`tqpipe.tdi.on_carriers`, the very composition :func:`run_tdi`
 evaluates).  A noise *stream* :math:`s` (one realisation, ASD :math:`S_s^{1/2}`) enters
 measurement :math:`m` as :math:`\sum_k w_{smk}\,\Pi_{smk}\,s` (the instrument model in
-:mod:`tqpipe.instrument`, e.g. laser ``ji`` reaches ``isi_ij`` as :math:`+D_{ij}p_{ji}`),
+:mod:`tqpipe.physics.instrument`, e.g. laser ``ji`` reaches ``isi_ij`` as :math:`+D_{ij}p_{ji}`),
 and the channel's one-sided ASD is
 
 .. math:: S_X(f) = \sum_s \Big|\sum_m \hat P_m(f)\sum_k w_{smk}
@@ -45,14 +45,16 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import labels, noise, requirement
-from .config import section_defaults
-from .constants import WAVELENGTH
-from .spectra import tdi_asd
-from .instrument import beatnote_frequencies, merge
-from .tdi import TdiSettings, load_catalogue, on_carriers, run_tdi
-from .tdi.combination import Combination
-from .tdi.response import chain_delay, combination_response, constant_delays
+from .. import labels
+from ..physics import noise
+from . import requirement
+from ..config import section_defaults
+from ..constants import WAVELENGTH
+from ..spectra import tdi_asd
+from ..physics.instrument import beatnote_frequencies, merge
+from ..tdi import TdiSettings, load_catalogue, on_carriers, run_tdi
+from ..tdi.combination import Combination
+from ..tdi.response import chain_delay, combination_response, constant_delays
 
 logger = logging.getLogger(__name__)
 
@@ -101,7 +103,7 @@ def carrier_streams(source: str, f: np.ndarray, noise_cfg: Mapping[str, Any] | N
                     beatnotes: Mapping[str, np.ndarray] | None = None) -> list[Stream]:
     """The independent streams of ``source`` and how each enters the carrier measurements.
 
-    Mirrors :func:`tqpipe.instrument.simulate_measurements` (tqpipe sign, metres):
+    Mirrors :func:`tqpipe.physics.instrument.simulate_measurements` (tqpipe sign, metres):
     ``isi_ij ⊃ D_ij p_ji − p_ij + n_isi − λ a_ij q_i``, ``tmi_ij ⊃ p_ik − p_ij − 2δ_ij + n_bl +
     n_tmi − λ c_ij q_i``, ``rfi_ij ⊃ p_ik − p_ij + n_bl + n_rfi − λ b_ij q_i``.  ``beatnotes``
     (clock only): ``{"isi": a, "rfi": b, "tmi": c}``, each (6,) Hz in ``labels.MOSAS`` order.
@@ -219,7 +221,7 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, sections: Mapping[str, 
     except ``clock_uncorrected``), ``analytic_asd`` (same dims; NaN without an analytic
     model), ``requirement_asd`` (channel, frequency).
     """
-    from .instrument import simulate_measurements
+    from ..physics.instrument import simulate_measurements
 
     sections = dict(sections or {})
     unknown = set(sections) - {"noise", "ttl", "instrument", "tdi", "requirement"}

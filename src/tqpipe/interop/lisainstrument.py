@@ -35,12 +35,12 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import labels
-from .constants import C
-from .instrument import ANGLES, DIRECTIONS, TERMS, drift_epoch, rho
-from .io import DataContractError, cf_attrs
-from .tdi.delays import DelayModel
-from .tdi.evaluate import apply_polynomial
+from .. import labels
+from ..constants import C
+from ..physics.instrument import ANGLES, DIRECTIONS, TERMS, drift_epoch, rho
+from ..io import DataContractError, cf_attrs
+from ..tdi.delays import DelayModel
+from ..tdi.evaluate import apply_polynomial
 
 log = logging.getLogger(__name__)
 

@@ -17,13 +17,15 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import estimation, feasibility, labels, phasemeter, quadratic, requirement
-from .config import section_defaults
-from .estimation import eiv, selfcheck, subtract
-from .orbits import tdi_delays
+from .. import estimation, labels
+from . import feasibility, requirement
+from ..physics import phasemeter, quadratic
+from ..config import section_defaults
+from ..estimation import eiv, selfcheck, subtract
+from ..physics.orbits import tdi_delays
 from .product import COMBINATIONS, MICHELSON, BandProduct, estimate_dataset
-from .spectra import tdi_asd, tdi_asd_averages
-from .tdi.delays import DelayModel
+from ..spectra import tdi_asd, tdi_asd_averages
+from ..tdi.delays import DelayModel
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +74,7 @@ class ChannelInputs:
     measurements: xr.Dataset
     tdi: xr.Dataset
     #: the noise-only jitter product of the same mode (``results/jitter/{mode}_noise_only.nc``,
-    #: :func:`tqpipe.closedloop.noise_only_jitter`): the ``corrected`` estimator, fd's EIV term
+    #: :func:`tqpipe.physics.closedloop.noise_only_jitter`): the ``corrected`` estimator, fd's EIV term
     #: and the errors-in-variables prediction (:func:`tqpipe.estimation.eiv.subtracting_prediction`)
     #: read it; None (an imported lisainstrument file) leaves the prediction NaN with the reason
     noise_only: xr.Dataset | None = None

@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from . import noise
-from .spectra import tdi_model_asd
-from .tdi.response import constant_delays, independent_noise_power
+from ..physics import noise
+from ..spectra import tdi_model_asd
+from ..tdi.response import constant_delays, independent_noise_power
 
 log = logging.getLogger(__name__)
 

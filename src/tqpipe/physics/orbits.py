@@ -30,12 +30,12 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from . import labels
-from .config import section_defaults
-from .constants import C, GM_EARTH
-from .io import cf_attrs
-from .rng import stream_rng
-from .steps import logged
+from .. import labels
+from ..config import section_defaults
+from ..constants import C, GM_EARTH
+from ..io import cf_attrs
+from ..rng import stream_rng
+from ..steplog import logged
 
 log = logging.getLogger(__name__)
 

@@ -23,11 +23,11 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import estimation
-from .estimation import bound as crb
-from .estimation.subtract import add_aligned, align
-from .io import cf_attrs
-from .spectra import tdi_asd, tdi_cross_psd
+from .. import estimation
+from ..estimation import bound as crb
+from ..estimation.subtract import add_aligned, align
+from ..io import cf_attrs
+from ..spectra import tdi_asd, tdi_cross_psd
 
 log = logging.getLogger(__name__)
 

@@ -1,0 +1,67 @@
+"""What each stage depends on: the part of a validated config passed through a rule's ``params:``.
+
+A stage's products are rebuilt exactly when this part changes, so each function takes only the
+keys its stage reads.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from ..study import sweep
+
+
+def orbit_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the orbit stage depends on."""
+    return {"duration": config["duration"], "fs": config["fs"], "seed": config["seed"],
+            "orbit": dict(config["orbit"])}
+
+
+def jitter_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the closed-loop stage depends on."""
+    return {"duration": config["duration"], "fs": config["fs"], "seed": config["seed"],
+            "closed_loop": dict(config["closed_loop"])}
+
+
+def measurement_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the measurement stage depends on."""
+    return {"seed": config["seed"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
+            "instrument": dict(config["instrument"]), "fs": config["fs"], "duration": config["duration"]}
+
+
+def import_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the lisainstrument import depends on."""
+    return {"fs": config["fs"], "duration": config["duration"], "ttl": dict(config["ttl"]),
+            "delay_order": config["instrument"]["delay_order"], "order": config["tdi"]["order"]}
+
+
+def tdi_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the TDI stage depends on."""
+    return {"fs": config["fs"], "tdi": dict(config["tdi"])}
+
+
+def estimate_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the estimation stage depends on."""
+    return {"fs": config["fs"], "duration": config["duration"], "seed": config["seed"],
+            "estimation": dict(config["estimation"]), "requirement": dict(config["requirement"]),
+            "tdi": dict(config["tdi"])}
+
+
+def budget_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that the noise-budget figure depends on."""
+    return {"seed": config["seed"], "fs": config["fs"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
+            "instrument": dict(config["instrument"]), "tdi": dict(config["tdi"]),
+            "requirement": dict(config["requirement"]),
+            "budget_duration": config["figures"]["noise_budget"]["duration"]}
+
+
+def sensitivity_params(config: Mapping[str, Any]) -> dict:
+    """What the sensitivity summary needs: the sweep points and the durations per point."""
+    pts = sweep.points(config)
+    durations = {sweep.BASE: float(config["duration"])}
+    durations.update({label: float(sweep.point_config(config, p)["duration"]) for label, p in pts.items()})
+    channels = sorted(set(config["variants"]["channels"]))
+    return {"points": {label: {"parameter": p.parameter, "value": p.value, "factor": p.factor,
+                               "overrides": [list(o) for o in p.overrides]} for label, p in pts.items()},
+            "durations": durations, "channels": channels, "bands": sorted(config["estimation"]["bands"])}

@@ -1,0 +1,1 @@
+"""Foreign formats into tqpipe's data contracts: lisainstrument files."""
