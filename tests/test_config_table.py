@@ -114,7 +114,9 @@ CASES = [
     ("estimation: {model: quadratic, estimators: [corrected]}", "estimation.estimators", "errors-in-variables"),
     # --- the subtracting estimator and fd
     ("estimation: {estimators: [ls], subtract_with: fd}", "estimation.subtract_with", "not among estimation.estimators"),
-    ("estimation: {subtract_with: lsq}", "estimation.subtract_with", "is not one of"),
+    ("estimation: {subtract_with: lsq}", "estimation.subtract_with", "is not an estimator; known: ls, corrected"),
+    ("estimation: {estimators: [ls, mle]}", "estimation.estimators.1", "'mle' is not an estimator"),
+    ("sweep: {estimators: [mle]}", "sweep.estimators.0", "'mle' is not an estimator"),
     ("estimation: {estimators: [ls, fd], fd: {band: [1.0e-3, 3.0]}}", "estimation.fd.band", "fs/2"),
     ("{duration: 3600.0, estimation: {estimators: [ls, fd], fd: {band: [1.0e-3, 2.0e-3]}}}", "estimation.fd.band",
      "fewer than estimation.fd.min_cycles"),

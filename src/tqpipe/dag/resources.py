@@ -14,6 +14,8 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from ..estimation.estimators import memory_mb_per_sample
+
 #: stage -> (base MB, MB per sample, wall seconds per 1e5 samples at 1 day, measured)
 MODEL: dict[str, tuple[float, float, float]] = {
     "orbits": (200.0, 1.0e-3, 2.0),
@@ -29,31 +31,37 @@ MODEL: dict[str, tuple[float, float, float]] = {
     # not benchmarked at paper scale: the measurement stage's model (measured 1.6 s for 14 400 samples)
     "import_lisainstrument": (300.0, 3.5e-3, 11.0),
 }
-#: what the estimate job adds per sample (MB) when fd runs: its full-length transforms and the
-#: Cramér–Rao bound series (measured peak 2.4 GB at 6 h and 8.4 GB at 1 day with LS, corrected,
-#: IV and fd against 3.6 GB at 1 day without fd)
-FD_MB_PER_SAMPLE = 1.1e-2
 MEMORY_HEADROOM = 1.25
 TIME_HEADROOM = 4.0
 #: no job is scheduled for less than this (minutes): start-up and imports
 MIN_RUNTIME = 5
 
 
-def job_resources(stage: str, config: Mapping[str, Any]) -> dict[str, int]:
-    """``{"mem_mb", "runtime"}`` (MB, minutes) of one job of ``stage`` for a validated config."""
+def peak_memory_mb(stage: str, config: Mapping[str, Any]) -> float:
+    """Measured peak memory (MB, no headroom) of one job of ``stage`` for a validated config: the
+    one memory model, read by the scheduler requests and by the config check against this machine."""
     if stage not in MODEL:
         raise KeyError(f"no resource model for stage {stage!r}; known: {sorted(MODEL)}")
-    base, per_sample, seconds = MODEL[stage]
+    base, per_sample, _ = MODEL[stage]
+    if stage == "estimate":  # what the estimators add (fd: its full-length transforms and bound series)
+        per_sample += memory_mb_per_sample(config["estimation"]["estimators"])
+    return base + per_sample * job_samples(stage, config)
+
+
+def job_samples(stage: str, config: Mapping[str, Any]) -> float:
+    """Samples one job of ``stage`` holds: the run's, plus the closed loop's transient; the budget's own duration."""
     duration = float(config["duration"])
     if stage == "jitter":
         duration += float(config["closed_loop"]["transient"])
     if stage == "budget":
         duration = float(config["figures"]["noise_budget"]["duration"])
-    n = duration * float(config["fs"])
-    if stage == "estimate" and "fd" in config["estimation"]["estimators"]:
-        per_sample += FD_MB_PER_SAMPLE
-    mem = MEMORY_HEADROOM * (base + per_sample * n)
-    runtime = TIME_HEADROOM * seconds * n / 1e5 / 60.0
+    return duration * float(config["fs"])
+
+
+def job_resources(stage: str, config: Mapping[str, Any]) -> dict[str, int]:
+    """``{"mem_mb", "runtime"}`` (MB, minutes) of one job of ``stage`` for a validated config."""
+    mem = MEMORY_HEADROOM * peak_memory_mb(stage, config)
+    runtime = TIME_HEADROOM * MODEL[stage][2] * job_samples(stage, config) / 1e5 / 60.0
     return {"mem_mb": int(math.ceil(mem)), "runtime": max(MIN_RUNTIME, int(math.ceil(runtime)))}
 
 

@@ -18,7 +18,7 @@ from typing import Any
 
 from ..config import ConfigError, validate_config
 from ..stages import load_tdi_catalogue
-from .resources import FD_MB_PER_SAMPLE
+from .resources import peak_memory_mb
 from .variants import budget_variants, check_variants, needs_noise_only, sweep_variants
 
 log = logging.getLogger(__name__)
@@ -32,12 +32,6 @@ MIN_FIT_PERIODS = 10.0
 MIN_SAMPLES = 16
 #: the slowest loop settles in ~300 s (crossover / integrator_ratio = 5 mHz); a day is ~300x that
 MAX_TRANSIENT = 86400.0
-#: peak memory model of the largest job (an estimate job), fitted to measured peak RSS: 3.12 GB
-#: at 432 000 samples (1 day at 5 Hz), 9.4 GB at 1 296 000 (3 days): ~7.2 kB per sample
-MEMORY_BASE = 0.5e9
-MEMORY_PER_SAMPLE = 7.5e3
-#: the closed-loop stage keeps ~100 float64 series of (transient + duration) * fs samples
-JITTER_MEMORY_PER_SAMPLE = 1.0e3
 #: noise budget: spectra from fmin = 8 / duration up to 1 Hz; at least one decade -> 80 s
 MIN_BUDGET_DURATION = 80.0
 MIN_BUDGET_SAMPLES = 64
@@ -99,6 +93,20 @@ def check_catalogue_files(config: Mapping[str, Any]) -> None:
             raise _err(key, f"catalogue file {name!r} cannot be loaded: {exc}") from None
 
 
+def check_estimator_names(config: Mapping[str, Any]) -> None:
+    """``estimation.estimators``, ``estimation.subtract_with`` and ``sweep.estimators`` name
+    estimators of the table (:data:`tqpipe.estimation.estimators.REGISTRY`)."""
+    from ..estimation.estimators import ESTIMATORS
+
+    named = [(f"estimation.estimators.{k}", m) for k, m in enumerate(config["estimation"]["estimators"])]
+    named += [(f"sweep.estimators.{k}", m) for k, m in enumerate(config["sweep"]["estimators"])]
+    if config["estimation"]["subtract_with"] is not None:
+        named.append(("estimation.subtract_with", config["estimation"]["subtract_with"]))
+    for key, name in named:
+        if name not in ESTIMATORS:
+            raise _err(key, f"{name!r} is not an estimator; known: {', '.join(ESTIMATORS)}")
+
+
 def check_config(config: Mapping[str, Any]) -> None:
     """Cross-checks of a validated config (defaults filled in); raises ConfigError naming the key."""
     fs = float(config["fs"])
@@ -107,19 +115,26 @@ def check_config(config: Mapping[str, Any]) -> None:
     if n < MIN_SAMPLES:
         raise _err("duration", f"{duration!r} s at fs = {fs!r} Hz is {n} samples; the stages need at least "
                                f"{MIN_SAMPLES}")
-
     # Lagrange orders: odd (centred stencils)
     for key, order in (("tdi.order", config["tdi"]["order"]), ("tdi.delay_order", config["tdi"]["delay_order"]),
                        ("instrument.delay_order", config["instrument"]["delay_order"])):
         _odd(key, order)
+    _check_closed_loop(config["closed_loop"], fs)
+    _check_sampled_frequencies(config, fs, n)
+    _check_estimation(config, fs, duration)
+    _check_tdi_names(config)
+    _check_budget(config, fs, duration)
+    check_import(config)
+    _check_memory(config)
 
-    # closed loop
-    cl = config["closed_loop"]
+
+def _check_closed_loop(cl: Mapping[str, Any], fs: float) -> None:
+    """The loop section against the sampling rate."""
     transient = float(cl["transient"])
     if transient > MAX_TRANSIENT:
         raise _err("closed_loop.transient", f"{transient!r} s exceeds {MAX_TRANSIENT:g} s; the slowest loop "
                                             "settles in a few hundred seconds, a longer transient only costs memory")
-    n_tr = _whole_samples("closed_loop.transient", transient, fs)
+    _whole_samples("closed_loop.transient", transient, fs)
     f_loop = max(float(cl["crossover_sc"]), float(cl["crossover_mosa"]))
     for key in ("crossover_sc", "crossover_mosa"):
         _below_nyquist(f"closed_loop.{key}", float(cl[key]), fs)
@@ -140,7 +155,11 @@ def check_config(config: Mapping[str, Any]) -> None:
         raise _err("closed_loop.correlation_band", f"[{lo!r}, {hi!r}] Hz needs low < high")
     _below_nyquist("closed_loop.correlation_band.1", hi, fs, inclusive=True)
 
-    # noise and instrument frequencies that are sampled at fs
+
+
+def _check_sampled_frequencies(config: Mapping[str, Any], fs: float, n: int) -> None:
+    """Noise and instrument frequencies that are sampled at fs, and the anti-aliasing filter's length."""
+    duration = float(config["duration"])
     _below_nyquist("noise.f_min", float(config["noise"]["f_min"]), fs)
     _below_nyquist("instrument.laser_common_below", float(config["instrument"]["laser_common_below"]), fs)
     from ..physics.phasemeter import design
@@ -153,7 +172,10 @@ def check_config(config: Mapping[str, Any]) -> None:
         raise _err("duration", f"{duration!r} s is shorter than the anti-aliasing filter ({2 * aa.half_length} "
                                "samples lost at the ends)")
 
-    # estimation
+
+
+def _check_estimation(config: Mapping[str, Any], fs: float, duration: float) -> None:
+    """Estimator names, the ASD band, each fit band's settling edges, the subtracting estimator and fd's band."""
     est = config["estimation"]
     lo, hi = (float(x) for x in est["asd_band"])
     if not lo < hi:
@@ -186,7 +208,7 @@ def check_config(config: Mapping[str, Any]) -> None:
         raise _err("estimation.smooth_bins", f"{est['smooth_bins']} bins exceed the {n_fit // 2} frequency bins "
                                              "of the fitted span")
 
-    # the subtracting estimator and fd
+    check_estimator_names(config)
     if est["subtract_with"] is not None and est["subtract_with"] not in est["estimators"]:
         raise _err("estimation.subtract_with", f"{est['subtract_with']!r} is not among estimation.estimators "
                                                f"{est['estimators']}")
@@ -208,7 +230,11 @@ def check_config(config: Mapping[str, Any]) -> None:
         except ValueError as exc:
             raise _err("estimation.fd.band", str(exc)) from None
 
-    # TDI channel names
+
+
+def _check_tdi_names(config: Mapping[str, Any]) -> None:
+    """TDI channel names against the catalogue, and fd's joint channel families."""
+    est = config["estimation"]
     check_catalogue_files(config)
     catalogue = load_tdi_catalogue(config["tdi"]["catalogue_extra"])
     for k, name in enumerate(config["tdi"]["channels"]):
@@ -226,7 +252,10 @@ def check_config(config: Mapping[str, Any]) -> None:
             if missing:
                 raise _err(f"estimation.fd.joint_channels.{k}", f"{family!r} needs {missing} in tdi.channels")
 
-    # noise-budget figure
+
+
+def _check_budget(config: Mapping[str, Any], fs: float, duration: float) -> None:
+    """The noise-budget figure's duration."""
     nb = config["figures"]["noise_budget"]
     b_dur = float(nb["duration"])
     n_b = _whole_samples("figures.noise_budget.duration", b_dur, fs)
@@ -238,19 +267,18 @@ def check_config(config: Mapping[str, Any]) -> None:
         raise _err("figures.noise_budget.duration", f"{b_dur!r} s is longer than the run (duration = {duration!r} s); "
                                                     "the budget reuses the run's orbits and jitter")
 
-    check_import(config)
 
-    # memory, before anything is allocated
+def _check_memory(config: Mapping[str, Any]) -> None:
+    """The largest jobs (an estimate, the closed loop) against this machine's memory, before anything
+    is allocated, by the measured memory model of :func:`tqpipe.dag.resources.peak_memory_mb`."""
     ram = physical_memory()
-    if ram is not None:
-        # fd's transforms and bound series (tqpipe.dag.resources.FD_MB_PER_SAMPLE, in bytes)
-        per_sample = MEMORY_PER_SAMPLE + (FD_MB_PER_SAMPLE * 1e6 if "fd" in config["estimation"]["estimators"] else 0.0)
-        jobs = [("duration", MEMORY_BASE + per_sample * n),
-                ("closed_loop.transient", MEMORY_BASE + JITTER_MEMORY_PER_SAMPLE * (n + n_tr))]
-        for key, need in jobs:
-            if need > ram:
-                raise _err(key, f"the largest job would need about {need / 1e9:.3g} GB (estimated from measured "
-                                f"peak memory), more than this machine's {ram / 1e9:.3g} GB")
+    if ram is None:
+        return
+    for stage, key in (("estimate", "duration"), ("jitter", "closed_loop.transient")):
+        need = peak_memory_mb(stage, config) * 1e6
+        if need > ram:
+            raise _err(key, f"the largest job would need about {need / 1e9:.3g} GB (estimated from measured "
+                            f"peak memory), more than this machine's {ram / 1e9:.3g} GB")
 
 
 def check_import(config: Mapping[str, Any]) -> None:

@@ -9,6 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..config import ConfigError
+from ..estimation import estimators
 from ..stages import MODES, MODULATIONS, load_tdi_catalogue
 
 __all__ = ["MODES", "MODULATIONS", "budget_variants", "check_variants", "estimate_reads_noise_only",
@@ -83,10 +84,9 @@ def sweep_variants(config: Mapping[str, Any]) -> dict[str, list]:
 
 
 def needs_noise_only(config: Mapping[str, Any]) -> bool:
-    """Whether the estimates read the noise-only jitter product (the ``corrected`` estimator,
-    ``fd`` with its errors-in-variables correction)."""
-    est = config["estimation"]
-    return "corrected" in est["estimators"] or ("fd" in est["estimators"] and bool(est["fd"]["eiv_correction"]))
+    """Whether the estimates read the noise-only jitter product (the estimators whose table entry
+    says so: ``corrected``, ``fd`` with its errors-in-variables correction)."""
+    return estimators.needs_noise_only(config["estimation"])
 
 
 def estimate_reads_noise_only(config: Mapping[str, Any]) -> bool:

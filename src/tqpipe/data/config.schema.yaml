@@ -335,12 +335,11 @@ properties:
         type: array
         minItems: 1
         uniqueItems: true
-        items: {type: string, enum: [ls, corrected, iv, fd]}
+        items: {type: string}
         default: [ls]
-        description: "ls: plain least squares (the paper); corrected: LS with E[A^T E] of a noise-only loop simulation removed from the normal matrix; iv: instrumental variables from the redundant DWS readout; fd: frequency-domain GLS (Whittle likelihood) of the raw rotations jointly over estimation.fd.band, band-independent (the same fd estimate is stored in every band product). estimation.subtract_with chooses the one used for the subtraction"
+        description: "names of tqpipe.estimation.estimators.REGISTRY (checked when the DAG is built). ls: plain least squares (the paper); corrected: LS with E[A^T E] of a noise-only loop simulation removed from the normal matrix; iv: instrumental variables from the redundant DWS readout; fd: frequency-domain GLS (Whittle likelihood) of the raw rotations jointly over estimation.fd.band, band-independent (the same fd estimate is stored in every band product). estimation.subtract_with chooses the one used for the subtraction"
       subtract_with:
         type: [string, "null"]
-        enum: [null, ls, corrected, iv, fd]
         default: null
         description: "estimator that drives the subtraction and the headline numbers (estimate, sigma, residual, self-checks); null = the first of estimation.estimators; must be one of estimation.estimators"
       fd:
@@ -481,7 +480,7 @@ properties:
       estimators:
         type: array
         uniqueItems: true
-        items: {type: string, enum: [ls, corrected, iv, fd]}
+        items: {type: string}
         default: []
         description: "estimators at the sweep points (default: estimation.estimators); the baseline keeps estimation.estimators"
   monte_carlo:

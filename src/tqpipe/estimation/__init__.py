@@ -58,18 +58,12 @@ errors-in-variables correction as ``corrected`` and its Fisher matrix as covaria
 from .band import bandpass, check_band, filter_edge, prepare
 from .combine import combine_ivw, combine_ivw_estimates, combine_joint, combine_stacked, stacked_covariance
 from .frequency import FdEstimate, FdOptions, fd_estimate, fit_band
-from .fit import GRAM_MAX_CONDITION, METHODS, FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
+from .estimators import ESTIMATORS, METHODS, QUADRATIC_ESTIMATORS, REGISTRY, Estimator, estimator
+from .fit import GRAM_MAX_CONDITION, FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
 from .regressors import (ANGLES, DIRECTIONS, MODELS, TERMS, FilteredAngles, build_regressors, channel_regressors, check_model, model_regressors, parameter_names, quadratic_regressors, weighted_sum)
 from .spectral import JOINT_RCOND, residual_psd_bins
 
-#: every estimator the pipeline runs: the linear ones of :func:`linear_estimate` and fd
-ESTIMATORS = (*METHODS, "fd")
-#: the estimators that support ``estimation.model: quadratic`` (corrected's and fd's
-#: errors-in-variables term G comes from a noise-only simulation, whose angles lack the signal
-#: the quadratic regressors' errors 2 eta e + e^2 depend on; fd and its bound are linear-only)
-QUADRATIC_ESTIMATORS = ("ls", "iv")
-
-__all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "MODELS", "TERMS",
+__all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "REGISTRY", "Estimator", "estimator", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "MODELS", "TERMS",
            "FdEstimate", "FilteredAngles", "channel_regressors", "check_model", "model_regressors", "quadratic_regressors", "QUADRATIC_ESTIMATORS",
            "FdOptions", "FitResult", "fd_estimate", "fit_band",
            "LinearEstimate", "bandpass", "build_regressors", "weighted_sum", "check_band", "combine_ivw", "combine_ivw_estimates",

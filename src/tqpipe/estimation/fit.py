@@ -126,9 +126,6 @@ def fit(
 
 # ----------------------------------------------------------------------------- linear estimators
 
-#: methods of :func:`linear_estimate`
-METHODS = ("ls", "corrected", "iv")
-
 #: default relative eigenvalue cut-off of the pseudo-inverse in :func:`combine_joint`
 JOINT_RCOND = 1e-10
 
@@ -220,47 +217,64 @@ def linear_estimate(
     n, p = y.size, a.shape[0]
     if n <= p:
         raise ValueError(f"a: {p} parameters need more than {n} samples")
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    from .estimators import time_domain  # the table names the fits below
+
+    estimator = time_domain(method)
 
     core = _ls_core(y, a)  # scaled SVD; also gives the design condition number for every method
-    scale = core.scale
-    if method == "ls":
-        theta, bread, basis, normal_cond = core.theta, core.ata_inv, a, core.condition_number**2
-    elif method == "corrected":
-        if noise_gram is None:
-            raise ValueError("noise_gram (p, p) is required for method='corrected'")
-        g = np.asarray(noise_gram, dtype=float)
-        if g.shape != (p, p):
-            raise ValueError(f"noise_gram must be ({p}, {p}) for {p} regressors, got {g.shape}")
-        _check_finite("noise_gram", g)
-        g_scaled = g / np.outer(scale, scale)
-        normal = (core.vt.T * core.s**2) @ core.vt - g_scaled  # scaled A^T A - G
-        # G = E[A^T E] is symmetric for sensing noise alone (E^T E) and not when the loop feeds
-        # the noise into the true angles; the check is on the symmetric part either way
-        w = linalg.eigvalsh((normal + normal.T) / 2)
-        if not w[0] > w[-1] * p * np.finfo(float).eps:
-            raise ValueError(
-                "noise_gram: A^T A - G is not positive definite (smallest scaled eigenvalue "
-                f"{w[0]:.3g}, largest {w[-1]:.3g}): the noise Gram matrix is as large as the signal "
-                "in some direction of parameter space; the bias correction does not apply")
-        normal_inv, normal_cond = _inverse_by_svd(normal, "A^T A - G", "noise_gram")
-        theta = normal_inv @ (core.design.T @ y) / scale
-        bread, basis = normal_inv / np.outer(scale, scale), a
-    else:
-        if instruments is None:
-            raise ValueError("instruments (p, n), shaped like a, are required for method='iv'")
-        z = np.asarray(instruments, dtype=float)
-        if z.shape != a.shape:
-            raise ValueError(f"instruments must have the shape of a {a.shape}, got {z.shape}")
-        _check_finite("instruments", z)
-        z_scale = _row_scale(z, "instrument")
-        z_unit = z / z_scale[:, None]
-        # (Z A)^{-1} in scaled units; non-symmetric, so SVD rather than Cholesky
-        k_inv, normal_cond = _inverse_by_svd(z_unit @ core.design, "the instrument-regressor cross "
-                                             "product Z A (instruments uncorrelated with a?)", "instruments")
-        theta = k_inv @ (z_unit @ y) / scale
-        bread, basis = k_inv / np.outer(scale, z_scale), z
+    theta, bread, basis, normal_cond = estimator.fit(core, y, a, {"noise_gram": noise_gram, "instruments": instruments})
     resid = y - a.T @ theta
     return LinearEstimate(theta, resid, bread, sp_fft.rfft(basis, axis=1), core.condition_number,
                           float(normal_cond), n, method)
+
+
+#: what a time-domain fit returns: θ, the bread B, the basis X of :math:`M^\top = B X` and the
+#: condition number of the scaled matrix it inverted
+MatrixFit = tuple[np.ndarray, np.ndarray, np.ndarray, float]
+
+
+def least_squares_matrix(core: _LSCore, y: np.ndarray, a: np.ndarray, inputs: dict) -> MatrixFit:
+    """``ls``: :math:`M = A(A^\top A)^{-1}` from the SVD already taken."""
+    return core.theta, core.ata_inv, a, core.condition_number**2
+
+
+def corrected_matrix(core: _LSCore, y: np.ndarray, a: np.ndarray, inputs: dict) -> MatrixFit:
+    """``corrected``: :math:`(A^\top A - G)^{-1}A^\top y` with ``inputs["noise_gram"]`` G."""
+    p, scale, noise_gram = a.shape[0], core.scale, inputs.get("noise_gram")
+    if noise_gram is None:
+        raise ValueError("noise_gram (p, p) is required for method='corrected'")
+    g = np.asarray(noise_gram, dtype=float)
+    if g.shape != (p, p):
+        raise ValueError(f"noise_gram must be ({p}, {p}) for {p} regressors, got {g.shape}")
+    _check_finite("noise_gram", g)
+    g_scaled = g / np.outer(scale, scale)
+    normal = (core.vt.T * core.s**2) @ core.vt - g_scaled  # scaled A^T A - G
+    # G = E[A^T E] is symmetric for sensing noise alone (E^T E) and not when the loop feeds
+    # the noise into the true angles; the check is on the symmetric part either way
+    w = linalg.eigvalsh((normal + normal.T) / 2)
+    if not w[0] > w[-1] * p * np.finfo(float).eps:
+        raise ValueError(
+            "noise_gram: A^T A - G is not positive definite (smallest scaled eigenvalue "
+            f"{w[0]:.3g}, largest {w[-1]:.3g}): the noise Gram matrix is as large as the signal "
+            "in some direction of parameter space; the bias correction does not apply")
+    normal_inv, normal_cond = _inverse_by_svd(normal, "A^T A - G", "noise_gram")
+    theta = normal_inv @ (core.design.T @ y) / scale
+    return theta, normal_inv / np.outer(scale, scale), a, normal_cond
+
+
+def instrumental_matrix(core: _LSCore, y: np.ndarray, a: np.ndarray, inputs: dict) -> MatrixFit:
+    """``iv``: :math:`(Z A)^{-1} Z y` with ``inputs["instruments"]`` Z shaped like ``a``."""
+    instruments, scale = inputs.get("instruments"), core.scale
+    if instruments is None:
+        raise ValueError("instruments (p, n), shaped like a, are required for method='iv'")
+    z = np.asarray(instruments, dtype=float)
+    if z.shape != a.shape:
+        raise ValueError(f"instruments must have the shape of a {a.shape}, got {z.shape}")
+    _check_finite("instruments", z)
+    z_scale = _row_scale(z, "instrument")
+    z_unit = z / z_scale[:, None]
+    # (Z A)^{-1} in scaled units; non-symmetric, so SVD rather than Cholesky
+    k_inv, normal_cond = _inverse_by_svd(z_unit @ core.design, "the instrument-regressor cross "
+                                         "product Z A (instruments uncorrelated with a?)", "instruments")
+    theta = k_inv @ (z_unit @ y) / scale
+    return theta, k_inv / np.outer(scale, z_scale), z, normal_cond

@@ -17,6 +17,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import xarray as xr
 
+from ..estimation.estimators import ESTIMATORS
 from .feasibility import worst_records
 from .keys import Key
 from .summary import claims
@@ -218,7 +219,8 @@ def plot_estimator_comparison(datasets: Mapping[str, xr.Dataset], path, dpi: int
         raise ValueError("plot_estimator_comparison: no estimate with several estimators")
     n = len(datasets)
     fig, axes = plt.subplots(1, n, figsize=(DOUBLE_WIDTH, 3.6), squeeze=False, sharey=True)
-    colours = {"ls": "tab:blue", "corrected": "tab:orange", "iv": "tab:green", "fd": "tab:red"}
+    # tab10 in the estimators' table order: ls blue, corrected orange, iv green, fd red
+    colours = {m: plt.get_cmap("tab10")(k % 10) for k, m in enumerate(ESTIMATORS)}
     for ax, (title, ds) in zip(axes[0], datasets.items()):
         f = ds["frequency"].values
         for m in ds["estimator"].values:
