@@ -8,7 +8,7 @@ seed: 20250101
 
 orbit:
   radius: 1.0e+8             # m, TianQin geocentric orbit
-  eccentricity: 2.0e-3       # gives vertex angles 60 deg +- 0.1 deg (docs/assumptions.md, Orbits)
+  eccentricity: 2.0e-3       # gives vertex angles 60 deg +- 0.1 deg (docs/physics.md, Orbits)
   perigee_argument: 0.0      # deg
   source_longitude: 120.4    # deg, RX J0806.3+1527
   source_latitude: -4.7      # deg
@@ -18,7 +18,7 @@ orbit:
     distribution: uniform    # each link uniform within +-magnitude
     magnitude: 3.0e-9        # s
 
-closed_loop:                  # design choices, see docs/assumptions.md
+closed_loop:                  # design choices, see docs/physics.md (Closed loop)
   transient: 500.0            # s simulated before t = 0 and discarded
   inertia_sc: [583.0, 583.0, 1125.0]   # kg m^2 roll, pitch, yaw
   inertia_mosa: 1.55          # kg m^2
@@ -49,7 +49,7 @@ noise:                        # paper, section "TDI setup"; NSF knee f_knee = 4 
   readout_tmi_sideband: {enabled: true, level: 2.2e-12}
   readout_rfi_sideband: {enabled: true, level: 2.2e-12}
   testmass:             {enabled: true, level: 1.0e-15}    # m s^-2/Hz^1/2 x sqrt(1+(0.1 mHz/f)^2)
-  backlink:             {enabled: false, level: 3.0e-12}   # m/Hz^1/2, lisainstrument 2.3 default; not in the paper's list (docs/assumptions.md)
+  backlink:             {enabled: false, level: 3.0e-12}   # m/Hz^1/2, lisainstrument 2.3 default; not in the paper's list (docs/physics.md, Noise)
 
 ttl:
   enabled: true
@@ -63,11 +63,11 @@ instrument:
   modulation_frequency: {left: 2.4e+9, right: 2.401e+9}                                             # Hz
   delay_order: 31
   laser_oversample: 4
-  laser_common_below: 5.0e-5   # Hz, see docs/assumptions.md (float64 dynamic range)
+  laser_common_below: 5.0e-5   # Hz, see docs/physics.md, Instrument (float64 dynamic range)
   anti_aliasing: {pass_band: 1.1, stop_band: 1.5, attenuation: 200.0}   # Hz, Hz, dB; phasemeter FIR at laser_oversample x fs
 
 tdi:
-  order: 41                   # odd Lagrange order (signals); 31 leaves 0.05-0.1 pm/Hz^1/2 of laser in X at 1 Hz
+  order: 41                   # odd Lagrange order (signals); why 41 and not 31: docs/conventions.md (operators)
   delay_order: 5              # nested delay evaluation
   channels:
     - X
