@@ -1,4 +1,4 @@
-"""Closed-loop drag-free and pointing control (tqpipe.physics.closedloop; model in docs/assumptions.md)."""
+"""Closed-loop drag-free and pointing control (tqpipe.physics.closedloop; model in docs/physics.md)."""
 
 from __future__ import annotations
 

@@ -11,7 +11,7 @@ from tqpipe.tdi.catalogue import parse_catalogue
 from tqpipe.tdi.combination import chain_path, parse_operator, simplify_chain
 
 # The paper's equations, transcribed from the paper's LaTeX source (\bf{D}_{x} -> D_{x}).
-# C3^14: the stray "A" in "D_{i}A A_{j'}" (eta_k term) is read as D_{i}A_{j'} (docs/assumptions.md, TDI).
+# C3^14: the stray "A" in "D_{i}A A_{j'}" (eta_k term) is read as D_{i}A_{j'} (docs/conventions.md, "The TDI catalogue").
 PAPER_X = {
     "i": r"(1 - \bf{D}_{j'}\bf{D}_{j} - \bf{D}_{j'}\bf{D}_{j}\bf{D}_{k}\bf{D}_{k'} + \bf{D}_{k}\bf{D}_{k'}\bf{D}_{j'}\bf{D}_{j}\bf{D}_{j'}\bf{D}_{j})",
     "i'": r"-(1 - \bf{D}_{k}\bf{D}_{k'} - \bf{D}_{k}\bf{D}_{k'}\bf{D}_{j'}\bf{D}_{j} + \bf{D}_{j'}\bf{D}_{j}\bf{D}_{k}\bf{D}_{k'}\bf{D}_{k}\bf{D}_{k'})",

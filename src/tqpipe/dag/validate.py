@@ -4,7 +4,7 @@
 validation with defaults, the checks below, the variant-grid checks of
 :func:`tqpipe.dag.variants.check_variants`, and the same again for every sweep point. Every error is
 a :class:`~tqpipe.config.ConfigError` whose message starts ``invalid config key <dotted.key>:``
-and says which bound was broken and why it exists (docs/assumptions.md lists them all).
+and says which bound was broken and why it exists (docs/reliability.md lists them all).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ Config ``monte_carlo: {enabled, seeds}``. A count N gives the seeds ``seed + 1, 
 every stage after the orbits — closed-loop jitter (disturbances and DWS noise), the noise-only
 jitter, measurements (instrument noise, TTL coefficients), TDI and estimation — while the
 orbits and their ranging bias keep the root seed and are shared by every seed
-(``docs/assumptions.md``, "Monte Carlo").
+(``docs/stages.md``, "Choices of the Monte Carlo").
 
 The aggregation reads the estimate products of every seed keyed by
 :class:`tqpipe.study.summary.Key`. Every estimator a product carries (``method_*`` variables with an

@@ -62,35 +62,51 @@ def peak_attrs(ratio: np.ndarray, sigma_asd, requirement: np.ndarray, suffix: st
 
 def estimate_dataset(p: BandProduct) -> xr.Dataset:
     """The estimate product of one band."""
-    channel, band_name, band, rotations, results, summary = (p.channel, p.band_name, p.band, p.rotations,
-                                                             p.results, p.summary)
-    primary, combination, theta, cov, truth, fixed = p.primary, p.combination, p.theta, p.cov, p.truth, p.fixed
-    residual, after, diag, dws_bias = p.residual, p.after, p.diag, p.dws_bias
-    fisher, failed = diag["fisher"], diag["failed"]
-    mosas = list(labels.MOSAS)
     names = estimation.parameter_names(p.model)
-    methods = list(results)
-    ratio = residual / fixed["requirement"]
-    ratio_flat = residual / fixed["requirement_flat"]
-    sigma = np.sqrt(np.diag(cov))
-    err = theta - truth
     const = np.array([n.endswith("constant") for n in names])
+    punit = "m rad-1 (constant); m rad-1 s-1 (drift)" + ("; m rad-2 (quadratic)" if p.model != "linear" else "")
+    coords = _coordinates(p, names)
+    data = _variables(p, const, punit)
+    bound_coords, bound_data = bound_variables(p.bounds, p.fixed["requirement"], p.fixed["requirement_flat"])
+    coords |= bound_coords
+    data |= bound_data
+    attrs_fd = _fd_part(p, names, coords, data)
+    data |= _diagnostic_variables(p, const, punit)
+    attrs = _attributes(p, const, attrs_fd)
+    if p.model != "linear":  # the linear model's product keeps its attributes unchanged
+        attrs["estimation_model"] = p.model
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _coordinates(p: BandProduct, names: list[str]) -> dict:
+    """The product's coordinates: parameters, rotations, channels, frequencies, estimators."""
     rx_names = [n.replace("_rx_", "_") for n in names if "_rx_" in n]
     coords = {
         "param": ("param", names, cf_attrs("1", "TTL parameter {mosa}_{direction}_{angle}_{term}")),
-        "rotation": ("rotation", rotations, cf_attrs("1", "rotation of the null channel used in the fit")),
+        "rotation": ("rotation", p.rotations, cf_attrs("1", "rotation of the null channel used in the fit")),
         "channel": ("channel", list(MICHELSON), cf_attrs("1", "Michelson channel of the subtraction")),
-        "frequency": ("frequency", fixed["frequency"], cf_attrs("Hz", "log-bin centre frequency")),
-        "mosa": ("mosa", mosas, cf_attrs("1", "MOSA label")),
+        "frequency": ("frequency", p.fixed["frequency"], cf_attrs("Hz", "log-bin centre frequency")),
+        "mosa": ("mosa", list(labels.MOSAS), cf_attrs("1", "MOSA label")),
         "angle": ("angle", ["eta", "phi"], cf_attrs("1", "DWS angle")),
-        "estimator": ("estimator", methods, cf_attrs("1", "estimator (tqpipe.estimation.ESTIMATORS)")),
+        "estimator": ("estimator", list(p.results), cf_attrs("1", "estimator (tqpipe.estimation.ESTIMATORS)")),
         "combination": ("combination", list(COMBINATIONS), cf_attrs("1", "combination over rotations: ivw, joint")),
         "pair": ("pair", rx_names, cf_attrs("1", "RX/TX parameter pair {mosa}_{angle}_{term}")),
     }
-    punit = "m rad-1 (constant); m rad-1 s-1 (drift)" + ("; m rad-2 (quadratic)" if p.model != "linear" else "")
-    grid = [[summary[(m, c)] for c in COMBINATIONS] for m in methods]
+    return coords
+
+
+def _variables(p: BandProduct, const: np.ndarray, punit: str) -> dict:
+    """The estimate, its σ and bound, per rotation and per estimator, and the ASDs of the subtraction."""
+    primary, combination, theta, cov, truth, fixed, diag = (p.primary, p.combination, p.theta, p.cov, p.truth,
+                                                            p.fixed, p.diag)
+    residual, after, summary = p.residual, p.after, p.summary
+    sigma, err = np.sqrt(np.diag(cov)), theta - truth
+    ratio = residual / fixed["requirement"]
+    ratio_flat = residual / fixed["requirement_flat"]
+    fisher = diag["fisher"]
+    grid = [[summary[(m, c)] for c in COMBINATIONS] for m in p.results]
     req = fixed["requirement"]
-    prim = results[primary]
+    prim = p.results[primary]
     data = {
         "estimate": (("param",), theta, cf_attrs(punit, f"estimated TTL parameters ({primary}, {combination} over rotations)")),
         "truth": (("param",), truth, cf_attrs(punit, "true TTL parameters")),
@@ -141,9 +157,12 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
                                                       for g in row] for row in grid]),
                                            cf_attrs("1", "max residual / flat requirement per estimator and combination")),
     }
-    bound_coords, bound_data = bound_variables(p.bounds, fixed["requirement"], fixed["requirement_flat"])
-    coords |= bound_coords
-    data |= bound_data
+    return data
+
+
+def _fd_part(p: BandProduct, names: list[str], coords: dict, data: dict) -> dict:
+    """fd's band-independent Fisher covariance (into ``coords`` and ``data``) and its attributes."""
+    results = p.results
     attrs_fd = {}
     if "fd" in results:  # band-independent: the same fit in every band product
         info = results["fd"]["info"]
@@ -155,8 +174,14 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
                     "fd_n_bins": int(info["n_bins"]), "fd_iterations": int(info["iterations"]),
                     "fd_window": info["window"], "fd_eiv_corrected": int(info["eiv_corrected"]),
                     "fd_condition_number": float(info["condition"]), "fd_n_channels": int(info["n_channels"])}
+    return attrs_fd
+
+
+def _diagnostic_variables(p: BandProduct, const: np.ndarray, punit: str) -> dict:
+    """Attenuation, where the subtraction raises the channel, the errors-in-variables prediction."""
+    diag = p.diag
     checks = diag["checks"]
-    nsr_const = diag["nsr_regressor"][:, const]
+    data = {}
     data["expected_attenuation"] = (("rotation", "param"), 1.0 / (1.0 + diag["nsr_regressor"]),
                                     cf_attrs("1", "one-parameter approximation of the least-squares attenuation, "
                                                   "1/(1 + regressor_noise_to_signal): no cross-terms between "
@@ -164,16 +189,29 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
     data["subtraction_raises"] = (("channel", "frequency"), np.asarray(checks["raises"], dtype=bool),
                                   cf_attrs("1", "the subtraction raises the channel here: ln(after_asd/before_asd) "
                                                 "above subtraction_harm_sigma standard deviations of the ratio"))
-    predicted, eiv_note = diag["eiv"]
+    predicted = diag["eiv"][0]
     if predicted is not None:  # NaN is not allowed in a variable: absent when not applicable
         data["eiv_predicted_estimate"] = (("param",), predicted,
                                           cf_attrs(punit, "multivariate errors-in-variables prediction of the LS "
                                                           "estimate, (Sigma_x + Sigma_n)^-1 Sigma_x truth, combined "
                                                           "over rotations like the estimate"))
+    return data
+
+
+def _attributes(p: BandProduct, const: np.ndarray, attrs_fd: dict) -> dict:
+    """The product's global attributes: verdicts, peaks, self-checks, attenuation, fit summary."""
+    theta, truth, fixed, diag, primary = p.theta, p.truth, p.fixed, p.diag, p.primary
+    residual, band = p.residual, p.band
+    err = theta - truth
+    ratio = residual / fixed["requirement"]
+    ratio_flat = residual / fixed["requirement_flat"]
+    checks, failed, prim = diag["checks"], diag["failed"], p.results[primary]
+    nsr_const = diag["nsr_regressor"][:, const]
+    predicted, eiv_note = diag["eiv"]
     observed = float(np.dot(theta[const], truth[const]) / np.dot(truth[const], truth[const]))
     attrs = {
-        "channel_family": channel, "band": band_name, "band_low": band[0], "band_high": band[1],
-        "dws_bias": float(dws_bias),
+        "channel_family": p.channel, "band": p.band_name, "band_low": band[0], "band_high": band[1],
+        "dws_bias": float(p.dws_bias),
         "ttl_quadratic_magnitude": float(p.ttl_quadratic_magnitude),
         "requirement_convention": str(p.requirement_convention),
         "max_residual_ratio": float(ratio.max()),
@@ -202,8 +240,8 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
         **attrs_fd,
         "estimators_not_applicable": "; ".join(f"{m}: {why}" for m, why in failed.items()),
         "combination": {"ivw": "inverse-variance weighted over rotations (treats them as independent)",
-                        "joint": "joint GLS over rotations with their shared noise"}[combination],
+                        "joint": "joint GLS over rotations with their shared noise"}[p.combination],
     }
     if p.model != "linear":  # the linear model's product keeps its attributes unchanged
         attrs["estimation_model"] = p.model
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+    return attrs
