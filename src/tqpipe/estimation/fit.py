@@ -81,8 +81,11 @@ def _ls_core(y: np.ndarray, a: np.ndarray) -> _LSCore:
 def fisher_covariance(est: "LinearEstimate", fs: float, band: tuple[float, float], smooth_bins: int = 64
                       ) -> np.ndarray:
     """Cramér–Rao bound of a least-squares :class:`LinearEstimate` (its basis is the regressors)."""
-    if est.method == "iv":
-        raise ValueError("fisher_covariance needs the regressors as basis (method 'ls' or 'corrected'), got 'iv'")
+    from .estimators import time_domain  # the table names the fits of this module
+
+    if not time_domain(est.method).regressor_basis:
+        raise ValueError(f"fisher_covariance needs the regressors as basis (method 'ls' or 'corrected'), "
+                         f"got {est.method!r}")
     power = residual_psd_bins(est.residual, smooth_bins) / est.n_samples
     return _fisher_covariance(est.basis_spectrum, power, est.n_samples, fs, check_band(band, fs))
 
