@@ -9,7 +9,12 @@ Every stage writes one :class:`xarray.Dataset` with :func:`write_dataset`:
   parameters in canonical JSON), ``seed``;
 * no NaN or inf in any numeric variable (the error names the stage and the variable);
 * atomic: written to a temporary file in the target directory, then renamed, so an
-  interrupted job leaves nothing half-written under the final name.
+  interrupted job leaves nothing half-written under the final name;
+* integrity: every numeric variable carries HDF5's Fletcher-32 checksum, the global
+  ``tqpipe_content_sha256`` is the SHA-256 of the variables (names, dimensions, dtypes, values,
+  attributes; :func:`content_hash`) and ``tqpipe_input_hashes`` lists the content hashes of the
+  products the stage read. :func:`verify_product` checks both; the workflow removes a product
+  that fails before it builds the DAG (:func:`remove_corrupt_products`), so it is made again.
 
 Readers call :func:`read_dataset` with what they need; any mismatch raises
 :class:`DataContractError` naming the file and the problem.
@@ -124,8 +129,10 @@ def write_dataset(
     title: str,
     params: Mapping[str, Any] | None = None,
     seed: int | None = None,
+    inputs: Iterable[xr.Dataset] = (),
 ) -> Path:
-    """Validate ``ds`` and write it atomically to ``path`` (netCDF4)."""
+    """Validate ``ds`` and write it atomically to ``path`` (netCDF4); ``inputs``: the products the
+    stage read, whose content hashes the written file records."""
     path = Path(path)
     for name, var in ds.variables.items():
         missing = [a for a in ("units", "long_name") if a not in var.attrs]
@@ -145,10 +152,13 @@ def write_dataset(
         params_hash=params_hash(params),
         seed=-1 if seed is None else int(seed),
     )
+    out.attrs[INPUT_HASHES] = "; ".join(f"{d.attrs.get('stage', '?')}:{d.attrs[CONTENT_HASH]}"
+                                        for d in inputs if CONTENT_HASH in d.attrs)
+    out.attrs[CONTENT_HASH] = content_hash(out)
     encoding = {}
     for name, var in out.variables.items():
-        if var.dtype.kind in "OU":
-            encoding[name] = {"dtype": str}
+        # vlen strings take no HDF5 filter; every numeric variable carries its checksum
+        encoding[name] = {"dtype": str} if var.dtype.kind in "OU" else {"fletcher32": True}
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = atomic_target(path)
     try:
@@ -233,6 +243,97 @@ def read_dataset(
                 raise DataContractError(
                     f"{path}: duration is {got_duration:.9g} s, expected {duration:.9g} s from the config")
     return ds
+
+
+#: global attribute: SHA-256 of the product's variables (:func:`content_hash`)
+CONTENT_HASH = "tqpipe_content_sha256"
+#: global attribute: ``stage:hash`` of every product the stage read, ``; ``-separated
+INPUT_HASHES = "tqpipe_input_hashes"
+
+
+def content_hash(ds: xr.Dataset) -> str:
+    """SHA-256 of the global attributes (but this hash) and of every variable in name order:
+    name, dimensions, shape, dtype, attributes (canonical JSON) and the values' bytes. The same
+    after a write and a read."""
+    digest = hashlib.sha256()
+    attrs = {k: v for k, v in ds.attrs.items() if k != CONTENT_HASH}
+    digest.update(json.dumps(attrs, sort_keys=True, separators=(",", ":"), default=_jsonable).encode())
+    for name in sorted(ds.variables):
+        var = ds.variables[name]
+        values = var.values
+        if values.dtype.kind in "OUS":  # strings: their text, whatever the in-memory width
+            kind, payload = "str", json.dumps([str(v) for v in values.ravel()]).encode()
+        else:
+            kind, payload = values.dtype.str, np.ascontiguousarray(values).tobytes()
+        head = [str(name), [str(d) for d in var.dims], list(values.shape), kind, dict(var.attrs)]
+        digest.update(json.dumps(head, sort_keys=True, separators=(",", ":"), default=_jsonable).encode())
+        digest.update(payload)
+    return digest.hexdigest()
+
+
+def verify_product(path: str | os.PathLike) -> str | None:
+    """Why the product at ``path`` is corrupt (one line), or None when it opens, every HDF5
+    checksum holds and its content matches its recorded hash. A file without the hash (written
+    by another tool) is only opened and read."""
+    try:
+        handle = xr.open_dataset(path, engine="netcdf4")
+    except Exception as exc:  # noqa: BLE001 - truncated or overwritten: netCDF/HDF5 errors of any type
+        return f"cannot be opened as netCDF: {_reason(exc, path)}"
+    try:
+        with handle:
+            ds = handle.load()  # reading every chunk verifies its Fletcher-32 checksum
+    except Exception as exc:  # noqa: BLE001
+        return f"its data cannot be read (a failed HDF5 checksum or a damaged chunk): {_reason(exc, path)}"
+    want = ds.attrs.get(CONTENT_HASH)
+    if want is not None and content_hash(ds) != want:
+        return "its content does not match its recorded SHA-256"
+    return None
+
+
+def _reason(exc: Exception, path: str | os.PathLike) -> str:
+    """The first line of a netCDF/HDF5 error without the file name the caller already gives."""
+    text = (str(exc).splitlines() or [type(exc).__name__])[0]
+    return text.replace(f": {str(path)!r}", "").replace(str(path), "the file").strip() or type(exc).__name__
+
+
+def remove_corrupt_products(root: str | os.PathLike, seen: str | os.PathLike | None = None
+                            ) -> list[tuple[Path, str]]:
+    """Verify every netCDF product under ``root``; delete each corrupt one (Snakemake then makes it
+    again, and everything downstream of it). Returns (path, reason) of each removed file.
+
+    ``seen``: a JSON file of the (size, mtime) of products verified before; a product unchanged
+    since is not read again, so a run pays for each product's check once."""
+    root = Path(root)
+    known = _load_seen(seen)
+    good, removed = {}, []
+    for path in sorted(root.rglob("*.nc")) if root.is_dir() else []:
+        if path.name.startswith(".") or not path.is_file():
+            continue  # temporaries of a write in progress are not products
+        stat = path.stat()
+        stamp = [stat.st_size, stat.st_mtime_ns]
+        if known.get(str(path)) == stamp:
+            good[str(path)] = stamp
+            continue
+        reason = verify_product(path)
+        if reason is None:
+            good[str(path)] = stamp
+            continue
+        path.unlink(missing_ok=True)
+        removed.append((path, reason))
+        log.warning("%s is corrupt (%s); removed", path, reason)
+    if seen is not None and good != known:
+        Path(seen).parent.mkdir(parents=True, exist_ok=True)
+        write_text(seen, json.dumps(good, sort_keys=True, indent=0))
+    return removed
+
+
+def _load_seen(seen: str | os.PathLike | None) -> dict:
+    if seen is None or not Path(seen).is_file():
+        return {}
+    try:
+        return json.loads(Path(seen).read_text())
+    except (OSError, ValueError):  # a damaged cache only costs a full check
+        return {}
 
 
 def write_text(path: str | os.PathLike, text: str) -> Path:

@@ -29,6 +29,16 @@ CATALOGUE_EXTRA = list(config["tdi"]["catalogue_extra"])
 LOGS = "logs"
 BENCH = "benchmarks/out"
 
+if workflow.is_main_process:
+    # a product that no longer opens, fails an HDF5 checksum or its recorded SHA-256 (truncated,
+    # overwritten, bit-flipped) is removed before the DAG is built, so that it and everything
+    # downstream are made again instead of failing their consumers (tqpipe.io.remove_corrupt_products;
+    # products unchanged since their last check are not read again)
+    from tqpipe.io import remove_corrupt_products
+
+    for _path, _why in remove_corrupt_products(RESULTS, seen=".snakemake/tqpipe/verified.json"):
+        print(f"tqpipe: {_path} is corrupt ({_why}); removed, it will be made again", file=sys.stderr)
+
 
 onstart:
     # one run per results folder (tqpipe.dag.runlock: a flock the kernel drops when the run dies,

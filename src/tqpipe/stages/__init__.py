@@ -79,7 +79,7 @@ def run_noise_budget(params: Mapping[str, Any], orbits: str, jitter: str, figure
         stored = ds_out.assign(analytic_asd=ds_out["analytic_asd"].fillna(0.0),
                            has_analytic=("case", has.values.astype(np.int8),
                                          {"units": "1", "long_name": "1 if analytic_asd holds a model (else 0-filled)"}))
-        io.write_dataset(stored, out, stage="budget", title="TDI noise budget per source",
+        io.write_dataset(stored, out, stage="budget", title="TDI noise budget per source", inputs=(orb, jit),
                          params=params, seed=params["seed"])
     plot_noise_budget(ds, figure, dpi=dpi)
     return ds
@@ -103,7 +103,7 @@ def run_jitter(params: Mapping[str, Any], orbits: PathLike, mode: str, modulatio
     ds = simulate_jitter(orb["psi"], params["fs"], params["duration"], mode, modulation == "on",
                          params["closed_loop"], params["seed"])
     io.write_dataset(ds, out, stage="jitter", title=f"closed-loop jitter, {mode} mode, modulation {modulation}",
-                     params={**params, "mode": mode, "modulation": modulation}, seed=params["seed"])
+                     params={**params, "mode": mode, "modulation": modulation}, seed=params["seed"], inputs=(orb,))
 
 
 def run_noise_only_jitter(params: Mapping[str, Any], orbits: PathLike, mode: str, out: PathLike) -> None:
@@ -119,7 +119,7 @@ def run_noise_only_jitter(params: Mapping[str, Any], orbits: PathLike, mode: str
                            params["seed"])
     io.write_dataset(ds, out, stage="jitter_noise_only",
                      title=f"closed-loop jitter from the DWS sensing noise alone, {mode} mode",
-                     params={**params, "mode": mode, "noise_only": True}, seed=int(ds.attrs["seed"]))
+                     params={**params, "mode": mode, "noise_only": True}, seed=int(ds.attrs["seed"]), inputs=(orb,))
 
 
 def read_jitter(path: PathLike, fs: float | None = None, duration: float | None = None):
@@ -156,7 +156,7 @@ def run_measurements(params: Mapping[str, Any], orbits: PathLike, jitter: PathLi
     jit = read_jitter(jitter, fs=params["fs"], duration=params["duration"])
     ds = simulate_measurements(orb, jit, params["noise"], params["ttl"], params["instrument"], params["seed"])
     io.write_dataset(ds, out, stage="measurements", title="TianQin interferometric measurements (carrier, sideband)",
-                     params=params, seed=params["seed"])
+                     params=params, seed=params["seed"], inputs=(orb, jit))
 
 
 #: products of the lisainstrument import (keys of ``outputs``)
@@ -243,7 +243,7 @@ def run_tdi_stage(params: Mapping[str, Any], orbits: PathLike, measurements: Pat
     ds = run_tdi(meas, ltt, params["fs"], cfg["channels"], TdiSettings.from_config(cfg),
                  catalogue=load_tdi_catalogue(cfg["catalogue_extra"]))
     io.write_dataset(ds, out, stage="tdi", title="TDI channels (clock-corrected and uncorrected)",
-                     params=params, seed=int(meas.attrs.get("seed", -1)))
+                     params=params, seed=int(meas.attrs.get("seed", -1)), inputs=(orb, meas))
 
 
 def read_tdi(path: PathLike, fs: float | None = None):
@@ -290,7 +290,8 @@ def run_estimate(params: Mapping[str, Any], inputs: Mapping[str, PathLike], chan
         io.write_dataset(products[band], out, stage="estimate",
                          title=f"TTL estimation from {channel} ({band}) and subtraction in X, Y, Z",
                          params={**params, "channel": channel, "band": band, "dws_bias": dws_bias},
-                         seed=params["seed"])
+                         seed=params["seed"], inputs=[d for d in (data.orbits, data.jitter, data.measurements, data.tdi,
+                                                             data.noise_only) if d is not None])
 
 
 def read_estimate(path: PathLike):
