@@ -197,9 +197,33 @@ def test_a_bad_file_fails_naming_file_and_dataset_and_leaves_nothing(tmp_path, t
 
 def test_a_config_that_does_not_match_the_file_is_refused_before_writing(tmp_path, ttl_only):
     out = _outputs(tmp_path)
+    # products an earlier input made: a failed import must not leave them to pass for this run's
+    stale = [tmp_path / "tdi", tmp_path / "summary.csv"]
+    (stale[0] / "single_off.nc").parent.mkdir()
+    (stale[0] / "single_off.nc").write_bytes(b"made from another file")
+    stale[1].write_text("made from another file\n")
     with pytest.raises(ValueError, match="duration"):
-        stages.run_import_lisainstrument(stage_params.import_params(_config(1200.0)), ttl_only[0], out)
-    assert not any(p.exists() for p in out.values())
+        stages.run_import_lisainstrument(stage_params.import_params(_config(1200.0)), ttl_only[0], out,
+                                         derived=stale)
+    assert not any(p.exists() for p in [*out.values(), *stale])
+
+
+def test_a_bad_file_is_refused_when_the_dag_is_built(tmp_path, ttl_only):
+    from tqpipe.config import ConfigError
+
+    garbage = tmp_path / "garbage.h5"
+    garbage.write_bytes(b"\x89HDF not really" * 64)
+    cases = [(_switch(garbage), "invalid config key input.lisainstrument: .*cannot be read as HDF5"),
+             ({**_switch(ttl_only[0]), "duration": 300.0}, r"invalid config key duration: 300.0 does not match "
+                                                           r"input.lisainstrument \(2400 samples at 4 Hz, 600 s\)")]
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        for overrides, message in cases:
+            with pytest.raises(ConfigError, match=message):
+                build_config(load_config(ROOT / "config/config.yaml", overrides=overrides))
+    finally:
+        os.chdir(cwd)
 
 
 def _switch(source: Path, **extra: object) -> dict:

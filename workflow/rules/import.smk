@@ -10,6 +10,10 @@ rule import_lisainstrument:
     params:
         code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
         stage=stage_params.import_params(config),
+        # made from the imported products: removed before the import, so that a failed import
+        # leaves nothing an earlier input made (a constant list: it never reruns the import itself)
+        derived=[f"{RESULTS}/{p}" for p in ("tdi", "estimates", "budget", "figures", "summary.csv",
+                                              "feasibility.csv", "claims.md")],
     log:
         f"{LOGS}/import_lisainstrument.log",
     benchmark:

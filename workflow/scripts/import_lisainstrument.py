@@ -7,7 +7,8 @@ from tqpipe.stages import run_import_lisainstrument
 def main(snakemake) -> None:
     run_import_lisainstrument(snakemake.params.stage, snakemake.input.h5,
                               {"orbits": snakemake.output.orbits, "jitter": snakemake.output.jitter,
-                               "measurements": snakemake.output.measurements})
+                               "measurements": snakemake.output.measurements},
+                              derived=snakemake.params.derived)
 
 
 if __name__ == "__main__":

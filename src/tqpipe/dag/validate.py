@@ -288,6 +288,7 @@ def check_import(config: Mapping[str, Any]) -> None:
         return
     if not Path(source).is_file():
         raise _err("input.lisainstrument", f"{source!r} is not a file (relative to {Path.cwd()})")
+    _check_lisainstrument_file(source, float(config["fs"]), float(config["duration"]))
     variants = config["variants"]
     for key in ("modes", "modulations"):
         if len(variants[key]) != 1:
@@ -305,6 +306,24 @@ def check_import(config: Mapping[str, Any]) -> None:
     for key in ("sweep", "monte_carlo"):
         if config[key]["enabled"]:
             raise _err(f"{key}.enabled", "not available on an imported file (they rerun tqpipe's simulation)")
+
+
+def _check_lisainstrument_file(source: str, fs: float, duration: float) -> None:
+    """Open the file as the import will (format, datasets, metadata, what the importer refuses)
+    and compare its sampling with the config, so a bad file stops the run before the first job."""
+    from ..interop.lisainstrument import LisaFile
+    from ..io import DataContractError
+
+    try:
+        with LisaFile(source) as lisa:
+            lisa.refuse_unsupported()
+            dt, size = float(lisa.meta["dt"]), int(lisa.meta["size"])
+    except DataContractError as exc:
+        raise _err("input.lisainstrument", str(exc)) from None
+    for key, want, got in (("fs", fs, 1.0 / dt), ("duration", duration, size * dt)):
+        if not math.isclose(got, want, rel_tol=1e-9):
+            raise _err(key, f"{want!r} does not match input.lisainstrument ({size} samples at {1.0 / dt:g} Hz, "
+                            f"{size * dt:g} s): set fs and duration to the file's")
 
 
 def build_config(config: Mapping[str, Any]) -> dict:

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Mapping
+import shutil
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -163,10 +164,15 @@ def run_measurements(params: Mapping[str, Any], orbits: PathLike, jitter: PathLi
 IMPORT_OUTPUTS = ("orbits", "jitter", "measurements")
 
 
-def run_import_lisainstrument(params: Mapping[str, Any], source: PathLike, outputs: Mapping[str, PathLike]) -> None:
+def run_import_lisainstrument(params: Mapping[str, Any], source: PathLike, outputs: Mapping[str, PathLike],
+                              derived: Sequence[PathLike] = ()) -> None:
     """Import stage: a lisainstrument 2.x HDF5 file -> the orbit, jitter and measurement products
     (``outputs`` maps :data:`IMPORT_OUTPUTS` to paths). All three or none: every check runs
-    before the first write, and a failed write removes what was already written."""
+    before the first write, and a failed write removes what was already written.
+
+    ``derived``: files and folders made from the imported products (TDI, estimates, tables,
+    figures). They are removed first: whatever an earlier input made of them must not outlive a
+    failed import and pass for this run's (Snakemake makes them again after a good one)."""
     import numpy as np
 
     from ..interop.lisainstrument import import_lisainstrument
@@ -174,6 +180,11 @@ def run_import_lisainstrument(params: Mapping[str, Any], source: PathLike, outpu
     missing = [k for k in IMPORT_OUTPUTS if k not in outputs]
     if missing:
         raise ValueError(f"lisainstrument import: output path(s) {missing} not given")
+    for path in map(Path, derived):
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
     products = import_lisainstrument(source, params["ttl"], int(params["delay_order"]), int(params["order"]))
     fs = float(products["orbits"].attrs["sampling_rate"])
     n = products["orbits"].sizes["time"]
