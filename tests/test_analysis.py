@@ -393,3 +393,22 @@ def test_multivariate_eiv_prediction_matches_the_observed_ls_projection(with_dws
     assert np.isnan(none.attrs["predicted_projection"]) and "noise-only" in none.attrs["predicted_projection_note"]
     assert "eiv_predicted_estimate" not in none
     np.testing.assert_array_equal(none["estimate"].values, ds["estimate"].values)  # the fit does not change
+
+
+def test_a_glitch_in_a_tdi_input_fails_the_fit_and_names_where(with_dws_noise):
+    """50 samples of one rotation multiplied by 1000 (a 10 s glitch): the glitch check fails the
+    fit, names the rotation and the time; the same data without it pass the check."""
+    cfg, inputs = with_dws_noise
+    clean = estimate_variant(inputs, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    assert clean.attrs["check_glitch"] < 10 and "glitch" not in clean.attrs["failed_checks"]
+    td = inputs.tdi.copy(deep=True)
+    k = int(np.searchsorted(td["time"].values, 1800.0))
+    td["tdi"].loc[{"channel": "C3_14_r2"}][k:k + 50] *= 1000.0
+    assert np.abs(td["tdi"].sel(channel="C3_14_r2").values - inputs.tdi["tdi"].sel(channel="C3_14_r2").values).max() > 0
+    glitched = estimate_variant(ChannelInputs(inputs.orbits, inputs.jitter, inputs.measurements, td,
+                                              noise_only=inputs.noise_only),
+                                load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    assert glitched.attrs["check_glitch"] > 1e4 and glitched.attrs["fit_ok"] == 0
+    assert "glitch" in glitched.attrs["failed_checks"].split(";")
+    worst = glitched.attrs["glitch_worst"]
+    assert worst.startswith("C3_14_r2 at t = ") and abs(float(worst.split("= ")[1][:-2]) - 1800.0) < 20.0

@@ -12,7 +12,8 @@ from tqpipe.rng import stream_rng
 FS = 5.0
 LF = (0.01, 0.1)
 BOUNDS = {"chi2_max": 100.0, "stationarity_max": 3.0, "subtraction_gain_min": 1.0, "subtraction_harm_max": 0.05,
-          "subtraction_harm_sigma": 3.0, "sigma_prior_max": 1.0, "condition_max": 1e8}
+          "subtraction_harm_sigma": 3.0, "sigma_prior_max": 1.0, "condition_max": 1e8,
+          "glitch_max": 100.0}
 
 
 def _coloured(rng, n, band, scale):
@@ -71,7 +72,7 @@ def test_chi2_flags_a_residual_100x_the_model_and_passes_a_clean_one():
     assert 0.7 < clean < 1.4
     assert bad > 5e3
     ok, failed = selfcheck.verdict({"chi2": bad, "stationarity": 1.0, "subtraction_gain": 2.0,
-                                    "subtraction_harm": 0.0, "sigma_prior": 0.1, "condition": 10.0}, BOUNDS)
+                                    "subtraction_harm": 0.0, "sigma_prior": 0.1, "condition": 10.0, "glitch": 2.0}, BOUNDS)
     assert not ok and failed == ["chi2"]
     # no noise at all (a noiseless simulation): not applicable, not failed
     assert np.isnan(selfcheck.chi2_dof(other, 0 * noise, FS, band, data_rms=1e-12))
@@ -104,12 +105,13 @@ def test_subtraction_gain_below_one_when_the_residual_exceeds_the_ttl():
 
 def test_verdict_names_every_failed_check_in_order():
     values = {"chi2": 1e4, "stationarity": 50.0, "subtraction_gain": 0.5, "subtraction_harm": 0.5, "sigma_prior": 30.0,
-              "condition": 1e9}
+              "condition": 1e9, "glitch": 1e6}
     ok, failed = selfcheck.verdict(values, BOUNDS)
     assert not ok and failed == ["chi2", "stationarity", "subtraction_gain", "subtraction_harm", "sigma_prior",
-                                 "condition"]
+                                 "condition", "glitch"]
     ok, failed = selfcheck.verdict(dict(values, chi2=float("nan"), stationarity=1.0, subtraction_gain=3.0,
-                                        subtraction_harm=0.0, sigma_prior=0.2, condition=5.0), BOUNDS)
+                                        subtraction_harm=0.0, sigma_prior=0.2, condition=5.0,
+                                        glitch=float("nan")), BOUNDS)
     assert ok and failed == []
 
 
@@ -136,7 +138,7 @@ def _harm_case(seed: int, added_rms: float, independent_noise: bool = False):
     assert np.array_equal(f, f_k)
     raises = selfcheck.subtraction_raises(before, after, k, BOUNDS["subtraction_harm_sigma"])
     values = {"chi2": 1.0, "stationarity": 1.0, "subtraction_gain": selfcheck.subtraction_gain(f, ttl_asd, residual),
-              "subtraction_harm": selfcheck.subtraction_harm(raises, width), "sigma_prior": 0.1, "condition": 10.0}
+              "subtraction_harm": selfcheck.subtraction_harm(raises, width), "sigma_prior": 0.1, "condition": 10.0, "glitch": 2.0}
     return f, raises[0], values
 
 
@@ -171,3 +173,15 @@ def test_subtraction_harm_weights_bins_by_their_width_in_decades():
         selfcheck.subtraction_harm(raises, np.array([0.1, 0.1]))
     with pytest.raises(ValueError, match="subtraction_harm_sigma"):
         selfcheck.subtraction_raises(np.ones(3), np.ones(3), np.ones(3), 0.0)
+
+
+def test_the_glitch_ratio_separates_a_glitch_from_red_stationary_noise():
+    rng = stream_rng(3, "test", "glitch")
+    red = np.cumsum(rng.normal(size=36_000)) + 30.0 * rng.normal(size=36_000)  # random walk + white
+    ratio, _ = selfcheck.glitch_ratio(red, 50)
+    assert ratio < 3.0  # measured 1.88
+    glitched = red.copy()
+    glitched[20_010:20_060] *= 1000.0
+    ratio, start = selfcheck.glitch_ratio(glitched, 50)
+    assert ratio > 1e5 and start == 20_000
+    assert np.isnan(selfcheck.glitch_ratio(red[:400], 50)[0])  # 7 windows: no median to speak of

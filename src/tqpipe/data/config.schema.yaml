@@ -393,6 +393,8 @@ properties:
           subtraction_harm_sigma: {type: number, exclusiveMinimum: 0, default: 3.0, description: "a log bin raises the channel where ln(after/before ASD) exceeds this many standard deviations of the ratio of two independent ASD estimates, 1/sqrt(2K) with K the bin's independent periodogram averages"}
           sigma_prior_max: {type: number, exclusiveMinimum: 0, default: 1.0, description: "largest 1-sigma of a TTL constant over the prior half range ttl.magnitude"}
           condition_max: {type: number, exclusiveMinimum: 1, default: 1.0e+8, description: "condition number of the column-scaled design"}
+          glitch_max: {type: number, exclusiveMinimum: 1, default: 100.0, description: "largest local power (first difference, over glitch_window) of a TDI series the estimate reads, over its median window's: 100 = a 10x jump in amplitude; stationary noise gives at most 4 (2 h) to 9.5 (1 day)"}
+          glitch_window: {type: number, exclusiveMinimum: 0, default: 10.0, description: "window of the glitch check (s): a glitch of about this length or shorter shows at full power"}
   requirement:
     type: object
     default: {}

@@ -1,6 +1,6 @@
 r"""Self-checks of a fit: is the estimate one whose numbers can be trusted?
 
-Six checks, each a number and a bound (``estimation.self_checks``), computed for the
+Seven checks, each a number and a bound (``estimation.self_checks``), computed for the
 estimate that drives the subtraction:
 
 ``chi2``
@@ -27,6 +27,13 @@ estimate that drives the subtraction:
     data constrain that coefficient less than the prior already does.
 ``condition``
     the largest condition number of the column-scaled design over the rotations.
+``glitch``
+    the largest mean power of the first difference of a TDI series the estimate reads (each
+    rotation over the fit window, X, Y, Z) over ``glitch_window`` seconds, over that of the
+    median window (:func:`glitch_ratio`). Stationary noise gives a few (measured: at most 4 at
+    2 h, 9.5 at 1 day over 21 channels); a glitch, a jump of the local power by orders of
+    magnitude within a few samples, gives its power ratio (a 1000x glitch in 50 samples: 1e6).
+    The fit is then failed, not masked: the glitch's samples stay in the estimate.
 """
 
 from __future__ import annotations
@@ -50,7 +57,10 @@ CHECKS: dict[str, tuple[str, bool]] = {
     "subtraction_harm": ("subtraction_harm_max", True),
     "sigma_prior": ("sigma_prior_max", True),
     "condition": ("condition_max", True),
+    "glitch": ("glitch_max", True),
 }
+#: fewer windows than this and the glitch ratio is not applicable (NaN): no median to compare with
+GLITCH_MIN_WINDOWS = 10
 
 
 def _smoothed(power: np.ndarray, bins: int) -> np.ndarray:
@@ -139,13 +149,27 @@ def subtraction_harm(raises: np.ndarray, width: np.ndarray) -> float:
     return float((raises @ width).max() / width.sum())
 
 
+def glitch_ratio(x: np.ndarray, window: int) -> tuple[float, int]:
+    """(largest over median window power of the first difference of ``x``, first sample of that
+    window), over non-overlapping windows of ``window`` samples; NaN when there are fewer than
+    :data:`GLITCH_MIN_WINDOWS` windows or the median window is silent."""
+    d = np.diff(np.asarray(x, dtype=float))
+    n = d.size // window
+    if window < 1 or n < GLITCH_MIN_WINDOWS:
+        return float("nan"), 0
+    power = np.mean(d[: n * window].reshape(n, window) ** 2, axis=1)
+    median = float(np.median(power))
+    worst = int(np.argmax(power))
+    return (float(power[worst] / median) if median > 0 else float("nan")), worst * window
+
+
 def verdict(values: Mapping[str, float], bounds: Mapping[str, float]) -> tuple[bool, list[str]]:
     """(fit_ok, names of the failed checks in :data:`CHECKS` order). A NaN chi2 (noiseless
     channel) is not applicable and passes; any other NaN fails."""
     failed = []
     for name, (key, below) in CHECKS.items():
         value, bound = float(values[name]), float(bounds[key])
-        if name == "chi2" and np.isnan(value):
+        if name in ("chi2", "glitch") and np.isnan(value):  # not applicable
             continue
         ok = value <= bound if below else value >= bound
         if not ok:

@@ -72,6 +72,8 @@ class ChannelState:
     bias_shift: np.ndarray | None
     name: str = ""  # the channel family, e.g. C3_14
     dws_bias: float = 0.0  # rad, the readout bias of the DWS-bias check (as the caller gave it)
+    #: the glitch self-check of the TDI series the estimate reads: (largest ratio, where)
+    glitch: tuple[float, str] = (float("nan"), "")
 
     def shift_series(self, comb) -> tuple[np.ndarray, slice]:
         """ΔC·R_true through ``comb``: what the operating point's move adds to its data."""
@@ -174,6 +176,8 @@ def fit_band(ch: ChannelState, design: list[dict], band: tuple[float, float], fd
         "signal_to_noise": float(np.mean([np.std(p["y"] - r) / np.std(r) for p, r in zip(prepared, own)])),
         "fisher": estimation.combine_ivw([e.estimate for e in ls_like], fishers)[1],
         "failed": failed,
+        "glitch": ch.glitch[0],
+        "glitch_at": ch.glitch[1],
         # the second-order regressors' error 2ηe + e² depends on the signal: no noise-only Gram for it
         "eiv": (None, "the prediction is of the linear model") if s.model != "linear" else
                eiv.subtracting_prediction(grams, results, primary, s.combination, truth),
@@ -306,6 +310,7 @@ def _self_checks(diag: Mapping[str, Any], fixed: Mapping[str, np.ndarray], resid
         "subtraction_harm": selfcheck.subtraction_harm(raises, diag["asd_averages"][2]),
         "sigma_prior": float(np.sqrt(np.diag(cov))[const].max() / prior) if prior > 0 else float("inf"),
         "condition": float(max(e[1] for e in primary["ests"])),
+        "glitch": float(diag["glitch"]),
     }
     ok, failed = selfcheck.verdict(values, bounds)
     return {"values": values, "ok": ok, "failed": failed, "raises": raises}

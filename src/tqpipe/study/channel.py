@@ -19,7 +19,7 @@ import numpy as np
 import xarray as xr
 
 from .. import estimation, labels
-from ..estimation import subtract
+from ..estimation import selfcheck, subtract
 from ..physics import phasemeter, quadratic
 from ..physics.orbits import tdi_delays
 from ..tdi.delays import DelayModel
@@ -196,9 +196,11 @@ def _rotation_regressors(ch: ChannelState) -> dict[str, dict[str, tuple[np.ndarr
     return built
 
 
-def _design(ch: ChannelState, inputs: ChannelInputs, ttl_null: dict, m_off: int) -> list[dict[str, np.ndarray]]:
+def _design(ch: ChannelState, inputs: ChannelInputs, ttl_null: dict, m_off: int
+            ) -> tuple[list[dict[str, np.ndarray]], int]:
     """Per rotation: the clock-corrected data y, its noise (y minus the true TTL) and the regressors,
-    on one window common to all rotations (the joint combination pairs their samples)."""
+    on one window common to all rotations (the joint combination pairs their samples); and the
+    window's first sample on the orbit grid."""
     tdi, t_tdi = inputs.tdi, inputs.tdi["time"].values
     offset = int(np.searchsorted(ch.t_all, t_tdi[0]))
     built = _rotation_regressors(ch)
@@ -219,7 +221,7 @@ def _design(ch: ChannelState, inputs: ChannelInputs, ttl_null: dict, m_off: int)
                 raise AssertionError("the bias shift does not cover the fit window")  # same chains, same delays
             arrays["y"] = arrays["y"] + values[0, lo - sl.start: hi - sl.start]
         design.append(arrays)
-    return design
+    return design, lo
 
 
 def _fd_fit(ch: ChannelState, design: list[dict], cfg: Mapping[str, Any]) -> tuple[dict | None, dict, dict | None]:
@@ -256,6 +258,22 @@ def _xyz_series(ch: ChannelState, inputs: ChannelInputs, ttl_eta: np.ndarray, me
             for kind in ("true", "before"):
                 series[f"{kind}_{c}"] = subtract.add_aligned(series[f"{kind}_{c}"], (values[0], sl))
     return series
+
+
+def _glitch(ch: ChannelState, design: list[dict], lo: int, series: dict, window_s: float) -> tuple[float, str]:
+    """The glitch self-check over every TDI series the estimate reads (its rotations over the fit
+    window, X, Y, Z before subtraction): the largest ratio and where it is."""
+    window = max(1, int(round(window_s * ch.fs)))
+    named = [(rot, arrays["y"], lo) for rot, arrays in zip(ch.rotations, design)]
+    named += [(c, series[f"before_{c}"][0], series[f"before_{c}"][1].start) for c in MICHELSON]
+    worst, where = float("nan"), ""
+    for name, x, start in named:
+        ratio, k = selfcheck.glitch_ratio(x, window)
+        if ratio > worst or (np.isnan(worst) and not np.isnan(ratio)):
+            worst, where = ratio, f"{name} at t = {ch.t_all[start + k]:.1f} s"
+    if worst > 1.0:
+        log.info("largest local power jump %.3g (%s)", worst, where)
+    return worst, where
 
 
 def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, bands: Sequence[str],
@@ -306,11 +324,12 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     meas_delays = delays.sliced(slice(m_off, m_off + measurements.sizes["time"]))
     ttl_eta = measurements["ttl_true"].sel(mosa=list(labels.MOSAS)).values
     ttl_null = subtract.tdi_of_eta({r: catalogue[r] for r in rotations}, ttl_eta, meas_delays, fs, s.order)
-    design = _design(ch, inputs, ttl_null, m_off)
+    design, lo = _design(ch, inputs, ttl_null, m_off)
     del ttl_null
     fd_result, fd_failed, bound_info = _fd_fit(ch, design, cfg)  # its transforms freed before the bands
     design = design[:len(rotations)]
     series = _xyz_series(ch, inputs, ttl_eta, meas_delays, m_off)
+    ch.glitch = _glitch(ch, design, lo, series, float(cfg["self_checks"]["glitch_window"]))
     fits = {name: fit_band(ch, design, band, fd_result, fd_failed, truth, inputs.jitter)
             for name, band in s.bands.items()}
     del design

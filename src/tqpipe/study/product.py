@@ -223,6 +223,7 @@ def _attributes(p: BandProduct, const: np.ndarray, attrs_fd: dict) -> dict:
         "fit_ok": int(checks["ok"]),
         "failed_checks": ";".join(checks["failed"]),
         **{f"check_{name}": float(value) for name, value in checks["values"].items()},
+        "glitch_worst": diag["glitch_at"],
         "edge": float(diag["edge"]),
         "expected_attenuation_median": float(np.median(1.0 / (1.0 + nsr_const))),
         "observed_attenuation": observed,
