@@ -111,11 +111,11 @@ def plot_jitter_asd(ds: xr.Dataset, path: str | os.PathLike, sc: str = "1", fmin
         ax.axhline(REQUIREMENT * NRAD, color="k", ls="--", lw=1.0, label="requirement 10 nrad/Hz$^{1/2}$")
         ax.set_ylabel(r"ASD [nrad/Hz$^{1/2}$]")
         ax.set_xlim(fmin, fmax)
-        ax.legend(loc="lower left", ncol=2, fontsize=6)
+        ax.legend(loc="lower left", ncol=2)
     dws_floor = ds.attrs.get("dws_sensing_asd")
     if dws_floor:
         axes[1].axhline(float(dws_floor) * NRAD, color="0.5", ls=":", lw=1.0, label="DWS sensing noise (model)")
-        axes[1].legend(loc="lower left", ncol=2, fontsize=6)
+        axes[1].legend(loc="lower left", ncol=2)
     axes[1].set_xlabel("frequency [Hz]")
     mode = ds.attrs.get("mode", "")
     axes[0].set_title(title or f"SC{sc}, {_MODE_TITLE.get(mode, mode)}"

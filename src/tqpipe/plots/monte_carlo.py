@@ -37,7 +37,7 @@ def plot_residual_band(band: xr.Dataset, title: str, path: str | os.PathLike, dp
         ax.set_title(f"TTL residual in {ch}", fontsize=8)
         ax.set_xlabel("frequency [Hz]")
     axes[0, 0].set_ylabel("ASD [pm/Hz$^{1/2}$]")
-    axes[0, 0].legend(fontsize=5.5, loc="lower left")
+    axes[0, 0].legend(loc="lower left")
     a = band.attrs
     fig.suptitle(f"{title}\n{int(a['seeds'])} seeds; max residual / flat 0.3 pm: median {a['ratio_flat_median']:.3g} "
                  f"(5–95 %: {a['ratio_flat_low']:.3g}–{a['ratio_flat_high']:.3g})", fontsize=8)

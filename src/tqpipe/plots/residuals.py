@@ -67,7 +67,7 @@ def plot_residuals(datasets: Sequence[xr.Dataset], titles: Sequence[str], path: 
     fig, axes = plt.subplots(n, 1, figsize=(DOUBLE_WIDTH * 0.75, 3.0 * n), squeeze=False)
     for ax, ds, title in zip(axes[:, 0], datasets, titles):
         _panel(ax, ds, title)
-    axes[0, 0].legend(ncol=2, fontsize=6, loc="lower left")
+    axes[0, 0].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)  # off the curves
     fig.tight_layout()
     return save_figure(fig, path, dpi=dpi)
 
@@ -98,9 +98,9 @@ def plot_channel_comparison(datasets: Sequence[xr.Dataset], names: Sequence[str]
         ax.set_xlabel("frequency [Hz]")
     axes[0].set_ylabel("ASD [pm/Hz$^{1/2}$]")
     handles, labels_ = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels_, loc="lower center", ncol=1, fontsize=6, frameon=False)
+    fig.legend(handles, labels_, loc="lower center", ncol=1, frameon=False)
     fig.suptitle(title, fontsize=9)
-    fig.tight_layout(rect=(0, 0.06 * (len(names) + 1) / 2 + 0.04, 1, 1))
+    fig.tight_layout(rect=(0, 0.07 * (len(names) + 1) / 2 + 0.04, 1, 1))
     return save_figure(fig, path, dpi=dpi)
 
 
@@ -127,10 +127,10 @@ def plot_coefficients(ds: xr.Dataset, title: str, path: str | os.PathLike, dpi: 
         ax.errorbar(x + 0.15, ds["estimate"].values[idx] * scale, yerr=ds["fisher_sigma"].values[idx] * scale,
                     fmt="none", color="tab:red", capsize=2, label="± Fisher σ")
         ax.set_xticks(x)
-        ax.set_xticklabels([names[k].rsplit("_", 1)[0] for k in idx], rotation=90, fontsize=5)
+        ax.set_xticklabels([names[k].rsplit("_", 1)[0] for k in idx], rotation=90)
         ax.set_ylabel(f"{term} [{unit}]")
         ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=6, ncol=3)
+    axes[0].legend(ncol=3)
     axes[0].set_title(f"{title}\ncondition number {float(ds.attrs['condition_number_max']):.3g}", fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path, dpi=dpi)
@@ -144,7 +144,7 @@ def plot_condition_numbers(labels_: Sequence[str], values: Sequence[float], path
     ax.bar(np.arange(len(values)), values, color="tab:blue")
     ax.set_yscale("log")
     ax.set_xticks(np.arange(len(values)))
-    ax.set_xticklabels(labels_, rotation=90, fontsize=6)
+    ax.set_xticklabels(labels_, rotation=90)
     ax.set_ylabel("condition number")
     ax.set_title("scaled design matrix of the least-squares fit, per variant", fontsize=8)
     fig.tight_layout()

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import io as _io
-import textwrap
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -199,12 +198,11 @@ def plot_sensitivity(series: Mapping[str, Mapping[str, Sequence[tuple[float, flo
                 ax.loglog(f, r, "o-", color=colours(k % 10), ms=3, lw=1, label=par)
         ax.axhline(1.0, color="k", ls="--", lw=0.8)
         ax.set_title(title, fontsize=8)
-        ax.set_xlabel("parameter / baseline", fontsize=7)
-        ax.set_ylabel("max residual / flat 0.3 pm/Hz$^{1/2}$", fontsize=7)
-        ax.tick_params(labelsize=6)
+        ax.set_xlabel("parameter / baseline")
+        ax.set_ylabel("max residual / flat 0.3 pm/Hz$^{1/2}$")
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
-    axes.flat[0].legend(fontsize=6)
+    axes.flat[0].legend()
     fig.tight_layout()
     return save_figure(fig, path, dpi=dpi)
 
@@ -218,10 +216,11 @@ def plot_estimator_comparison(datasets: Mapping[str, xr.Dataset], path, dpi: int
     if not datasets:
         raise ValueError("plot_estimator_comparison: no estimate with several estimators")
     n = len(datasets)
-    fig, axes = plt.subplots(1, n, figsize=(DOUBLE_WIDTH, 3.6), squeeze=False, sharey=True)
+    # one variant per row: each panel's legend (its own maxima) sits beside it, off the curves
+    fig, axes = plt.subplots(n, 1, figsize=(DOUBLE_WIDTH, 3.0 * n), squeeze=False, sharey=True)
     # tab10 in the estimators' table order: ls blue, corrected orange, iv green, fd red
     colours = {m: plt.get_cmap("tab10")(k % 10) for k, m in enumerate(ESTIMATORS)}
-    for ax, (title, ds) in zip(axes[0], datasets.items()):
+    for ax, (title, ds) in zip(axes[:, 0], datasets.items()):
         f = ds["frequency"].values
         for m in ds["estimator"].values:
             for comb, ls in (("ivw", "-"), ("joint", ":")):
@@ -231,9 +230,9 @@ def plot_estimator_comparison(datasets: Mapping[str, xr.Dataset], path, dpi: int
                 ax.loglog(f, r * 1e12, ls, color=colours.get(str(m), "k"), lw=1.1,
                           label=f"{m} {comb} (max {flat:.2g}x flat, {per_link:.2g}x per link)")
         requirement_lines(ax, ds, "X", 1e12)
-        ax.set_title(textwrap.fill(title, 38), fontsize=7)
+        ax.set_title(title, fontsize=8)
         ax.set_xlabel("frequency [Hz]")
-        ax.legend(fontsize=5, loc="lower left")
-    axes[0, 0].set_ylabel("TTL residual in X [pm/Hz$^{1/2}$]")
-    fig.tight_layout()
+        ax.set_ylabel("TTL residual in X [pm/Hz$^{1/2}$]")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    fig.subplots_adjust(left=0.1, right=0.55, top=1 - 0.35 / n, bottom=0.3 / n, hspace=0.45)  # legends at the right
     return save_figure(fig, path, dpi=dpi)
