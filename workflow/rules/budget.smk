@@ -1,19 +1,16 @@
 rule noise_budget:
     input:
-        orbits=f"{RESULTS}/orbits.nc",
-        jitter=f"{RESULTS}/jitter/{{mode}}_{{modulation}}.nc",
+        orbits=result(ORBITS),
+        jitter=result(JITTER),
     output:
-        figure=in_report(f"{RESULTS}/figures/noise_budget_{{mode}}_{{modulation}}.png", "noise_budget", "Noise budget",
-                         variant="{mode}_{modulation}"),
-        nc=f"{RESULTS}/budget/{{mode}}_{{modulation}}.nc",
+        figure=in_report(result(NOISE_BUDGET_FIGURE), "noise_budget", "Noise budget", variant="{mode}_{modulation}"),
+        nc=result(BUDGET),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stage_params.budget_params(config),
-        dpi=config["figures"]["dpi"],
+        **rule_params(stage=stage_params.budget_params(config), dpi=config["figures"]["dpi"]),
     log:
-        f"{LOGS}/budget/{{mode}}_{{modulation}}.log",
+        job_record("log", BUDGET),
     benchmark:
-        f"{BENCH}/budget/{{mode}}_{{modulation}}.tsv"
+        job_record("benchmark", BUDGET)
     threads: 1
     resources:
         **job_resources("budget"),

@@ -19,15 +19,74 @@ _validated = build_config(config)
 config.clear()
 config.update(_validated)
 
-RESULTS = "results"
 # a lisainstrument file replaces the orbit, jitter and measurement rules (import.smk)
 IMPORTED = config["input"]["lisainstrument"]
 # hash of the library source: a parameter of every rule, so editing tqpipe reruns them
 CODE_HASH = source_hash()
 # user TDI catalogue files: inputs of the rules that read them, so that an edit reruns them
 CATALOGUE_EXTRA = list(config["tdi"]["catalogue_extra"])
+
+
+# ---- paths. Every run lays its products out alike below its folder: results/ for the main
+# run, results/monte_carlo/seed{seed}/ for a Monte Carlo seed, results/sweeps/{name}/{key}/
+# for a sweep point; its jobs' logs and benchmarks mirror that folder below logs/ and
+# benchmarks/out/. The constants are products relative to a run's folder (wildcards left open).
+RESULTS = "results"
 LOGS = "logs"
 BENCH = "benchmarks/out"
+
+ORBITS = "orbits.nc"
+ORBITS_FIGURE = "figures/orbits.png"
+JITTER = "jitter/{mode}_{modulation}.nc"
+# the DWS sensing noise alone through the loop of a mode (jitter_noise_only)
+NOISE_ONLY_JITTER = "jitter/{mode}_noise_only.nc"
+MEASUREMENTS = "measurements/{mode}_{modulation}.nc"
+TDI = "tdi/{mode}_{modulation}.nc"
+ESTIMATE = "estimates/{mode}_{modulation}_{channel}_{band}.nc"
+# one estimate job per channel writes the channel's estimates of every band
+ESTIMATE_JOB = "estimates/{mode}_{modulation}_{channel}"
+BUDGET = "budget/{mode}_{modulation}.nc"
+NOISE_BUDGET_FIGURE = "figures/noise_budget_{mode}_{modulation}.png"
+
+# a Monte Carlo seed's folder (below results/, logs/ and benchmarks/out/)
+MC_SEED_RUN = "monte_carlo/seed{seed}"
+
+
+def result(product, run=""):
+    """Path of ``product`` (relative to a run's folder) in the main run, or in the run folder
+    ``run`` (:data:`MC_SEED_RUN`, :data:`SWEEP_POINT_RUN`)."""
+    return "/".join(part for part in (RESULTS, run, product) if part)
+
+
+def variant_product(product, variant, run=""):
+    """``product`` (a path with ``{mode}`` and ``{modulation}``) of the variant ``{mode}_{modulation}``."""
+    mode, modulation = variant.split("_", 1)
+    return expand(result(product, run), mode=mode, modulation=modulation, allow_missing=True)[0]
+
+
+def estimate_file(stem, run=""):
+    """Path of the estimate ``{mode}_{modulation}_{channel}_{band}[_dwsbias]`` named by ``stem``."""
+    return result(f"estimates/{stem}.nc", run)
+
+
+#: the folder and suffix of each kind of job record
+JOB_RECORDS = {"log": (LOGS, ".log"), "benchmark": (BENCH, ".tsv")}
+
+
+def job_record(kind, job, run=""):
+    """Path of the ``log:`` (``kind="log"``: logs/...log) or ``benchmark:`` (``kind="benchmark"``:
+    benchmarks/out/...tsv) of the job ``job`` of the main run or of the run folder ``run``.
+    ``job`` is a name (it may hold the rule's wildcards) or, for a job that writes one product,
+    that product's path: the records are named after it, without ``.nc``."""
+    folder, suffix = JOB_RECORDS[kind]
+    name = job.removesuffix(".nc")
+    return "/".join(part for part in (folder, run, name) if part) + suffix
+
+
+def rule_params(**params):
+    """``params:`` of a rule: ``code``, the hash of the tqpipe source (Snakemake's params trigger
+    reruns the rule when the library changes), then ``params``."""
+    return {"code": CODE_HASH, **params}
 
 
 onstart:
@@ -48,12 +107,15 @@ onstart:
 
 MODES = config["variants"]["modes"]
 MODULATIONS = config["variants"]["modulations"]
-VARIANTS = [f"{m}_{mod}" for m in MODES for mod in MODULATIONS]
+# {mode}_{modulation}; expand() over the same two lists gives every path in this order
+VARIANTS = expand("{mode}_{modulation}", mode=MODES, modulation=MODULATIONS)
 
 CHANNELS = config["variants"]["channels"]
 BANDS = config["variants"]["bands"]
 BIAS_CHECK = config["variants"]["dws_bias_check"]
 BIAS_SUFFIX = "_dwsbias"
+# the DWS-bias re-estimate of one band (estimate_dwsbias)
+DWSBIAS_ESTIMATE = f"estimates/{{mode}}_{{modulation}}_{{channel}}_{{band}}{BIAS_SUFFIX}.nc"
 # bands each estimate job fits: the grid's, plus the band of the DWS-bias reference
 ESTIMATE_BANDS = sorted(set(BANDS) | ({BIAS_CHECK["band"]} if BIAS_CHECK["enabled"] else set()))
 
@@ -67,10 +129,10 @@ wildcard_constraints:
 
 def estimate_outputs():
     """Every estimate of the variant grid, plus the DWS-bias check and its reference."""
-    out = [f"{RESULTS}/estimates/{v}_{c}_{b}.nc" for v in VARIANTS for c in CHANNELS for b in BANDS]
+    out = expand(result(ESTIMATE), mode=MODES, modulation=MODULATIONS, channel=CHANNELS, band=BANDS)
     if BIAS_CHECK["enabled"]:
-        ref = f"{BIAS_CHECK['mode']}_{BIAS_CHECK['modulation']}_{BIAS_CHECK['channel']}_{BIAS_CHECK['band']}"
-        out += [f"{RESULTS}/estimates/{ref}.nc", f"{RESULTS}/estimates/{ref}{BIAS_SUFFIX}.nc"]
+        reference = {w: BIAS_CHECK[w] for w in ("mode", "modulation", "channel", "band")}
+        out += expand([result(ESTIMATE), result(DWSBIAS_ESTIMATE)], **reference)
     return sorted(set(out))
 
 
@@ -82,14 +144,14 @@ def noise_only_input(path):
 
 def jitter_figure_inputs(wildcards=None):
     """Jitter files the jitter figures read, keyed by variant."""
-    return {v: f"{RESULTS}/jitter/{v}.nc" for v in VARIANTS}
+    return {v: variant_product(JITTER, v) for v in VARIANTS}
 
 
 def jitter_figure_outputs():
     """ASD figure per variant; the time-domain figure when both modes run."""
-    out = {f"asd_{v}": f"{RESULTS}/figures/jitter_asd_{v}.png" for v in VARIANTS}
+    out = {f"asd_{v}": result(f"figures/jitter_asd_{v}.png") for v in VARIANTS}
     if {"symmetric", "single"} <= set(MODES) and "off" in MODULATIONS:
-        out["timedomain"] = f"{RESULTS}/figures/jitter_timedomain.png"
+        out["timedomain"] = result("figures/jitter_timedomain.png")
     return out
 
 
@@ -97,12 +159,20 @@ def estimate_stems():
     return [Path(p).stem for p in estimate_outputs()]
 
 
+#: tables of the report stage, by output name
+REPORT_TABLES = {"summary": "summary.csv", "feasibility": "feasibility.csv", "claims": "claims.md"}
+#: tables of the sensitivity and Monte Carlo summaries (their Markdown is appended to claims.md)
+SENSITIVITY_TABLES = {"csv": "sensitivity.csv", "md": "sensitivity.md"}
+SENSITIVITY_FIGURE = "figures/sensitivity.png"
+MC_TABLES = {"csv": "monte_carlo.csv", "pulls": "monte_carlo_pulls.csv", "md": "monte_carlo.md"}
+
+
 def report_inputs(wildcards=None):
-    out = {stem: f"{RESULTS}/estimates/{stem}.nc" for stem in estimate_stems()}
+    out = {stem: estimate_file(stem) for stem in estimate_stems()}
     if config["sweep"]["enabled"]:  # claims.md gets the sensitivity section
-        out["sensitivity_md"] = f"{RESULTS}/sensitivity.md"
+        out["sensitivity_md"] = result(SENSITIVITY_TABLES["md"])
     if config["monte_carlo"]["enabled"]:  # ... and the claims over seeds
-        out["monte_carlo_md"] = f"{RESULTS}/monte_carlo.md"
+        out["monte_carlo_md"] = result(MC_TABLES["md"])
     return out
 
 
@@ -110,7 +180,7 @@ def report_figure_paths():
     """Figures the report stage draws, by name (tqpipe.stages.report.residual_figures)."""
     layout = report_stage.residual_figures(estimate_stems(), config["figures"]["channel_comparisons"],
                                      config["estimation"]["estimators"])
-    return {name: f"{RESULTS}/figures/{name}.png" for name in layout}
+    return {name: result(f"figures/{name}.png") for name in layout}
 
 
 def report_figures():
@@ -128,30 +198,42 @@ def report_params():
             "requirement_convention": config["requirement"]["convention"]}
 
 
+def table_report(tables, caption=None):
+    """``tables`` (output name -> product) flagged for the report under Tables, captioned ``caption``
+    (default: one caption per output name)."""
+    return {name: in_report(result(product), caption or name, "Tables", table=product)
+            for name, product in tables.items()}
+
+
 def all_outputs():
     """Final targets of the default run."""
     # an imported file has no simulated orbits or closed loop to draw
     return [
-        f"{RESULTS}/orbits.nc",
-        *([] if IMPORTED else [f"{RESULTS}/figures/orbits.png"]),
-        *[f"{RESULTS}/jitter/{v}.nc" for v in VARIANTS],
+        result(ORBITS),
+        *([] if IMPORTED else [result(ORBITS_FIGURE)]),
+        *expand(result(JITTER), mode=MODES, modulation=MODULATIONS),
         *([] if IMPORTED else jitter_figure_outputs().values()),
-        *[f"{RESULTS}/tdi/{v}.nc" for v in VARIANTS],
+        *expand(result(TDI), mode=MODES, modulation=MODULATIONS),
         *estimate_outputs(),
-        f"{RESULTS}/summary.csv",
-        f"{RESULTS}/feasibility.csv",
-        f"{RESULTS}/claims.md",
+        *(result(t) for t in REPORT_TABLES.values()),
         *report_figure_paths().values(),
-        *[f"{RESULTS}/figures/noise_budget_{v}.png" for v in variants.budget_variants(config)],
+        *(variant_product(NOISE_BUDGET_FIGURE, v) for v in variants.budget_variants(config)),
     ]
 
 
 # ---- one-at-a-time parameter sweep (config `sweep:`, tqpipe.study.sweep; rules in sweep.smk)
 SWEEP = config["sweep"]
-SWEEP_DIR = f"{RESULTS}/sweeps/{SWEEP['name']}"
 SWEEP_POINTS = sweep.points(config) if SWEEP["enabled"] else {}
 SWEEP_VARIANTS = variants.sweep_variants(config) if SWEEP["enabled"] else {"estimates": [], "bands": []}
 SWEEP_BANDS = SWEEP_VARIANTS["bands"]
+
+
+def sweep_point_run(key):
+    """The folder of the sweep point ``key`` (below results/, logs/ and benchmarks/out/)."""
+    return f"sweeps/{SWEEP['name']}/{key}"
+
+
+SWEEP_POINT_RUN = sweep_point_run("{key}")
 _sweep_configs = {}
 
 
@@ -162,16 +244,20 @@ def sweep_config(key):
     return _sweep_configs[key]
 
 
+#: folder of each stage's products in a run's folder (the orbits are one file, ORBITS)
+STAGE_FOLDERS = {"jitter": "jitter", "measurements": "measurements", "tdi": "tdi", "estimate": "estimates"}
+
+
 def sweep_product(stage, key, name=""):
     """Path of the ``stage`` product that a job with point ``key`` reads (main run if unaffected)."""
     k = sweep.upstream_key(SWEEP_POINTS, key, stage)
-    main = {"orbits": f"{RESULTS}/orbits.nc", "jitter": f"{RESULTS}/jitter/{name}.nc",
-            "measurements": f"{RESULTS}/measurements/{name}.nc", "tdi": f"{RESULTS}/tdi/{name}.nc",
-            "estimate": f"{RESULTS}/estimates/{name}.nc"}
-    if k == sweep.BASE:
-        return main[stage]
-    sub = {"orbits": "orbits.nc", "estimate": f"estimates/{name}.nc"}.get(stage, f"{stage}/{name}.nc")
-    return f"{SWEEP_DIR}/{k}/{sub}"
+    product = ORBITS if stage == "orbits" else f"{STAGE_FOLDERS[stage]}/{name}.nc"
+    return result(product, "" if k == sweep.BASE else sweep_point_run(k))
+
+
+def sweep_params(stage, **params):
+    """:func:`rule_params` of a sweep point's job: ``stage`` (a tqpipe.dag.params function) of the point's config."""
+    return rule_params(stage=lambda wildcards: stage(sweep_config(wildcards.key)), **params)
 
 
 def sweep_noise_only_input(wildcards):
@@ -193,13 +279,12 @@ def sensitivity_entries():
 
 def sensitivity_inputs(wildcards=None):
     """Paths of ``sensitivity_entries`` in the same order; the baseline's from the main run."""
-    return [f"{RESULTS}/estimates/{stem}.nc" if label == sweep.BASE else sweep_product("estimate", label, stem)
+    return [estimate_file(stem) if label == sweep.BASE else sweep_product("estimate", label, stem)
             for label, stem in sensitivity_entries()]
 
 
 def sensitivity_outputs():
-    return [f"{RESULTS}/sensitivity.csv", f"{RESULTS}/sensitivity.md", f"{RESULTS}/figures/sensitivity.png"] \
-        if SWEEP["enabled"] else []
+    return [*(result(t) for t in SENSITIVITY_TABLES.values()), result(SENSITIVITY_FIGURE)] if SWEEP["enabled"] else []
 
 
 def job_resources(stage):
@@ -217,7 +302,6 @@ def sweep_resources(stage):
 
 # ---- Monte Carlo over seeds (config `monte_carlo:`, tqpipe.study.monte_carlo; rules in monte_carlo.smk)
 MC = config["monte_carlo"]
-MC_DIR = f"{RESULTS}/monte_carlo"
 MC_SEEDS = monte_carlo.seeds(config) if MC["enabled"] else []
 _mc_configs = {}
 
@@ -230,14 +314,9 @@ def mc_config(seed):
     return _mc_configs[seed]
 
 
-def mc_estimate_inputs(wildcards):
-    """Inputs of a seed's estimate: the shared orbits and the seed's own jitter, measurements
-    and TDI, and the noise-only jitter of its mode (variants.estimate_reads_noise_only)."""
-    seed_dir, variant = f"{MC_DIR}/seed{wildcards.seed}", f"{wildcards.mode}_{wildcards.modulation}"
-    return {"orbits": f"{RESULTS}/orbits.nc", "jitter": f"{seed_dir}/jitter/{variant}.nc",
-            "measurements": f"{seed_dir}/measurements/{variant}.nc", "tdi": f"{seed_dir}/tdi/{variant}.nc",
-            "catalogue": CATALOGUE_EXTRA,
-            **noise_only_input(f"{seed_dir}/jitter/{wildcards.mode}_noise_only.nc")}
+def mc_params(stage, **params):
+    """:func:`rule_params` of a Monte Carlo seed's job: ``stage`` (a tqpipe.dag.params function) of the seed's config."""
+    return rule_params(stage=lambda wildcards: stage(mc_config(wildcards.seed)), **params)
 
 
 def mc_entries():
@@ -247,18 +326,17 @@ def mc_entries():
 
 def mc_inputs(wildcards=None):
     """Paths of ``mc_entries`` in the same order."""
-    return [f"{MC_DIR}/seed{seed}/estimates/{stem}.nc" for seed, stem in mc_entries()]
+    return [estimate_file(stem, MC_SEED_RUN.format(seed=seed)) for seed, stem in mc_entries()]
 
 
 def mc_figures():
     """Residual median and 5-95 % band over seeds, one figure per estimate of the grid."""
-    stems = [f"{v}_{c}_{b}" for v in VARIANTS for c in CHANNELS for b in BANDS]
-    return {f"monte_carlo_residual_{s}": f"{RESULTS}/figures/monte_carlo_residual_{s}.png" for s in stems}
+    stems = expand("{variant}_{channel}_{band}", variant=VARIANTS, channel=CHANNELS, band=BANDS)
+    return {f"monte_carlo_residual_{s}": result(f"figures/monte_carlo_residual_{s}.png") for s in stems}
 
 
 def mc_outputs():
-    return [f"{RESULTS}/monte_carlo.csv", f"{RESULTS}/monte_carlo_pulls.csv", f"{RESULTS}/monte_carlo.md",
-            *mc_figures().values()] if MC["enabled"] else []
+    return [*(result(t) for t in MC_TABLES.values()), *mc_figures().values()] if MC["enabled"] else []
 
 
 # ---- the HTML report (`snakemake --report results/report.html`): every figure and table of

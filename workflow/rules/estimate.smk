@@ -1,23 +1,21 @@
 # One job per channel: its regressors are built once and fitted in every band.
 rule estimate:
     input:
-        orbits=f"{RESULTS}/orbits.nc",
-        jitter=f"{RESULTS}/jitter/{{mode}}_{{modulation}}.nc",
-        measurements=f"{RESULTS}/measurements/{{mode}}_{{modulation}}.nc",
-        tdi=f"{RESULTS}/tdi/{{mode}}_{{modulation}}.nc",
+        orbits=result(ORBITS),
+        jitter=result(JITTER),
+        measurements=result(MEASUREMENTS),
+        tdi=rules.tdi.output.nc,
         catalogue=CATALOGUE_EXTRA,
-        **noise_only_input(f"{RESULTS}/jitter/{{mode}}_noise_only.nc"),
+        **noise_only_input(result(NOISE_ONLY_JITTER)),
     output:
-        [f"{RESULTS}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in ESTIMATE_BANDS],
+        # in the order of params.bands: the script pairs them
+        expand(result(ESTIMATE), band=ESTIMATE_BANDS, allow_missing=True),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stage_params.estimate_params(config),
-        bands=ESTIMATE_BANDS,
-        dws_bias=0.0,
+        **rule_params(stage=stage_params.estimate_params(config), bands=ESTIMATE_BANDS, dws_bias=0.0),
     log:
-        f"{LOGS}/estimates/{{mode}}_{{modulation}}_{{channel}}.log",
+        job_record("log", ESTIMATE_JOB),
     benchmark:
-        f"{BENCH}/estimates/{{mode}}_{{modulation}}_{{channel}}.tsv"
+        job_record("benchmark", ESTIMATE_JOB)
     threads: 1
     resources:
         **job_resources("estimate"),
@@ -30,13 +28,11 @@ rule estimate:
 # The claim-7 check: the same fit with a constant bias added to every measured DWS angle.
 use rule estimate as estimate_dwsbias with:
     output:
-        f"{RESULTS}/estimates/{{mode}}_{{modulation}}_{{channel}}_{{band}}{BIAS_SUFFIX}.nc",
+        result(DWSBIAS_ESTIMATE),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stage_params.estimate_params(config),
-        bands=lambda wildcards: [wildcards.band],
-        dws_bias=float(BIAS_CHECK["bias"]),
+        **rule_params(stage=stage_params.estimate_params(config), bands=lambda wildcards: [wildcards.band],
+                      dws_bias=float(BIAS_CHECK["bias"])),
     log:
-        f"{LOGS}/estimates/{{mode}}_{{modulation}}_{{channel}}_{{band}}{BIAS_SUFFIX}.log",
+        job_record("log", DWSBIAS_ESTIMATE),
     benchmark:
-        f"{BENCH}/estimates/{{mode}}_{{modulation}}_{{channel}}_{{band}}{BIAS_SUFFIX}.tsv"
+        job_record("benchmark", DWSBIAS_ESTIMATE)

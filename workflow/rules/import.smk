@@ -4,16 +4,15 @@ rule import_lisainstrument:
     input:
         h5=IMPORTED,
     output:
-        orbits=f"{RESULTS}/orbits.nc",
-        jitter=f"{RESULTS}/jitter/{VARIANTS[0]}.nc",
-        measurements=f"{RESULTS}/measurements/{VARIANTS[0]}.nc",
+        orbits=result(ORBITS),
+        jitter=variant_product(JITTER, VARIANTS[0]),
+        measurements=variant_product(MEASUREMENTS, VARIANTS[0]),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stage_params.import_params(config),
+        **rule_params(stage=stage_params.import_params(config)),
     log:
-        f"{LOGS}/import_lisainstrument.log",
+        job_record("log", "import_lisainstrument"),
     benchmark:
-        f"{BENCH}/import_lisainstrument.tsv"
+        job_record("benchmark", "import_lisainstrument")
     threads: 1
     resources:
         **job_resources("import_lisainstrument"),

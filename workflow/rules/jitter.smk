@@ -1,15 +1,14 @@
 rule jitter:
     input:
-        orbits=f"{RESULTS}/orbits.nc",
+        orbits=rules.orbits.output.nc,
     output:
-        nc=f"{RESULTS}/jitter/{{mode}}_{{modulation}}.nc",
+        nc=result(JITTER),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stage_params.jitter_params(config),
+        **rule_params(stage=stage_params.jitter_params(config)),
     log:
-        f"{LOGS}/jitter/{{mode}}_{{modulation}}.log",
+        job_record("log", JITTER),
     benchmark:
-        f"{BENCH}/jitter/{{mode}}_{{modulation}}.tsv"
+        job_record("benchmark", JITTER)
     threads: 1
     resources:
         **job_resources("jitter"),
@@ -23,16 +22,15 @@ rule jitter:
 # estimator. It depends on the mode, not on the modulation of the data it corrects.
 rule jitter_noise_only:
     input:
-        orbits=f"{RESULTS}/orbits.nc",
+        orbits=rules.orbits.output.nc,
     output:
-        nc=f"{RESULTS}/jitter/{{mode}}_noise_only.nc",
+        nc=result(NOISE_ONLY_JITTER),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stage_params.jitter_params(config),
+        **rule_params(stage=stage_params.jitter_params(config)),
     log:
-        f"{LOGS}/jitter/{{mode}}_noise_only.log",
+        job_record("log", NOISE_ONLY_JITTER),
     benchmark:
-        f"{BENCH}/jitter/{{mode}}_noise_only.tsv"
+        job_record("benchmark", NOISE_ONLY_JITTER)
     threads: 1
     resources:
         **job_resources("jitter"),
@@ -48,12 +46,11 @@ rule jitter_figures:
     output:
         **jitter_figure_report(),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        dpi=config["figures"]["dpi"],
+        **rule_params(dpi=config["figures"]["dpi"]),
     log:
-        f"{LOGS}/jitter_figures.log",
+        job_record("log", "jitter_figures"),
     benchmark:
-        f"{BENCH}/jitter_figures.tsv"
+        job_record("benchmark", "jitter_figures")
     threads: 1
     resources:
         **job_resources("jitter_figures"),

@@ -1,16 +1,15 @@
 rule measurements:
     input:
-        orbits=f"{RESULTS}/orbits.nc",
-        jitter=f"{RESULTS}/jitter/{{mode}}_{{modulation}}.nc",
+        orbits=rules.orbits.output.nc,
+        jitter=rules.jitter.output.nc,
     output:
-        nc=f"{RESULTS}/measurements/{{mode}}_{{modulation}}.nc",
+        nc=result(MEASUREMENTS),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stage_params.measurement_params(config),
+        **rule_params(stage=stage_params.measurement_params(config)),
     log:
-        f"{LOGS}/measurements/{{mode}}_{{modulation}}.log",
+        job_record("log", MEASUREMENTS),
     benchmark:
-        f"{BENCH}/measurements/{{mode}}_{{modulation}}.tsv"
+        job_record("benchmark", MEASUREMENTS)
     threads: 1
     resources:
         **job_resources("measurements"),

@@ -10,101 +10,92 @@ if MC["enabled"]:
 
     use rule jitter as mc_jitter with:
         output:
-            nc=f"{MC_DIR}/seed{{seed}}/jitter/{{mode}}_{{modulation}}.nc",
+            nc=result(JITTER, MC_SEED_RUN),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.jitter_params(mc_config(wildcards.seed)),
+            **mc_params(stage_params.jitter_params),
         log:
-            f"{LOGS}/monte_carlo/seed{{seed}}/jitter/{{mode}}_{{modulation}}.log",
+            job_record("log", JITTER, MC_SEED_RUN),
         benchmark:
-            f"{BENCH}/monte_carlo/seed{{seed}}/jitter/{{mode}}_{{modulation}}.tsv"
+            job_record("benchmark", JITTER, MC_SEED_RUN)
 
     use rule jitter_noise_only as mc_jitter_noise_only with:
         output:
-            nc=f"{MC_DIR}/seed{{seed}}/jitter/{{mode}}_noise_only.nc",
+            nc=result(NOISE_ONLY_JITTER, MC_SEED_RUN),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.jitter_params(mc_config(wildcards.seed)),
+            **mc_params(stage_params.jitter_params),
         log:
-            f"{LOGS}/monte_carlo/seed{{seed}}/jitter/{{mode}}_noise_only.log",
+            job_record("log", NOISE_ONLY_JITTER, MC_SEED_RUN),
         benchmark:
-            f"{BENCH}/monte_carlo/seed{{seed}}/jitter/{{mode}}_noise_only.tsv"
+            job_record("benchmark", NOISE_ONLY_JITTER, MC_SEED_RUN)
 
     use rule measurements as mc_measurements with:
         input:
-            orbits=f"{RESULTS}/orbits.nc",
-            jitter=f"{MC_DIR}/seed{{seed}}/jitter/{{mode}}_{{modulation}}.nc",
+            orbits=rules.orbits.output.nc,
+            jitter=rules.mc_jitter.output.nc,
         output:
-            nc=f"{MC_DIR}/seed{{seed}}/measurements/{{mode}}_{{modulation}}.nc",
+            nc=result(MEASUREMENTS, MC_SEED_RUN),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.measurement_params(mc_config(wildcards.seed)),
+            **mc_params(stage_params.measurement_params),
         log:
-            f"{LOGS}/monte_carlo/seed{{seed}}/measurements/{{mode}}_{{modulation}}.log",
+            job_record("log", MEASUREMENTS, MC_SEED_RUN),
         benchmark:
-            f"{BENCH}/monte_carlo/seed{{seed}}/measurements/{{mode}}_{{modulation}}.tsv"
+            job_record("benchmark", MEASUREMENTS, MC_SEED_RUN)
 
+    # the TDI parameters hold no seed: those of the main run
     use rule tdi as mc_tdi with:
         input:
-            orbits=f"{RESULTS}/orbits.nc",
-            measurements=f"{MC_DIR}/seed{{seed}}/measurements/{{mode}}_{{modulation}}.nc",
+            orbits=rules.orbits.output.nc,
+            measurements=rules.mc_measurements.output.nc,
             catalogue=CATALOGUE_EXTRA,
         output:
-            nc=f"{MC_DIR}/seed{{seed}}/tdi/{{mode}}_{{modulation}}.nc",
+            nc=result(TDI, MC_SEED_RUN),
         log:
-            f"{LOGS}/monte_carlo/seed{{seed}}/tdi/{{mode}}_{{modulation}}.log",
+            job_record("log", TDI, MC_SEED_RUN),
         benchmark:
-            f"{BENCH}/monte_carlo/seed{{seed}}/tdi/{{mode}}_{{modulation}}.tsv"
+            job_record("benchmark", TDI, MC_SEED_RUN)
 
     use rule estimate as mc_estimate with:
         input:
-            unpack(mc_estimate_inputs),
+            orbits=rules.orbits.output.nc,
+            jitter=rules.mc_jitter.output.nc,
+            measurements=rules.mc_measurements.output.nc,
+            tdi=rules.mc_tdi.output.nc,
+            catalogue=CATALOGUE_EXTRA,
+            **noise_only_input(rules.mc_jitter_noise_only.output.nc),
         output:
-            [f"{MC_DIR}/seed{{seed}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in ESTIMATE_BANDS],
+            expand(result(ESTIMATE, MC_SEED_RUN), band=ESTIMATE_BANDS, allow_missing=True),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.estimate_params(mc_config(wildcards.seed)),
-            bands=ESTIMATE_BANDS,
-            dws_bias=0.0,
+            **mc_params(stage_params.estimate_params, bands=ESTIMATE_BANDS, dws_bias=0.0),
         log:
-            f"{LOGS}/monte_carlo/seed{{seed}}/estimates/{{mode}}_{{modulation}}_{{channel}}.log",
+            job_record("log", ESTIMATE_JOB, MC_SEED_RUN),
         benchmark:
-            f"{BENCH}/monte_carlo/seed{{seed}}/estimates/{{mode}}_{{modulation}}_{{channel}}.tsv"
+            job_record("benchmark", ESTIMATE_JOB, MC_SEED_RUN)
 
-    # claim 7 per seed: the DWS-bias re-estimate of the seed's own data
-    use rule estimate_dwsbias as mc_estimate_dwsbias with:
-        input:
-            unpack(mc_estimate_inputs),
+    # claim 7 per seed: the DWS-bias re-estimate of the seed's own data (mc_estimate's inputs)
+    use rule mc_estimate as mc_estimate_dwsbias with:
         output:
-            f"{MC_DIR}/seed{{seed}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{{band}}{BIAS_SUFFIX}.nc",
+            result(DWSBIAS_ESTIMATE, MC_SEED_RUN),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.estimate_params(mc_config(wildcards.seed)),
-            bands=lambda wildcards: [wildcards.band],
-            dws_bias=float(BIAS_CHECK["bias"]),
+            **mc_params(stage_params.estimate_params, bands=lambda wildcards: [wildcards.band],
+                        dws_bias=float(BIAS_CHECK["bias"])),
         log:
-            f"{LOGS}/monte_carlo/seed{{seed}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{{band}}{BIAS_SUFFIX}.log",
+            job_record("log", DWSBIAS_ESTIMATE, MC_SEED_RUN),
         benchmark:
-            f"{BENCH}/monte_carlo/seed{{seed}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{{band}}{BIAS_SUFFIX}.tsv"
+            job_record("benchmark", DWSBIAS_ESTIMATE, MC_SEED_RUN)
 
     rule monte_carlo:
         input:
             mc_inputs(),
         output:
-            csv=in_report(f"{RESULTS}/monte_carlo.csv", "monte_carlo_table", "Tables", table="monte_carlo.csv"),
-            pulls=in_report(f"{RESULTS}/monte_carlo_pulls.csv", "monte_carlo_table", "Tables",
-                            table="monte_carlo_pulls.csv"),
-            md=in_report(f"{RESULTS}/monte_carlo.md", "monte_carlo_table", "Tables", table="monte_carlo.md"),
+            **table_report(MC_TABLES, "monte_carlo_table"),
             **mc_figure_report(),
         params:
-            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-            stage=monte_carlo_stage.monte_carlo_params(config),
-            entries=mc_entries(),
-            dpi=config["figures"]["dpi"],
+            **rule_params(stage=monte_carlo_stage.monte_carlo_params(config), entries=mc_entries(),
+                          dpi=config["figures"]["dpi"]),
         log:
-            f"{LOGS}/monte_carlo.log",
+            job_record("log", "monte_carlo"),
         benchmark:
-            f"{BENCH}/monte_carlo.tsv"
+            job_record("benchmark", "monte_carlo")
         threads: 1
         resources:
             **job_resources("monte_carlo"),

@@ -1,15 +1,13 @@
 rule orbits:
     output:
-        nc=f"{RESULTS}/orbits.nc",
-        figure=in_report(f"{RESULTS}/figures/orbits.png", "orbits", "Orbits"),
+        nc=result(ORBITS),
+        figure=in_report(result(ORBITS_FIGURE), "orbits", "Orbits"),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stage_params.orbit_params(config),
-        dpi=config["figures"]["dpi"],
+        **rule_params(stage=stage_params.orbit_params(config), dpi=config["figures"]["dpi"]),
     log:
-        f"{LOGS}/orbits.log",
+        job_record("log", ORBITS),
     benchmark:
-        f"{BENCH}/orbits.tsv"
+        job_record("benchmark", ORBITS)
     threads: 1
     resources:
         **job_resources("orbits"),

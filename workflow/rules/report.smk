@@ -2,18 +2,14 @@ rule report:
     input:
         unpack(report_inputs),
     output:
-        summary=in_report(f"{RESULTS}/summary.csv", "summary", "Tables", table="summary.csv"),
-        feasibility=in_report(f"{RESULTS}/feasibility.csv", "feasibility", "Tables", table="feasibility.csv"),
-        claims=in_report(f"{RESULTS}/claims.md", "claims", "Tables", table="claims.md"),
+        **table_report(REPORT_TABLES),
         **report_figures(),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=report_params(),
-        dpi=config["figures"]["dpi"],
+        **rule_params(stage=report_params(), dpi=config["figures"]["dpi"]),
     log:
-        f"{LOGS}/report.log",
+        job_record("log", "report"),
     benchmark:
-        f"{BENCH}/report.tsv"
+        job_record("benchmark", "report")
     threads: 1
     resources:
         **job_resources("report"),

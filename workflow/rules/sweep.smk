@@ -9,17 +9,15 @@ if SWEEP_POINTS:
 
     use rule orbits as sweep_orbits with:
         output:
-            nc=f"{SWEEP_DIR}/{{key}}/orbits.nc",
-            figure=in_report(f"{SWEEP_DIR}/{{key}}/orbits.png", "sweep_orbits", "Sensitivity", "Sweep orbits",
+            nc=result(ORBITS, SWEEP_POINT_RUN),
+            figure=in_report(result("orbits.png", SWEEP_POINT_RUN), "sweep_orbits", "Sensitivity", "Sweep orbits",
                              point="{key}"),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.orbit_params(sweep_config(wildcards.key)),
-            dpi=config["figures"]["dpi"],
+            **sweep_params(stage_params.orbit_params, dpi=config["figures"]["dpi"]),
         log:
-            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/orbits.log",
+            job_record("log", ORBITS, SWEEP_POINT_RUN),
         benchmark:
-            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/orbits.tsv"
+            job_record("benchmark", ORBITS, SWEEP_POINT_RUN)
         resources:
             **sweep_resources("orbits"),
 
@@ -27,14 +25,13 @@ if SWEEP_POINTS:
         input:
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
         output:
-            nc=f"{SWEEP_DIR}/{{key}}/jitter/{{mode}}_{{modulation}}.nc",
+            nc=result(JITTER, SWEEP_POINT_RUN),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.jitter_params(sweep_config(wildcards.key)),
+            **sweep_params(stage_params.jitter_params),
         log:
-            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_{{modulation}}.log",
+            job_record("log", JITTER, SWEEP_POINT_RUN),
         benchmark:
-            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_{{modulation}}.tsv"
+            job_record("benchmark", JITTER, SWEEP_POINT_RUN)
         resources:
             **sweep_resources("jitter"),
 
@@ -42,14 +39,13 @@ if SWEEP_POINTS:
         input:
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
         output:
-            nc=f"{SWEEP_DIR}/{{key}}/jitter/{{mode}}_noise_only.nc",
+            nc=result(NOISE_ONLY_JITTER, SWEEP_POINT_RUN),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.jitter_params(sweep_config(wildcards.key)),
+            **sweep_params(stage_params.jitter_params),
         log:
-            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_noise_only.log",
+            job_record("log", NOISE_ONLY_JITTER, SWEEP_POINT_RUN),
         benchmark:
-            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/jitter/{{mode}}_noise_only.tsv"
+            job_record("benchmark", NOISE_ONLY_JITTER, SWEEP_POINT_RUN)
         resources:
             **sweep_resources("jitter"),
 
@@ -58,14 +54,13 @@ if SWEEP_POINTS:
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
             jitter=lambda wildcards: sweep_product("jitter", wildcards.key, f"{wildcards.mode}_{wildcards.modulation}"),
         output:
-            nc=f"{SWEEP_DIR}/{{key}}/measurements/{{mode}}_{{modulation}}.nc",
+            nc=result(MEASUREMENTS, SWEEP_POINT_RUN),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.measurement_params(sweep_config(wildcards.key)),
+            **sweep_params(stage_params.measurement_params),
         log:
-            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/measurements/{{mode}}_{{modulation}}.log",
+            job_record("log", MEASUREMENTS, SWEEP_POINT_RUN),
         benchmark:
-            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/measurements/{{mode}}_{{modulation}}.tsv"
+            job_record("benchmark", MEASUREMENTS, SWEEP_POINT_RUN)
         resources:
             **sweep_resources("measurements"),
 
@@ -76,14 +71,13 @@ if SWEEP_POINTS:
                                                          f"{wildcards.mode}_{wildcards.modulation}"),
             catalogue=CATALOGUE_EXTRA,
         output:
-            nc=f"{SWEEP_DIR}/{{key}}/tdi/{{mode}}_{{modulation}}.nc",
+            nc=result(TDI, SWEEP_POINT_RUN),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.tdi_params(sweep_config(wildcards.key)),
+            **sweep_params(stage_params.tdi_params),
         log:
-            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/tdi/{{mode}}_{{modulation}}.log",
+            job_record("log", TDI, SWEEP_POINT_RUN),
         benchmark:
-            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/tdi/{{mode}}_{{modulation}}.tsv"
+            job_record("benchmark", TDI, SWEEP_POINT_RUN)
         resources:
             **sweep_resources("tdi"),
 
@@ -97,16 +91,13 @@ if SWEEP_POINTS:
             tdi=lambda wildcards: sweep_product("tdi", wildcards.key, f"{wildcards.mode}_{wildcards.modulation}"),
             catalogue=CATALOGUE_EXTRA,
         output:
-            [f"{SWEEP_DIR}/{{key}}/estimates/{{mode}}_{{modulation}}_{{channel}}_{band}.nc" for band in SWEEP_BANDS],
+            expand(result(ESTIMATE, SWEEP_POINT_RUN), band=SWEEP_BANDS, allow_missing=True),
         params:
-            code=CODE_HASH,
-            stage=lambda wildcards: stage_params.estimate_params(sweep_config(wildcards.key)),
-            bands=SWEEP_BANDS,
-            dws_bias=0.0,
+            **sweep_params(stage_params.estimate_params, bands=SWEEP_BANDS, dws_bias=0.0),
         log:
-            f"{LOGS}/sweeps/{SWEEP['name']}/{{key}}/estimates/{{mode}}_{{modulation}}_{{channel}}.log",
+            job_record("log", ESTIMATE_JOB, SWEEP_POINT_RUN),
         benchmark:
-            f"{BENCH}/sweeps/{SWEEP['name']}/{{key}}/estimates/{{mode}}_{{modulation}}_{{channel}}.tsv"
+            job_record("benchmark", ESTIMATE_JOB, SWEEP_POINT_RUN)
         resources:
             **sweep_resources("estimate"),
 
@@ -117,18 +108,15 @@ if SWEEP["enabled"]:
         input:
             sensitivity_inputs(),
         output:
-            csv=in_report(f"{RESULTS}/sensitivity.csv", "sensitivity_table", "Tables", table="sensitivity.csv"),
-            md=in_report(f"{RESULTS}/sensitivity.md", "sensitivity_table", "Tables", table="sensitivity.md"),
-            figure=in_report(f"{RESULTS}/figures/sensitivity.png", "sensitivity", "Sensitivity", "Residual over the sweep"),
+            **table_report(SENSITIVITY_TABLES, "sensitivity_table"),
+            figure=in_report(result(SENSITIVITY_FIGURE), "sensitivity", "Sensitivity", "Residual over the sweep"),
         params:
-            code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-            stage=stage_params.sensitivity_params(config),
-            entries=sensitivity_entries(),
-            dpi=config["figures"]["dpi"],
+            **rule_params(stage=stage_params.sensitivity_params(config), entries=sensitivity_entries(),
+                          dpi=config["figures"]["dpi"]),
         log:
-            f"{LOGS}/sensitivity.log",
+            job_record("log", "sensitivity"),
         benchmark:
-            f"{BENCH}/sensitivity.tsv"
+            job_record("benchmark", "sensitivity")
         threads: 1
         resources:
             **job_resources("sensitivity"),

@@ -1,17 +1,17 @@
+# orbits and measurements: from the simulation rules or from import_lisainstrument
 rule tdi:
     input:
-        orbits=f"{RESULTS}/orbits.nc",
-        measurements=f"{RESULTS}/measurements/{{mode}}_{{modulation}}.nc",
+        orbits=result(ORBITS),
+        measurements=result(MEASUREMENTS),
         catalogue=CATALOGUE_EXTRA,
     output:
-        nc=f"{RESULTS}/tdi/{{mode}}_{{modulation}}.nc",
+        nc=result(TDI),
     params:
-        code=CODE_HASH,  # rerun when the tqpipe source changes (params trigger)
-        stage=stage_params.tdi_params(config),
+        **rule_params(stage=stage_params.tdi_params(config)),
     log:
-        f"{LOGS}/tdi/{{mode}}_{{modulation}}.log",
+        job_record("log", TDI),
     benchmark:
-        f"{BENCH}/tdi/{{mode}}_{{modulation}}.tsv"
+        job_record("benchmark", TDI)
     threads: 1
     resources:
         **job_resources("tdi"),
