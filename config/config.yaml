@@ -91,8 +91,11 @@ tdi:
     - Z16b_r1
     - Z16b_r2
     - Z16b_r3
-  # the other 16-link null channels of the combination search, by catalogue name (S16a, Z16a, Z16b; path strings in the file)
-  catalogue_extra: [config/tdi_search_16.yaml]   # written by: tqpipe tdi search --links 16 --rotations --out config/tdi_search_16.yaml
+  # the other 16-link null channels of the combination search, by catalogue name (S16a, Z16a, Z16b; path strings in the file).
+  # tdi_search_16 names the catalogue shipped with tqpipe (src/tqpipe/data/tdi_search_16.yaml), written by
+  #   tqpipe tdi search --links 16 --rotations --out src/tqpipe/data/tdi_search_16.yaml
+  # an entry may also be the path of a catalogue file of your own (relative to the working directory)
+  catalogue_extra: [tdi_search_16]
   clock_correction: "on"
   reduce_modulation: true
   use_ranging_bias: true

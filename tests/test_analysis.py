@@ -182,9 +182,7 @@ def test_channel_links_of_catalogue_names_and_search_channels():
 
     assert channel_links("C28_16") == 16 and channel_links("C3_14") == 14 and channel_links("X") is None
     # a search-found channel: the catalogue's link count, carried by the estimate product
-    from pathlib import Path
-
-    shipped = str(Path(__file__).resolve().parents[1] / "config" / "tdi_search_16.yaml")
+    shipped = "tdi_search_16"  # the packaged catalogue, by the name config/config.yaml gives it
     meta = channel_metadata("S16a", [shipped])
     assert meta == {"channel_paths": "121 -13 32 -21 13 -321 131 -12 23 -31 12 -231", "channel_links": 16}
     assert channel_links("S16a", meta) == 16 and channel_links("S16a") is None

@@ -260,13 +260,16 @@ def test_path_string_roundtrip():
 
 
 def test_shipped_16_link_catalogue_is_what_the_search_writes(tmp_path):
-    """config/tdi_search_16.yaml (the pipeline's path-string channels) is reproducible from
-    `tqpipe tdi search --links 16 --rotations`: the same entries, paths and classes exactly,
-    the measured residuals to their printed 4 digits (a value at a rounding boundary may flip
-    the last digit with BLAS threading)."""
+    """tqpipe/data/tdi_search_16.yaml (the pipeline's path-string channels, packaged) is
+    reproducible from `tqpipe tdi search --links 16 --rotations`: the same entries, paths and
+    classes exactly, the measured residuals to their printed 4 digits (a value at a rounding
+    boundary may flip the last digit with BLAS threading)."""
     from pathlib import Path
 
-    shipped = Path(__file__).resolve().parents[1] / "config" / "tdi_search_16.yaml"
+    from tqpipe.tdi.catalogue import catalogue_file
+
+    shipped = Path(catalogue_file("tdi_search_16"))
+    assert shipped.parent.name == "data" and shipped.is_file()
     out = tmp_path / "again.yaml"
     assert S.main(["--links", "16", "--rotations", "--out", str(out), "--quiet"]) == 0
     again, ship = (yaml.safe_load(p.read_text())["combinations"] for p in (out, shipped))

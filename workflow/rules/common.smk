@@ -11,6 +11,7 @@ from tqpipe.study import monte_carlo, sweep
 from tqpipe.stages import monte_carlo as monte_carlo_stage, report as report_stage
 from tqpipe.dag import params as stage_params, variants
 from tqpipe.provenance import source_hash
+from tqpipe.tdi.catalogue import PACKAGED_CATALOGUES
 from tqpipe.dag import resources as job_model
 
 
@@ -23,8 +24,9 @@ config.update(_validated)
 IMPORTED = config["input"]["lisainstrument"]
 # hash of the library source: a parameter of every rule, so editing tqpipe reruns them
 CODE_HASH = source_hash()
-# user TDI catalogue files: inputs of the rules that read them, so that an edit reruns them
-CATALOGUE_EXTRA = list(config["tdi"]["catalogue_extra"])
+# user TDI catalogue files: inputs of the rules that read them, so that an edit reruns them. A
+# catalogue shipped with tqpipe (named, e.g. tdi_search_16) is not: it is in CODE_HASH already.
+CATALOGUE_EXTRA = [c for c in config["tdi"]["catalogue_extra"] if c not in PACKAGED_CATALOGUES]
 
 
 # ---- paths. Every run lays its products out alike below its folder: results/ for the main

@@ -85,14 +85,17 @@ def fitted_bands(config: Mapping[str, Any]) -> list[str]:
 
 
 def check_catalogue_files(config: Mapping[str, Any]) -> None:
-    """Every ``tdi.catalogue_extra`` file exists and is a readable TDI catalogue."""
+    """Every ``tdi.catalogue_extra`` entry names a packaged catalogue or a file that exists, and
+    is a readable TDI catalogue."""
     from ..tdi import load_catalogue
+    from ..tdi.catalogue import PACKAGED_CATALOGUES, catalogue_file
 
     for k, name in enumerate(config["tdi"]["catalogue_extra"]):
         key = f"tdi.catalogue_extra.{k}"
-        path = Path(name)
+        path = Path(catalogue_file(name))
         if not path.is_file():
-            raise _err(key, f"catalogue file {name!r} does not exist (relative to {Path.cwd()})")
+            raise _err(key, f"catalogue file {name!r} does not exist (relative to {Path.cwd()}); the catalogues "
+                            f"shipped with tqpipe are named {sorted(PACKAGED_CATALOGUES)}")
         try:
             load_catalogue(extra=[path])
         except (OSError, ValueError, TypeError, KeyError) as exc:

@@ -306,7 +306,7 @@ properties:
         type: array
         items: {type: string}
         default: []
-        description: "user YAML catalogue files merged onto tqpipe/data/tdi_catalogue.yaml"
+        description: "TDI catalogues merged onto tqpipe/data/tdi_catalogue.yaml, in order: the name of a catalogue shipped beside it (tdi_search_16: the 16-link search channels, tqpipe.tdi.catalogue.PACKAGED_CATALOGUES) or the path of a YAML catalogue file (relative to the working directory)"
       clock_correction: {type: string, enum: [auto, "on", "off"], default: "on"}
       reduce_modulation: {type: boolean, default: true, description: "remove right-MOSA modulation noise with the RFI sidebands (tqpipe.tdi.clock)"}
       use_ranging_bias: {type: boolean, default: true, description: "TDI uses ltt + ranging bias (the paper's 3 ns knowledge error)"}

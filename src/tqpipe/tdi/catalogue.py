@@ -14,7 +14,9 @@ Each YAML entry under ``combinations:`` is one of
 
 plus optional ``scale``, ``description``, ``reference``.  A user adds a combination by
 adding an entry to a YAML file and passing it to :func:`load_catalogue` (``extra=``); the
-pipeline reads the file named by the config (see ``docs/assumptions.md``, section TDI).
+pipeline reads the catalogues named by the config key ``tdi.catalogue_extra`` (see
+``docs/assumptions.md``, section TDI): a file path, or the name of a catalogue shipped beside
+the default one (:data:`PACKAGED_CATALOGUES`, e.g. ``tdi_search_16``).
 Unknown measurements or links raise ``ValueError`` naming the entry.
 """
 
@@ -41,9 +43,28 @@ ALLOWED_PREFIXES: tuple[str, ...] = ("eta_", "xi_", "isi_", "tmi_", "rfi_")
 _PAPER_OP = re.compile(r"\\(?:bf|mathbf|boldsymbol)\{([DA])\}_\{?([ijk]'?)\}?|([DA])_\{?([ijk]'?)\}?")
 
 
+#: catalogues shipped in ``tqpipe/data`` beside the default one, by the name a config gives them
+#: (``tdi.catalogue_extra``). They are data of the package, like the default catalogue: part of
+#: the source hash (an edit reruns the workflow) and installed with it.
+PACKAGED_CATALOGUES: dict[str, str] = {
+    # the 16-link path-string channels: tqpipe tdi search --links 16 --rotations (docs/search.md)
+    "tdi_search_16": "data/tdi_search_16.yaml",
+}
+
+
 def default_catalogue_path() -> str:
     """Path of the catalogue shipped with tqpipe."""
     return str(resources.files("tqpipe").joinpath("data/tdi_catalogue.yaml"))
+
+
+def catalogue_file(catalogue: str | os.PathLike) -> str:
+    """File of a catalogue as ``extra=`` or ``tdi.catalogue_extra`` names it: the packaged file of
+    a name in :data:`PACKAGED_CATALOGUES` (the name wins over a file of that name), else the
+    path itself (relative to the working directory)."""
+    name = str(catalogue)
+    if name in PACKAGED_CATALOGUES:
+        return str(resources.files("tqpipe").joinpath(PACKAGED_CATALOGUES[name]))
+    return name
 
 
 def paper_operator(kind: str, paper_label: str) -> str:
@@ -179,12 +200,14 @@ def _load_file(path: str, mtime: float) -> dict[str, Combination]:
 
 def load_catalogue(path: str | os.PathLike | None = None,
                    extra: Iterable[str | os.PathLike] = ()) -> dict[str, Combination]:
-    """Catalogue name -> :class:`Combination` (default file, then ``extra`` files merged).
+    """Catalogue name -> :class:`Combination` (default file, then ``extra`` catalogues merged).
 
-    Later files may add entries or override earlier ones (same name).  An entry in an
-    extra file may refer (rotate/reflect) to entries of the base catalogue.
+    ``path`` and each ``extra`` entry are file paths or names of packaged catalogues
+    (:func:`catalogue_file`). Later files may add entries or override earlier ones (same
+    name).  An entry in an extra file may refer (rotate/reflect) to entries of the base catalogue.
     """
-    files = [str(path) if path is not None else default_catalogue_path()] + [str(p) for p in extra]
+    base = catalogue_file(path) if path is not None else default_catalogue_path()
+    files = [base] + [catalogue_file(p) for p in extra]
     merged_raw: dict[str, Any] = {}
     for f in files:
         with open(f, encoding="utf-8") as fh:
@@ -199,8 +222,8 @@ def load_catalogue(path: str | os.PathLike | None = None,
 
 def catalogue_metadata(path: str | os.PathLike | None = None) -> dict[str, dict[str, Any]]:
     """Descriptions, references and, for search-found entries, path strings and link counts
-    of the entries (for file attributes, legends and docs)."""
-    p = str(path) if path is not None else default_catalogue_path()
+    of the entries (for file attributes, legends and docs); ``path`` as in :func:`catalogue_file`."""
+    p = catalogue_file(path) if path is not None else default_catalogue_path()
     with open(p, encoding="utf-8") as fh:
         raw = yaml.safe_load(fh)["combinations"]
     return {k: {kk: v[kk] for kk in ("description", "reference", "paths", "links") if kk in v} for k, v in raw.items()}
