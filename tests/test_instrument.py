@@ -21,7 +21,9 @@ from tqpipe.physics import noise, phasemeter
 from tqpipe.tdi import response
 from tqpipe.physics.closedloop import simulate_jitter
 from tqpipe.config import section_defaults, validate_config
-from tqpipe.physics.instrument import simulate_measurements
+from tqpipe.constants import WAVELENGTH
+from tqpipe.physics.instrument import beatnote_frequencies, simulate_measurements
+from tqpipe.physics.sources import add_term
 from tqpipe.physics.orbits import simulate_orbits
 from tqpipe.tdi import DEFAULT_CHANNELS, TdiSettings, apply_polynomial, evaluate, load_catalogue, run_tdi
 from tqpipe.testing.toy import residual_asd
@@ -344,6 +346,92 @@ def test_switching_one_source_off_changes_no_other_stream(short):
         lo, hi = start - aa.half_length, start + alone.sizes["time"] + aa.half_length
         assert np.array_equal(alone["isi_carrier"].values[k], aa.apply(x[None, lo:hi])[0])
     assert not np.any(alone["tmi_carrier"].values) and not np.any(alone["isi_sideband"].values)
+
+
+def _coupled(orb, meas, source, name, k):
+    """Measurement ``name`` of MOSA k with ``source`` alone, rebuilt from the registry's
+    couplings (tqpipe.physics.sources) and freshly generated streams, through the filter."""
+    n = orb.sizes["time"]
+    aa = phasemeter.from_taps(meas["phasemeter_filter_taps"].values, meas.attrs["laser_oversample"], FS)
+    start = int(meas.attrs["cut_start"]) - aa.half_length
+    sl = slice(start, start + meas.sizes["time"] + 2 * aa.half_length)
+    rate = orb["ltt_rate"].sel(link=list(labels.LINKS)).values
+    beat = beatnote_frequencies(section_defaults("instrument")["laser_offsets"], rate)
+    acc = None
+    for c in noise.SOURCES[source].couplings:
+        if name not in c.into:
+            continue
+        label, chain = noise.instance_of(c.instance, labels.MOSAS[k])
+        assert not chain, "delayed fs-rate couplings are not rebuilt here"
+        key = (source, c.tag, label) if c.tag else (source, label)
+        x = noise.generate(source, n, FS, None, noise.stream_rng(SEED, *key))[sl]
+        if c.beatnote:
+            x = beat[name.split("_")[0]][k][sl] * (WAVELENGTH * x)
+        acc = add_term(acc, c.weight, x)
+    return None if acc is None else aa.apply(acc[None])[0]
+
+
+def test_measurements_are_exactly_the_registry_couplings(short):
+    """Each fs-rate source alone: every measurement equals, bit for bit, the sum of the
+    source's couplings (what the noise budget's analytic transfers read), and is exactly
+    zero where the source has none. Clock and modulation also enter the sidebands through
+    the timing term, which is not split per stream: their sidebands are only checked to be
+    non-zero. (The lasers' physics-rate path is checked by the laser tests above.)"""
+    orb, jit = short
+    orb, jit = orb.isel(time=slice(0, 9000)), jit.isel(time=slice(0, 9000))
+    for source in noise.SOURCES:
+        if source == "laser":
+            continue
+        meas = measure(orb, jit, only(source))
+        for name in noise.MEASUREMENTS:
+            got = meas[name].values
+            if source in ("clock", "modulation") and name.endswith("_sideband"):
+                assert np.all(np.any(got != 0, axis=1)), (source, name)
+                continue
+            for k in range(6):
+                want = _coupled(orb, meas, source, name, k)
+                if want is None:
+                    assert not np.any(got[k]), (source, name, k)
+                else:
+                    assert np.array_equal(got[k], want), (source, name, labels.MOSAS[k])
+
+
+def test_a_new_source_is_one_registry_entry(short, monkeypatch):
+    """A source added to the registry (with its defaults) is synthesised, enters exactly the
+    measurements its couplings name, and has a budget case with an analytic model."""
+    from tqpipe.physics.sources import Coupling, NoiseSource
+
+    orb, jit = short
+    orb, jit = orb.isel(time=slice(0, 9000)), jit.isel(time=slice(0, 9000))
+    new = NoiseSource(name="fibre", long_name="test fibre noise", shape="nsf4", level=1e-12,
+                      level_unit="m/Hz^1/2", native_unit="m", unit="m", integrations=0, scale=1.0,
+                      f_knee=2e-3, labels=labels.MOSAS, reference="test",
+                      couplings=(Coupling(("rfi_carrier", "rfi_sideband"), -2.0, "ik"),))
+    monkeypatch.setitem(noise.SOURCES, "fibre", new)
+    monkeypatch.setitem(noise.DEFAULT_CONFIG, "fibre", {"enabled": True, "level": 1e-12, "f_knee": 2e-3})
+    meas = measure(orb, jit, only("fibre"))
+    for name in noise.MEASUREMENTS:
+        for k in range(6):
+            want = _coupled(orb, meas, "fibre", name, k)
+            got = meas[name].values[k]
+            assert np.array_equal(got, want) if want is not None else not np.any(got), (name, k)
+    cases = {c.name: c for c in budget._source_cases()}
+    assert cases["fibre"].sources == ("fibre",) and cases["fibre"].analytic == "tdi"
+    streams = budget.carrier_streams("fibre", np.array([1e-2]))
+    assert [e for _, e in streams][:2] == [{"rfi_13": [(-2.0, ())]}, {"rfi_21": [(-2.0, ())]}]
+
+
+def test_registry_rejects_a_coupling_it_cannot_place():
+    from tqpipe.physics.sources import Coupling, NoiseSource
+
+    with pytest.raises(ValueError, match="isi_carier"):
+        Coupling(("isi_carier",))
+    with pytest.raises(ValueError, match="instance"):
+        Coupling(("isi_carrier",), instance="jk")
+    with pytest.raises(ValueError, match="labels"):
+        NoiseSource(name="x", long_name="x", shape="nsf4", level=1.0, level_unit="m", native_unit="m", unit="m",
+                    integrations=0, scale=1.0, f_knee=None, labels=labels.MOSAS, reference="",
+                    couplings=(Coupling(("isi_carrier",), instance="i"),))
 
 
 def test_determinism(short):

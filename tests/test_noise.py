@@ -213,6 +213,16 @@ def test_generated_is_integral_of_native():
 
 # ----------------------------------------------------------------------------- seeding
 
+def test_registry_and_schema_name_the_same_sources():
+    """The registry (tqpipe.physics.sources) and the schema's ``noise:`` defaults list the
+    same sources, each with an f_knee default exactly when its shape has a knee."""
+    schema = noise.DEFAULT_CONFIG
+    assert set(schema) - {"f_min"} == set(noise.SOURCES)
+    for name, src in noise.SOURCES.items():
+        assert set(schema[name]) == {"enabled", "level"} | ({"f_knee"} if src.shape != "flicker" else set()), name
+        assert (src.f_knee is None) == (src.shape == "flicker"), name
+
+
 def test_determinism():
     a = noise.generate("clock", 10_000, FS, rng=noise.stream_rng(7, "clock", "1"))
     b = noise.generate("clock", 10_000, FS, rng=noise.stream_rng(7, "clock", "1"))

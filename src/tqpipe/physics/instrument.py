@@ -39,6 +39,11 @@ from the *true* DWS angles, plus with ``ttl.quadratic`` the second-order terms
    \mathrm{tmi}^{\rm sb}_{ij} = \mathrm{tmi}_{ij}\big|_{\rm sb\ readout}
        + \lambda\,(\nu_{ik} M_{ik} - \nu_{ij} M_{ij}).
 
+The noise terms are not written here: each source's couplings in
+:data:`tqpipe.physics.sources.SOURCES` say which of its streams enter which measurement with
+what weight, and :func:`simulate_measurements` adds exactly those (in the registry's order),
+after TTL and before the sidebands' timing term (:func:`_sideband_timing`).
+
 Delayed terms use the *true* light travel times. Every measurement passes the phasemeter's
 anti-aliasing stage (:mod:`tqpipe.physics.phasemeter`): the lasers, which carry eight orders of
 magnitude more phase than the requirement, are simulated at the physics rate
@@ -62,12 +67,14 @@ import xarray as xr
 
 from .. import labels
 from . import noise, phasemeter, quadratic
+from .lasers import LASER_MARGIN, Lasers, laser_terms
+from .sources import add_term
 from ..config import deep_merge, section_defaults
 from ..constants import NU0, WAVELENGTH
 from ..io import cf_attrs
 from ..rng import stream_rng
 from ..steplog import step
-from ..tdi.delays import BandLimitedSeries, DelayModel
+from ..tdi.delays import DelayModel
 from ..tdi.evaluate import apply_polynomial
 
 log = logging.getLogger(__name__)
@@ -75,10 +82,6 @@ log = logging.getLogger(__name__)
 DIRECTIONS = ("rx", "tx")
 ANGLES = ("eta", "phi")
 TERMS = ("constant", "drift")
-
-#: seconds of laser simulated beyond the filter window at both ends (covers d + stencil)
-LASER_MARGIN = 8.0
-
 
 def merge(section: str, cfg: Mapping[str, Any] | None) -> dict:
     """``cfg`` (a possibly partial ``section`` of the config) deep-merged onto the schema's
@@ -189,97 +192,8 @@ def modulation_frequencies(cfg: Mapping[str, Any]) -> np.ndarray:
     return np.array([nu["left"] if labels.is_left(m) else nu["right"] for m in labels.MOSAS], dtype=float)
 
 
-class Lasers:
-    r"""The six lasers (phase, m), band-limited to fs/2 so they can be read at any time.
-
-    Each laser has the full model spectrum. With ``common_below`` = :math:`f_c > 0` the six
-    share one component :math:`c` below :math:`f_c` and are independent above it:
-    :math:`p_{ij} = W_L * c + W_H * n_{ij}`, :math:`|W_L|^2 = 1/(1 + (f/f_c)^8)`,
-    :math:`|W_H|^2 = 1 - |W_L|^2` (99.8 % independent at 2 f_c). Why: free-running lasers
-    wander by ~100 m of phase over a day, a beatnote between two of them is that large, and
-    its float64 rounding alone puts ~0.07 pm/Hz^1/2 into X (measured). The shared wander
-    never needs to be stored: it cancels exactly in every local beat (RFI, TMI) and enters
-    an ISI only as :math:`c(t-d) - c(t) = -\int_0^1 d\,\dot c(t - x d)\,dx`, evaluated by
-    4-point Gauss–Legendre quadrature of the band-limited rate :math:`\dot c` (m/s, small),
-    exact for a component that varies on 1e4 s scales across d ≈ 0.58 s.
-    """
-
-    GAUSS = np.polynomial.legendre.leggauss(4)
-
-    def __init__(self, n: int, fs: float, seed: int, ncfg: Mapping[str, Any], oversample: int,
-                 common_below: float = 0.0, margin: float = LASER_MARGIN):
-        entry = ncfg["laser"]
-        self.enabled = bool(entry["enabled"])
-        self.n = n
-        if not self.enabled:
-            return
-        if oversample < 2:
-            raise ValueError(f"instrument.laser_oversample must be >= 2, got {oversample}")
-        if common_below < 0:
-            raise ValueError(f"instrument.laser_common_below must be >= 0, got {common_below}")
-        pad = int(np.ceil(margin * fs)) * oversample
-        n_sim = n * oversample + 2 * pad
-        args = ("laser", n_sim, fs * oversample, entry["level"])
-        # the full spectrum up to the physics rate's Nyquist: the anti-aliasing filter acts later
-        kwargs = {"f_min": ncfg["f_min"], "f_knee": entry.get("f_knee")}
-        fc = float(common_below)
-        w_high = None
-        self.common_rate = None
-        if fc > 0:
-            def w_high(f):
-                r = (f / fc) ** 4
-                return r / np.sqrt(1.0 + r * r)
-
-            def w_rate(f):  # d/dt of the shared low-frequency part
-                return 2j * np.pi * f / np.sqrt(1.0 + (f / fc) ** 8)
-
-            rate = noise.generate(*args, rng=stream_rng(seed, "laser", "common"), weight=w_rate, **kwargs)
-            self.common_rate = BandLimitedSeries(rate, fs, oversample, pad, n)
-        self.own = {m: BandLimitedSeries(noise.generate(*args, rng=stream_rng(seed, "laser", m),
-                                                        weight=w_high, **kwargs), fs, oversample, pad, n)
-                    for m in labels.MOSAS}
-
-    def local(self, mosa: str, start: int, count: int) -> np.ndarray:
-        """Own (independent) part of laser ``mosa`` on ``count`` fine-grid samples from ``start``."""
-        if not self.enabled:
-            return np.zeros(count)
-        return self.own[mosa].sample_fine(start, count)
-
-    def received(self, mosa: str, start: int, count: int, delay: np.ndarray) -> np.ndarray:
-        """D p_mosa − (shared part at the receiver) on the fine grid: what laser ``mosa`` adds
-        to a distant ISI (``delay`` in s on the same samples)."""
-        if not self.enabled:
-            return np.zeros(count)
-        out = self.own[mosa].sample_fine(start, count, delay)
-        if self.common_rate is not None:
-            nodes, weights = self.GAUSS
-            for x, w in zip(0.5 * (nodes + 1.0), 0.5 * weights):
-                out -= w * delay * self.common_rate.sample_fine(start, count, x * delay)
-        return out
-
-
-def _laser_terms(lasers: Lasers, ltt: np.ndarray, out: slice, aa: "phasemeter.PhasemeterFilter"
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Laser parts of the ISI (D p_ji − p_ij) and of the local beats (p_ik − p_ij), (mosa, m),
-    simulated at the physics rate, anti-alias filtered and decimated onto the samples ``out``."""
-    k, c = aa.oversample, aa.half_physics
-    m = out.stop - out.start
-    start, count = k * out.start - c, k * (m - 1) + 2 * c + 1
-    pos = (start + np.arange(count)) / k  # fine samples in output-sample units
-    grid = np.arange(ltt.shape[1])
-    isi = np.empty((6, m))
-    beat = np.empty((6, m))
-    local = {mosa: lasers.local(mosa, start, count) for mosa in labels.MOSAS}
-    for idx, ij in enumerate(labels.MOSAS):
-        # d varies on orbital time scales: linear interpolation is exact to ~1e-15 s
-        delay = np.interp(pos, grid, ltt[labels.LINKS.index(ij)])
-        isi[idx] = aa.decimate(lasers.received(labels.reverse(ij), start, count, delay) - local[ij])
-        beat[idx] = aa.decimate(local[labels.adjacent_mosa(ij)] - local[ij])
-    return isi, beat
-
-
 def _delayed(signals: np.ndarray, ltt: DelayModel, fs: float, order: int) -> tuple[np.ndarray, slice]:
-    """D_ij applied to signals (mosa_index_of_source..., see caller): returns per link."""
+    """D_ij applied to ``signals`` (link, ...): per link, on the range valid for all links."""
     out = []
     valid = None
     for k, ij in enumerate(labels.LINKS):
@@ -288,6 +202,148 @@ def _delayed(signals: np.ndarray, ltt: DelayModel, fs: float, order: int) -> tup
         valid = sl if valid is None else slice(max(valid.start, sl.start), min(valid.stop, sl.stop))
     res = np.stack([v[..., valid.start - sl.start: valid.stop - sl.start] for v, sl in out])
     return res, valid
+
+
+class _Streams:
+    """The fs-rate noise streams of one run (the lasers have their own path): each drawn once,
+    zeros when its source is disabled."""
+
+    def __init__(self, n: int, fs: float, seed: int, ncfg: Mapping[str, Any], dm: DelayModel, order: int):
+        with step(log, f"noise synthesis ({n} samples)"):
+            self.base = noise.generate_all(n, fs, seed, ncfg, sources=[s for s in noise.SOURCES if s != "laser"])
+        self.n, self.fs, self.seed, self.ncfg = n, fs, seed, ncfg
+        self.dm, self.order = dm, order
+        self._tagged: dict[tuple[str, str, str], np.ndarray] = {}
+
+    def full(self, source: str, label: str, tag: str = "") -> np.ndarray:
+        """Stream ``(source, [tag,] label)`` on the whole grid."""
+        if not tag:
+            return self.base[source][label] if source in self.base else np.zeros(self.n)
+        key = (source, tag, label)
+        if key not in self._tagged:
+            entry = self.ncfg[source]
+            self._tagged[key] = np.zeros(self.n) if not entry["enabled"] else noise.generate(
+                source, self.n, self.fs, entry["level"], stream_rng(self.seed, source, tag, label),
+                self.ncfg["f_min"], entry.get("f_knee"))
+        return self._tagged[key]
+
+    def read(self, source: str, label: str, tag: str, chain: tuple[str, ...], sl: slice) -> np.ndarray:
+        """The stream on the samples ``sl``, through the delay ``chain`` if any."""
+        x = self.full(source, label, tag)
+        if not chain:
+            return x[sl]
+        vals, have = apply_polynomial({chain: 1.0}, x, self.dm, self.fs, self.order)
+        return vals[sl.start - have.start: sl.stop - have.start]
+
+
+def _noise_sum(acc: np.ndarray | None, name: str, k: int, streams: _Streams,
+               beatnotes: Mapping[str, np.ndarray], sl: slice) -> np.ndarray:
+    """``acc`` plus the fs-rate noise of measurement ``name`` of MOSA ``labels.MOSAS[k]``: every
+    coupling of the registry into it (lasers excepted), in the registry's order."""
+    mosa = labels.MOSAS[k]
+    for src in noise.SOURCES.values():
+        if src.name == "laser":
+            continue
+        for cp in src.couplings:
+            if name not in cp.into:
+                continue
+            label, chain = noise.instance_of(cp.instance, mosa)
+            x = streams.read(src.name, label, cp.tag, chain, sl)
+            if cp.beatnote:  # a timing deviation: the beatnote turns it into phase
+                x = beatnotes[name.split("_")[0]][k][sl] * (WAVELENGTH * x)
+            acc = add_term(acc, cp.weight, x)
+    return acc
+
+
+def _sideband_timing(streams: _Streams, nu: np.ndarray, rate: np.ndarray, distant: np.ndarray, sl: slice
+                    ) -> dict[str, np.ndarray]:
+    r"""The clock and modulation timing on the sidebands (``docs/clock.md``), (mosa, m), on the
+    valid range: :math:`\lambda[\nu_{ji} D_{ij}(q_j + M_{ji}) - \nu_{ij}(q_i + M_{ij})
+    - (\nu_{ji}(1-\dot d_{ij}) - \nu_{ij}) q_i]` on the ISI and :math:`\lambda(\nu_{ik} M_{ik}
+    - \nu_{ij} M_{ij})` on TMI and RFI. ``distant`` is :math:`D_{ij}\,\nu_{ji}(q_j + M_{ji})`."""
+    isi = np.empty((6, sl.stop - sl.start))
+    local = np.empty_like(isi)
+    for k, ij in enumerate(labels.MOSAS):
+        q_i = streams.full("clock", labels.receiver(ij))[sl]
+        mod, mod_ik = streams.full("modulation", ij)[sl], streams.full("modulation", labels.adjacent_mosa(ij))[sl]
+        ji, ik = labels.MOSAS.index(labels.reverse(ij)), labels.MOSAS.index(labels.adjacent_mosa(ij))
+        isi[k] = WAVELENGTH * (distant[k] - nu[k] * (q_i + mod) - (nu[ji] * (1 - rate[k][sl]) - nu[k]) * q_i)
+        local[k] = WAVELENGTH * (nu[ik] * mod_ik - nu[k] * mod)
+    return {"isi_sideband": isi, "tmi_sideband": local, "rfi_sideband": local}
+
+
+def _check_inputs(orbits: xr.Dataset, jitter: xr.Dataset) -> tuple[float, np.ndarray]:
+    """The sampling rate and time grid of the orbit and jitter products (checked to agree)."""
+    if "sampling_rate" not in orbits.attrs:
+        raise ValueError("orbits: attribute 'sampling_rate' is missing")
+    fs = float(orbits.attrs["sampling_rate"])
+    _require(orbits, "orbits", {"ltt": ("link", "time"), "ltt_rate": ("link", "time")})
+    _require(jitter, "jitter", {"dws_eta": ("mosa", "time"), "dws_phi": ("mosa", "time")})
+    t = orbits["time"].values
+    n = t.size
+    if jitter.sizes.get("time") != n or not np.array_equal(jitter["time"].values, t):
+        raise ValueError("jitter and orbit files are not on the same time grid "
+                         f"({jitter.sizes.get('time')} vs {n} samples)")
+    return fs, t
+
+
+def _ttl_rho(jitter: xr.Dataset, tcfg: Mapping[str, Any], coeffs: np.ndarray, q_coeffs: np.ndarray | None,
+             dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """ρ_RX and ρ_TX (mosa, time) from the true DWS angles (zeros with TTL off)."""
+    eta = jitter["dws_eta"].sel(mosa=list(labels.MOSAS)).values
+    phi = jitter["dws_phi"].sel(mosa=list(labels.MOSAS)).values
+    rho_rx = rho(coeffs, 0, eta, phi, dt)
+    rho_tx = rho(coeffs, 1, eta, phi, dt)
+    if q_coeffs is not None:
+        rho_rx = rho_rx + quadratic.rho_quadratic(q_coeffs, 0, eta, phi)
+        rho_tx = rho_tx + quadratic.rho_quadratic(q_coeffs, 1, eta, phi)
+    if not tcfg["enabled"]:
+        rho_rx = np.zeros_like(rho_rx)
+        rho_tx = np.zeros_like(rho_tx)
+    return rho_rx, rho_tx
+
+
+def _distant_terms(rho_tx: np.ndarray, q: np.ndarray, mod: np.ndarray, nu: np.ndarray, dm: DelayModel,
+                   fs: float, order: int) -> tuple[np.ndarray, np.ndarray, slice]:
+    """What travels from the distant MOSA ji to MOSA ij, delayed by D_ij: the TX TTL and
+    ν_ji (q_j + M_ji); both (link, m) on the valid range, which is returned too."""
+    n = rho_tx.shape[1]
+    far = np.empty((6, 2, n))
+    for k, ij in enumerate(labels.LINKS):
+        ji = labels.MOSAS.index(labels.reverse(ij))
+        j = labels.SPACECRAFT.index(labels.emitter(ij))
+        far[k, 0] = rho_tx[ji]
+        far[k, 1] = nu[ji] * (q[j] + mod[ji])
+    delayed, valid = _delayed(far, dm, fs, order)
+    return delayed[:, 0], delayed[:, 1], valid
+
+
+#: variables of the measurement product, (mosa, time) m
+_LONG_NAMES = {
+    "isi_carrier": "inter-spacecraft interferometer, carrier (optical path length)",
+    "tmi_carrier": "test-mass interferometer, carrier (optical path length)",
+    "rfi_carrier": "reference interferometer, carrier (optical path length)",
+    "isi_sideband": "inter-spacecraft interferometer, sideband (optical path length)",
+    "tmi_sideband": "test-mass interferometer, sideband (optical path length)",
+    "rfi_sideband": "reference interferometer, sideband (optical path length)",
+    "ttl_true": "true TTL contribution to the ISI carrier (rho_RX + D rho_TX)",
+}
+
+
+def _assemble(ttl: np.ndarray, streams: _Streams, beatnotes: Mapping[str, np.ndarray],
+              timing: Mapping[str, np.ndarray], sl: slice) -> dict[str, np.ndarray]:
+    """The fs-rate part of every measurement on the valid range, before the filter: TTL
+    (ISI only), the registry's noise couplings, then the sidebands' timing term."""
+    m = ttl.shape[1]
+    out = {name: np.empty((6, m)) for name in _LONG_NAMES}
+    for k in range(6):
+        out["ttl_true"][k] = ttl[k]
+        for name in noise.MEASUREMENTS:
+            acc = _noise_sum(ttl[k] if name.startswith("isi") else None, name, k, streams, beatnotes, sl)
+            if acc is None:  # no source couples into it
+                acc = np.zeros(m)
+            out[name][k] = acc + timing[name][k] if name in timing else acc
+    return out
 
 
 def simulate_measurements(
@@ -299,16 +355,8 @@ def simulate_measurements(
     seed: int,
 ) -> xr.Dataset:
     """Measurement product (``results/measurements/{mode}_{modulation}.nc``)."""
-    if "sampling_rate" not in orbits.attrs:
-        raise ValueError("orbits: attribute 'sampling_rate' is missing")
-    fs = float(orbits.attrs["sampling_rate"])
-    _require(orbits, "orbits", {"ltt": ("link", "time"), "ltt_rate": ("link", "time")})
-    _require(jitter, "jitter", {"dws_eta": ("mosa", "time"), "dws_phi": ("mosa", "time")})
-    t = orbits["time"].values
+    fs, t = _check_inputs(orbits, jitter)
     n = t.size
-    if jitter.sizes.get("time") != n or not np.array_equal(jitter["time"].values, t):
-        raise ValueError("jitter and orbit files are not on the same time grid "
-                         f"({jitter.sizes.get('time')} vs {n} samples)")
     icfg = merge("instrument", instrument_cfg)
     _check_instrument(icfg)
     order = int(icfg["delay_order"])
@@ -325,96 +373,38 @@ def simulate_measurements(
     t0 = drift_epoch(tcfg, t)
     oversample = int(icfg["laser_oversample"])
     aa = phasemeter.design(fs, oversample, icfg["anti_aliasing"])
-    with step(log, f"noise synthesis ({n} samples)"):
-        streams = noise.generate_all(n, fs, seed, ncfg, sources=[s for s in noise.SOURCES if s != "laser"])
-    with step(log, f"lasers at the physics rate ({oversample} x {fs:g} Hz)"):
-        lasers = Lasers(n, fs, seed, ncfg, oversample, float(icfg["laser_common_below"]),
-                    margin=LASER_MARGIN + aa.half_physics / (oversample * fs))
-
-    def stream(source: str, label: str) -> np.ndarray:
-        return streams[source][label] if source in streams else np.zeros(n)
-
-    def extra_stream(source: str, tag: str, label: str) -> np.ndarray:
-        entry = ncfg[source]
-        if not entry["enabled"]:
-            return np.zeros(n)
-        return noise.generate(source, n, fs, entry["level"], stream_rng(seed, source, tag, label),
-                              ncfg["f_min"], entry.get("f_knee"))
-
-    # TTL from the true DWS angles
-    eta = jitter["dws_eta"].sel(mosa=list(labels.MOSAS)).values
-    phi = jitter["dws_phi"].sel(mosa=list(labels.MOSAS)).values
-    rho_rx = rho(coeffs, 0, eta, phi, t - t0)
-    rho_tx = rho(coeffs, 1, eta, phi, t - t0)
-    if q_coeffs is not None:
-        rho_rx = rho_rx + quadratic.rho_quadratic(q_coeffs, 0, eta, phi)
-        rho_tx = rho_tx + quadratic.rho_quadratic(q_coeffs, 1, eta, phi)
-    if not tcfg["enabled"]:
-        rho_rx = np.zeros_like(rho_rx)
-        rho_tx = np.zeros_like(rho_tx)
-
-    mosa_index = {m: k for k, m in enumerate(labels.MOSAS)}
-    sc_index = {s: k for k, s in enumerate(labels.SPACECRAFT)}
+    rho_rx, rho_tx = _ttl_rho(jitter, tcfg, coeffs, q_coeffs, t - t0)
     nu = modulation_frequencies(icfg)
     freq = beatnote_frequencies(icfg["laser_offsets"], rate)
-    q = np.stack([stream("clock", s) for s in labels.SPACECRAFT])
-    mod = np.stack([stream("modulation", m) for m in labels.MOSAS])
-
-    # what travels from the distant MOSA ji to MOSA ij: TX TTL, distant clock+modulation
-    far = np.empty((6, 3, n))
-    for k, ij in enumerate(labels.LINKS):
-        ji = mosa_index[labels.reverse(ij)]
-        j = sc_index[labels.emitter(ij)]
-        far[k, 1] = rho_tx[ji]
-        far[k, 2] = nu[ji] * (q[j] + mod[ji])
-    delayed, valid = _delayed(far[:, 1:], dm, fs, order)
-    delayed = np.concatenate([np.zeros((6, 1, delayed.shape[-1])), delayed], axis=1)
-    sl = valid
+    streams = _Streams(n, fs, seed, ncfg, dm, order)
+    with step(log, f"lasers at the physics rate ({oversample} x {fs:g} Hz)"):
+        lasers = Lasers(n, fs, seed, ncfg, oversample, float(icfg["laser_common_below"]),
+                        margin=LASER_MARGIN + aa.half_physics / (oversample * fs))
+    q = np.stack([streams.full("clock", s) for s in labels.SPACECRAFT])
+    mod = np.stack([streams.full("modulation", m) for m in labels.MOSAS])
+    ttl_tx, timing_far, valid = _distant_terms(rho_tx, q, mod, nu, dm, fs, order)
     # the filter consumes half its length at both ends of the fs-rate terms
     final = slice(valid.start + aa.half_length, valid.stop - aa.half_length)
     if final.stop - final.start < 2:
         raise ValueError(f"duration {n / fs:g} s is too short for the anti-aliasing filter "
                          f"({2 * aa.half_length / fs:g} s) and the delays")
     with step(log, "laser beatnotes: delays, anti-aliasing filter, decimation"):
-        laser_isi, laser_beat = _laser_terms(lasers, ltt, final, aa)
+        laser_part = laser_terms(lasers, ltt, final, aa)
 
-    def cut(x: np.ndarray) -> np.ndarray:
-        return x[..., sl]
-
-    out = {name: np.empty((6, sl.stop - sl.start)) for name in
-           ("isi_carrier", "tmi_carrier", "rfi_carrier", "isi_sideband", "tmi_sideband", "rfi_sideband", "ttl_true")}
-    for k, ij in enumerate(labels.MOSAS):
-        i = sc_index[labels.receiver(ij)]
-        ik = mosa_index[labels.adjacent_mosa(ij)]
-        ttl = cut(rho_rx[k]) + delayed[k, 1]
-        lam_q = WAVELENGTH * cut(q[i])
-        # laser parts are added after the filter (physics-rate path), see _laser_terms
-        common_isi = ttl + cut(stream("optical", ij))
-        tm = -2.0 * cut(stream("testmass", ij))
-        bl = cut(stream("backlink", ij))
-        opt_tmi = cut(extra_stream("optical", "tmi", ij))
-        opt_rfi = cut(extra_stream("optical", "rfi", ij))
-        out["ttl_true"][k] = ttl
-        out["isi_carrier"][k] = common_isi + cut(stream("readout_isi_carrier", ij)) - cut(freq["isi"][k]) * lam_q
-        out["tmi_carrier"][k] = (tm + bl + opt_tmi + cut(stream("readout_tmi_carrier", ij))
-                                 - cut(freq["tmi"][k]) * lam_q)
-        out["rfi_carrier"][k] = (bl + opt_rfi + cut(stream("readout_rfi_carrier", ij))
-                                 - cut(freq["rfi"][k]) * lam_q)
-        sb_isi_clock = WAVELENGTH * (delayed[k, 2] - nu[k] * (cut(q[i]) + cut(mod[k]))
-                                     - (nu[mosa_index[labels.reverse(ij)]] * (1 - cut(rate[k])) - nu[k]) * cut(q[i]))
-        out["isi_sideband"][k] = (common_isi + cut(stream("readout_isi_sideband", ij))
-                                  - cut(freq["isi"][k]) * lam_q + sb_isi_clock)
-        sb_local = WAVELENGTH * (nu[ik] * cut(mod[ik]) - nu[k] * cut(mod[k]))
-        out["tmi_sideband"][k] = (tm + bl + opt_tmi + cut(stream("readout_tmi_sideband", ij))
-                                  - cut(freq["tmi"][k]) * lam_q + sb_local)
-        out["rfi_sideband"][k] = (bl + opt_rfi + cut(stream("readout_rfi_sideband", ij))
-                                  - cut(freq["rfi"][k]) * lam_q + sb_local)
-
-    laser_part = {"isi_carrier": laser_isi, "isi_sideband": laser_isi, "tmi_carrier": laser_beat,
-                  "tmi_sideband": laser_beat, "rfi_carrier": laser_beat, "rfi_sideband": laser_beat}
+    ttl = rho_rx[:, valid] + ttl_tx
+    out = _assemble(ttl, streams, freq, _sideband_timing(streams, nu, rate, timing_far, valid), valid)
+    # laser parts are added after the filter (physics-rate path), see laser_terms
     for name in out:
         out[name] = aa.apply(out[name]) + laser_part.get(name, 0.0)
-    sl = final
+    return _dataset(out, t, final, n, coeffs, q_coeffs, t0, freq, nu, aa, fs, order, oversample, tcfg, icfg)
+
+
+def _dataset(out: Mapping[str, np.ndarray], t: np.ndarray, sl: slice, n: int, coeffs: np.ndarray,
+             q_coeffs: np.ndarray | None, t0: float, freq: Mapping[str, np.ndarray], nu: np.ndarray,
+             aa: "phasemeter.PhasemeterFilter", fs: float, order: int, oversample: int,
+             tcfg: Mapping[str, Any], icfg: Mapping[str, Any]) -> xr.Dataset:
+    """The measurement product: the measurements on the output samples ``sl`` with the TTL
+    coefficients, frequency plan and filter that made them."""
     tt = t[sl]
     coords = {
         "time": ("time", tt, cf_attrs("s", "time since start (geocentric coordinate time)")),
@@ -423,16 +413,7 @@ def simulate_measurements(
         "angle": ("angle", list(ANGLES), cf_attrs("1", "DWS angle: pitch (eta) or yaw (phi)")),
         "term": ("term", list(TERMS), cf_attrs("1", "TTL coefficient term: C(t) = constant + drift (t - t0)")),
     }
-    long = {
-        "isi_carrier": "inter-spacecraft interferometer, carrier (optical path length)",
-        "tmi_carrier": "test-mass interferometer, carrier (optical path length)",
-        "rfi_carrier": "reference interferometer, carrier (optical path length)",
-        "isi_sideband": "inter-spacecraft interferometer, sideband (optical path length)",
-        "tmi_sideband": "test-mass interferometer, sideband (optical path length)",
-        "rfi_sideband": "reference interferometer, sideband (optical path length)",
-        "ttl_true": "true TTL contribution to the ISI carrier (rho_RX + D rho_TX)",
-    }
-    data = {name: (("mosa", "time"), arr, cf_attrs("m", long[name])) for name, arr in out.items()}
+    data = {name: (("mosa", "time"), arr, cf_attrs("m", _LONG_NAMES[name])) for name, arr in out.items()}
     data["ttl_coefficients"] = (("mosa", "direction", "angle", "term"), coeffs,
                                 cf_attrs("m rad-1 (constant); m rad-1 s-1 (drift)",
                                          "true TTL coupling coefficients", drift_epoch=t0))

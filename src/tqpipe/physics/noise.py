@@ -1,6 +1,6 @@
 """Instrumental noise synthesis (``docs/stages.md``; paper section "TDI setup").
 
-Every noise source has
+Every noise source (registered in :mod:`tqpipe.physics.sources`, re-exported here) has
 
 * an ASD model in its *native* unit (:func:`asd_native`: laser frequency in Hz, USO and
   sideband-modulation fractional frequency (dimensionless), test-mass acceleration in m/s²,
@@ -56,20 +56,23 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import scipy.fft
 
 from tqpipe.config import section_defaults
-from tqpipe.constants import WAVELENGTH
-from tqpipe.labels import MOSAS, SPACECRAFT
 from tqpipe.rng import stream_rng
+
+from .sources import INSTANCES, MEASUREMENTS, SOURCES, Coupling, NoiseSource, instance_of
 
 __all__ = [
     "F_MIN",
     "PAD_EFOLDS",
+    "MEASUREMENTS",
+    "INSTANCES",
+    "Coupling",
+    "instance_of",
     "NoiseSource",
     "SOURCES",
     "DEFAULT_CONFIG",
@@ -93,113 +96,6 @@ PAD_EFOLDS = 12.0
 #: knee of the paper's noise shape function NSF(f) = sqrt(1 + (4 mHz/f)^4): part of the
 #: function's definition (the sources' configurable f_knee default to it in the schema)
 NSF_KNEE = 4.0e-3
-
-
-@dataclass(frozen=True)
-class NoiseSource:
-    """One entry of :data:`SOURCES`.
-
-    ``shape`` selects the frequency dependence of the native ASD (``level`` times):
-
-    * ``"nsf4"``: sqrt(1 + (f_knee/f̃)^4) — the paper's NSF for f_knee = 4 mHz;
-    * ``"nsf2"``: sqrt(1 + (f_knee/f̃)^2) — the test-mass acceleration shape;
-    * ``"flicker"``: sqrt(1 Hz / f̃) — the USO fractional frequency.
-
-    The generated quantity is ``scale`` times the native quantity integrated
-    ``integrations`` times (leaky integrator at f_min).
-    """
-
-    name: str
-    long_name: str
-    shape: str
-    level: float            # default level, in level_unit
-    level_unit: str         # unit of `level` (= native ASD unit at the reference)
-    native_unit: str        # unit of the native quantity
-    unit: str               # unit of the generated series
-    integrations: int       # 0, 1 or 2
-    scale: float            # constant factor native -> generated (WAVELENGTH for the laser)
-    f_knee: float | None    # default knee (Hz); None for shapes without one
-    labels: tuple[str, ...]  # instances: MOSAs or spacecraft
-    reference: str
-
-    @property
-    def asd_unit(self) -> str:
-        """Unit of :func:`asd_model` (generated quantity per sqrt(Hz))."""
-        return f"{self.unit}/Hz^1/2"
-
-    @property
-    def native_asd_unit(self) -> str:
-        return f"{self.native_unit}/Hz^1/2" if self.native_unit != "1" else "1/Hz^1/2"
-
-
-def _level(name: str) -> float:
-    return float(_SCHEMA[name]["level"])
-
-
-def _knee(name: str) -> float | None:
-    return float(_SCHEMA[name]["f_knee"]) if "f_knee" in _SCHEMA[name] else None
-
-
-def _readout(ifo: str, beam: str) -> NoiseSource:
-    name = f"readout_{ifo}_{beam}"
-    return NoiseSource(
-        name=name,
-        long_name=f"{ifo.upper()} {beam} readout noise (optical path length)",
-        shape="nsf4", level=_level(name), level_unit="m/Hz^1/2", native_unit="m", unit="m",
-        integrations=0, scale=1.0, f_knee=_knee(name), labels=MOSAS,
-        reference="paper, TDI setup: S_ro" + (",sb" if beam == "sideband" else "") + f"^{ifo}",
-    )
-
-
-#: registry of noise sources, keyed by name (the key under ``noise:`` in the config)
-SOURCES: dict[str, NoiseSource] = {
-    s.name: s
-    for s in [
-        NoiseSource(
-            name="laser", long_name="laser frequency noise (phase as optical path length)",
-            shape="nsf4", level=_level("laser"), level_unit="Hz/Hz^1/2", native_unit="Hz", unit="m",
-            integrations=1, scale=WAVELENGTH, f_knee=_knee("laser"), labels=MOSAS,
-            reference="paper, TDI setup: S_nu^1/2 = 30 Hz/Hz^1/2 NSF; six independent lasers",
-        ),
-        NoiseSource(
-            name="clock", long_name="USO clock timing deviation q",
-            shape="flicker", level=_level("clock"), level_unit="1/Hz^1/2", native_unit="1", unit="s",
-            integrations=1, scale=1.0, f_knee=_knee("clock"), labels=SPACECRAFT,
-            reference="paper, TDI setup: S_u^1/2 = 7e-14/Hz^1/2 sqrt(1 Hz/f) (fractional frequency)",
-        ),
-        NoiseSource(
-            name="modulation", long_name="sideband modulation timing jitter M",
-            shape="nsf4", level=_level("modulation"), level_unit="1/Hz^1/2", native_unit="1", unit="s",
-            integrations=1, scale=1.0, f_knee=_knee("modulation"), labels=MOSAS,
-            reference="paper, TDI setup: S_m^1/2 = 2.7e-14/Hz^1/2 NSF (fractional frequency)",
-        ),
-        NoiseSource(
-            name="optical", long_name="polarisation and stray-light noise (optical path length)",
-            shape="nsf4", level=_level("optical"), level_unit="m/Hz^1/2", native_unit="m", unit="m",
-            integrations=0, scale=1.0, f_knee=_knee("optical"), labels=MOSAS,
-            reference="paper, TDI setup: S_opt^1/2 = 0.2 pm/Hz^1/2 NSF",
-        ),
-        _readout("isi", "carrier"),
-        _readout("tmi", "carrier"),
-        _readout("rfi", "carrier"),
-        _readout("isi", "sideband"),
-        _readout("tmi", "sideband"),
-        _readout("rfi", "sideband"),
-        NoiseSource(
-            name="testmass", long_name="test-mass acceleration noise (as displacement)",
-            shape="nsf2", level=_level("testmass"), level_unit="m s^-2/Hz^1/2", native_unit="m s^-2",
-            unit="m", integrations=2, scale=1.0, f_knee=_knee("testmass"), labels=MOSAS,
-            reference="paper, TDI setup: S_TM^1/2 = 1 fm s^-2/Hz^1/2 sqrt(1 + (0.1 mHz/f)^2)",
-        ),
-        NoiseSource(
-            name="backlink", long_name="backlink (fibre) noise (optical path length)",
-            shape="nsf4", level=_level("backlink"), level_unit="m/Hz^1/2", native_unit="m", unit="m",
-            integrations=0, scale=1.0, f_knee=_knee("backlink"), labels=MOSAS,
-            reference="lisainstrument 2.3 defaults: backlink_asds = 3e-12 m/Hz^1/2, "
-                      "backlink_fknees = 2e-3 Hz, PSD A^2 (1 + (f_knee/f)^4)",
-        ),
-    ]
-}
 
 
 #: the ``noise:`` config section with its defaults (the schema's)

@@ -14,8 +14,9 @@ Nothing is written by hand: the polynomials are the catalogue's, and for noise e
 *raw* measurements (isi/tmi/rfi carriers) they are the η-level polynomials composed with the
 ξ/η definitions (:func:`tqpipe.tdi.on_carriers`, the very composition :func:`run_tdi`
 evaluates).  A noise *stream* :math:`s` (one realisation, ASD :math:`S_s^{1/2}`) enters
-measurement :math:`m` as :math:`\sum_k w_{smk}\,\Pi_{smk}\,s` (the instrument model in
-:mod:`tqpipe.physics.instrument`, e.g. laser ``ji`` reaches ``isi_ij`` as :math:`+D_{ij}p_{ji}`),
+measurement :math:`m` as :math:`\sum_k w_{smk}\,\Pi_{smk}\,s` (the couplings of its source in
+:data:`tqpipe.physics.sources.SOURCES`, which the instrument adds; e.g. laser ``ji`` reaches
+``isi_ij`` as :math:`+D_{ij}p_{ji}`),
 and the channel's one-sided ASD is
 
 .. math:: S_X(f) = \sum_s \Big|\sum_m \hat P_m(f)\sum_k w_{smk}
@@ -40,6 +41,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -58,18 +60,50 @@ from ..tdi.response import chain_delay, combination_response, constant_delays
 
 logger = logging.getLogger(__name__)
 
-#: per-source cases of the budget, in plotting order, then the total
-CASES: tuple[str, ...] = ("laser", "laser_bias", "clock_uncorrected", "clock_corrected", "modulation",
-                          "readout", "readout_sideband", "optical", "testmass", "backlink", "ttl", "total")
-READOUT_SOURCES: tuple[str, ...] = tuple(s for s in noise.SOURCES if s.startswith("readout_") and s.endswith("_carrier"))
-SIDEBAND_READOUT_SOURCES: tuple[str, ...] = tuple(s for s in noise.SOURCES if s.startswith("readout_") and s.endswith("_sideband"))
-#: noise sources enabled in each per-source case (TTL handled separately)
-CASE_SOURCES: dict[str, tuple[str, ...]] = {
-    "laser": ("laser",), "laser_bias": ("laser",),
-    "clock_uncorrected": ("clock",), "clock_corrected": ("clock",),
-    "modulation": ("modulation",), "readout": READOUT_SOURCES, "readout_sideband": SIDEBAND_READOUT_SOURCES, "optical": ("optical",),
-    "testmass": ("testmass",), "backlink": ("backlink",), "ttl": (),
-}
+@dataclass(frozen=True)
+class Case:
+    """One case of the budget: which noise sources run (every other one and TTL off), how TDI
+    reads them and whether the analytic model covers them."""
+
+    name: str
+    sources: tuple[str, ...]      # noise sources on; () with ``ttl``: TTL alone
+    ttl: bool = False
+    bias: bool | None = None      # TDI with the orbit's ranging bias; None: as tdi.use_ranging_bias
+    variable: str = "tdi"         # run_tdi output read ("tdi_uncorrected": before the clock correction)
+    analytic: str | None = None   # delays of the analytic model's combination: "tdi", "bias"; None: none
+
+
+#: presentation order of the per-source cases (by ``NoiseSource.case``); a source whose case
+#: is not listed follows these, in registry order
+_ORDER = ("laser", "clock", "modulation", "readout", "readout_sideband", "optical", "testmass", "backlink")
+
+
+def _source_cases() -> list[Case]:
+    """The per-source cases from the registry: one per ``NoiseSource.case``; the laser with
+    true delays and with the ranging bias, the clock before and after its correction."""
+    groups: dict[str, tuple[str, ...]] = {}
+    for name, src in noise.SOURCES.items():
+        groups[src.case] = groups.get(src.case, ()) + (name,)
+    cases = []
+    for group in sorted(groups, key=lambda g: _ORDER.index(g) if g in _ORDER else len(_ORDER)):
+        sources = groups[group]
+        if group == "laser":
+            # with true delays the constant-delay laser residual is zero: no model
+            cases += [Case("laser", sources, bias=False), Case("laser_bias", sources, bias=True, analytic="bias")]
+        elif group == "clock":
+            cases += [Case("clock_uncorrected", sources, variable="tdi_uncorrected", analytic="tdi"),
+                      Case("clock_corrected", sources)]
+        else:
+            carrier = any(m.endswith("_carrier") for s in sources for c in noise.SOURCES[s].couplings for m in c.into)
+            cases.append(Case(group, sources, analytic="tdi" if carrier else None))
+    return cases
+
+
+#: per-source cases of the budget (plotting order), then TTL alone
+SOURCE_CASES: tuple[Case, ...] = tuple(_source_cases()) + (Case("ttl", (), ttl=True),)
+#: the names of the cases, then the total (the configured instrument)
+CASES: tuple[str, ...] = tuple(c.name for c in SOURCE_CASES) + ("total",)
+READOUT_SOURCES: tuple[str, ...] = tuple(s for s, src in noise.SOURCES.items() if src.case == "readout")
 
 Stream = tuple[np.ndarray, dict[str, list[tuple[float, tuple[str, ...]]]]]
 
@@ -103,45 +137,34 @@ def carrier_streams(source: str, f: np.ndarray, noise_cfg: Mapping[str, Any] | N
                     beatnotes: Mapping[str, np.ndarray] | None = None) -> list[Stream]:
     """The independent streams of ``source`` and how each enters the carrier measurements.
 
-    Mirrors :func:`tqpipe.physics.instrument.simulate_measurements` (tqpipe sign, metres):
-    ``isi_ij ⊃ D_ij p_ji − p_ij + n_isi − λ a_ij q_i``, ``tmi_ij ⊃ p_ik − p_ij − 2δ_ij + n_bl +
-    n_tmi − λ c_ij q_i``, ``rfi_ij ⊃ p_ik − p_ij + n_bl + n_rfi − λ b_ij q_i``.  ``beatnotes``
-    (clock only): ``{"isi": a, "rfi": b, "tmi": c}``, each (6,) Hz in ``labels.MOSAS`` order.
-    Sideband-only sources (modulation, sideband readout) have no carrier streams.
+    Read from the source's couplings in :data:`tqpipe.physics.noise.SOURCES`, the description
+    the instrument adds (tqpipe sign, metres): one stream per instance label and tag, each
+    ``{"isi_ij": [(weight, chain), ...], ...}``. ``beatnotes`` (for couplings of timing
+    noise, the clock): ``{"isi": a, "rfi": b, "tmi": c}``, each (6,) Hz in ``labels.MOSAS``
+    order. Sideband-only sources (modulation, sideband readout) have no carrier streams.
     """
     ncfg = noise.resolve_config(noise_cfg)
     entry = ncfg[source]
+    src = noise.SOURCES[source]
     asd = noise.asd_model(source, f, entry["level"], ncfg["f_min"], entry.get("f_knee"))
+    if beatnotes is None and any(c.beatnote for c in src.couplings):
+        raise ValueError(f"{source} streams need the beatnote frequencies")
+    tags = dict.fromkeys(c.tag for c in src.couplings)
     out: list[Stream] = []
-    if source == "laser":
-        for m in labels.MOSAS:
-            adj = labels.adjacent_mosa(m)
-            rev = labels.reverse(m)
-            out.append((asd, {f"isi_{m}": [(-1.0, ())], f"isi_{rev}": [(1.0, (f"D_{rev}",))],
-                              f"rfi_{m}": [(-1.0, ())], f"tmi_{m}": [(-1.0, ())],
-                              f"rfi_{adj}": [(1.0, ())], f"tmi_{adj}": [(1.0, ())]}))
-    elif source.startswith("readout_"):
-        _, ifo, beam = source.split("_")
-        if beam == "carrier":
-            out += [(asd, {f"{ifo}_{m}": [(1.0, ())]}) for m in labels.MOSAS]
-    elif source == "optical":
-        out += [(asd, {f"{ifo}_{m}": [(1.0, ())]}) for m in labels.MOSAS for ifo in ("isi", "tmi", "rfi")]
-    elif source == "testmass":
-        out += [(asd, {f"tmi_{m}": [(-2.0, ())]}) for m in labels.MOSAS]
-    elif source == "backlink":
-        out += [(asd, {f"tmi_{m}": [(1.0, ())], f"rfi_{m}": [(1.0, ())]}) for m in labels.MOSAS]
-    elif source == "clock":
-        if beatnotes is None:
-            raise ValueError("clock streams need the beatnote frequencies")
-        for s in labels.SPACECRAFT:
-            entries = {}
-            for m in labels.mosas_of(s):
-                k = labels.MOSAS.index(m)
-                for ifo in ("isi", "tmi", "rfi"):
-                    entries[f"{ifo}_{m}"] = [(-WAVELENGTH * float(beatnotes[ifo][k]), ())]
-            out.append((asd, entries))
-    elif source != "modulation":
-        raise ValueError(f"no carrier model for noise source {source!r}")
+    for label in src.labels:
+        for tag in tags:
+            entries: dict[str, list[tuple[float, tuple[str, ...]]]] = {}
+            for c in (c for c in src.couplings if c.tag == tag):
+                for k, mosa in enumerate(labels.MOSAS):
+                    stream, chain = noise.instance_of(c.instance, mosa)
+                    if stream != label:
+                        continue
+                    for meas in (m for m in c.into if m.endswith("_carrier")):
+                        ifo = meas.split("_")[0]
+                        weight = c.weight * WAVELENGTH * float(beatnotes[ifo][k]) if c.beatnote else c.weight
+                        entries.setdefault(f"{ifo}_{mosa}", []).append((weight, chain))
+            if entries:
+                out.append((asd, entries))
     return out
 
 
@@ -151,13 +174,13 @@ def analytic_source_asd(combination: Combination, sources: Sequence[str], f: np.
                         beatnotes: Mapping[str, np.ndarray] | None = None, snapshots: int = 8) -> np.ndarray:
     """Constant-delay ASD of η-level ``combination`` (composed with ξ/η here) from ``sources``.
 
-    ``beatnotes`` for the clock may be (6, n) time series: |H|² is averaged over
+    ``beatnotes`` (for timing noise, the clock) may be (6, n) time series: |H|² is averaged over
     ``snapshots`` evenly spaced samples of them.
     """
     comb = on_carriers(combination)
     psd = np.zeros(np.shape(f))
     for src in sources:
-        if src == "clock":
+        if any(c.beatnote for c in noise.SOURCES[src].couplings):  # timing noise: the Doppler moves its weights
             series = {k: np.atleast_2d(np.asarray(v, dtype=float).T).T for k, v in beatnotes.items()}
             n = next(iter(series.values())).shape[1]
             idx = np.unique(np.linspace(0, n - 1, max(1, min(snapshots, n))).round().astype(int))
@@ -221,61 +244,121 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, sections: Mapping[str, 
     except ``clock_uncorrected``), ``analytic_asd`` (same dims; NaN without an analytic
     model), ``requirement_asd`` (channel, frequency).
     """
+    setup = _Setup.read(orbits, jitter, sections, duration)
+    fmin = max(1e-4, 8.0 / float(setup.duration)) if fmin is None else fmin
+    results = _simulate_cases(setup, seed, channels)
+    freqs, asd = _spectra(results, channels, setup.fs, fmin, fmax)
+    true_d = constant_delays(setup.ltt.values)
+    bias_d = {l: true_d[l] + b for l, b in zip(labels.LINKS, setup.bias)}
+    tdi_d = bias_d if setup.tdi["use_ranging_bias"] else true_d
+    out_asd = np.full((len(CASES), len(channels), freqs.size), np.nan)
+    for (case, ch), a in asd.items():
+        out_asd[CASES.index(case), list(channels).index(ch)] = a
+    out_an = _analytic(setup, results, channels, freqs, {"tdi": tdi_d, "bias": bias_d}, true_d)
+    req = np.stack([requirement.per_link_asd(setup.catalogue[ch], freqs, tdi_d, setup.requirement,
+                                             f_min=setup.noise["f_min"]) for ch in channels])
+    coords = {
+        "case": ("case", list(CASES), {"units": "1", "long_name": "noise case (source alone, or total)"}),
+        "channel": ("channel", list(channels), {"units": "1", "long_name": "TDI channel"}),
+        "frequency": ("frequency", freqs, {"units": "Hz", "long_name": "centre of the log frequency bin"}),
+    }
+    data = {
+        "asd": (("case", "channel", "frequency"), out_asd,
+                {"units": "m/Hz^1/2", "long_name": "simulated ASD of the channel (tqpipe.spectra.tdi_asd)"}),
+        "analytic_asd": (("case", "channel", "frequency"), out_an,
+                         {"units": "m/Hz^1/2", "long_name": "analytic constant-delay ASD (NaN: no model)"}),
+        "requirement_asd": (("channel", "frequency"), req,
+                            {"units": "m/Hz^1/2",
+                             "long_name": "requirement level x NSF single-link noise in every eta through the channel"}),
+    }
+    attrs = {"duration": float(setup.duration), "sampling_rate": setup.fs, "seed": int(seed), "fmin": float(fmin),
+             "fmax": float(fmax), "use_ranging_bias": int(bool(setup.tdi["use_ranging_bias"])),
+             "disabled_cases": ",".join(c for c, r in results.items() if r is None),
+             "mean_ltt": float(np.mean(list(true_d.values())))}
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """The budget's inputs: the cropped products and the config sections, defaults filled."""
+
+    orbits: xr.Dataset
+    jitter: xr.Dataset
+    fs: float
+    duration: float
+    noise: dict[str, Any]
+    ttl: dict[str, Any]
+    instrument: Mapping[str, Any] | None   # as given (simulate_measurements fills it)
+    tdi: dict[str, Any]
+    requirement: dict[str, Any]
+    catalogue: dict[str, Combination]
+    ltt: xr.DataArray                      # true delays (link, time), s
+    bias: np.ndarray                       # ranging bias per link, s
+
+    @classmethod
+    def read(cls, orbits: xr.Dataset, jitter: xr.Dataset, sections: Mapping[str, Any] | None,
+             duration: float | None) -> "_Setup":
+        sections = dict(sections or {})
+        unknown = set(sections) - {"noise", "ttl", "instrument", "tdi", "requirement"}
+        if unknown:
+            raise ValueError(f"noise budget: unknown config sections {sorted(unknown)}; "
+                             "expected noise, ttl, instrument, tdi, requirement")
+        if duration is None:
+            duration = section_defaults("figures")["noise_budget"]["duration"]
+        fs = float(orbits.attrs["sampling_rate"])
+        n = int(round(float(duration) * fs))
+        if n < 64 or n > orbits.sizes["time"]:
+            raise ValueError(f"budget duration {duration} s needs between 64 and {orbits.sizes['time']} samples at fs={fs}")
+        orb = _crop(orbits, n)
+        tdi = {**section_defaults("tdi"), **dict(sections.get("tdi") or {})}
+        extra = tdi["catalogue_extra"]
+        return cls(
+            orbits=orb, jitter=_crop(jitter, n), fs=fs, duration=duration,
+            noise=noise.resolve_config(sections.get("noise")), ttl=dict(sections.get("ttl") or {}),
+            instrument=sections.get("instrument"), tdi=tdi,
+            requirement={**section_defaults("requirement"), **dict(sections.get("requirement") or {})},
+            catalogue=load_catalogue(extra=list(extra)) if extra else load_catalogue(),
+            ltt=orb["ltt"].sel(link=list(labels.LINKS)),
+            bias=orb["ranging_bias"].sel(link=list(labels.LINKS)).values,
+        )
+
+
+def _simulate_cases(setup: _Setup, seed: int, channels: Sequence[str]) -> dict[str, xr.DataArray | None]:
+    """The TDI output of every case (None: its sources are disabled); cases with the same
+    sources, TTL and delays share one measurement + TDI run."""
     from ..physics.instrument import simulate_measurements
 
-    sections = dict(sections or {})
-    unknown = set(sections) - {"noise", "ttl", "instrument", "tdi", "requirement"}
-    if unknown:
-        raise ValueError(f"noise budget: unknown config sections {sorted(unknown)}; "
-                         "expected noise, ttl, instrument, tdi, requirement")
-    if duration is None:
-        duration = section_defaults("figures")["noise_budget"]["duration"]
-    fs = float(orbits.attrs["sampling_rate"])
-    n = int(round(float(duration) * fs))
-    if n < 64 or n > orbits.sizes["time"]:
-        raise ValueError(f"budget duration {duration} s needs between 64 and {orbits.sizes['time']} samples at fs={fs}")
-    if fmin is None:
-        fmin = max(1e-4, 8.0 / float(duration))
-    orb = _crop(orbits, n)
-    jit = _crop(jitter, n)
-    ncfg = noise.resolve_config(sections.get("noise"))
-    tcfg = dict(sections.get("ttl") or {})
-    instrument_cfg = sections.get("instrument")
-    icfg = merge("instrument", instrument_cfg)
-    tdi = {**section_defaults("tdi"), **dict(sections.get("tdi") or {})}
-    requirement_cfg = {**section_defaults("requirement"), **dict(sections.get("requirement") or {})}
-    cat = load_catalogue(extra=list(tdi["catalogue_extra"])) if tdi["catalogue_extra"] else load_catalogue()
-    settings = TdiSettings.from_config(tdi)
-    ltt_links = orb["ltt"].sel(link=list(labels.LINKS))
-    bias = orb["ranging_bias"].sel(link=list(labels.LINKS)).values
+    settings = TdiSettings.from_config(setup.tdi)
+    ncfg = setup.noise
 
     def run(ncase: Mapping[str, Any], ttl_on: bool, use_bias: bool) -> xr.Dataset:
-        meas = simulate_measurements(orb, jit, ncase, {**tcfg, "enabled": ttl_on}, instrument_cfg, seed)
-        ltt = ltt_links.sel(time=meas["time"]).values + (bias[:, None] if use_bias else 0.0)
-        return run_tdi(meas, ltt, fs, list(channels), settings, catalogue=cat)
+        meas = simulate_measurements(setup.orbits, setup.jitter, ncase, {**setup.ttl, "enabled": ttl_on},
+                                     setup.instrument, seed)
+        ltt = setup.ltt.sel(time=meas["time"]).values + (setup.bias[:, None] if use_bias else 0.0)
+        return run_tdi(meas, ltt, setup.fs, list(channels), settings, catalogue=setup.catalogue)
 
-    ttl_enabled = bool(tcfg.get("enabled", True))
+    ttl_enabled = bool(setup.ttl.get("enabled", True))
     results: dict[str, xr.DataArray | None] = {}
     done: dict[tuple, xr.Dataset] = {}
-    for case in CASES:
-        if case == "total":
-            key = ("total",)
-            sources, ttl_on, use_bias = tuple(s for s in noise.SOURCES if ncfg[s]["enabled"]), ttl_enabled, tdi["use_ranging_bias"]
-            ncase = ncfg
-        else:
-            sources = tuple(s for s in CASE_SOURCES[case] if ncfg[s]["enabled"])
-            ttl_on = case == "ttl" and ttl_enabled
-            use_bias = {"laser": False, "laser_bias": True}.get(case, bool(tdi["use_ranging_bias"]))
-            if not sources and not ttl_on:
-                results[case] = None
-                continue
-            key = (sources, ttl_on, use_bias)
-            ncase = _only(ncfg, sources)
+    for case in SOURCE_CASES:
+        sources = tuple(s for s in case.sources if ncfg[s]["enabled"])
+        ttl_on = case.ttl and ttl_enabled
+        use_bias = bool(setup.tdi["use_ranging_bias"]) if case.bias is None else case.bias
+        if not sources and not ttl_on:
+            results[case.name] = None
+            continue
+        key = (sources, ttl_on, use_bias)
         if key not in done:
-            done[key] = run(ncase, ttl_on, use_bias)
-        var = "tdi_uncorrected" if case == "clock_uncorrected" else "tdi"
-        results[case] = done[key][var]
+            done[key] = run(_only(ncfg, sources), ttl_on, use_bias)
+        results[case.name] = done[key][case.variable]
+    total = run(ncfg, ttl_enabled, setup.tdi["use_ranging_bias"])
+    results["total"] = total["tdi"]
+    return results
 
+
+def _spectra(results: Mapping[str, xr.DataArray | None], channels: Sequence[str], fs: float, fmin: float,
+             fmax: float) -> tuple[np.ndarray, dict[tuple[str, str], np.ndarray]]:
+    """Frequencies and the ASD of every simulated (case, channel), on their common time span."""
     present = [r for r in results.values() if r is not None]
     if not present:
         raise ValueError("noise budget: every noise source and TTL is disabled")
@@ -294,45 +377,20 @@ def noise_budget(orbits: xr.Dataset, jitter: xr.Dataset, sections: Mapping[str, 
             elif fc.shape != freqs.shape or not np.allclose(fc, freqs):
                 raise AssertionError("budget cases gave different frequency bins")  # same length by construction
             asd[case, ch] = a
+    return freqs, asd
 
-    # analytic curves (constant delays: time averages over the simulated span)
-    true_d = constant_delays(ltt_links.values)
-    bias_d = {l: true_d[l] + b for l, b in zip(labels.LINKS, bias)}
-    tdi_d = bias_d if tdi["use_ranging_bias"] else true_d
-    beat = beatnote_frequencies(icfg["laser_offsets"], orb["ltt_rate"].sel(link=list(labels.LINKS)).values)
-    analytic_cases = {"laser_bias": (("laser",), bias_d), "clock_uncorrected": (("clock",), tdi_d),
-                      "readout": (READOUT_SOURCES, tdi_d), "optical": (("optical",), tdi_d),
-                      "testmass": (("testmass",), tdi_d), "backlink": (("backlink",), tdi_d)}
-    nf = freqs.size
-    out_asd = np.full((len(CASES), len(channels), nf), np.nan)
-    out_an = np.full_like(out_asd, np.nan)
-    req = np.empty((len(channels), nf))
+
+def _analytic(setup: _Setup, results: Mapping[str, xr.DataArray | None], channels: Sequence[str],
+              freqs: np.ndarray, delays: Mapping[str, Any], true_d: Any) -> np.ndarray:
+    """Analytic constant-delay ASD (case, channel, frequency) of the simulated cases that have
+    a model (NaN elsewhere); delays are time averages over the simulated span."""
+    icfg = merge("instrument", setup.instrument)
+    beat = beatnote_frequencies(icfg["laser_offsets"], setup.orbits["ltt_rate"].sel(link=list(labels.LINKS)).values)
+    out = np.full((len(CASES), len(channels), freqs.size), np.nan)
     for c, ch in enumerate(channels):
-        comb = cat[ch]
-        req[c] = requirement.per_link_asd(comb, freqs, tdi_d, requirement_cfg, f_min=ncfg["f_min"])
-        for k, case in enumerate(CASES):
-            if (case, ch) in asd:
-                out_asd[k, c] = asd[case, ch]
-            if case in analytic_cases and results.get(case) is not None:
-                srcs, dly = analytic_cases[case]
-                srcs = tuple(s for s in srcs if ncfg[s]["enabled"])
-                out_an[k, c] = analytic_source_asd(comb, srcs, freqs, dly, true_d, ncfg, beat)
-    coords = {
-        "case": ("case", list(CASES), {"units": "1", "long_name": "noise case (source alone, or total)"}),
-        "channel": ("channel", list(channels), {"units": "1", "long_name": "TDI channel"}),
-        "frequency": ("frequency", freqs, {"units": "Hz", "long_name": "centre of the log frequency bin"}),
-    }
-    data = {
-        "asd": (("case", "channel", "frequency"), out_asd,
-                {"units": "m/Hz^1/2", "long_name": "simulated ASD of the channel (tqpipe.spectra.tdi_asd)"}),
-        "analytic_asd": (("case", "channel", "frequency"), out_an,
-                         {"units": "m/Hz^1/2", "long_name": "analytic constant-delay ASD (NaN: no model)"}),
-        "requirement_asd": (("channel", "frequency"), req,
-                            {"units": "m/Hz^1/2",
-                             "long_name": "requirement level x NSF single-link noise in every eta through the channel"}),
-    }
-    attrs = {"duration": float(duration), "sampling_rate": fs, "seed": int(seed), "fmin": float(fmin),
-             "fmax": float(fmax), "use_ranging_bias": int(bool(tdi["use_ranging_bias"])),
-             "disabled_cases": ",".join(c for c, r in results.items() if r is None),
-             "mean_ltt": float(np.mean(list(true_d.values())))}
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+        for k, case in enumerate(SOURCE_CASES):
+            if case.analytic is not None and results.get(case.name) is not None:
+                srcs = tuple(s for s in case.sources if setup.noise[s]["enabled"])
+                out[k, c] = analytic_source_asd(setup.catalogue[ch], srcs, freqs, delays[case.analytic], true_d,
+                                                setup.noise, beat)
+    return out

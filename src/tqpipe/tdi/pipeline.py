@@ -98,8 +98,21 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
     Dataset with ``tdi`` and ``tdi_uncorrected`` (channel, time) in m, ``time`` of the
     valid range, ``clock_correction_valid`` (channel), and attributes recording the cut.
     """
-    order, delay_order = settings.order, settings.delay_order
-    clock_correction_mode, reduce_modulation = settings.clock_correction, settings.reduce_modulation
+    ltt = np.asarray(ltt, dtype=float)
+    t = _check_grid(measurements, ltt, fs)
+    dm = DelayModel(ltt, fs, delay_order=settings.delay_order)
+    cat = load_catalogue() if catalogue is None else catalogue
+    unknown = [c for c in channels if c not in cat]
+    if unknown:
+        raise ValueError(f"unknown TDI channels {unknown}; catalogue has {sorted(cat)}")
+    meas = _carrier_rows(measurements)
+    clk_inputs = _clock_inputs(measurements, meas, settings)
+    raw, corr, valid = _evaluate(channels, cat, meas, clk_inputs, dm, settings)
+    return _dataset(channels, raw, corr, valid, t, settings, clk_inputs is not None)
+
+
+def _check_grid(measurements: xr.Dataset, ltt: np.ndarray, fs: float) -> np.ndarray:
+    """The measurement times, checked to be sampled at ``fs`` and to match the delays' shape."""
     if "time" not in measurements.coords:
         raise ValueError("measurements: no 'time' coordinate")
     t = np.asarray(measurements["time"].values, dtype=float)
@@ -109,44 +122,55 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
         if not np.allclose(spacing, 1.0 / fs, rtol=1e-9, atol=1e-12):
             raise ValueError(f"measurements: time coordinate is not sampled at fs={fs} Hz "
                              f"(steps {spacing.min():.9g}…{spacing.max():.9g} s)")
-    ltt = np.asarray(ltt, dtype=float)
     if ltt.shape != (6, n):
         raise ValueError(f"ltt must be shaped (6, {n}) (links {labels.LINKS} x the measurement time grid), "
                          f"got {ltt.shape}")
-    dm = DelayModel(ltt, fs, delay_order=delay_order)
-    cat = load_catalogue() if catalogue is None else catalogue
-    unknown = [c for c in channels if c not in cat]
-    if unknown:
-        raise ValueError(f"unknown TDI channels {unknown}; catalogue has {sorted(cat)}")
+    return t
 
+
+def _carrier_rows(measurements: xr.Dataset) -> dict[str, np.ndarray]:
+    """The carriers by TDI name (``isi_12``, ...)."""
     meas: dict[str, np.ndarray] = {}
     for kind, var in _CARRIERS.items():
         if var not in measurements:
             raise ValueError(f"measurements: required variable {var!r} is missing")
         for m, v in _mosa_rows(measurements, var).items():
             meas[f"{kind}_{m}"] = v
+    return meas
 
+
+def _clock_inputs(measurements: xr.Dataset, meas: dict[str, np.ndarray], settings: TdiSettings
+                  ) -> ClockInputs | None:
+    """The clock correction's inputs, None when it is not applied; adds the sidebands it
+    reads to ``meas`` (``isi_sb_12``, and ``rfi_sb_12`` to reduce the modulation noise)."""
+    mode = settings.clock_correction
     have_clock = all(v in measurements for v in _CLOCK_VARS)
-    if clock_correction_mode == "on" and not have_clock:
+    if mode == "on" and not have_clock:
         missing = [v for v in _CLOCK_VARS if v not in measurements]
         raise ValueError(f"clock correction requested but measurements lack {missing}")
-    do_clock = clock_correction_mode == "on" or (clock_correction_mode == "auto" and have_clock)
-    clk_inputs = None
-    if do_clock:
-        for m, v in _mosa_rows(measurements, "isi_sideband").items():
-            meas[f"isi_sb_{m}"] = v
-        if reduce_modulation:
-            if "rfi_sideband" not in measurements:
-                raise ValueError("reduce_modulation needs 'rfi_sideband'")
-            for m, v in _mosa_rows(measurements, "rfi_sideband").items():
-                meas[f"rfi_sb_{m}"] = v
-        clk_inputs = ClockInputs(
-            isi_frequency=_mosa_rows(measurements, "isi_beatnote_frequency"),
-            rfi_frequency=_mosa_rows(measurements, "rfi_beatnote_frequency"),
-            tmi_frequency=(_mosa_rows(measurements, "tmi_beatnote_frequency")
-                           if "tmi_beatnote_frequency" in measurements else None),
-            modulation_frequency=_mosa_rows(measurements, "modulation_frequency"))
+    if not (mode == "on" or (mode == "auto" and have_clock)):
+        return None
+    for m, v in _mosa_rows(measurements, "isi_sideband").items():
+        meas[f"isi_sb_{m}"] = v
+    if settings.reduce_modulation:
+        if "rfi_sideband" not in measurements:
+            raise ValueError("reduce_modulation needs 'rfi_sideband'")
+        for m, v in _mosa_rows(measurements, "rfi_sideband").items():
+            meas[f"rfi_sb_{m}"] = v
+    return ClockInputs(
+        isi_frequency=_mosa_rows(measurements, "isi_beatnote_frequency"),
+        rfi_frequency=_mosa_rows(measurements, "rfi_beatnote_frequency"),
+        tmi_frequency=(_mosa_rows(measurements, "tmi_beatnote_frequency")
+                       if "tmi_beatnote_frequency" in measurements else None),
+        modulation_frequency=_mosa_rows(measurements, "modulation_frequency"))
 
+
+def _evaluate(channels: Sequence[str], cat: Mapping[str, Combination], meas: Mapping[str, np.ndarray],
+              clk_inputs: ClockInputs | None, dm: DelayModel, settings: TdiSettings
+              ) -> tuple[dict[str, tuple], dict[str, tuple], dict[str, bool]]:
+    """Each channel on the carriers, its clock correction (channels passing the validity
+    condition) and whether it passes: (values, valid slice) per channel."""
+    order = settings.order
     raw, corr, valid = {}, {}, {}
     for name in channels:
         comb = cat[name]
@@ -154,14 +178,22 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
             raw[name] = evaluate(on_carriers(comb).with_name(name), meas, dm, None, order)
         ok = check_validity(comb)
         valid[name] = bool(ok)
-        if do_clock:
+        if clk_inputs is not None:
             if not ok:
-                if clock_correction_mode == "on":
+                if settings.clock_correction == "on":
                     raise ValueError(f"channel {name} fails the clock validity condition: {'; '.join(ok.problems)}")
                 continue
             with step(log, f"clock correction of {name}"):
                 corr[name] = clock_correction(comb, meas, clk_inputs, dm, None, order,
-                                              reduce_modulation=reduce_modulation)
+                                              reduce_modulation=settings.reduce_modulation)
+    return raw, corr, valid
+
+
+def _dataset(channels: Sequence[str], raw: Mapping[str, tuple], corr: Mapping[str, tuple],
+             valid: Mapping[str, bool], t: np.ndarray, settings: TdiSettings, do_clock: bool) -> xr.Dataset:
+    """The channels on their common valid range, corrected (``tdi``) and not."""
+    order, delay_order = settings.order, settings.delay_order
+    n = t.size
     slices = [s for _, s in raw.values()] + [s for _, s in corr.values()]
     start = max(s.start for s in slices)
     stop = min(s.stop for s in slices)
@@ -177,7 +209,7 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
             cor[k] = unc[k] - c[start - cs.start: stop - cs.start]
         else:
             cor[k] = unc[k]
-    applied = "applied" if do_clock else ("off" if clock_correction_mode == "off" else "not applied (no sideband inputs)")
+    applied = "applied" if do_clock else ("off" if settings.clock_correction == "off" else "not applied (no sideband inputs)")
     coords = {
         "channel": ("channel", list(channels), {"units": "1", "long_name": "TDI combination (catalogue name)"}),
         "time": ("time", t[start:stop], {"units": "s", "long_name": "time of the TDI sample (reception at the reference spacecraft)"}),
@@ -198,7 +230,7 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
         "samples_cut_start": int(start),
         "samples_cut_end": int(n - stop),
         "clock_correction": applied,
-        "modulation_reduction": int(bool(reduce_modulation)),
+        "modulation_reduction": int(bool(settings.reduce_modulation)),
         "sign_convention": "tqpipe/pytdi (eta_ij = D_ij p_j - p_i); catalogue polynomials are the paper's negated",
     }
     return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)

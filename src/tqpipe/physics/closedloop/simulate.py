@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -53,19 +54,35 @@ def _attrs(long_name: str, units: str) -> dict:
     return {"long_name": long_name, "units": units}
 
 
-def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modulation: bool,
-                    cfg: Mapping[str, Any], seed: int, diagnostics: bool = True) -> xr.Dataset:
-    """Closed-loop jitter of the three satellites (product ``results/jitter/{mode}_{modulation}.nc``).
+@dataclass(frozen=True)
+class _Run:
+    """What every satellite of one closed-loop run shares: the grid (``n_tr`` transient
+    samples before the ``n`` kept ones), the configuration and the disturbance levels."""
 
-    ``psi`` (mosa, time) are the beam opening angles from the orbit stage on the output time
-    grid (``round(duration*fs)`` samples, rad; an array in :data:`labels.MOSAS` order or the
-    ``psi`` DataArray of ``orbits.nc``). ``cfg`` is the validated ``closed_loop`` config
-    section (:func:`tqpipe.config.validate_config`). A transient of ``cfg['transient']`` s is simulated
-    before t = 0 (set-points extrapolated with the first breathing acceleration) and
-    discarded. Same inputs ⇒ bit-identical output; the disturbance realisations do not depend
-    on ``mode`` or ``modulation``. ``diagnostics=False`` skips the loop margins, spectral radius
-    and DWS correlation attributes (for auxiliary simulations that only need the series).
-    """
+    mode: str
+    cfg: Mapping[str, Any]
+    fs: float
+    seed: int
+    n: int
+    n_tr: int
+    std_thr: float     # per-sample std of the thruster torque noise
+    std_mot: float     # ... of the MOSA motor torque noise
+    std_dws: float     # ... of the DWS sensing noise
+    mod_all: np.ndarray  # MOSA yaw set-point modulation (mosa, transient + kept samples)
+
+    @property
+    def ntot(self) -> int:
+        return self.n_tr + self.n
+
+    def draw(self, std: float, *name: object) -> np.ndarray:
+        """White Gaussian samples of one named disturbance stream over the whole span."""
+        x = stream_rng(self.seed, "closedloop", *name).standard_normal(self.ntot)
+        return x * std
+
+
+def _run(psi: Any, fs: float, duration: float, mode: str, modulation: Any, cfg: Mapping[str, Any],
+         seed: int) -> tuple[_Run, np.ndarray, bool]:
+    """The checked inputs: the run's shared quantities, psi (mosa, time) and the modulation flag."""
     mode = check_mode(mode)
     fs = check_fs(fs)
     duration = check_positive("duration", duration, "s")
@@ -83,117 +100,158 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
     n_tr = int(round(float(cfg["transient"]) * fs))
     ntot = n_tr + n
     t_all = (np.arange(ntot) - n_tr) * dt
-    t_out = np.arange(n) / fs  # identical to tqpipe.physics.orbits.time_grid
-
-    m_phys, emb, _ = mass_matrices(mode, cfg)
-    locked = math.radians(float(cfg["locked_opening_angle"]))
     th, mt, dw = cfg["thruster"], cfg["mosa_torque"], cfg["dws"]
-    std_thr = float(th["force_asd"]) * float(th["lever_arm"]) * math.sqrt(fs / 2) if th["enabled"] else 0.0
-    std_mot = float(mt["asd"]) * math.sqrt(fs / 2) if mt["enabled"] else 0.0
-    std_dws = float(dw["asd"]) / float(dw["magnification"]) * math.sqrt(fs / 2) if dw["enabled"] else 0.0
-    mod_all = modulation_signal(cfg, t_all) if modulation else np.zeros((6, ntot))
+    run = _Run(
+        mode=mode, cfg=cfg, fs=fs, seed=seed, n=n, n_tr=n_tr,
+        std_thr=float(th["force_asd"]) * float(th["lever_arm"]) * math.sqrt(fs / 2) if th["enabled"] else 0.0,
+        std_mot=float(mt["asd"]) * math.sqrt(fs / 2) if mt["enabled"] else 0.0,
+        std_dws=float(dw["asd"]) / float(dw["magnification"]) * math.sqrt(fs / 2) if dw["enabled"] else 0.0,
+        mod_all=modulation_signal(cfg, t_all) if modulation else np.zeros((6, ntot)),
+    )
+    return run, psi, modulation
+
+
+def _drive(run: _Run, sc: str, a1: np.ndarray, a2: np.ndarray, phi_ref: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Inputs of one satellite's loop over the whole span: the disturbance and reference
+    torques w (4, ntot) and the feed-forward torques of the breathing and of the modulation
+    on (φ_S, μ), each (2, ntot)."""
+    mode, cfg, n_tr, ntot = run.mode, run.cfg, run.n_tr, run.ntot
+    left, right = labels.left_mosa(sc), labels.right_mosa(sc)
+    il, ir = labels.MOSAS.index(left), labels.MOSAS.index(right)
+    m_phys, emb, _ = mass_matrices(mode, cfg)
+    qref = np.stack([phi_ref, a1, a2])
+    qacc = second_derivative(qref, 1.0 / run.fs)
+    # reference forces on (φ_S, μ): −Eᵀ M Q_ref'' (breathing), extended over the transient
+    r_b = -emb.T @ m_phys @ qacc
+    r_b = np.concatenate([np.repeat(r_b[:, :1], n_tr, axis=1), r_b], axis=1)
     wmod2 = (2 * np.pi * float(cfg["modulation"]["frequency"])) ** 2
-    ff = bool(cfg["breathing_feedforward"])
+    macc = np.stack([np.zeros(ntot), -wmod2 * run.mod_all[il], -wmod2 * run.mod_all[ir]])
+    r_m = -emb.T @ m_phys @ macc
+    ff_b = -r_b if bool(cfg["breathing_feedforward"]) else np.zeros_like(r_b)
+    ff_m = np.stack([np.zeros(ntot), -r_m[1]])  # the MOSA coordinate feeds the modulation forward
+    w = np.zeros((4, ntot))
+    for k, ax in enumerate(AXES):
+        w[k] = run.draw(run.std_thr, "thruster", sc, ax)
+    n_left = run.draw(run.std_mot, "mosa_torque", left)
+    n_right = run.draw(run.std_mot, "mosa_torque", right)
+    w[3] = n_left if mode == "single" else n_left - n_right
+    w[2:] += r_b + ff_b + r_m + ff_m
+    return w, ff_b, ff_m
 
-    def draw(std: float, *name: object) -> np.ndarray:
-        x = stream_rng(seed, "closedloop", *name).standard_normal(ntot)
-        return x * std
 
-    out = {k: np.empty((3, n)) for k in ("roll", "pitch", "yaw")}
-    mosa = {k: np.empty((6, n)) for k in ("yaw", "eta", "phi", "eta_m", "phi_m", "eta_r", "phi_r", "torque",
-                                          "setpoint")}
-    trq = {k: np.empty((3, n)) for k in ("roll", "pitch", "yaw")}
-    stroke = np.zeros(6)
-    jit_rms = np.zeros(6)
-    corr = np.zeros(3)
+def _satellite(run: _Run, s_i: int, psi: np.ndarray, series: dict[str, dict[str, np.ndarray]],
+               diag: dict[str, np.ndarray], diagnostics: bool) -> float:
+    """Simulate satellite ``s_i``: its rows of ``series`` (sc, mosa and torque series) and of
+    ``diag`` (stroke, jitter rms, DWS correlation); returns its closed-loop spectral radius
+    (0 without diagnostics)."""
+    mode, cfg, fs, n, n_tr = run.mode, run.cfg, run.fs, run.n, run.n_tr
+    out, mosa, trq = series["sc"], series["mosa"], series["torque"]
+    sc = labels.SPACECRAFT[s_i]
+    left, right = labels.left_mosa(sc), labels.right_mosa(sc)
+    il, ir = labels.MOSAS.index(left), labels.MOSAS.index(right)
+    phi_ref, a1, a2 = setpoints(mode, psi[il], psi[ir], math.radians(float(cfg["locked_opening_angle"])))
+    w, ff_b, ff_m = _drive(run, sc, a1, a2, phi_ref)
+    std_dws = run.std_dws
+    nd = np.stack([run.draw(std_dws, "dws", left, "eta"), run.draw(std_dws, "dws", left, "phi"),
+                   run.draw(std_dws, "dws", right, "eta"), run.draw(std_dws, "dws", right, "phi")])
+    p1 = np.concatenate([np.full(n_tr, a1[0]), a1])
+    p2 = np.concatenate([np.full(n_tr, a2[0]), a2])
+    pos, ua = simulate_satellite(mode, cfg, fs, w, nd, p1, p2)
+    keep = slice(n_tr, None)
+    pos, ua, nd = pos[:, keep], ua[:, keep], nd[:, keep]
+    m1, m2 = run.mod_all[il][keep], run.mod_all[ir][keep]
+    mu = pos[3]
+    y1 = mu + m1
+    y2 = (np.zeros(n) if mode == "single" else -mu) + m2
+    out["roll"][s_i], out["pitch"][s_i], out["yaw"][s_i] = pos[0], pos[1], pos[2]
+    c1, s1, c2, s2 = np.cos(a1), np.sin(a1), np.cos(a2), np.sin(a2)
+    eta1 = c1 * pos[1] - s1 * pos[0]
+    eta2 = c2 * pos[1] - s2 * pos[0]
+    phi1 = pos[2] - y1
+    phi2 = pos[2] - y2
+    for idx, yv, ev, pv, ne, npv, sp in ((il, y1, eta1, phi1, nd[0], nd[1], a1),
+                                         (ir, y2, eta2, phi2, nd[2], nd[3], a2)):
+        mosa["yaw"][idx] = yv
+        mosa["eta"][idx] = ev
+        mosa["phi"][idx] = pv
+        mosa["eta_m"][idx] = ev + ne
+        mosa["phi_m"][idx] = pv + npv
+        # redundant quadrant photodiode: same angles, own sensing noise, not in the loop
+        mosa["eta_r"][idx] = ev + run.draw(std_dws, "dws_redundant", labels.MOSAS[idx], "eta")[keep]
+        mosa["phi_r"][idx] = pv + run.draw(std_dws, "dws_redundant", labels.MOSAS[idx], "phi")[keep]
+        mosa["setpoint"][idx] = sp
+    trq["roll"][s_i], trq["pitch"][s_i] = ua[0], ua[1]
+    trq["yaw"][s_i] = ua[2] + (ff_b[0] + ff_m[0])[keep]
+    u_mu = ua[3] + (ff_b[1] + ff_m[1])[keep]
+    if mode == "single":
+        mosa["torque"][il], mosa["torque"][ir] = u_mu, np.zeros(n)
+    else:
+        mosa["torque"][il], mosa["torque"][ir] = 0.5 * u_mu, -0.5 * u_mu
+    dyn1 = y1 - m1
+    dyn2 = y2 - m2
+    diag["stroke"][il] = np.ptp(a1 + y1)
+    diag["stroke"][ir] = np.ptp(a2 + y2)
+    diag["jitter_rms"][il] = np.sqrt(np.mean((dyn1 - dyn1.mean()) ** 2))
+    diag["jitter_rms"][ir] = np.sqrt(np.mean((dyn2 - dyn2.mean()) ** 2))
+    diag["correlation"][s_i] = band_correlation(mosa["phi_m"][il], mosa["phi_m"][ir], fs, cfg["correlation_band"]) \
+        if diagnostics and n > 8 * fs / float(cfg["correlation_band"][0]) else float("nan")
     radius = 0.0
-    for s_i, sc in enumerate(labels.SPACECRAFT):
-        left, right = labels.left_mosa(sc), labels.right_mosa(sc)
-        il, ir = labels.MOSAS.index(left), labels.MOSAS.index(right)
-        phi_ref, a1, a2 = setpoints(mode, psi[il], psi[ir], locked)
-        qref = np.stack([phi_ref, a1, a2])
-        qacc = second_derivative(qref, dt)
-        # reference forces on (φ_S, μ): −Eᵀ M Q_ref'' (breathing), extended over the transient
-        r_b = -emb.T @ m_phys @ qacc
-        r_b = np.concatenate([np.repeat(r_b[:, :1], n_tr, axis=1), r_b], axis=1)
-        m1, m2 = mod_all[il], mod_all[ir]
-        macc = np.stack([np.zeros(ntot), -wmod2 * m1, -wmod2 * m2])
-        r_m = -emb.T @ m_phys @ macc
-        ff_b = -r_b if ff else np.zeros_like(r_b)
-        ff_m = np.stack([np.zeros(ntot), -r_m[1]])  # the MOSA coordinate feeds the modulation forward
-        w = np.zeros((4, ntot))
-        for k, ax in enumerate(AXES):
-            w[k] = draw(std_thr, "thruster", sc, ax)
-        n_left = draw(std_mot, "mosa_torque", left)
-        n_right = draw(std_mot, "mosa_torque", right)
-        w[3] = n_left if mode == "single" else n_left - n_right
-        w[2:] += r_b + ff_b + r_m + ff_m
-        nd = np.stack([draw(std_dws, "dws", left, "eta"), draw(std_dws, "dws", left, "phi"),
-                       draw(std_dws, "dws", right, "eta"), draw(std_dws, "dws", right, "phi")])
-        p1 = np.concatenate([np.full(n_tr, a1[0]), a1])
-        p2 = np.concatenate([np.full(n_tr, a2[0]), a2])
-        pos, ua = simulate_satellite(mode, cfg, fs, w, nd, p1, p2)
-        keep = slice(n_tr, None)
-        pos, ua, nd = pos[:, keep], ua[:, keep], nd[:, keep]
-        m1, m2 = m1[keep], m2[keep]
-        mu = pos[3]
-        y1 = mu + m1
-        y2 = (np.zeros(n) if mode == "single" else -mu) + m2
-        out["roll"][s_i], out["pitch"][s_i], out["yaw"][s_i] = pos[0], pos[1], pos[2]
-        c1, s1, c2, s2 = np.cos(a1), np.sin(a1), np.cos(a2), np.sin(a2)
-        eta1 = c1 * pos[1] - s1 * pos[0]
-        eta2 = c2 * pos[1] - s2 * pos[0]
-        phi1 = pos[2] - y1
-        phi2 = pos[2] - y2
-        for idx, yv, ev, pv, ne, npv, sp in ((il, y1, eta1, phi1, nd[0], nd[1], a1),
-                                             (ir, y2, eta2, phi2, nd[2], nd[3], a2)):
-            mosa["yaw"][idx] = yv
-            mosa["eta"][idx] = ev
-            mosa["phi"][idx] = pv
-            mosa["eta_m"][idx] = ev + ne
-            mosa["phi_m"][idx] = pv + npv
-            # redundant quadrant photodiode: same angles, own sensing noise, not in the loop
-            mosa["eta_r"][idx] = ev + draw(std_dws, "dws_redundant", labels.MOSAS[idx], "eta")[keep]
-            mosa["phi_r"][idx] = pv + draw(std_dws, "dws_redundant", labels.MOSAS[idx], "phi")[keep]
-            mosa["setpoint"][idx] = sp
-        trq["roll"][s_i], trq["pitch"][s_i] = ua[0], ua[1]
-        trq["yaw"][s_i] = ua[2] + (ff_b[0] + ff_m[0])[keep]
-        u_mu = ua[3] + (ff_b[1] + ff_m[1])[keep]
-        if mode == "single":
-            mosa["torque"][il], mosa["torque"][ir] = u_mu, np.zeros(n)
-        else:
-            mosa["torque"][il], mosa["torque"][ir] = 0.5 * u_mu, -0.5 * u_mu
-        dyn1 = y1 - m1
-        dyn2 = y2 - m2
-        stroke[il] = np.ptp(a1 + y1)
-        stroke[ir] = np.ptp(a2 + y2)
-        jit_rms[il] = np.sqrt(np.mean((dyn1 - dyn1.mean()) ** 2))
-        jit_rms[ir] = np.sqrt(np.mean((dyn2 - dyn2.mean()) ** 2))
-        corr[s_i] = band_correlation(mosa["phi_m"][il], mosa["phi_m"][ir], fs, cfg["correlation_band"]) \
-            if diagnostics and n > 8 * fs / float(cfg["correlation_band"][0]) else float("nan")
-        for j in ((0, -1) if diagnostics else ()):
-            radius = max(radius, spectral_radius(mode, cfg, fs, float(a1[j]), float(a2[j])))
+    for j in ((0, -1) if diagnostics else ()):
+        radius = max(radius, spectral_radius(mode, cfg, fs, float(a1[j]), float(a2[j])))
+    return radius
 
+
+def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modulation: bool,
+                    cfg: Mapping[str, Any], seed: int, diagnostics: bool = True) -> xr.Dataset:
+    """Closed-loop jitter of the three satellites (product ``results/jitter/{mode}_{modulation}.nc``).
+
+    ``psi`` (mosa, time) are the beam opening angles from the orbit stage on the output time
+    grid (``round(duration*fs)`` samples, rad; an array in :data:`labels.MOSAS` order or the
+    ``psi`` DataArray of ``orbits.nc``). ``cfg`` is the validated ``closed_loop`` config
+    section (:func:`tqpipe.config.validate_config`). A transient of ``cfg['transient']`` s is simulated
+    before t = 0 (set-points extrapolated with the first breathing acceleration) and
+    discarded. Same inputs ⇒ bit-identical output; the disturbance realisations do not depend
+    on ``mode`` or ``modulation``. ``diagnostics=False`` skips the loop margins, spectral radius
+    and DWS correlation attributes (for auxiliary simulations that only need the series).
+    """
+    run, psi, modulation = _run(psi, fs, duration, mode, modulation, cfg, seed)
+    n = run.n
+    series = {"sc": {k: np.empty((3, n)) for k in ("roll", "pitch", "yaw")},
+              "mosa": {k: np.empty((6, n)) for k in ("yaw", "eta", "phi", "eta_m", "phi_m", "eta_r", "phi_r",
+                                                     "torque", "setpoint")},
+              "torque": {k: np.empty((3, n)) for k in ("roll", "pitch", "yaw")}}
+    diag = {"stroke": np.zeros(6), "jitter_rms": np.zeros(6), "correlation": np.zeros(3)}
+    radius = 0.0
+    for s_i in range(len(labels.SPACECRAFT)):
+        radius = max(radius, _satellite(run, s_i, psi, series, diag, diagnostics))
     log.info("closed loop: three satellites simulated; %s", "loop diagnostics" if diagnostics else "no diagnostics")
-    margins = loop_margins(mode, cfg, fs) if diagnostics else {}
-    if not diagnostics:
-        radius = float("nan")
+    attrs = _attributes(run, modulation, diag, radius if diagnostics else float("nan"), diagnostics)
+    return _dataset(series, diag, attrs, run.fs)
+
+
+def _attributes(run: _Run, modulation: bool, diag: Mapping[str, np.ndarray], radius: float,
+                diagnostics: bool) -> dict[str, Any]:
+    """Global attributes: the run, its disturbance levels and loop diagnostics (undefined
+    numbers left out and listed)."""
+    mode, cfg = run.mode, run.cfg
+    margins = loop_margins(mode, cfg, run.fs) if diagnostics else {}
     actuated = [labels.MOSAS.index(labels.left_mosa(s)) for s in labels.SPACECRAFT]
     if mode == "symmetric":
         actuated += [labels.MOSAS.index(labels.right_mosa(s)) for s in labels.SPACECRAFT]
     attrs: dict[str, Any] = {
         "mode": mode,
         "modulation": "on" if modulation else "off",
-        "fs": fs,
-        "seed": int(seed),
-        "transient_discarded": float(n_tr * dt),
+        "fs": run.fs,
+        "seed": int(run.seed),
+        "transient_discarded": float(run.n_tr * (1.0 / run.fs)),
         "thruster_torque_asd": float(input_asds(mode, cfg)[0]),
         "mosa_torque_asd": float(cfg["mosa_torque"]["asd"]) if cfg["mosa_torque"]["enabled"] else 0.0,
         "dws_sensing_asd": float(input_asds(mode, cfg)[4]),
         "closed_loop_spectral_radius": radius,
-        "mosa_stroke": float(stroke.max()),
-        "mosa_jitter_rms": float(np.sqrt(np.mean(jit_rms[actuated] ** 2))),
-        "dws_phi_measured_band_correlation": corr,
+        "mosa_stroke": float(diag["stroke"].max()),
+        "mosa_jitter_rms": float(np.sqrt(np.mean(diag["jitter_rms"][actuated] ** 2))),
+        "dws_phi_measured_band_correlation": diag["correlation"],
         "correlation_band": np.asarray(cfg["correlation_band"], float),
     }
     for loop, mg in margins.items():
@@ -211,7 +269,16 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
     for k in undefined:
         del attrs[k]
     attrs["undefined_attributes"] = " ".join(undefined)
+    return attrs
 
+
+def _dataset(series: Mapping[str, Mapping[str, np.ndarray]], diag: Mapping[str, np.ndarray],
+             attrs: Mapping[str, Any], fs: float) -> xr.Dataset:
+    """The jitter product from the simulated series."""
+    out, mosa, trq = series["sc"], series["mosa"], series["torque"]
+    n = out["roll"].shape[1]
+    t_out = np.arange(n) / fs  # identical to tqpipe.physics.orbits.time_grid
+    stroke, jit_rms = diag["stroke"], diag["jitter_rms"]
     sc_dims, mosa_dims = ("sc", "time"), ("mosa", "time")
     data_vars = {
         "sc_roll": (sc_dims, out["roll"], _attrs("satellite roll jitter theta_S (S relative to S*)", "rad")),
