@@ -12,6 +12,10 @@ SRC = Path(tqpipe.__file__).parent
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 500
 MAX_PARAMETERS = 8
+#: lines of a function a reader holds on one screen (numba kernels, written out for speed, aside)
+MAX_FUNCTION_LINES = 100
+#: modules directly in src/tqpipe: the base and the command line; every other layer is a folder
+MAX_TOP_MODULES = 12
 
 
 def _modules(root: Path = SRC) -> list[Path]:
@@ -38,6 +42,33 @@ def wide_functions(root: Path = SRC) -> list[str]:
     return out
 
 
+def _numba_kernel(node: ast.FunctionDef) -> bool:
+    return any("jit" in ast.unparse(d) for d in node.decorator_list)
+
+
+def long_functions(root: Path = SRC) -> list[str]:
+    """Functions and methods longer than MAX_FUNCTION_LINES, numba kernels excluded."""
+    out = []
+    for path in _modules(root):
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and not _numba_kernel(node):
+                length = node.end_lineno - node.lineno + 1
+                if length > MAX_FUNCTION_LINES:
+                    out.append(f"{path.relative_to(root)}:{node.lineno} {node.name} ({length} lines)")
+    return out
+
+
+def test_no_function_is_longer_than_a_screen():
+    assert long_functions() == []
+
+
+def test_the_layers_are_folders_and_few_modules_stay_at_the_top():
+    top = sorted(p.name for p in SRC.glob("*.py"))
+    assert len(top) <= MAX_TOP_MODULES, top
+    for layer in ("dag", "stages", "study", "estimation", "physics", "tdi", "plots", "interop", "testing"):
+        assert (SRC / layer / "__init__.py").is_file(), layer
+
+
 def test_no_module_exceeds_the_line_limit():
     assert long_modules() == []
 
@@ -50,6 +81,9 @@ def test_the_scans_find_what_they_look_for(tmp_path):
     (tmp_path / "wide.py").write_text("def f(a, b, c, d, e, g, h, i, j):\n    pass\n"
                                       "class K:\n    def m(self, a, b, c, d, e, g, h, i):\n        pass\n")
     (tmp_path / "long.py").write_text("x = 1\n" * (MAX_LINES + 1))
+    (tmp_path / "tall.py").write_text("def g():\n" + "    x = 1\n" * MAX_FUNCTION_LINES
+                                      + "@numba.njit\ndef kernel():\n" + "    x = 1\n" * MAX_FUNCTION_LINES)
+    assert long_functions(tmp_path) == [f"tall.py:1 g ({MAX_FUNCTION_LINES + 1} lines)"]
     assert wide_functions(tmp_path) == ["wide.py:1 f (9)"]
     assert long_modules(tmp_path) == [f"long.py: {MAX_LINES + 1}"]
 
