@@ -15,7 +15,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 import time
 from datetime import datetime, timedelta
 from pathlib import Path
@@ -61,19 +60,14 @@ def cluster_env():
     return env
 
 
-def _workdir(base: Path) -> Path:
-    base.mkdir(parents=True)
-    shutil.copy(ROOT / "Snakefile", base / "Snakefile")
-    for sub in ("workflow", "config", "profiles"):
-        shutil.copytree(ROOT / sub, base / sub)
-    return base
-
-
-def _snakemake(work: Path, env: dict, *args: str) -> subprocess.CompletedProcess:
-    res = subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=work, env=env,
-                         capture_output=True, text=True, timeout=1800)
-    assert res.returncode == 0, f"snakemake {' '.join(args)} failed in {work}:\n{res.stderr[-4000:]}"
-    return res
+@pytest.fixture
+def checked_snakemake(snakemake, cluster_env):
+    """``checked_snakemake(work, *args)``: Snakemake in the cluster environment, failing the test on an error."""
+    def run(work: Path, *args: str) -> subprocess.CompletedProcess:
+        res = snakemake(work, *args, env=cluster_env, timeout=1800)
+        assert res.returncode == 0, f"snakemake {' '.join(args)} failed in {work}:\n{res.stderr[-4000:]}"
+        return res
+    return run
 
 
 def planned_jobs(dry_run_log: str) -> list[dict]:
@@ -163,18 +157,18 @@ def test_product_comparison_sees_every_difference(tmp_path):
     assert diffs == ["extra.nc: only in the cluster run", "figures/f.png: bytes differ (5 vs 5 B)"]
 
 
-def test_reduced_dag_on_slurm_matches_a_local_run(cluster_env, tmp_path):
-    env = cluster_env
+@pytest.mark.slow
+def test_reduced_dag_on_slurm_matches_a_local_run(checked_snakemake, workdir):
     if os.environ.get("TQPIPE_LOCAL_RESULTS"):
         local = Path(os.environ["TQPIPE_LOCAL_RESULTS"])
         assert (local / "summary.csv").is_file(), f"TQPIPE_LOCAL_RESULTS={local} holds no reduced-DAG results"
     else:
-        work = _workdir(tmp_path / "local")
-        _snakemake(work, env, "--cores", "2", "--configfile", "config/ci.yaml")
+        work = workdir("local")
+        checked_snakemake(work, "--cores", "2", "--configfile", "config/ci.yaml")
         local = work / "results"
 
-    work = _workdir(tmp_path / "cluster")
-    plan = planned_jobs(_snakemake(work, env, "-n", *CLUSTER_ARGS).stdout)
+    work = workdir("cluster")
+    plan = planned_jobs(checked_snakemake(work, "-n", *CLUSTER_ARGS).stdout)
     # the target rule `all` only gathers inputs: Snakemake finishes it itself, nothing to submit
     submitted = [j for j in plan if not j["local"] and j["rule"] != "all"]
     assert submitted, "the dry run planned no job"
@@ -185,7 +179,7 @@ def test_reduced_dag_on_slurm_matches_a_local_run(cluster_env, tmp_path):
 
     since = datetime.now() - timedelta(minutes=1)
     start = time.monotonic()
-    _snakemake(work, env, *CLUSTER_ARGS)
+    checked_snakemake(work, *CLUSTER_ARGS)
     wall = time.monotonic() - start
     print(f"reduced DAG through SLURM: {wall:.0f} s wall, {len(submitted)} jobs")
 

@@ -9,9 +9,6 @@ rows are also run through Snakemake itself to show no job starts.
 from __future__ import annotations
 
 import re
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -100,11 +97,14 @@ CASES = [
     ("variants: {bands: [mid]}", "variants.bands.0", "not defined under estimation.bands"),
     ("variants: {channels: [C9_99]}", "variants.channels.0", "C9_99"),
     ("variants: {dws_bias_check: {band: mid}}", "variants.dws_bias_check.band", "not in estimation.bands"),
+    ("variants: {modes: [sideways]}", "variants.modes.0", "is not one of"),
     # --- Monte Carlo seeds: a count >= 1 or a list of distinct non-negative seeds
     ("monte_carlo: {enabled: true, seeds: 0}", "monte_carlo.seeds", "minimum of 1"),
     ("monte_carlo: {enabled: true, seeds: -4}", "monte_carlo.seeds", "minimum of 1"),
     ("monte_carlo: {enabled: true, seeds: [3, 3]}", "monte_carlo.seeds", "non-unique"),
     ("monte_carlo: {enabled: true, seeds: [3, -1]}", "monte_carlo.seeds.1", "minimum of 0"),
+    ("monte_carlo: {enabled: true, seeds: []}", "monte_carlo.seeds", "non-empty"),
+    ("monte_carlo: {enabled: true, seeds: ten}", "monte_carlo.seeds", "not of type"),
     ("{seed: 9223372036854775806, monte_carlo: {enabled: true, seeds: 3}}", "monte_carlo.seeds", "int64"),
     # --- second-order TTL and the quadratic estimation model
     ("ttl: {quadratic: {magnitude: -0.1}}", "ttl.quadratic.magnitude", "minimum of 0"),
@@ -161,15 +161,10 @@ def test_bad_value_is_refused_naming_its_key(monkeypatch, override, key, fragmen
 @pytest.mark.parametrize("override, key", [("duration: .nan", "duration"), ("tdi: {order: 30}", "tdi.order"),
                                            ("tdi: {catalogue_extra: [config/missing.yaml]}",
                                             "tdi.catalogue_extra.0")])
-def test_snakemake_stops_before_the_first_job(tmp_path, override, key):
-    work = tmp_path / "w"
-    work.mkdir()
-    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
-    for sub in ("workflow", "config", "profiles"):
-        shutil.copytree(ROOT / sub, work / sub)
+def test_snakemake_stops_before_the_first_job(workdir, snakemake, override, key):
+    work = workdir("w")
     (work / "bad.yaml").write_text(override + "\n")
-    res = subprocess.run([sys.executable, "-m", "snakemake", "--cores", "1", "--configfile", "bad.yaml"],
-                         cwd=work, capture_output=True, text=True, timeout=300)
+    res = snakemake(work, "--cores", "1", "--configfile", "bad.yaml", timeout=300)
     out = res.stdout + res.stderr
     assert res.returncode != 0
     assert f"invalid config key {key}" in out, out[-2000:]

@@ -8,22 +8,9 @@ import subprocess
 from pathlib import Path
 
 import pytest
-import yaml
-from test_monte_carlo import MC_CONFIG
-from test_workflow import _snakemake, _workdir
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-#: the small Monte Carlo run with fd (its Cramér–Rao bound: the feasibility map), a noise budget and a
-#: one-point sweep:
-#: every stage that draws a figure, once
-REPORT_CONFIG = {**yaml.safe_load(MC_CONFIG), "monte_carlo": {"enabled": True, "seeds": 1}}
-REPORT_CONFIG["estimation"] = {**REPORT_CONFIG["estimation"], "estimators": ["ls", "fd"],
-                               "fd": {"band": [0.01, 1.0]}}  # 600 s: no Fourier bin below 1/600 Hz
-REPORT_CONFIG["figures"] = {"noise_budget": {"variants": ["single_off"], "duration": 600.0}}
-REPORT_CONFIG["sweep"] = {"enabled": True, "estimates": ["single_off_C3_14"], "parameters": [
-    {"name": "isi_readout", "paths": ["noise.readout_isi_carrier.level"], "factors": [0.2]}]}
 
 #: figure name (full match) -> report category; every figure this run draws must match one
 FIGURE_CATEGORIES = [("orbits", "Orbits"), ("jitter_.+", "Jitter"), ("monte_carlo_residual_.+", "Monte Carlo"),
@@ -32,11 +19,6 @@ FIGURE_CATEGORIES = [("orbits", "Orbits"), ("jitter_.+", "Jitter"), ("monte_carl
                      ("noise_budget_.+", "Noise budget"), ("sensitivity", "Sensitivity")]
 TABLES = ("claims.md", "summary.csv", "feasibility.csv", "sensitivity.csv", "sensitivity.md", "monte_carlo.csv",
           "monte_carlo_pulls.csv", "monte_carlo.md")
-
-
-def _run(work: Path, *args: str) -> None:
-    res = _snakemake(work, "--configfile", "report.yaml", *args)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
 
 
 def _chromium(work: Path, *args: str) -> str:
@@ -66,13 +48,16 @@ def _expected_category(name: str) -> str:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("monte_carlo_dag")
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium); "
                                              ".ci/run installs it")
-def test_the_html_report_renders_the_claims_and_every_figure_category(tmp_path):
-    work = _workdir(tmp_path, "report")
-    (work / "report.yaml").write_text(yaml.safe_dump(REPORT_CONFIG))
-    _run(work, "--cores", "1")
-    _run(work, "--report", "results/report.html")
+def test_the_html_report_renders_the_claims_and_every_figure_category(monte_carlo_dag, snakemake, tmp_path):
+    """The report of the small Monte Carlo DAG (conftest.MONTE_CARLO_DAG: every stage that draws a
+    figure, once), built in a copy of its run."""
+    work = tmp_path / "report"
+    shutil.copytree(monte_carlo_dag.work, work, symlinks=True)
+    res = snakemake(work, *monte_carlo_dag.args, "--report", "results/report.html")
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     page = (work / "results" / "report.html").read_text(encoding="utf-8")
 
     # every figure and table of the run is in the report, in its stage's category, with a caption

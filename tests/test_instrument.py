@@ -317,6 +317,7 @@ def _close(a, b, what):
         assert err <= tol, f"{what}: {var} off by {err:.3g} m (tolerance {tol:.3g})"
 
 
+@pytest.mark.slow  # one instrument run per noise source, twice: over 10 s
 def test_switching_one_source_off_changes_no_other_stream(short):
     """Superposition per stream. (1) all sources == Σ_s (s alone) for every source and TTL:
     if switching the others off changed any stream of s, its 'alone' run would differ from

@@ -11,9 +11,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -231,15 +228,10 @@ def test_the_config_switch_refuses_what_an_import_cannot_do(ttl_only, extra, key
         os.chdir(cwd)
 
 
-def test_the_config_switch_replaces_the_simulation_rules_by_the_import(tmp_path, ttl_only):
-    work = tmp_path / "work"
-    work.mkdir()
-    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
-    for folder in ("workflow", "config", "profiles"):
-        shutil.copytree(ROOT / folder, work / folder)
+def test_the_config_switch_replaces_the_simulation_rules_by_the_import(workdir, snakemake, ttl_only):
+    work = workdir("work")
     (work / "imported.yaml").write_text(yaml.safe_dump(_switch(ttl_only[0])))
-    res = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--configfile", "imported.yaml"], cwd=work,
-                         capture_output=True, text=True, timeout=600)
+    res = snakemake(work, "-n", "--configfile", "imported.yaml")
     assert res.returncode == 0, res.stderr[-2000:]
     jobs = set(re.findall(r"^rule (\w+):", res.stdout, flags=re.M))
     assert jobs == {"import_lisainstrument", "tdi", "estimate", "report", "all"}, jobs

@@ -20,8 +20,6 @@ from tqpipe.estimation import parameter_names
 from tqpipe.study.claims import CLAIM_MEASURES, evaluate_claims
 from tqpipe.study.keys import Key
 from tqpipe.study.summary import claims
-from test_sweep import _job_counts
-from test_workflow import _snakemake, _workdir
 
 
 # ---- the seed rule and bad configs
@@ -38,14 +36,7 @@ def test_a_count_derives_the_seeds_from_the_root_seed_and_a_list_is_kept():
     assert one["seed"] == 42 and cfg["seed"] == 7 and one["orbit"] == cfg["orbit"]
 
 
-@pytest.mark.parametrize("seeds, fragment", [
-    (0, "minimum of 1"), (-2, "minimum of 1"), ([5, 5], "non-unique"), ([3, -1], "minimum of 0"),
-    ([], "non-empty"), ("ten", "not of type"),
-])
-def test_bad_seeds_are_refused_naming_monte_carlo_seeds(seeds, fragment):
-    with pytest.raises(ConfigError, match=r"invalid config key monte_carlo\.seeds") as info:
-        build_config({**SMALL, "monte_carlo": {"enabled": True, "seeds": seeds}})
-    assert fragment in str(info.value)
+# bad seed counts and lists in the config: rows of tests/test_config_table.py
 
 
 def test_the_seed_rule_itself_refuses_what_the_schema_would():
@@ -173,21 +164,22 @@ def test_mean_ls_projection_over_seeds_against_the_prediction():
 # ---- the DAG
 
 
-def test_disabled_monte_carlo_leaves_the_dag_alone_and_enabled_fans_out_per_seed(tmp_path):
+def test_disabled_monte_carlo_leaves_the_dag_alone_and_enabled_fans_out_per_seed(workdir, snakemake, job_counts,
+                                                                                 tiny_dry_run):
     """Dry runs: ``enabled: false`` schedules exactly the jobs of a config without the section;
     a seed list fans every stage after the orbits out per seed (one orbit job) and the report
     reads monte_carlo.md."""
-    work = _workdir(tmp_path, "dag")
+    work = workdir("dag")
     (work / "off.yaml").write_text("monte_carlo: {enabled: false, seeds: 3}\n")
     (work / "on.yaml").write_text("monte_carlo: {enabled: true, seeds: [5, 9]}\n")
-    runs = {}
-    for name, extra in (("absent", ()), ("off", ("off.yaml",)), ("on", ("on.yaml",))):
-        res = _snakemake(work, "-n", "--configfile", "tiny.yaml", *extra)
+    runs = {"absent": tiny_dry_run.log}  # tiny.yaml alone
+    for name in ("off", "on"):
+        res = snakemake(work, "-n", "--configfile", "tiny.yaml", f"{name}.yaml")
         assert res.returncode == 0, res.stderr[-2000:]
         runs[name] = res.stdout + res.stderr
-    assert _job_counts(runs["off"]) == _job_counts(runs["absent"])
-    assert not any(k.startswith("mc_") or k == "monte_carlo" for k in _job_counts(runs["off"]))
-    on, base = _job_counts(runs["on"]), _job_counts(runs["absent"])
+    assert job_counts(runs["off"]) == job_counts(runs["absent"])
+    assert not any(k.startswith("mc_") or k == "monte_carlo" for k in job_counts(runs["off"]))
+    on, base = job_counts(runs["on"]), job_counts(runs["absent"])
     assert on["orbits"] == 1 and on["mc_jitter"] == 2 and on["mc_tdi"] == 2 and on["monte_carlo"] == 1
     assert on["mc_estimate"] == 2 * base["estimate"] and on["mc_estimate_dwsbias"] == 2 * base["estimate_dwsbias"]
     assert "results/monte_carlo/seed9/estimates/" in runs["on"] and "seed5/jitter/single_off.nc" in runs["on"]
@@ -197,40 +189,20 @@ def test_disabled_monte_carlo_leaves_the_dag_alone_and_enabled_fans_out_per_seed
 
 # ---- the DAG, run for real
 
-MC_CONFIG = """duration: 600.0
-tdi:
-  channels: [X, Y, Z, C3_14_r1, C3_14_r2, C3_14_r3]
-estimation:
-  estimators: [ls]   # the plumbing of the seeds, not the estimators (config/config.yaml runs all four)
-  edge_tolerance: 1.0e-2
-variants:
-  modes: [single]
-  modulations: ['off']
-  channels: [C3_14]
-  bands: [hf]
-  dws_bias_check: {enabled: false}
-figures:
-  noise_budget: {variants: []}
-monte_carlo:
-  enabled: true
-  seeds: 2
-"""
-
-
 def _numbers(row: dict) -> list[float]:
     return [float(row[k]) for k in ("max_residual_ratio", "max_residual_ratio_flat", "coefficient_rms_error",
                                     "pull_mean", "pull_std")]
 
 
 @pytest.mark.slow
-def test_two_seed_monte_carlo_runs_shares_the_orbits_and_reproduces_bytes(tmp_path):
-    work = _workdir(tmp_path, "mc")
-    (work / "mc.yaml").write_text(MC_CONFIG)
-    target = ("--cores", "1", "--configfile", "mc.yaml", "--", "results/monte_carlo.csv")
-    res = _snakemake(work, *target)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    jobs = _job_counts(res.stdout + res.stderr)
+@pytest.mark.xdist_group("monte_carlo_dag")
+def test_two_seed_monte_carlo_runs_shares_the_orbits_and_reproduces_bytes(monte_carlo_dag, snakemake, job_counts,
+                                                                         tmp_path):
+    """The small Monte Carlo DAG of conftest.MONTE_CARLO_DAG (two seeds, ls and fd), rerun in a copy."""
+    jobs = job_counts(monte_carlo_dag.log)
     assert jobs["orbits"] == 1 and jobs["mc_jitter"] == 2 and jobs["mc_estimate"] == 2, jobs
+    work = tmp_path / "mc"  # a copy: the shared run stays as it was for the other tests
+    shutil.copytree(monte_carlo_dag.work, work, symlinks=True)
     cfg = load_config(work / "config" / "config.yaml", work / "mc.yaml")
     root, seeds = cfg["seed"], mc.seeds(cfg)
     assert seeds == [root + 1, root + 2]
@@ -238,7 +210,7 @@ def test_two_seed_monte_carlo_runs_shares_the_orbits_and_reproduces_bytes(tmp_pa
 
     rows = _rows((results / "monte_carlo.csv").read_text())
     assert sorted({int(r["seed"]) for r in rows}) == seeds
-    assert len(rows) == 2 * 1 * 1 * 1 * 2  # seeds x variant x channel x band x (ls: ivw, joint)
+    assert len(rows) == 2 * 1 * 1 * 1 * 2  # seeds x variant x channel x band x (ls: ivw, joint); fd: a bound only
     assert {(r["mode"], r["modulation"], r["channel"], r["band"], r["estimator"]) for r in rows} == {
         ("single", "off", "C3_14", "hf", "ls")}
     assert all(np.isfinite(_numbers(r)).all() and r["fit_ok"] in ("true", "false") for r in rows)
@@ -269,9 +241,9 @@ def test_two_seed_monte_carlo_runs_shares_the_orbits_and_reproduces_bytes(tmp_pa
     shutil.copy(results / "monte_carlo_pulls.csv", before / "monte_carlo_pulls.csv")
     shutil.rmtree(seed_dir)
     (results / "monte_carlo.csv").unlink()
-    res = _snakemake(work, *target)
+    res = snakemake(work, "--cores", "1", *monte_carlo_dag.args, "--", "results/monte_carlo.csv")
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    jobs = _job_counts(res.stdout + res.stderr)
+    jobs = job_counts(res.stdout + res.stderr)
     assert "orbits" not in jobs and jobs["mc_jitter"] == 1 and jobs["mc_estimate"] == 1, jobs
     files = sorted(p.relative_to(before) for p in before.rglob("*") if p.is_file() and p.suffix in (".nc", ".csv"))
     assert len(files) >= 6  # jitter, measurements, tdi, estimate + the two tables

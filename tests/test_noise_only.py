@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import re
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -16,7 +12,6 @@ from tqpipe.dag import params as stage_params
 from tqpipe.physics.closedloop import simulate_jitter
 from tqpipe.config import validate_config
 from tqpipe.rng import stream_rng
-from test_workflow import _workdir
 
 DURATION = 600.0
 
@@ -65,24 +60,19 @@ def test_corrected_reads_a_matching_noise_only_product(products):
     np.testing.assert_array_equal(angles["sim_noise"][1], sim["dws_phi_measured"].values - sim["dws_phi"].values)
 
 
-def _jobs(text: str) -> dict[str, int]:
-    block = text.split("Job stats:", 1)[1]
-    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", block, flags=re.M)}
-
-
 @pytest.mark.parametrize("estimators, expected", [("[ls, corrected]", 1), ("[ls, iv]", 1), ("[ls]", 1)])
-def test_dag_has_one_noise_only_job_per_mode_for_every_estimator(tmp_path, estimators, expected):
+def test_dag_has_one_noise_only_job_per_mode_for_every_estimator(workdir, snakemake, job_counts, estimators,
+                                                                 expected):
     """Both modulations of a mode share one noise-only product; every estimate reads it (the
     errors-in-variables prediction of the LS bias), whatever the estimators."""
-    work = _workdir(tmp_path, "dag")
+    work = workdir("dag")
     (work / "noise_only.yaml").write_text(
         f"duration: 3600.0\nestimation: {{estimators: {estimators}}}\n"
         "variants: {modes: [single], modulations: ['off', 'on'], channels: [C3_14], bands: [hf],\n"
         "           dws_bias_check: {enabled: false}}\n"
         "figures: {noise_budget: {variants: []}, channel_comparisons: {}}\n")
-    res = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--configfile", "noise_only.yaml"], cwd=work,
-                         capture_output=True, text=True, timeout=300)
+    res = snakemake(work, "-n", "--configfile", "noise_only.yaml", timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
-    jobs = _jobs(res.stdout)
+    jobs = job_counts(res.stdout)
     assert jobs.get("jitter_noise_only", 0) == expected and jobs["jitter"] == 2 and jobs["estimate"] == 2
     assert ("results/jitter/single_noise_only.nc" in res.stdout) == bool(expected)

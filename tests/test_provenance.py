@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import xarray as xr
@@ -15,10 +13,7 @@ from tqpipe import provenance, stages
 from tqpipe.dag import params as stage_params
 from tqpipe.config import validate_config
 
-ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = Path(provenance.__file__).resolve().parent
-TINY = ("duration: 150.0\nvariants:\n  modes: [single]\n  modulations: ['off']\n  bands: [hf]\n"
-        "estimation:\n  edge_tolerance: 1.0e-2\nfigures:\n  noise_budget: {variants: []}\n")
 
 
 def test_the_hash_changes_with_any_source_byte(tmp_path):
@@ -43,22 +38,13 @@ def test_products_record_the_source_hash(tmp_path):
         assert "tqpipe_version" in ds.attrs
 
 
-def _snakemake(work: Path, env: dict, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "snakemake", "--configfile", "tiny.yaml", *args], cwd=work,
-                          env=env, capture_output=True, text=True, timeout=600)
-
-
-def test_editing_the_library_reruns_the_rules(tmp_path):
-    work = tmp_path / "w"
-    work.mkdir()
-    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
-    for sub in ("workflow", "config", "profiles"):
-        shutil.copytree(ROOT / sub, work / sub)
-    (work / "tiny.yaml").write_text(TINY)
+def test_editing_the_library_reruns_the_rules(tmp_path, workdir, snakemake):
+    work = workdir("w")
     env = dict(os.environ)
-    res = _snakemake(work, env, "--cores", "1", "results/orbits.nc")
+    tiny = ("--configfile", "tiny.yaml")
+    res = snakemake(work, *tiny, "--cores", "1", "results/orbits.nc", env=env)
     assert res.returncode == 0, res.stderr[-2000:]
-    res = _snakemake(work, env, "-n", "results/orbits.nc")
+    res = snakemake(work, *tiny, "-n", "results/orbits.nc", env=env)
     assert "Nothing to be done" in res.stdout + res.stderr
     # the same library with one edited comment, first on the path
     edited = tmp_path / "lib"
@@ -66,7 +52,7 @@ def test_editing_the_library_reruns_the_rules(tmp_path):
     mod = edited / "tqpipe" / "physics" / "orbits.py"
     mod.write_text(mod.read_text() + "\n# an edit\n")
     env["PYTHONPATH"] = str(edited) + os.pathsep + env.get("PYTHONPATH", "")
-    res = _snakemake(work, env, "-n", "results/orbits.nc")
+    res = snakemake(work, *tiny, "-n", "results/orbits.nc", env=env)
     out = res.stdout + res.stderr
     assert res.returncode == 0, out[-2000:]
     assert "orbits" in out and "Nothing to be done" not in out and "params" in out.lower(), out[-2000:]

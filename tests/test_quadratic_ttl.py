@@ -144,6 +144,7 @@ def test_true_angle_offset_shifts_the_linear_constants_by_minus_2qb(chain):
     assert np.abs((ds["estimate"] - ref["estimate"]).values[drift]).max() < 1e-6 * np.abs(ref["truth"].values[drift]).max()
 
 
+@pytest.mark.slow  # a second chain re-simulated with measurements and TDI: over 10 s
 def test_dws_bias_estimate_equals_a_chain_resimulated_around_the_new_operating_point(chain):
     """The claim-7 re-estimate (``dws_bias`` = b) models the closed loop: the readouts stay, the
     true angles move to -b, and the data gain ΔC·R_true through every channel. It must give the

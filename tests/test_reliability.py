@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -19,19 +18,11 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
 CONFIG = "config/reliability.yaml"
 #: products compared byte for byte (figures are not part of the promise)
 PRODUCT_SUFFIXES = (".nc", ".csv", ".md")
-
-
-def _workdir(base: Path, name: str) -> Path:
-    work = base / name
-    work.mkdir()
-    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
-    for sub in ("workflow", "config", "profiles"):
-        shutil.copytree(ROOT / sub, work / sub)
-    return work
+# whole-DAG runs; one xdist worker runs them all, so the reference run is made once per session
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("reliability")]
 
 
 def _command(*extra: str) -> list[str]:
@@ -60,11 +51,11 @@ def _temporaries(work: Path) -> list[Path]:
 
 
 @pytest.fixture(scope="session")
-def reference(tmp_path_factory):
-    """Clean run: empty NUMBA_CACHE_DIR, one core. Returns (checksums, warm cache dir)."""
+def reference(tmp_path_factory, copy_project):
+    """Clean run: empty NUMBA_CACHE_DIR, one core. Returns (checksums, warm cache dir, base dir)."""
     base = tmp_path_factory.mktemp("reliability")
     cache = base / "numba-cache"
-    work = _workdir(base, "reference")
+    work = copy_project(base, "reference")
     _run(work, cache, "--cores", "1")
     sums = _checksums(work)
     names = set(sums)
@@ -85,16 +76,16 @@ def reference(tmp_path_factory):
     return sums, cache, base
 
 
-def test_cold_cache_two_cores_gives_the_same_bytes(reference):
+def test_cold_cache_two_cores_gives_the_same_bytes(reference, copy_project):
     sums, _, base = reference
-    work = _workdir(base, "cold2")
+    work = copy_project(base, "cold2")
     _run(work, base / "cold2-cache", "--cores", "2")
     assert _checksums(work) == sums
 
 
-def test_warm_cache_gives_the_same_bytes(reference):
+def test_warm_cache_gives_the_same_bytes(reference, copy_project):
     sums, cache, base = reference
-    work = _workdir(base, "warm2")
+    work = copy_project(base, "warm2")
     _run(work, cache, "--cores", "2")
     assert _checksums(work) == sums
 
@@ -133,9 +124,9 @@ KILL_POINTS = {
 
 
 @pytest.mark.parametrize("point", list(KILL_POINTS))
-def test_kill_9_then_rerun_gives_the_same_bytes(reference, point):
+def test_kill_9_then_rerun_gives_the_same_bytes(reference, copy_project, point):
     sums, cache, base = reference
-    work = _workdir(base, f"kill_{point}")
+    work = copy_project(base, f"kill_{point}")
     _kill_when(work, cache, lambda: KILL_POINTS[point](work))
     if point == "during_write":
         assert _temporaries(work), "the kill left no temporary file: nothing was tested"

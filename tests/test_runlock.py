@@ -4,18 +4,16 @@ PID; the kernel releases the lock when its holder dies (kill -9 needs no --unloc
 from __future__ import annotations
 
 import os
-import shutil
+import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from tqpipe.dag import runlock
 
-ROOT = Path(__file__).resolve().parents[1]
 HOLD = "import sys, time; from tqpipe.dag import runlock; runlock.acquire(sys.argv[1]); print('held', flush=True); time.sleep(600)"
 
 
@@ -42,22 +40,15 @@ def test_a_second_holder_is_refused_until_the_first_is_killed(tmp_path):
         runlock.release(results)
 
 
-def test_snakemake_beside_a_live_run_stops_in_one_line_and_touches_nothing(tmp_path):
-    work = tmp_path / "work"
-    work.mkdir()
-    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
-    for sub in ("workflow", "config", "profiles"):
-        shutil.copytree(ROOT / sub, work / sub)
+def test_snakemake_beside_a_live_run_stops_in_one_line_and_touches_nothing(workdir, snakemake):
+    work = workdir("work")
     stale = work / "results" / ".orbits.nc.abcd1234.tmp"  # what a live run may be writing
     stale.parent.mkdir()
     stale.write_bytes(b"in flight")
-    cmd = [sys.executable, "-m", "snakemake", "--cores", "1", "--configfile", "config/ci.yaml", "--",
-           "results/orbits.nc"]
+    args = ("--cores", "1", "--configfile", "config/ci.yaml", "--", "results/orbits.nc")
     proc = _holder(work / "results")
     try:
-        t0 = time.perf_counter()
-        res = subprocess.run(cmd, cwd=work, capture_output=True, text=True, timeout=120)
-        elapsed = time.perf_counter() - t0
+        res = snakemake(work, *args, timeout=120)
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
@@ -65,9 +56,11 @@ def test_snakemake_beside_a_live_run_stops_in_one_line_and_touches_nothing(tmp_p
     assert res.returncode != 0, res.stderr[-2000:]
     assert last.startswith(f"tqpipe: error: another run (PID {proc.pid}) is using results/"), res.stderr[-2000:]
     assert "Traceback" not in res.stderr
-    assert elapsed < 15  # the DAG build and the refusal, no job (measured 3.5 s on a loaded machine)
+    # refused before the first job: Snakemake announced no job (it prints "localrule orbits:" when one starts)
+    assert not re.search(r"^(local)?rule \w+:", res.stdout + res.stderr, flags=re.M), res.stderr[-2000:]
     assert stale.exists() and not (work / "results" / "orbits.nc").exists()
     # the holder is gone: the same command runs (and, holding the lock, clears the stale temporary)
-    res = subprocess.run(cmd, cwd=work, capture_output=True, text=True, timeout=300)
+    res = snakemake(work, *args, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
+    assert re.search(r"^localrule orbits:", res.stdout + res.stderr, flags=re.M)  # the check above can fail
     assert (work / "results" / "orbits.nc").exists() and not stale.exists()

@@ -14,15 +14,13 @@ from tqpipe.io import DataContractError
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = str(ROOT / "config" / "config.yaml")
-TINY = ("duration: 150.0\nvariants:\n  modes: [single]\n  modulations: ['off']\n  bands: [hf]\n"
-        "estimation:\n  edge_tolerance: 1.0e-2\nfigures:\n  noise_budget: {variants: []}\n")
 
 
 @pytest.fixture(scope="module")
-def products(tmp_path_factory):
+def products(tmp_path_factory, tiny_config):
     """orbits.nc and jitter/single_off.nc of a 2-minute run, made with the CLI."""
     d = tmp_path_factory.mktemp("inputs")
-    (d / "tiny.yaml").write_text(TINY)
+    (d / "tiny.yaml").write_text(tiny_config)
     args = ["--config", CONFIG, "--config", str(d / "tiny.yaml")]
     assert cli.main(["orbits", *args, "--out", str(d / "orbits.nc")]) == 0
     assert cli.main(["jitter", *args, "--orbits", str(d / "orbits.nc"), "--out", str(d / "jitter.nc")]) == 0

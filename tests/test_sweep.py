@@ -1,14 +1,9 @@
 """Parameter sweeps as config (``docs/stages.md``): points, reuse of upstream products, the DAG."""
 
-import re
-import subprocess
-import sys
-
 import pytest
 
 from tqpipe.study import sweep
 from tqpipe.config import ConfigError, validate_config
-from test_workflow import _workdir
 
 SWEEP = {"enabled": True, "parameters": [
     {"name": "dws_noise", "paths": ["closed_loop.dws.asd"], "factors": [0.1, 1.0]},
@@ -66,23 +61,17 @@ def test_a_point_with_an_invalid_value_names_the_point():
         sweep.point_config(cfg, pts["radius=-1"])
 
 
-def _job_counts(text: str) -> dict[str, int]:
-    block = text.split("Job stats:", 1)[1]
-    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", block, flags=re.M)}
-
-
-def test_readout_sweep_schedules_no_orbit_or_jitter_jobs(tmp_path):
+def test_readout_sweep_schedules_no_orbit_or_jitter_jobs(workdir, snakemake, job_counts):
     """Acceptance: a sweep over the readout level reuses orbits and jitter."""
-    work = _workdir(tmp_path, "sweep")
+    work = workdir("sweep")
     (work / "sweep.yaml").write_text(
         "duration: 3600.0\nvariants: {modes: [single], modulations: ['off'], channels: [C3_12], bands: [hf]}\n"
         "figures: {noise_budget: {variants: []}}\n"
         "sweep:\n  enabled: true\n  estimates: [single_off_C3_12]\n  parameters:\n"
         "    - {name: isi_readout, paths: [noise.readout_isi_carrier.level], factors: [0.2, 0.5, 1.0]}\n")
-    res = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--configfile", "sweep.yaml"], cwd=work,
-                         capture_output=True, text=True, timeout=300)
+    res = snakemake(work, "-n", "--configfile", "sweep.yaml", timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
-    jobs = _job_counts(res.stdout)
+    jobs = job_counts(res.stdout)
     assert jobs.get("sweep_orbits", 0) == 0 and jobs.get("sweep_jitter", 0) == 0
     assert jobs["orbits"] == 1 and jobs["jitter"] == 1
     assert jobs["sweep_measurements"] == 2 and jobs["sweep_tdi"] == 2 and jobs["sweep_estimate"] == 2

@@ -14,7 +14,6 @@ from tqpipe.study import channel as one_channel  # noqa: E402
 from tqpipe.tdi import Combination, load_catalogue  # noqa: E402
 from tqpipe.tdi.combination import inverse_operator  # noqa: E402
 from tqpipe.tdi import search as S  # noqa: E402
-from test_tdi_symbolic import laser_content  # noqa: E402  (the engine's symbolic laser test)
 
 SHORT = S.ResidualSetup(duration=1800.0)
 
@@ -72,8 +71,9 @@ def test_meet_in_the_middle_enumeration_is_complete(length):
     assert sorted(S.enumerate_walks(length)) == _brute_force(length)
 
 
-def test_balance_criterion_agrees_with_the_symbolic_check():
+def test_balance_criterion_agrees_with_the_symbolic_check(tdi_algebra):
     """Balanced closed walks cancel lasers (sympy, commuting unequal delays); unbalanced don't."""
+    laser_content = tdi_algebra.laser_content
     rng = np.random.default_rng(5)
     balanced = S.enumerate_walks(10)
     for k in rng.choice(len(balanced), 6, replace=False):
@@ -102,9 +102,9 @@ def test_balance_criterion_agrees_with_the_symbolic_check():
         assert S.commuting_laser_content(S.walk_combination(w))
 
 
-def test_laser_content_is_one_minus_total_shift():
+def test_laser_content_is_one_minus_total_shift(tdi_algebra):
     """Exact telescoping: the laser content of a closed walk is (1 - T_tot) p_start."""
-    from test_tdi_symbolic import P, op_symbol
+    P, op_symbol, laser_content = tdi_algebra.P, tdi_algebra.op_symbol, tdi_algebra.laser_content
     for p in ("1321 -1321", "13121 -12131 -1231", "121 -13 32 -21 13 -323 31 -12 23 -31"):
         w = S.parse_path(p)
         T = sp.Mul(*[op_symbol(op) for op in S.total_chain(w)])
@@ -161,7 +161,8 @@ def test_counts_are_deterministic(r16):
     assert r16.counts["walk_classes"] >= r16.counts["combinations"] > 0
 
 
-def test_every_reported_16_link_null_and_known_passes_the_symbolic_test(r16):
+def test_every_reported_16_link_null_and_known_passes_the_symbolic_test(r16, tdi_algebra):
+    laser_content = tdi_algebra.laser_content
     report = [f for f in r16.found if f.kind == "null" or f.known_as]
     assert len(report) >= 2
     for f in report:
@@ -173,7 +174,8 @@ def test_all_14_link_classes_pass_the_exact_commuting_check(r14):
         assert not S.commuting_laser_content(f.combination), f.paths
 
 
-def test_all_12_link_classes_pass_the_symbolic_test(r12):
+def test_all_12_link_classes_pass_the_symbolic_test(r12, tdi_algebra):
+    laser_content = tdi_algebra.laser_content
     for f in r12.found:
         assert laser_content(f.combination) == 0, f.paths
 
@@ -217,7 +219,8 @@ def test_rotations_of_a_class_share_the_residual(cat):
     assert max(r) / min(r) < 1.05
 
 
-def test_write_catalogue_roundtrip(r12, tmp_path):
+def test_write_catalogue_roundtrip(r12, tmp_path, tdi_algebra):
+    laser_content = tdi_algebra.laser_content
     path = tmp_path / "found.yaml"
     names = S.write_catalogue(r12, path, kinds=None, rotations=True)
     assert len(names) == 4 * len(r12.found)

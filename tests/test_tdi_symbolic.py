@@ -9,31 +9,7 @@ sp = pytest.importorskip("sympy")
 from tqpipe import labels  # noqa: E402
 from tqpipe.tdi import Combination, check_validity, load_catalogue  # noqa: E402
 from tqpipe.tdi.clock import reconstruction  # noqa: E402
-from tqpipe.tdi.combination import split_operator  # noqa: E402
 from tqpipe.tdi.intervar import eta_set  # noqa: E402
-
-# commuting, unequal delays: one positive symbol per link (d_ij != d_ji)
-X = {l: sp.Symbol(f"x{l}", positive=True) for l in labels.LINKS}
-P = {s: sp.Symbol(f"p{s}") for s in labels.SPACECRAFT}
-Q = {s: sp.Symbol(f"q{s}") for s in labels.SPACECRAFT}
-
-
-def op_symbol(op: str, sym=X):
-    kind, link = split_operator(op)
-    return sym[link] if kind == "D" else 1 / sym[link[::-1]]  # A_ij = D_ji^-1
-
-
-def apply_poly(poly, value, sym=X):
-    return sum(c * sp.Mul(*[op_symbol(o, sym) for o in ch]) * value for ch, c in poly.items())
-
-
-def laser_content(comb: Combination, sym=X):
-    """eta_ij = D_ij p_j - p_i (tqpipe sign), p_i the left laser of spacecraft i."""
-    expr = 0
-    for meas, poly in comb.items():
-        ij = meas[-2:]
-        expr += apply_poly(poly, sym[ij] * P[ij[1]] - P[ij[0]], sym)
-    return sp.simplify(sp.together(sp.expand(expr)))
 
 
 @pytest.fixture(scope="module")
@@ -42,18 +18,19 @@ def cat():
 
 
 @pytest.mark.parametrize("name", sorted(load_catalogue()))
-def test_laser_noise_cancels_exactly_with_commuting_unequal_delays(cat, name):
-    assert laser_content(cat[name]) == 0
+def test_laser_noise_cancels_exactly_with_commuting_unequal_delays(cat, tdi_algebra, name):
+    assert tdi_algebra.laser_content(cat[name]) == 0
 
 
-def test_the_check_can_fail():
+def test_the_check_can_fail(tdi_algebra):
     # first-generation X1 does not cancel with unequal commuting delays? it does; a broken X does not
     broken = load_catalogue()["X"] + Combination({"eta_12": [(1e-3, ["D_13"])]})
-    assert laser_content(broken) != 0
+    assert tdi_algebra.laser_content(broken) != 0
 
 
-def test_eta_definitions_reduce_to_three_lasers():
+def test_eta_definitions_reduce_to_three_lasers(tdi_algebra):
     """eta from carriers (eq:xi, eq:eta): eta_ij = D_ij p_j - p_i with p_i the left laser."""
+    X, apply_poly = tdi_algebra.X, tdi_algebra.apply_poly
     p6 = {m: sp.Symbol(f"P{m}") for m in labels.MOSAS}
     raw = {}
     for ij in labels.MOSAS:
@@ -78,8 +55,9 @@ def _zeta1(sym):
     ("C3_14_r1", lambda D1, D2, D3: (1 - D3**2) / D2),               # (1 - D3^2) A2 zeta1
     ("C28_16_r1", lambda D1, D2, D3: (D2**2 - D3**2) / (D2**3 * D3)),  # (D2^2 - D3^2) A2^3 A3 zeta1
 ])
-def test_equal_arm_limits(cat, name, factor):
+def test_equal_arm_limits(cat, tdi_algebra, name, factor):
     """Symmetric arms (d_ij = d_ji): each eta's polynomial equals factor x zeta1's (docs/search.md, classification)."""
+    apply_poly = tdi_algebra.apply_poly
     D1, D2, D3 = sp.symbols("D1 D2 D3", positive=True)
     sym = {"23": D1, "32": D1, "31": D2, "13": D2, "12": D3, "21": D3}
     z = _zeta1(sym)
@@ -97,7 +75,8 @@ def test_equal_arm_limits(cat, name, factor):
 
 
 @pytest.mark.parametrize("name", sorted(load_catalogue()))
-def test_clock_validity_and_exact_telescoping(cat, name):
+def test_clock_validity_and_exact_telescoping(cat, tdi_algebra, name):
+    X, Q, apply_poly = tdi_algebra.X, tdi_algebra.Q, tdi_algebra.apply_poly
     comb = cat[name]
     v = check_validity(comb)
     assert v.valid, v.problems
@@ -112,11 +91,11 @@ def test_clock_validity_and_exact_telescoping(cat, name):
         assert sp.simplify(rq - apply_poly(poly, Q[i])) == 0, (name, meas)
 
 
-def test_validity_reference_cases():
+def test_validity_reference_cases(tdi_algebra):
     """Clock validity (docs/clock.md): X1/X2 and alpha2 pass; alpha1 and first-generation zeta do not."""
     assert check_validity(Combination.from_string("12131 -12131"))
     assert check_validity(Combination.from_string("1231321 -1321231"))  # alpha2
     a1 = check_validity(Combination.from_string("1321 -1321"))
     assert not a1 and any("sum to" in p for p in a1.problems)
-    z1 = check_validity(_zeta1(X))
+    z1 = check_validity(_zeta1(tdi_algebra.X))
     assert not z1 and any("not connected" in p for p in z1.problems)

@@ -1,9 +1,6 @@
 """The Snakemake DAG and the command line, run for real on tiny configs."""
 
 import re
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -12,50 +9,18 @@ import yaml
 from tqpipe import cli
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = ("duration: 150.0\nvariants:\n  modes: [single]\n  modulations: ['off']\n  bands: [hf]\n"
-        "estimation:\n  edge_tolerance: 1.0e-2\nfigures:\n  noise_budget: {variants: []}\n")
 
 
-def _workdir(tmp_path: Path, name: str) -> Path:
-    work = tmp_path / name
-    work.mkdir()
-    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
-    shutil.copytree(ROOT / "workflow", work / "workflow", symlinks=False)
-    shutil.copytree(ROOT / "config", work / "config")
-    shutil.copytree(ROOT / "profiles", work / "profiles")
-    (work / "tiny.yaml").write_text(TINY)
-    return work
+def test_the_default_profile_is_found_without_being_named(tiny_dry_run):
+    assert "Using workflow specific profile profiles/default" in tiny_dry_run.log
 
 
-def _snakemake(work: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=work,
-                          capture_output=True, text=True, timeout=600)
-
-
-def test_invalid_config_fails_when_the_dag_is_built(tmp_path):
-    work = _workdir(tmp_path, "bad")
-    (work / "bad.yaml").write_text("orbit:\n  radius: -1.0\n")
-    res = _snakemake(work, "-n", "--configfile", "bad.yaml")
-    assert res.returncode != 0
-    assert "orbit.radius" in res.stdout + res.stderr
-    (work / "bad.yaml").write_text("variants:\n  modes: [sideways]\n")
-    res = _snakemake(work, "-n", "--configfile", "bad.yaml")
-    assert res.returncode != 0 and "variants.modes.0" in res.stdout + res.stderr
-
-
-def test_the_default_profile_is_found_without_being_named(tmp_path):
-    work = _workdir(tmp_path, "profile")
-    res = _snakemake(work, "-n", "--configfile", "tiny.yaml")
-    assert res.returncode == 0, res.stderr[-2000:]
-    assert "Using workflow specific profile profiles/default" in res.stdout + res.stderr
-
-
-def test_cli_runs_a_stage_and_lists_stages(tmp_path, capsys):
+def test_cli_runs_a_stage_and_lists_stages(tmp_path, capsys, tiny_config):
     with pytest.raises(SystemExit):
         cli.main(["--help"])
     assert "orbits" in capsys.readouterr().out
     tiny = tmp_path / "tiny.yaml"
-    tiny.write_text(TINY)
+    tiny.write_text(tiny_config)
     out = tmp_path / "o.nc"
     assert cli.main(["orbits", "--config", str(ROOT / "config" / "config.yaml"),
                      "--config", str(tiny), "--out", str(out)]) == 0
@@ -84,16 +49,13 @@ def test_cli_tdi_search_writes_a_loadable_catalogue(tmp_path):
     assert all(raw[k]["links"] == 12 and raw[k]["paths"].split()[0][0] in "123" for k in added)
 
 
-def test_every_job_has_one_thread_and_resources_computed_from_the_duration(tmp_path):
+def test_every_job_has_one_thread_and_resources_computed_from_the_duration(tiny_dry_run):
     """Dry runs of a 1 h and a 3 d config: every job declares threads 1 (so Snakemake sets
     the BLAS thread variables of its job to 1) and mem_mb/runtime that grow with the duration."""
     from tqpipe.config import validate_config
     from tqpipe.dag.resources import job_resources
 
-    work = _workdir(tmp_path, "resources")
-    res = _snakemake(work, "-n", "--configfile", "tiny.yaml")
-    assert res.returncode == 0, res.stderr[-2000:]
-    jobs = [b for b in res.stdout.split("\nrule ")[1:] if not b.startswith("all")]
+    jobs = [b for b in tiny_dry_run.stdout.split("\nrule ")[1:] if not b.startswith("all")]
     assert jobs and all("threads: 1" in b or "threads:" not in b for b in jobs)
     assert all("mem_mb=" in b and "runtime=" in b for b in jobs), [b[:200] for b in jobs]
     day, three = (validate_config({"duration": d}) for d in (86400.0, 3 * 86400.0))
