@@ -59,7 +59,8 @@ from .band import bandpass, check_band, filter_edge, prepare
 from .combine import combine_ivw, combine_ivw_estimates, combine_joint, combine_stacked, stacked_covariance
 from .frequency import FdEstimate, FdOptions, fd_estimate, fit_band
 from .estimators import ESTIMATORS, METHODS, QUADRATIC_ESTIMATORS, REGISTRY, Estimator, estimator
-from .fit import GRAM_MAX_CONDITION, FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
+from .linear import GRAM_MAX_CONDITION
+from .fit import FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
 from .regressors import (ANGLES, DIRECTIONS, MODELS, TERMS, FilteredAngles, build_regressors, channel_regressors, check_model, model_regressors, parameter_names, quadratic_regressors, weighted_sum)
 from .spectral import JOINT_RCOND, residual_psd_bins
 

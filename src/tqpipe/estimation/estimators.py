@@ -4,7 +4,7 @@ The config checks (``estimation.estimators``, ``estimation.subtract_with``,
 ``sweep.estimators``), the channel study, the DAG (which estimates read the noise-only jitter
 product), the job memory model and the figures all read :data:`REGISTRY`; none of them names
 an estimator. Adding one is one :class:`Estimator` entry here and its fit in its own module
-(a time-domain fit has the signature of :func:`tqpipe.estimation.fit.least_squares_matrix`:
+(a time-domain fit has the signature of :func:`tqpipe.estimation.linear.least_squares_matrix`:
 it turns the shared SVD of the scaled design into :math:`\hat\theta = M^\top y` with
 :math:`M^\top = B\,X`, so the sandwich covariance, the rotation combinations and the
 subtraction serve it unchanged).
@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .fit import MatrixFit, corrected_matrix, instrumental_matrix, least_squares_matrix
+from .linear import MatrixFit, corrected_matrix, instrumental_matrix, least_squares_matrix
 
 log = logging.getLogger(__name__)
 
