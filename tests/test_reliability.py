@@ -160,9 +160,9 @@ def _flip_a_data_bit(path: Path) -> None:
         handle.write(bytes([byte ^ 0x01]))
 
 
-#: one kind of damage per intermediate product
-DAMAGE = {"tdi/single_off.nc": _truncate, "jitter/single_off.nc": _overwrite,
-          "measurements/single_off.nc": _flip_a_data_bit}
+#: one kind of damage per intermediate product (late in the DAG: the rerun stays short)
+DAMAGE = {"tdi/single_off.nc": _truncate, "estimates/single_off_C3_14_hf.nc": _overwrite,
+          "jitter/single_noise_only.nc": _flip_a_data_bit}
 
 
 def test_corrupt_products_are_named_made_again_and_end_byte_identical(reference):
