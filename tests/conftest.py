@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -161,3 +162,36 @@ def monte_carlo_dag(tmp_path_factory) -> SimpleNamespace:
     res = _run_snakemake(work, "--cores", "1", *args)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return SimpleNamespace(work=work, log=res.stdout + res.stderr, args=args)
+
+
+def _truncate(path: Path) -> None:
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+
+
+def _overwrite(path: Path) -> None:
+    size = path.stat().st_size
+    path.write_bytes(np.random.default_rng(1).integers(0, 256, size, dtype=np.uint8).tobytes())
+
+
+def _flip_a_data_bit(path: Path) -> None:
+    import h5py
+
+    with h5py.File(path) as f:  # a byte in the middle of the first chunk of the largest data variable
+        chunked = sorted(k for k in f if isinstance(f[k], h5py.Dataset) and f[k].chunks)
+        # a data variable, not a coordinate (netCDF reads coordinates when it opens the file)
+        name = max(chunked, key=lambda k: (not h5py.h5ds.is_scale(f[k].id), f[k].size * f[k].dtype.itemsize))
+        info = f[name].id.get_chunk_info(0)
+        offset = info.byte_offset + info.size // 2
+    with open(path, "r+b") as handle:
+        handle.seek(offset)
+        byte = handle.read(1)[0]
+        handle.seek(offset)
+        handle.write(bytes([byte ^ 0x10]))
+
+
+@pytest.fixture(scope="session")
+def damage():
+    """Ways to corrupt a netCDF product in place: ``truncate`` (half the file), ``overwrite``
+    (random bytes, same size), ``flip_a_data_bit`` (one bit inside a data chunk)."""
+    return SimpleNamespace(truncate=_truncate, overwrite=_overwrite, flip_a_data_bit=_flip_a_data_bit)

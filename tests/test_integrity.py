@@ -47,49 +47,28 @@ def test_the_content_hash_sees_values_attributes_and_names():
     assert io.content_hash(ds.assign_attrs({io.CONTENT_HASH: "anything"})) == base  # the hash is not hashed
 
 
-def _truncate(path):
-    data = path.read_bytes()
-    path.write_bytes(data[: len(data) // 2])
-
-
-def _overwrite(path):
-    size = path.stat().st_size
-    path.write_bytes(np.random.default_rng(1).integers(0, 256, size, dtype=np.uint8).tobytes())
-
-
-def _flip_a_data_bit(path):
-    with h5py.File(path) as f:  # a byte in the middle of the first chunk of x
-        info = f["x"].id.get_chunk_info(0)
-        offset = info.byte_offset + info.size // 2
-    with open(path, "r+b") as handle:
-        handle.seek(offset)
-        byte = handle.read(1)[0]
-        handle.seek(offset)
-        handle.write(bytes([byte ^ 0x10]))
-
-
 def _edit_an_attribute(path):
     with netCDF4.Dataset(path, "a") as nc:
         nc.setncattr("seed", 8)
 
 
-@pytest.mark.parametrize("damage, reason", [
-    (_truncate, "cannot be opened as netCDF"),
-    (_overwrite, "cannot be opened as netCDF"),
-    (_flip_a_data_bit, "its data cannot be read (a failed HDF5 checksum"),  # the chunk's Fletcher-32 fails
-    (_edit_an_attribute, "does not match its recorded SHA-256"),
+@pytest.mark.parametrize("kind, reason", [
+    ("truncate", "cannot be opened as netCDF"),
+    ("overwrite", "cannot be opened as netCDF"),
+    ("flip_a_data_bit", "its data cannot be read (a failed HDF5 checksum"),  # the chunk's Fletcher-32 fails
+    ("edit_an_attribute", "does not match its recorded SHA-256"),
 ])
-def test_each_kind_of_damage_is_found_and_removed(tmp_path, damage, reason):
+def test_each_kind_of_damage_is_found_and_removed(tmp_path, damage, kind, reason):
     good = _product(tmp_path / "good.nc", seed=3)
     bad = _product(tmp_path / "sub" / "bad.nc")
-    damage(bad)
+    (_edit_an_attribute if kind == "edit_an_attribute" else getattr(damage, kind))(bad)
     assert reason in io.verify_product(bad)
     removed = io.remove_corrupt_products(tmp_path)
     assert [p for p, _ in removed] == [bad] and reason in removed[0][1]
     assert not bad.exists() and good.exists() and io.verify_product(good) is None
 
 
-def test_a_product_unchanged_since_its_check_is_not_read_again(tmp_path, monkeypatch):
+def test_a_product_unchanged_since_its_check_is_not_read_again(tmp_path, monkeypatch, damage):
     _product(tmp_path / "results" / "a.nc")
     _product(tmp_path / "results" / "b.nc", seed=2)
     seen = tmp_path / "seen.json"
@@ -101,7 +80,7 @@ def test_a_product_unchanged_since_its_check_is_not_read_again(tmp_path, monkeyp
     calls.clear()
     assert io.remove_corrupt_products(tmp_path / "results", seen=seen) == []
     assert calls == []
-    _truncate(tmp_path / "results" / "b.nc")  # a new size: checked again, and removed
+    damage.truncate(tmp_path / "results" / "b.nc")  # a new size: checked again, and removed
     removed = io.remove_corrupt_products(tmp_path / "results", seen=seen)
     assert calls == ["b.nc"] and [p.name for p, _ in removed] == ["b.nc"]
 

@@ -137,42 +137,19 @@ def test_kill_9_then_rerun_gives_the_same_bytes(reference, copy_project, point):
     assert _temporaries(work) == []
 
 
-def _truncate(path: Path) -> None:
-    data = path.read_bytes()
-    path.write_bytes(data[: len(data) // 2])
-
-
-def _overwrite(path: Path) -> None:
-    path.write_bytes(os.urandom(path.stat().st_size))
-
-
-def _flip_a_data_bit(path: Path) -> None:
-    import h5py
-
-    with h5py.File(path) as f:  # a byte in the middle of the first chunk of the largest variable
-        name = max((k for k in f if isinstance(f[k], h5py.Dataset) and f[k].chunks), key=lambda k: f[k].size)
-        info = f[name].id.get_chunk_info(0)
-        offset = info.byte_offset + info.size // 2
-    with open(path, "r+b") as handle:
-        handle.seek(offset)
-        byte = handle.read(1)[0]
-        handle.seek(offset)
-        handle.write(bytes([byte ^ 0x01]))
-
-
 #: one kind of damage per intermediate product (late in the DAG: the rerun stays short)
-DAMAGE = {"tdi/single_off.nc": _truncate, "estimates/single_off_C3_14_hf.nc": _overwrite,
-          "jitter/single_noise_only.nc": _flip_a_data_bit}
+DAMAGE = {"tdi/single_off.nc": "truncate", "estimates/single_off_C3_14_hf.nc": "overwrite",
+          "jitter/single_noise_only.nc": "flip_a_data_bit"}
 
 
-def test_corrupt_products_are_named_made_again_and_end_byte_identical(reference):
+def test_corrupt_products_are_named_made_again_and_end_byte_identical(reference, damage):
     """A truncated, a random-overwritten and a bit-flipped intermediate: the plain rerun names
     each in one line, makes it and everything downstream again, and ends with the clean bytes."""
     sums, cache, base = reference
     work = base / "corrupt"
     shutil.copytree(base / "reference", work, symlinks=True)  # products and Snakemake's records
-    for name, damage in DAMAGE.items():
-        damage(work / "results" / name)
+    for name, kind in DAMAGE.items():
+        getattr(damage, kind)(work / "results" / name)
     assert _checksums(work) != sums
     res = subprocess.run(_command("--cores", "2"), cwd=work, env=_env(cache), capture_output=True, text=True,
                          timeout=900)

@@ -65,6 +65,8 @@ def readable_layout(fig) -> None:
     for leg in legends:
         for text in leg.get_texts():
             text.set_fontsize(max(MIN_LEGEND_PT, text.get_fontsize()))
+    if not any(ax.get_legend() is not None for ax in fig.axes):
+        return  # nothing to move: save without the extra draw
     fig.canvas.draw()  # extents need a laid-out figure
     renderer = fig.canvas.get_renderer()
     below = []
