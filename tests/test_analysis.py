@@ -7,6 +7,7 @@ from tqpipe.physics import noise
 from tqpipe.study.channel import ChannelInputs, estimate_channel, estimate_variant
 from tqpipe.physics.closedloop import noise_only_jitter, simulate_jitter
 from tqpipe.config import validate_config
+from tqpipe.physics.defects import apply_defects
 from tqpipe.physics.instrument import simulate_measurements
 from tqpipe.physics.orbits import simulate_orbits
 from tqpipe.study.keys import Key
@@ -410,3 +411,63 @@ def test_a_glitch_in_a_tdi_input_fails_the_fit_and_names_where(with_dws_noise):
     assert "glitch" in glitched.attrs["failed_checks"].split(";")
     worst = glitched.attrs["glitch_worst"]
     assert worst.startswith("C3_14_r2 at t = ") and abs(float(worst.split("= ")[1][:-2]) - 1800.0) < 20.0
+
+
+@pytest.fixture(scope="module")
+def with_instrument_noise(with_dws_noise):
+    """The DWS-noise chain with every instrument noise source on: measurements whose gaps and
+    glitches the estimate must handle."""
+    cfg, inputs = with_dws_noise
+    meas = simulate_measurements(inputs.orbits, inputs.jitter, cfg["noise"], cfg["ttl"], cfg["instrument"], 1)
+    return cfg, inputs, meas
+
+
+def _defect_chain(cfg, inputs, meas, glitches=(), gaps=()):
+    """Defects injected as the measurement stage does, then TDI and the hf estimate of C3_14 (ls)."""
+    meas = apply_defects(meas, list(glitches), list(gaps))
+    td = run_tdi(meas, tdi_delays(inputs.orbits, meas["time"].values, False), FS, CHANNELS,
+                 TdiSettings.from_config(cfg["tdi"]))
+    est_cfg = dict(cfg["estimation"], estimators=["ls"])
+    est = estimate_variant(ChannelInputs(inputs.orbits, inputs.jitter, meas, td, noise_only=inputs.noise_only),
+                           load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"], 1)
+    return meas, td, est
+
+
+def test_a_ten_percent_gap_is_masked_and_the_estimate_stays_within_two_sigma(with_instrument_noise):
+    cfg, inputs, meas = with_instrument_noise
+    _, _, whole = _defect_chain(cfg, inputs, meas)
+    gapped_meas, td, gapped = _defect_chain(cfg, inputs, meas, gaps=[{"start": 1500.0, "length": 360.0}])
+    assert int((gapped_meas["valid"] == 0).sum()) == 360 * FS
+    assert float(np.abs(gapped_meas["isi_carrier"].values[:, gapped_meas["valid"].values == 0]).max()) == 0.0
+    # TDI widens the gap by each channel's delays and stencil and is zero there
+    lost = int((td["valid"] == 0).sum())
+    assert 360 * FS < lost < 360 * FS + 2 * td.attrs["gap_reach_samples"] + 1
+    assert float(np.abs(td["tdi"].values[:, td["valid"].values == 0]).max()) == 0.0
+    a = gapped.attrs
+    assert 0.1 < a["gap_masked_fraction"] < 0.2 and 1.05 < a["gap_sigma_factor"] < 1.15
+    assert whole.attrs["gap_masked_fraction"] == 0.0 and whole.attrs["gap_sigma_factor"] == 1.0
+    # the masked fit agrees with the fit of the whole record within the σ the gap leaves
+    pull = (gapped["estimate"].values - whole["estimate"].values) / gapped["sigma"].values
+    assert np.sqrt(np.mean(pull**2)) < 2.0
+    assert np.all(gapped["sigma"].values > whole["sigma"].values)
+    # the ASDs of X, Y, Z see the data that exist: after the subtraction as in the whole record
+    ratio = gapped["after_asd"].values / whole["after_asd"].values
+    assert 0.7 < np.median(ratio) < 1.4 and ratio.max() < 3.0
+    assert gapped.attrs["fit_ok"] == whole.attrs["fit_ok"]
+
+
+def test_a_glitch_of_the_config_fails_the_fit_and_names_where(with_instrument_noise):
+    """A 10 nm, 10 s readout glitch on MOSA 12 (instrument.glitches); the same data without it pass."""
+    cfg, inputs, meas = with_instrument_noise
+    bound = cfg["estimation"]["self_checks"]["glitch_max"]
+    glitch = {"time": 1800.0, "mosa": "12", "amplitude": 1e-8, "duration": 10.0}
+    glitched_meas, _, est = _defect_chain(cfg, inputs, meas, glitches=[glitch])
+    added = glitched_meas["isi_carrier"].sel(mosa="12").values - meas["isi_carrier"].sel(mosa="12").values
+    assert np.max(added) == pytest.approx(1e-8, rel=1e-3) and np.count_nonzero(added) == 10 * FS - 1
+    np.testing.assert_array_equal(glitched_meas["isi_carrier"].sel(mosa="21").values,
+                                  meas["isi_carrier"].sel(mosa="21").values)
+    assert est.attrs["check_glitch"] > bound and est.attrs["fit_ok"] == 0
+    assert "glitch" in est.attrs["failed_checks"].split(";")
+    at = float(est.attrs["glitch_worst"].split("= ")[1][:-2])
+    assert 1790.0 < at < 1830.0
+    assert _defect_chain(cfg, inputs, meas)[2].attrs["check_glitch"] < bound

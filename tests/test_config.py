@@ -62,3 +62,22 @@ def test_channel_comparison_names_its_key():
     comp["figures"]["channel_comparisons"]["cmp"].update(band="hf", variant="diagonal_off")
     with pytest.raises(ConfigError, match=r"figures.channel_comparisons.cmp.variant"):
         validate_config(comp)
+
+
+@pytest.mark.parametrize("instrument, key", [
+    ({"glitches": [{"time": 7190.0, "mosa": "12", "amplitude": 1e-9, "duration": 20.0}]}, r"instrument.glitches\[0\]"),
+    ({"gaps": [{"start": 100.0, "length": 10.0}, {"start": 7200.0, "length": 10.0}]}, r"instrument.gaps\[1\].start"),
+    ({"gaps": [{"start": 0.0, "length": 2000.0}, {"start": 3000.0, "length": 2000.0}]}, r"instrument.gaps:"),
+])
+def test_glitches_and_gaps_outside_the_record_name_their_key(instrument, key):
+    from tqpipe.dag.validate import check_config
+
+    with pytest.raises(ConfigError, match=key):
+        check_config(validate_config({"duration": 7200.0, "instrument": instrument}))
+
+
+def test_a_glitch_names_its_mosa_and_a_gap_its_length():
+    with pytest.raises(ConfigError, match=r"instrument.glitches.0.mosa"):
+        validate_config({"instrument": {"glitches": [{"time": 1.0, "mosa": "14", "amplitude": 1e-9, "duration": 1.0}]}})
+    with pytest.raises(ConfigError, match=r"instrument.gaps.0.length"):
+        validate_config({"instrument": {"gaps": [{"start": 1.0, "length": 0.0}]}})

@@ -131,6 +131,13 @@ CASES = [
      "sweep point dur"),
     ("sweep: {enabled: true, parameters: [{name: cd, paths: [closed_loop.computation_delay], values: [1000]}]}",
      "closed_loop.computation_delay", "sweep point cd"),
+    # --- data defects: inside the record, named by their list index
+    ("instrument: {glitches: [{time: 86395.0, mosa: '12', amplitude: 1.0e-9, duration: 10.0}]}",
+     "instrument.glitches[0]", "ends after the record"),
+    ("instrument: {glitches: [{time: 10.0, mosa: '14', amplitude: 1.0e-9, duration: 10.0}]}",
+     "instrument.glitches.0.mosa", "14"),
+    ("instrument: {gaps: [{start: 90000.0, length: 10.0}]}", "instrument.gaps[0].start", "not inside the record"),
+    ("instrument: {gaps: [{start: 0.0, length: 50000.0}]}", "instrument.gaps", "at least half the record"),
 ]
 
 

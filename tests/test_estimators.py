@@ -262,7 +262,7 @@ def test_ls_covariance_equals_fit_sandwich():
     y_raw = a_raw.T @ rng.uniform(-3e-3, 3e-3, p) + rng.standard_normal(N) * 1e-13
     y_f, a_f = estimation.bandpass(y_raw, FS, BAND), estimation.bandpass(a_raw, FS, BAND)
     ref = estimation.fit(y_f, a_f, FS, BAND, edge=EDGE, prefiltered=True)
-    y, a = estimation.prepare(y_f, a_f, FS, BAND, edge=EDGE, prefiltered=True)
+    y, a = estimation.edge_cut(y_f, a_f, FS, BAND, edge=EDGE)
     # the window after the edge cut, shortened to a fast FFT length (13-smooth)
     assert 0.997 * (y_f.size - 2 * CUT) <= y.size <= y_f.size - 2 * CUT
     le = estimation.linear_estimate(y, a, "ls")

@@ -49,8 +49,8 @@ def test_a_300_s_edge_with_out_of_band_content_is_flagged_and_the_settled_edge_i
     stat = {}
     for level in (1e-6, 1e-10):
         a, y = _lf_problem(1, level)
-        old = estimation.prepare(estimation.bandpass(y, FS, LF, 8), estimation.bandpass(a, FS, LF, 8), FS, LF, edge=300.0,
-                               prefiltered=True)
+        old = estimation.edge_cut(estimation.bandpass(y, FS, LF, 8), estimation.bandpass(a, FS, LF, 8), FS, LF,
+                                  edge=300.0)
         new = estimation.prepare(y, a, FS, LF)
         for label, (yy, aa) in (("fixed 300 s", old), ("settled", new)):
             stat[(label, level)] = selfcheck.stationarity(estimation.linear_estimate(yy, aa, "ls").residual)

@@ -51,8 +51,9 @@ def estimate_params(config: Mapping[str, Any]) -> dict:
 def budget_params(config: Mapping[str, Any]) -> dict:
     """The part of a validated config that the noise-budget figure depends on."""
     return {"seed": config["seed"], "fs": config["fs"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
-            "instrument": dict(config["instrument"]), "tdi": dict(config["tdi"]),
-            "requirement": dict(config["requirement"]),
+            # the budget is of the noise: the data defects (glitches, gaps) are not its business
+            "instrument": {k: v for k, v in config["instrument"].items() if k not in ("glitches", "gaps")},
+            "tdi": dict(config["tdi"]), "requirement": dict(config["requirement"]),
             "budget_duration": config["figures"]["noise_budget"]["duration"]}
 
 

@@ -122,6 +122,7 @@ def check_config(config: Mapping[str, Any]) -> None:
     for key, order in (("tdi.order", config["tdi"]["order"]), ("tdi.delay_order", config["tdi"]["delay_order"]),
                        ("instrument.delay_order", config["instrument"]["delay_order"])):
         _odd(key, order)
+    _check_defects(config["instrument"], duration)
     _check_closed_loop(config["closed_loop"], fs)
     _check_sampled_frequencies(config, fs, n)
     _check_estimation(config, fs, duration)
@@ -129,6 +130,23 @@ def check_config(config: Mapping[str, Any]) -> None:
     _check_budget(config, fs, duration)
     check_import(config)
     _check_memory(config)
+
+
+def _check_defects(instrument: Mapping[str, Any], duration: float) -> None:
+    """Glitches and gaps inside the record; gaps that leave data to fit."""
+    for k, g in enumerate(instrument["glitches"]):
+        if g["time"] + g["duration"] > duration:
+            raise _err(f"instrument.glitches[{k}]", f"the pulse at {g['time']!r} s lasting {g['duration']!r} s ends "
+                                                    f"after the record (duration = {duration!r} s)")
+    covered = 0.0
+    for k, g in enumerate(instrument["gaps"]):
+        if g["start"] >= duration:
+            raise _err(f"instrument.gaps[{k}].start", f"{g['start']!r} s is not inside the record "
+                                                      f"(duration = {duration!r} s)")
+        covered += min(g["length"], duration - g["start"])
+    if covered >= 0.5 * duration:
+        raise _err("instrument.gaps", f"the gaps cover {covered:g} s of {duration:g} s; at least half the record "
+                                      "must remain for the fits")
 
 
 def _check_closed_loop(cl: Mapping[str, Any], fs: float) -> None:
@@ -292,6 +310,10 @@ def check_import(config: Mapping[str, Any]) -> None:
     if not Path(source).is_file():
         raise _err("input.lisainstrument", f"{source!r} is not a file (relative to {Path.cwd()})")
     _check_lisainstrument_file(source, float(config["fs"]), float(config["duration"]))
+    for key in ("glitches", "gaps"):
+        if config["instrument"][key]:
+            raise _err(f"instrument.{key}", "is applied by the measurement stage, which an imported file replaces; "
+                                            "leave it empty")
     variants = config["variants"]
     for key in ("modes", "modulations"):
         if len(variants[key]) != 1:

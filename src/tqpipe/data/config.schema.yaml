@@ -277,6 +277,30 @@ properties:
           left: {type: number, exclusiveMinimum: 0, default: 2.4e+9, description: "GHz sideband of the left MOSAs (Hz)"}
           right: {type: number, exclusiveMinimum: 0, default: 2.401e+9, description: "GHz sideband of the right MOSAs (Hz)"}
       delay_order: {type: integer, minimum: 1, maximum: 169, default: 31, description: "odd Lagrange order of the small delayed terms (TX TTL, distant clock)"}
+      glitches:
+        type: array
+        default: []
+        description: "readout glitches of the inter-satellite interferometers: each adds a cos^2 pulse of optical path (peak amplitude m, full duration s, starting at time s) to the ISI carrier and sideband of one MOSA (docs/physics.md)"
+        items:
+          type: object
+          additionalProperties: false
+          required: [time, mosa, amplitude, duration]
+          properties:
+            time: {type: number, minimum: 0, description: "start of the pulse (s from the start of the record)"}
+            mosa: {type: string, enum: ["12", "23", "31", "13", "32", "21"]}
+            amplitude: {type: number, description: "peak optical path (m)"}
+            duration: {type: number, exclusiveMinimum: 0, description: "full length of the pulse (s)"}
+      gaps:
+        type: array
+        default: []
+        description: "data gaps: nothing is recorded in [start, start + length) s; the measurements are zero there and flagged in their 'valid' mask, which TDI widens by each channel's delays and interpolation stencil, and every estimator masks (docs/estimation.md)"
+        items:
+          type: object
+          additionalProperties: false
+          required: [start, length]
+          properties:
+            start: {type: number, minimum: 0, description: "s from the start of the record"}
+            length: {type: number, exclusiveMinimum: 0, description: "s"}
       laser_oversample: {type: integer, minimum: 2, maximum: 64, default: 4, description: "lasers are synthesised band-limited to fs/2 on a grid this much finer and read there at the delayed times"}
       laser_common_below: {type: number, minimum: 0, default: 5.0e-5, description: "lasers share one component below this frequency (Hz) and are independent above; 0 = fully independent"}
       anti_aliasing:
@@ -330,6 +354,7 @@ properties:
       regressor_order: {type: integer, minimum: 1, maximum: 169, default: 21, description: "odd Lagrange order of the TTL regressors through TDI (slow signals; the data and the true TTL keep tdi.order). 21: the error of theta.R in X is 5e-6 of the noise floor in X over 1e-3-1 Hz with the 1 Hz modulation on, and moves the most precise estimate (fd, modulation on) by 0.003 Fisher sigma; measured per order in docs/estimation.md"}
       edge_tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 1.0e-6, description: "the seconds discarded at both ends after band-passing are the band-pass's settling time: the last lag where its impulse response exceeds this fraction of its peak (order 8: ~1030 s for 0.01-0.1 Hz, ~100 s for 0.1-1 Hz)"}
       smooth_bins: {type: integer, minimum: 1, default: 64, description: "periodogram bins averaged for the residual spectrum in the covariance"}
+      gap_ramp: {type: number, minimum: 0, default: 200.0, description: "with instrument.gaps: fd's weight and that of the X, Y, Z series before their ASDs rise from 0 at a gap edge to 1 over this many seconds (cos^2), so the step the gap leaves in the red noise does not leak into the band; 200 s = 2/(0.01 Hz), the lowest fit frequency. The band-passed estimators cut the band-pass's settling time at each gap edge instead, as at the series' ends"}
       model: {type: string, enum: [linear, quadratic], default: linear, description: "TTL model fitted: linear = the 48 parameters (constant + drift per MOSA, direction, angle); quadratic = those and 36 constant coefficients of eta^2, phi^2, eta phi of the measured angles per MOSA and direction (84); quadratic supports the ls and iv estimators"}
       estimators:
         type: array

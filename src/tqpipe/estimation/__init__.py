@@ -55,7 +55,7 @@ Fourier bin by the inverse of the residual cross-spectral matrix (iterated), wit
 errors-in-variables correction as ``corrected`` and its Fisher matrix as covariance.
 """
 
-from .band import bandpass, check_band, filter_edge, prepare
+from .band import bandpass, check_band, edge_cut, filter_edge, fit_weights, prepare
 from .combine import combine_ivw, combine_ivw_estimates, combine_joint, combine_stacked, stacked_covariance
 from .frequency import FdEstimate, FdOptions, fd_estimate, fit_band
 from .estimators import ESTIMATORS, METHODS, QUADRATIC_ESTIMATORS, REGISTRY, Estimator, estimator
@@ -67,6 +67,6 @@ from .spectral import JOINT_RCOND, residual_psd_bins
 __all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "REGISTRY", "Estimator", "estimator", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "MODELS", "TERMS",
            "FdEstimate", "FilteredAngles", "channel_regressors", "check_model", "model_regressors", "quadratic_regressors", "QUADRATIC_ESTIMATORS",
            "FdOptions", "FitResult", "fd_estimate", "fit_band",
-           "LinearEstimate", "bandpass", "build_regressors", "weighted_sum", "check_band", "combine_ivw", "combine_ivw_estimates",
+           "LinearEstimate", "bandpass", "edge_cut", "fit_weights", "build_regressors", "weighted_sum", "check_band", "combine_ivw", "combine_ivw_estimates",
            "combine_joint", "combine_stacked", "filter_edge", "fisher_covariance", "fit", "linear_estimate", "parameter_names",
            "prepare", "residual_psd_bins", "stacked_covariance"]

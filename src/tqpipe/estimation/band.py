@@ -9,6 +9,7 @@ import numpy as np
 from scipy import signal
 
 from ..spectra import fast_length, zero_phase
+from .. import gaps
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +67,19 @@ def _check_finite(name: str, x: np.ndarray) -> None:
         raise ValueError(f"{name} contains NaN or inf (first at index {tuple(int(i) for i in bad)})")
 
 
+def _fit_window(n: int, p: int, fs: float, band: tuple[float, float], edge: float | None, filter_order: int,
+                edge_tolerance: float) -> tuple[int, int]:
+    """(cut, stop): the settling-time cut at each end and the end of the fast-length fit window."""
+    if edge is None:
+        edge = filter_edge(float(fs), band, int(filter_order), float(edge_tolerance))
+    cut = int(np.ceil(edge * fs))
+    if 2 * cut >= n - p:
+        raise ValueError(f"edge = {edge} s leaves too few samples ({n} in all) for {p} parameters")
+    # the covariance works on FFTs of the fit window: shorten it by a few samples (~0.1 %) to a
+    # length with small prime factors, which is up to ~6x faster to transform
+    return cut, cut + fast_length(n - 2 * cut)
+
+
 def prepare(
     data: np.ndarray,
     regressors: np.ndarray | None,
@@ -73,17 +87,33 @@ def prepare(
     band: tuple[float, float],
     edge: float | None = None,
     filter_order: int = 8,
-    prefiltered: bool = False,
     edge_tolerance: float = 1e-6,
+    valid: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Validated, band-passed (unless ``prefiltered``) and edge-cut ``(y, a)`` as ``fit`` uses them.
+    """Validated, band-passed and edge-cut ``(y, a)`` as ``fit`` uses them.
 
     ``edge`` (s) defaults to the band's settling time :func:`filter_edge` at ``edge_tolerance``.
+    ``valid`` (n,) bool: the samples that exist; data and regressors are zeroed outside it before
+    the band-pass and within ``edge`` of every gap after it (:mod:`tqpipe.gaps`;
+    :func:`fit_weights` is that mask on the fit window).
 
     These are the inputs of :func:`linear_estimate`; instruments (or a simulated regressor-noise
     realisation for the noise Gram matrix) go through the same call, ``prepare(data, z, ...)[1]``;
     ``regressors=None`` cuts a series alone exactly as the data (``a`` is then (0, m)).
+    Series already band-passed: :func:`edge_cut`.
     """
+    return _prepare(data, regressors, fs, band, edge, filter_order, edge_tolerance, valid, prefiltered=False)
+
+
+def edge_cut(data: np.ndarray, regressors: np.ndarray | None, fs: float, band: tuple[float, float],
+             edge: float | None = None, filter_order: int = 8, edge_tolerance: float = 1e-6
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`prepare` of series that are already band-passed: validated and cut to the fit window."""
+    return _prepare(data, regressors, fs, band, edge, filter_order, edge_tolerance, None, prefiltered=True)
+
+
+def _prepare(data, regressors, fs, band, edge, filter_order, edge_tolerance, valid, prefiltered: bool
+             ) -> tuple[np.ndarray, np.ndarray]:
     y = np.asarray(data, dtype=float)
     a = np.empty((0, y.shape[-1])) if regressors is None else np.asarray(regressors, dtype=float)
     if y.ndim != 1 or a.ndim != 2 or a.shape[1] != y.shape[0]:
@@ -91,15 +121,30 @@ def prepare(
     _check_finite("data", y)
     _check_finite("regressors", a)
     lo, hi = check_band(band, fs)
-    if edge is None:
-        edge = filter_edge(float(fs), (lo, hi), int(filter_order), float(edge_tolerance))
-    cut = int(np.ceil(edge * fs))
+    cut, stop = _fit_window(y.size, a.shape[0], fs, (lo, hi), edge, filter_order, edge_tolerance)
+    keep = None
+    if valid is not None:
+        valid = _checked_valid(valid, y.size)
+        keep = gaps.eroded(valid, cut).astype(float)
+        y, a = y * valid, a * valid
     if not prefiltered:
         y = bandpass(y, fs, (lo, hi), filter_order, pad=cut)
         a = bandpass(a, fs, (lo, hi), filter_order, pad=cut) if a.shape[0] else a
-    if 2 * cut >= y.size - a.shape[0]:
-        raise ValueError(f"edge = {edge} s leaves too few samples ({y.size} in all) for {a.shape[0]} parameters")
-    # the covariance works on FFTs of the fit window: shorten it by a few samples (~0.1 %) to a
-    # length with small prime factors, which is up to ~6x faster to transform
-    stop = cut + fast_length(y.size - 2 * cut)
+    if keep is not None:
+        y, a = y * keep, a * keep
     return y[cut: stop], a[:, cut: stop]
+
+
+def _checked_valid(valid: np.ndarray, n: int) -> np.ndarray:
+    valid = np.asarray(valid)
+    if valid.shape != (n,) or valid.dtype != bool:
+        raise ValueError(f"valid must be a boolean mask of the {n} samples, got {valid.dtype} {valid.shape}")
+    return valid
+
+
+def fit_weights(valid: np.ndarray, fs: float, band: tuple[float, float], edge: float | None = None,
+                filter_order: int = 8, edge_tolerance: float = 1e-6, n_parameters: int = 0) -> np.ndarray:
+    """The 0/1 weights :func:`prepare` leaves on its fit window for the mask ``valid``."""
+    valid = np.asarray(valid)
+    cut, stop = _fit_window(valid.size, n_parameters, fs, check_band(band, fs), edge, filter_order, edge_tolerance)
+    return gaps.eroded(_checked_valid(valid, valid.size), cut).astype(float)[cut: stop]

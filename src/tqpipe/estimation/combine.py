@@ -42,6 +42,8 @@ def _check_rotations(estimates: list[LinearEstimate]) -> tuple[int, int]:
         raise ValueError(f"estimates: all rotations must have the same number of samples, got {sorted(ns)}")
     if len(ps) != 1:
         raise ValueError(f"estimates: all rotations must have the same number of parameters, got {sorted(ps)}")
+    if len({e.variance_factor for e in estimates}) != 1:
+        raise ValueError("estimates: all rotations must carry the same gap mask (variance factors differ)")
     return ns.pop(), ps.pop()
 
 
@@ -73,7 +75,9 @@ def stacked_covariance(estimates: list[LinearEstimate], smooth_bins: int = 64) -
             block = er.bread @ _spectral_meat(er.basis_spectrum, es.basis_spectrum, power, n) @ es.bread.T
             cov[r * p:(r + 1) * p, s * p:(s + 1) * p] = block
             cov[s * p:(s + 1) * p, r * p:(r + 1) * p] = block.T
-    return (cov + cov.T) / 2  # exact symmetry: the diagonal blocks carry rounding asymmetry
+    cov = (cov + cov.T) / 2  # exact symmetry: the diagonal blocks carry rounding asymmetry
+    kappa = estimates[0].variance_factor  # one mask for every rotation: the TDI channels share their gaps
+    return cov * kappa if kappa != 1.0 else cov
 
 
 def combine_joint(

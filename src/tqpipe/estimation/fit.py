@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import fft as sp_fft
 
-from .band import _check_finite, check_band, prepare
+from .. import gaps
+from .band import _check_finite, check_band, edge_cut, prepare
 from .estimators import time_domain
 from .linear import _ls_core
 from .spectral import CovarianceSigmas, _fisher_covariance, _spectral_meat, residual_psd_bins
@@ -37,7 +38,8 @@ def fisher_covariance(est: "LinearEstimate", fs: float, band: tuple[float, float
         raise ValueError(f"fisher_covariance needs the regressors as basis (method 'ls' or 'corrected'), "
                          f"got {est.method!r}")
     power = residual_psd_bins(est.residual, smooth_bins) / est.n_samples
-    return _fisher_covariance(est.basis_spectrum, power, est.n_samples, fs, check_band(band, fs))
+    fisher = _fisher_covariance(est.basis_spectrum, power, est.n_samples, fs, check_band(band, fs))
+    return fisher * est.variance_factor if est.variance_factor != 1.0 else fisher
 
 
 def fit(
@@ -54,9 +56,10 @@ def fit(
 
     ``prefiltered``: data and regressors already band-passed (the caller shares one filtering
     between fits); the ``edge`` cut (default: the band-pass's settling time, as
-    :func:`prepare`) is applied in either case.
+    :func:`prepare`) is applied in either case. Data with gaps: :func:`prepare` with ``valid``
+    and :func:`linear_estimate` with ``weights``.
     """
-    y, a = prepare(data, regressors, fs, band, edge, filter_order, prefiltered)
+    y, a = (edge_cut if prefiltered else prepare)(data, regressors, fs, band, edge, filter_order)
     lo, hi = check_band(band, fs)
     n, p = y.size, a.shape[0]
 
@@ -101,12 +104,16 @@ class LinearEstimate:
     normal_condition: float  # of the scaled p×p matrix actually inverted
     n_samples: int
     method: str
+    #: κ of the gap mask the inputs carry (:func:`tqpipe.gaps.variance_factor`; 1: none)
+    variance_factor: float = 1.0
 
     def covariance(self, smooth_bins: int = 64) -> np.ndarray:
-        r"""Sandwich :math:`M^\top\Sigma M` with :math:`\Sigma` from the smoothed residual periodogram."""
+        r"""Sandwich :math:`M^\top\Sigma M` with :math:`\Sigma` from the smoothed residual periodogram
+        (times the gap mask's κ)."""
         power = residual_psd_bins(self.residual, smooth_bins) / self.n_samples
         meat = _spectral_meat(self.basis_spectrum, self.basis_spectrum, power, self.n_samples)
-        return self.bread @ meat @ self.bread.T
+        cov = self.bread @ meat @ self.bread.T
+        return cov * self.variance_factor if self.variance_factor != 1.0 else cov
 
     def sigma(self, smooth_bins: int = 64) -> np.ndarray:
         return np.sqrt(np.diag(self.covariance(smooth_bins)))
@@ -123,6 +130,7 @@ def linear_estimate(
     method: str = "ls",
     noise_gram: np.ndarray | None = None,
     instruments: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
 ) -> LinearEstimate:
     r"""Linear estimate of θ in :math:`y = A_\mathrm{true}^\top\theta + n` from measured regressors ``a``.
 
@@ -147,7 +155,8 @@ def linear_estimate(
       with E).
 
     ``noise_gram`` and ``instruments`` are ignored by the methods that do not use them (so one
-    call signature serves a loop over methods).
+    call signature serves a loop over methods). ``weights`` (n,): the gap mask ``y`` and ``a``
+    carry (:func:`tqpipe.estimation.band.fit_weights`); the covariances are scaled by its κ.
 
     The covariance (:meth:`LinearEstimate.covariance`) treats M as fixed. For ``"corrected"``
     that leaves out the scatter of :math:`E^\top E - G` and of the estimated G itself (second
@@ -167,7 +176,8 @@ def linear_estimate(
     core = _ls_core(y, a)  # scaled SVD; also gives the design condition number for every method
     theta, bread, basis, normal_cond = estimator.fit(core, y, a, {"noise_gram": noise_gram, "instruments": instruments})
     resid = y - a.T @ theta
+    kappa = 1.0 if weights is None else gaps.variance_factor(weights)
     return LinearEstimate(theta, resid, bread, sp_fft.rfft(basis, axis=1), core.condition_number,
-                          float(normal_cond), n, method)
+                          float(normal_cond), n, method, kappa)
 
 

@@ -70,6 +70,7 @@ from scipy import fft as sp_fft
 from scipy import linalg, signal
 
 from ..spectra import fast_length
+from .. import gaps
 from .band import _check_finite, check_band
 from .spectral import JOINT_RCOND, CovarianceSigmas
 
@@ -110,6 +111,7 @@ class FdEstimate(CovarianceSigmas):
     eiv_corrected: bool
     channels: tuple["FdEstimate", ...] = ()  # each channel alone (``each_channel=True``)
     sub_band_fisher: tuple[np.ndarray, ...] = ()  # (p, p) N^-1 of each of ``FdOptions.sub_bands``
+    variance_factor: float = 1.0  # κ of the gap mask, in the covariances (1: no gaps)
 
     @property
     def n_samples(self) -> int:
@@ -127,6 +129,8 @@ class _Spectra:
     sim_e: np.ndarray | None
     frequency: np.ndarray
     window_power: float  # sum of w^2
+    #: the gap mask's share of κ (:func:`tqpipe.gaps.variance_factor`), applied to the covariances
+    kappa: float = 1.0
 
     # the left operands of every fit, flattened once (frozen dataclass: cached_property still works)
     @cached_property
@@ -209,7 +213,8 @@ def _window(spec: Window, n: int) -> np.ndarray:
     return np.asarray(w, dtype=float)
 
 
-def _spectra(ys, a_list, sim_a, sim_e, fs: float, band: tuple[float, float], window: Window) -> _Spectra:
+def _spectra(ys, a_list, sim_a, sim_e, fs: float, band: tuple[float, float], window: Window,
+             weights: np.ndarray | None = None) -> _Spectra:
     n = fast_length(ys[0].size)  # small prime factors: up to ~6x faster transforms (<= 0.1 % shorter)
     p = a_list[0].shape[0]
     f = sp_fft.rfftfreq(n, 1.0 / fs)
@@ -218,6 +223,11 @@ def _spectra(ys, a_list, sim_a, sim_e, fs: float, band: tuple[float, float], win
     if 2 * m * len(ys) <= p:
         raise ValueError(f"options.band {band} Hz holds {m} Fourier bins of {n} samples: too few for {p} parameters")
     w = _window(window, n)
+    kappa = 1.0
+    if weights is not None:  # the gaps: zero there, ramped at their edges (same weight on data and regressors)
+        taper = w
+        w = w * _checked_weights(weights, ys[0].size)[:n]
+        kappa = gaps.variance_factor(w) / gaps.variance_factor(taper)
 
     def transform(rows: list[np.ndarray]) -> np.ndarray:
         # channel by channel and sliced at once: the full complex spectra are never all held
@@ -231,7 +241,14 @@ def _spectra(ys, a_list, sim_a, sim_e, fs: float, band: tuple[float, float], win
     sims = [None, None]
     if sim_a is not None:
         sims = [transform(s) / scale[None, :, None] for s in (sim_a, sim_e)]
-    return _Spectra(transform(ys), a_spec, scale, sims[0], sims[1], f[sel], float(w @ w))
+    return _Spectra(transform(ys), a_spec, scale, sims[0], sims[1], f[sel], float(w @ w), kappa)
+
+
+def _checked_weights(weights: np.ndarray, n: int) -> np.ndarray:
+    weights = np.asarray(weights, dtype=float)
+    if weights.shape != (n,) or not np.all((weights >= 0) & (weights <= 1)):
+        raise ValueError(f"weights must be ({n},) values in [0, 1] (the gap mask), got shape {weights.shape}")
+    return weights
 
 
 def _smooth(x: np.ndarray, bins: int) -> np.ndarray:
@@ -333,7 +350,7 @@ def _sub_band_fisher(sp: _Spectra, weight: np.ndarray, band: tuple[float, float]
     return _solve((normal + normal.T) / 2, np.zeros(p), f"the normal matrix of sub-band {band} Hz")[1]
 
 
-def _validated(y, a, fs: float, options: FdOptions, regressor_noise) -> tuple:
+def _validated(y, a, fs: float, options: FdOptions, regressor_noise, weights=None) -> tuple:
     ys, a_list, sim_a, sim_e = _check_inputs(y, a, regressor_noise)
     fs = float(fs)
     if not (np.isfinite(fs) and fs > 0):
@@ -343,7 +360,7 @@ def _validated(y, a, fs: float, options: FdOptions, regressor_noise) -> tuple:
         raise ValueError(f"options.iterations must be a non-negative integer, got {options.iterations!r}")
     if int(options.smooth_bins) != options.smooth_bins or options.smooth_bins < 2:
         raise ValueError(f"options.smooth_bins must be an integer >= 2, got {options.smooth_bins!r}")
-    return ys, a_list, fs, band, _spectra(ys, a_list, sim_a, sim_e, fs, band, options.window)
+    return ys, a_list, fs, band, _spectra(ys, a_list, sim_a, sim_e, fs, band, options.window, weights)
 
 
 def _estimate(sp: _Spectra, ys: list[np.ndarray], a_list: list[np.ndarray], fs: float, options: FdOptions
@@ -363,6 +380,7 @@ def _estimate(sp: _Spectra, ys: list[np.ndarray], a_list: list[np.ndarray], fs: 
         theta = new
     scale = sp.scale
     theta_out = theta / scale
+    scale = scale / np.sqrt(sp.kappa)  # the covariances below carry the gap mask's κ
     fisher = inv / np.outer(scale, scale)
     cov = fisher if sp.sim_a is None else (bread @ normal @ bread.T) / np.outer(scale, scale)
     n = fast_length(ys[0].size)
@@ -378,7 +396,7 @@ def _estimate(sp: _Spectra, ys: list[np.ndarray], a_list: list[np.ndarray], fs: 
         subs.append((f_sub + f_sub.T) / 2)
     return FdEstimate(theta_out, (cov + cov.T) / 2, (fisher + fisher.T) / 2, residual, sp.frequency, psd,
                       float(np.sqrt(cond)), tuple(options.band), m, int(options.iterations), sp.sim_a is not None,
-                      sub_band_fisher=tuple(subs))
+                      sub_band_fisher=tuple(subs), variance_factor=sp.kappa)
 
 
 def fd_estimate(
@@ -388,6 +406,7 @@ def fd_estimate(
     options: FdOptions,
     regressor_noise: tuple | None = None,
     each_channel: bool = False,
+    weights: np.ndarray | None = None,
 ) -> FdEstimate:
     """Whittle / frequency-domain GLS estimate of θ from C channels jointly (module docstring).
 
@@ -397,9 +416,10 @@ def fd_estimate(
     sensing-noise part from an independent simulation, for the errors-in-variables correction
     (None: plain fd). The series are shortened by at most 0.1 % to a fast FFT length.
     ``each_channel``: also fit every channel alone (``FdEstimate.channels``), from the same
-    transforms.
+    transforms. ``weights`` (n,): the gap mask of every channel (:func:`tqpipe.gaps.ramp_weights`),
+    multiplied into the taper; the covariances carry its κ.
     """
-    ys, a_list, fs, _, sp = _validated(y, a, fs, options, regressor_noise)
+    ys, a_list, fs, _, sp = _validated(y, a, fs, options, regressor_noise, weights)
     joint = _estimate(sp, ys, a_list, fs, options)
     if not each_channel:
         return joint
@@ -407,6 +427,6 @@ def fd_estimate(
     for c in range(len(ys)):
         one = slice(c, c + 1)
         sims = (None, None) if sp.sim_a is None else (sp.sim_a[one], sp.sim_e[one])
-        sub = _Spectra(sp.y[one], sp.a[one], sp.scale, *sims, sp.frequency, sp.window_power)
+        sub = _Spectra(sp.y[one], sp.a[one], sp.scale, *sims, sp.frequency, sp.window_power, sp.kappa)
         single.append(_estimate(sub, ys[one], a_list[one], fs, dataclasses.replace(options, sub_bands=())))
     return dataclasses.replace(joint, channels=tuple(single))

@@ -1,4 +1,4 @@
-"""The time-domain linear estimators as matrices from one SVD: ``ls``, ``corrected``, ``iv``.
+r"""The time-domain linear estimators as matrices from one SVD: ``ls``, ``corrected``, ``iv``.
 
 Each fit turns the shared SVD of the unit-column design (:func:`_ls_core`) into
 :math:`\hat\theta = M^\top y` with :math:`M^\top = B\,X` (the bread B and the basis X), which is
@@ -80,12 +80,12 @@ MatrixFit = tuple[np.ndarray, np.ndarray, np.ndarray, float]
 
 
 def least_squares_matrix(core: _LSCore, y: np.ndarray, a: np.ndarray, inputs: dict) -> MatrixFit:
-    """``ls``: :math:`M = A(A^\top A)^{-1}` from the SVD already taken."""
+    r"""``ls``: :math:`M = A(A^\top A)^{-1}` from the SVD already taken."""
     return core.theta, core.ata_inv, a, core.condition_number**2
 
 
 def corrected_matrix(core: _LSCore, y: np.ndarray, a: np.ndarray, inputs: dict) -> MatrixFit:
-    """``corrected``: :math:`(A^\top A - G)^{-1}A^\top y` with ``inputs["noise_gram"]`` G."""
+    r"""``corrected``: :math:`(A^\top A - G)^{-1}A^\top y` with ``inputs["noise_gram"]`` G."""
     p, scale, noise_gram = a.shape[0], core.scale, inputs.get("noise_gram")
     if noise_gram is None:
         raise ValueError("noise_gram (p, p) is required for method='corrected'")
@@ -109,7 +109,7 @@ def corrected_matrix(core: _LSCore, y: np.ndarray, a: np.ndarray, inputs: dict) 
 
 
 def instrumental_matrix(core: _LSCore, y: np.ndarray, a: np.ndarray, inputs: dict) -> MatrixFit:
-    """``iv``: :math:`(Z A)^{-1} Z y` with ``inputs["instruments"]`` Z shaped like ``a``."""
+    r"""``iv``: :math:`(Z A)^{-1} Z y` with ``inputs["instruments"]`` Z shaped like ``a``."""
     instruments, scale = inputs.get("instruments"), core.scale
     if instruments is None:
         raise ValueError("instruments (p, n), shaped like a, are required for method='iv'")

@@ -33,7 +33,8 @@ estimate that drives the subtraction:
     median window (:func:`glitch_ratio`). Stationary noise gives a few (measured: at most 4 at
     2 h, 9.5 at 1 day over 21 channels); a glitch, a jump of the local power by orders of
     magnitude within a few samples, gives its power ratio (a 1000x glitch in 50 samples: 1e6).
-    The fit is then failed, not masked: the glitch's samples stay in the estimate.
+    The fit is then failed, not masked: the glitch's samples stay in the estimate. Windows
+    that reach into a data gap are left out.
 """
 
 from __future__ import annotations
@@ -149,17 +150,24 @@ def subtraction_harm(raises: np.ndarray, width: np.ndarray) -> float:
     return float((raises @ width).max() / width.sum())
 
 
-def glitch_ratio(x: np.ndarray, window: int) -> tuple[float, int]:
+def glitch_ratio(x: np.ndarray, window: int, valid: np.ndarray | None = None) -> tuple[float, int]:
     """(largest over median window power of the first difference of ``x``, first sample of that
     window), over non-overlapping windows of ``window`` samples; NaN when there are fewer than
-    :data:`GLITCH_MIN_WINDOWS` windows or the median window is silent."""
+    :data:`GLITCH_MIN_WINDOWS` windows or the median window is silent. ``valid``: the samples
+    that exist; a window that reaches into a gap is left out (the step at a gap edge is no glitch)."""
     d = np.diff(np.asarray(x, dtype=float))
     n = d.size // window
     if window < 1 or n < GLITCH_MIN_WINDOWS:
         return float("nan"), 0
     power = np.mean(d[: n * window].reshape(n, window) ** 2, axis=1)
-    median = float(np.median(power))
-    worst = int(np.argmax(power))
+    if valid is not None:
+        valid = np.asarray(valid, dtype=bool)
+        whole = (valid[1:] & valid[:-1])[: n * window].reshape(n, window).all(axis=1)
+        if whole.sum() < GLITCH_MIN_WINDOWS:
+            return float("nan"), 0
+        power = np.where(whole, power, np.nan)
+    median = float(np.nanmedian(power))
+    worst = int(np.nanargmax(power))
     return (float(power[worst] / median) if median > 0 else float("nan")), worst * window
 
 

@@ -151,11 +151,13 @@ def run_jitter_figures(jitter_files: Mapping[str, PathLike], outputs: Mapping[st
 
 def run_measurements(params: Mapping[str, Any], orbits: PathLike, jitter: PathLike, out: PathLike) -> None:
     """Measurement stage: ``results/measurements/{mode}_{modulation}.nc``."""
+    from ..physics.defects import apply_defects
     from ..physics.instrument import simulate_measurements
 
     orb = read_orbits(orbits, fs=params["fs"], duration=params["duration"])
     jit = read_jitter(jitter, fs=params["fs"], duration=params["duration"])
     ds = simulate_measurements(orb, jit, params["noise"], params["ttl"], params["instrument"], params["seed"])
+    ds = apply_defects(ds, params["instrument"]["glitches"], params["instrument"]["gaps"])
     io.write_dataset(ds, out, stage="measurements", title="TianQin interferometric measurements (carrier, sideband)",
                      params=params, seed=params["seed"], inputs=(orb, jit))
 

@@ -18,6 +18,7 @@ import xarray as xr
 
 from .. import estimation, labels
 from ..config import section_defaults
+from .. import gaps
 from ..estimation import eiv, selfcheck, subtract
 from ..physics import phasemeter, quadratic
 from ..spectra import tdi_asd, tdi_asd_averages
@@ -74,6 +75,10 @@ class ChannelState:
     dws_bias: float = 0.0  # rad, the readout bias of the DWS-bias check (as the caller gave it)
     #: the glitch self-check of the TDI series the estimate reads: (largest ratio, where)
     glitch: tuple[float, str] = (float("nan"), "")
+    #: the TDI product's gap mask (its time axis), None without gaps
+    valid: np.ndarray | None = None
+    #: the ramped, normalised gap mask of the X, Y, Z series' ASDs and its slice of the orbit grid
+    asd_weights: tuple[np.ndarray, slice] | None = None
 
     def shift_series(self, comb) -> tuple[np.ndarray, slice]:
         """ΔC·R_true through ``comb``: what the operating point's move adds to its data."""
@@ -107,15 +112,17 @@ def rx_tx_correlation(cov: np.ndarray, model: str = "linear") -> np.ndarray:
 def _prepared(ch: ChannelState, design: list[dict], band: tuple[float, float]) -> tuple[list, list, list]:
     """Each rotation's band-passed, edge-cut inputs, its regressor noise-to-signal and its EIV Grams."""
     s, fs = ch.s, ch.fs
-    filt = s.filt
     prepared, nsr_regressor, grams = [], [], []
     for arrays in design:
+        filt = {**s.filt, "valid": arrays.get("valid")}  # every input of the fit masked alike
         y, a = estimation.prepare(arrays["y"], arrays["measured"], fs, band, **filt)
         true = estimation.prepare(arrays["y"], arrays["true"], fs, band, **filt)[1]
         nsr_regressor.append(np.var(a - true, axis=1) / np.var(true, axis=1))
         grams.append(eiv.rotation_grams(arrays, true, fs, band, filt))
         del true
         p = {"y": y, "a": a, "noise": estimation.prepare(arrays["noise"], None, fs, band, **filt)[0]}
+        if "valid" in arrays:
+            p["weights"] = estimation.fit_weights(arrays["valid"], fs, band, n_parameters=a.shape[0], **s.filt)
         if "redundant" in arrays:  # the instruments: regressors of the redundant DWS readout
             p["instruments"] = estimation.prepare(arrays["y"], arrays["redundant"], fs, band, **filt)[1]
         if "sim_measured" in arrays and s.needs("noise_gram"):
@@ -133,7 +140,8 @@ def _linear_results(s: ChannelSettings, prepared: list[dict], failed: dict[str, 
     for method in s.linear:
         try:
             ests = [estimation.linear_estimate(p["y"], p["a"], method, noise_gram=p.get("noise_gram"),
-                                               instruments=p.get("instruments")) for p in prepared]
+                                               instruments=p.get("instruments"), weights=p.get("weights"))
+                    for p in prepared]
         except ValueError as exc:  # e.g. the noise Gram as large as the signal: reported, not fatal
             if method == s.primary:
                 raise
@@ -159,7 +167,7 @@ def fit_band(ch: ChannelState, design: list[dict], band: tuple[float, float], fd
     results = {m: results[m] for m in s.methods if m in results}
     primary, smooth = s.primary, s.smooth
     ls_like = results[primary]["ests"] if estimation.REGISTRY[primary].regressor_basis else \
-        [estimation.linear_estimate(p["y"], p["a"], "ls") for p in prepared]
+        [estimation.linear_estimate(p["y"], p["a"], "ls", weights=p.get("weights")) for p in prepared]
     fishers = [estimation.fisher_covariance(e, fs, band, smooth) for e in ls_like]
     edge = estimation.filter_edge(fs, band, s.filt["filter_order"], s.filt["edge_tolerance"])
     theta_primary = results[primary][s.combination][0]
@@ -178,6 +186,7 @@ def fit_band(ch: ChannelState, design: list[dict], band: tuple[float, float], fd
         "failed": failed,
         "glitch": ch.glitch[0],
         "glitch_at": ch.glitch[1],
+        "gaps": _gap_loss(prepared, results[primary]),
         # the second-order regressors' error 2ηe + e² depends on the signal: no noise-only Gram for it
         "eiv": (None, "the prediction is of the linear model") if s.model != "linear" else
                eiv.subtracting_prediction(grams, results, primary, s.combination, truth),
@@ -186,6 +195,28 @@ def fit_band(ch: ChannelState, design: list[dict], band: tuple[float, float], fd
         if m != "fd":  # fd's are kept small from the start
             r["ests"] = [(e.estimate, e.condition_number, e.n_samples) for e in r["ests"]]
     return band, results, diag
+
+
+def _gap_loss(prepared: list[dict], primary: Mapping[str, Any]) -> tuple[float, float]:
+    """(fraction of the fit window the gaps mask, σ factor √κ they cost) of the subtracting
+    estimate: its band's mask for a time-domain one, fd's ramped mask for fd."""
+    if "weights" not in prepared[0]:
+        return 0.0, 1.0
+    if "info" in primary:  # fd: its own mask and κ
+        kappa = float(primary["info"]["variance_factor"])
+        return 1.0 - 1.0 / kappa, float(np.sqrt(kappa))
+    w = prepared[0]["weights"]
+    return gaps.masked_fraction(w), float(np.sqrt(gaps.variance_factor(w)))
+
+
+def gap_weighted(series: tuple[np.ndarray, slice], ch: ChannelState) -> tuple[np.ndarray, slice]:
+    """A (values, slice) series of X, Y or Z times the ASD gap weights (unchanged without gaps)."""
+    if ch.asd_weights is None:
+        return series
+    values, sl = series
+    w, wsl = ch.asd_weights
+    start, stop = max(sl.start, wsl.start), min(sl.stop, wsl.stop)
+    return values[..., start - sl.start: stop - sl.start] * w[start - wsl.start: stop - wsl.start], slice(start, stop)
 
 
 def _xyz_models(ch: ChannelState, fits: Mapping[str, tuple]) -> tuple[list, dict, dict]:
@@ -273,6 +304,7 @@ def band_products(ch: ChannelState, fits: Mapping[str, tuple], series: dict, tru
     req_cfg = {**section_defaults("requirement"), **dict(cfg.get("requirement") or {})}
     prior = float(measurements.attrs["ttl_magnitude"])
     order_keys, models, regressors_xyz = _xyz_models(ch, fits)
+    models = {c: gap_weighted(v, ch) for c, v in models.items()}
     out, fixed, spectra, bounds = {}, None, None, {}
     for band_name, (band, results, diag) in fits.items():
         summary = _residuals(ch, band_name, results, order_keys, models, series, asd_kw)

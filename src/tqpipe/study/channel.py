@@ -19,11 +19,12 @@ import numpy as np
 import xarray as xr
 
 from .. import estimation, labels
+from .. import gaps
 from ..estimation import selfcheck, subtract
 from ..physics import phasemeter, quadratic
 from ..physics.orbits import tdi_delays
 from ..tdi.delays import DelayModel
-from .bands import ChannelSettings, ChannelState, band_products, fit_band
+from .bands import ChannelSettings, ChannelState, band_products, gap_weighted, fit_band
 from .product import COMBINATIONS, MICHELSON
 
 log = logging.getLogger(__name__)
@@ -117,13 +118,17 @@ def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: in
                                    window[0] if len(window) == 1 else tuple(window),
                                    sub_bands=tuple(sub_bands.values()))
     noise = ([d["sim_measured"] for d in design], [d["sim_noise"] for d in design]) if eiv else None
+    weights = None
+    if "valid" in design[0]:  # the gaps, ramped at their edges (one mask: the channels share their gaps)
+        weights = gaps.ramp_weights(design[0]["valid"], int(round(float(cfg["gap_ramp"]) * fs)))
     est = estimation.fd_estimate([d["y"] for d in design], [d["measured"] for d in design], fs, options,
-                                 regressor_noise=noise, each_channel=True)
+                                 regressor_noise=noise, each_channel=True, weights=weights)
     own = est.channels[:n_own]
     combined = (est.estimate, est.covariance)
     info = {"fisher": est.fisher_covariance, "band": est.band, "n_bins": est.n_bins, "iterations": est.iterations,
             "eiv_corrected": est.eiv_corrected, "condition": est.condition_number, "n_channels": len(design),
             "window": " ".join(str(w) for w in window), "duration": est.n_samples / fs,
+            "variance_factor": est.variance_factor,
             "sub_band_fisher": dict(zip(sub_bands, est.sub_band_fisher))}
     return {"ests": [(e.estimate, e.condition_number, e.n_samples) for e in own],
             "covs": [e.covariance for e in own], "ivw": combined, "joint": combined, "info": info}
@@ -212,6 +217,8 @@ def _design(ch: ChannelState, inputs: ChannelInputs, ttl_null: dict, m_off: int
     for rot in ch.rotations + ch.fd_extra:
         arrays = {k: reg[:, lo - sl.start: hi - sl.start] for k, (reg, sl) in built[rot].items()}
         arrays["y"] = tdi["tdi"].sel(channel=rot).values[lo - offset: hi - offset]
+        if ch.valid is not None:
+            arrays["valid"] = ch.valid[lo - offset: hi - offset]
         if rot in ttl_null:
             vals, sl = ttl_null[rot]
             arrays["noise"] = arrays["y"] - vals[lo - m_off - sl.start: hi - m_off - sl.start]
@@ -264,16 +271,36 @@ def _glitch(ch: ChannelState, design: list[dict], lo: int, series: dict, window_
     """The glitch self-check over every TDI series the estimate reads (its rotations over the fit
     window, X, Y, Z before subtraction): the largest ratio and where it is."""
     window = max(1, int(round(window_s * ch.fs)))
-    named = [(rot, arrays["y"], lo) for rot, arrays in zip(ch.rotations, design)]
-    named += [(c, series[f"before_{c}"][0], series[f"before_{c}"][1].start) for c in MICHELSON]
+    named = [(rot, arrays["y"], lo, arrays.get("valid")) for rot, arrays in zip(ch.rotations, design)]
+    named += [(c, series[f"before_{c}"][0], series[f"before_{c}"][1].start, ch.valid) for c in MICHELSON]
     worst, where = float("nan"), ""
-    for name, x, start in named:
-        ratio, k = selfcheck.glitch_ratio(x, window)
+    for name, x, start, valid in named:
+        ratio, k = selfcheck.glitch_ratio(x, window, valid)
         if ratio > worst or (np.isnan(worst) and not np.isnan(ratio)):
             worst, where = ratio, f"{name} at t = {ch.t_all[start + k]:.1f} s"
     if worst > 1.0:
         log.info("largest local power jump %.3g (%s)", worst, where)
     return worst, where
+
+
+def tdi_valid(tdi: xr.Dataset) -> np.ndarray | None:
+    """The TDI product's ``valid`` mask (bool, its time axis), None without gaps."""
+    if "valid" not in tdi:
+        return None
+    valid = tdi["valid"].values.astype(bool)
+    if not valid.any():
+        raise ValueError("TDI file: its 'valid' mask is false everywhere (instrument.gaps cover the whole record)")
+    return valid
+
+
+def _asd_weights(ch: ChannelState, inputs: ChannelInputs, ramp_s: float) -> tuple[np.ndarray, slice]:
+    """The ramped gap mask the X, Y, Z series are multiplied by before their ASDs, normalised to
+    mean square 1 so the ASDs need no further scaling (on the TDI time range of the orbit grid)."""
+    w = gaps.ramp_weights(ch.valid, int(round(ramp_s * ch.fs)))
+    offset = int(np.searchsorted(ch.t_all, inputs.tdi["time"].values[0]))
+    log.info("gaps: %.3g %% of the TDI record masked for the ASDs (ramps of %g s)",
+             100 * gaps.masked_fraction(w), ramp_s)
+    return w / np.sqrt(np.mean(w**2)), slice(offset, offset + w.size)
 
 
 def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, bands: Sequence[str],
@@ -318,7 +345,8 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     aa = phasemeter_filter(measurements)
     # every angle set passes the phasemeter filter once, for all rotations and X, Y, Z
     ch = ChannelState(s, catalogue, rotations, fd_extra, fs, t_all, ltt, delays, angles,
-                  estimation.FilteredAngles(angles, dt, aa), dt, aa, bias_shift, channel, dws_bias)
+                      estimation.FilteredAngles(angles, dt, aa), dt, aa, bias_shift, channel, dws_bias,
+                      valid=tdi_valid(inputs.tdi))
     # the noise the null channel carries: the channel minus its true TTL (the self-checks' model)
     m_off = int(np.searchsorted(t_all, measurements["time"].values[0]))
     meas_delays = delays.sliced(slice(m_off, m_off + measurements.sizes["time"]))
@@ -330,6 +358,9 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     design = design[:len(rotations)]
     series = _xyz_series(ch, inputs, ttl_eta, meas_delays, m_off)
     ch.glitch = _glitch(ch, design, lo, series, float(cfg["self_checks"]["glitch_window"]))
+    if ch.valid is not None:
+        ch.asd_weights = _asd_weights(ch, inputs, float(cfg["gap_ramp"]))
+        series = {k: gap_weighted(v, ch) for k, v in series.items()}
     fits = {name: fit_band(ch, design, band, fd_result, fd_failed, truth, inputs.jitter)
             for name, band in s.bands.items()}
     del design

@@ -224,6 +224,8 @@ def _attributes(p: BandProduct, const: np.ndarray, attrs_fd: dict) -> dict:
         "failed_checks": ";".join(checks["failed"]),
         **{f"check_{name}": float(value) for name, value in checks["values"].items()},
         "glitch_worst": diag["glitch_at"],
+        "gap_masked_fraction": float(diag["gaps"][0]),
+        "gap_sigma_factor": float(diag["gaps"][1]),
         "edge": float(diag["edge"]),
         "expected_attenuation_median": float(np.median(1.0 / (1.0 + nsr_const))),
         "observed_attenuation": observed,

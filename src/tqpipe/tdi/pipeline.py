@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from .. import labels
+from .. import gaps, labels
 from ..steplog import step
 from .catalogue import DEFAULT_CHANNELS, load_catalogue
 from .clock import ClockInputs, check_validity, clock_correction
@@ -108,7 +108,34 @@ def run_tdi(measurements: xr.Dataset, ltt: np.ndarray, fs: float,
     meas = _carrier_rows(measurements)
     clk_inputs = _clock_inputs(measurements, meas, settings)
     raw, corr, valid = _evaluate(channels, cat, meas, clk_inputs, dm, settings)
-    return _dataset(channels, raw, corr, valid, t, settings, clk_inputs is not None)
+    ds = _dataset(channels, raw, corr, valid, t, settings, clk_inputs is not None)
+    if "valid" in measurements:
+        ds = _with_gaps(ds, measurements["valid"].values.astype(bool), [cat[c] for c in channels], ltt, fs, settings)
+    return ds
+
+
+def _with_gaps(ds: xr.Dataset, recorded: np.ndarray, combinations: Sequence[Combination], ltt: np.ndarray,
+               fs: float, settings: TdiSettings) -> xr.Dataset:
+    """The TDI product of gapped measurements: a sample is ``valid`` where every measurement
+    sample its stencil can touch was recorded, and zero elsewhere.
+
+    A channel reads its measurements at most ``L`` delays away (``L`` the longest operator chain
+    of the combination on the carriers, delays up to the largest light travel time, forward or
+    back) and the Lagrange stencil reaches ``order // 2 + 1`` samples beyond; the mask is
+    widened by that on both sides (one mask for all channels: the longest reach)."""
+    chain = max(on_carriers(c).max_chain_length() for c in combinations)
+    reach = int(np.ceil(chain * float(np.max(ltt)) * fs)) + settings.order // 2 + settings.delay_order + 2
+    valid = gaps.dilated(recorded, reach, reach)[int(ds.attrs["valid_start_index"]): int(ds.attrs["valid_stop_index"])]
+    if not valid.any():
+        raise ValueError("measurements: the gaps, widened by the TDI stencil, leave no valid TDI sample")
+    ds = ds.copy()
+    for name in ("tdi", "tdi_uncorrected"):
+        ds[name] = ds[name].where(xr.DataArray(valid, dims="time"), 0.0)
+    ds["valid"] = ("time", valid.astype(np.int8), {"units": "1", "long_name": "1 where every measurement the "
+                                                   "channel reads was recorded; 0 in a gap widened by the TDI stencil"})
+    ds.attrs["gap_reach_samples"] = reach
+    log.info("gaps: %d of %d TDI samples invalid (stencil reach %d samples)", int((~valid).sum()), valid.size, reach)
+    return ds
 
 
 def _check_grid(measurements: xr.Dataset, ltt: np.ndarray, fs: float) -> np.ndarray:
