@@ -433,9 +433,16 @@ def _defect_chain(cfg, inputs, meas, glitches=(), gaps=()):
     return meas, td, est
 
 
-def test_a_ten_percent_gap_is_masked_and_the_estimate_stays_within_two_sigma(with_instrument_noise):
+@pytest.fixture(scope="module")
+def clean_chain(with_instrument_noise):
+    """(measurements, TDI, hf estimate) of the instrument-noise chain without defects."""
     cfg, inputs, meas = with_instrument_noise
-    _, _, whole = _defect_chain(cfg, inputs, meas)
+    return _defect_chain(cfg, inputs, meas)
+
+
+def test_a_ten_percent_gap_is_masked_and_the_estimate_stays_within_two_sigma(with_instrument_noise, clean_chain):
+    cfg, inputs, meas = with_instrument_noise
+    whole = clean_chain[2]
     gapped_meas, td, gapped = _defect_chain(cfg, inputs, meas, gaps=[{"start": 1500.0, "length": 360.0}])
     assert int((gapped_meas["valid"] == 0).sum()) == 360 * FS
     assert float(np.abs(gapped_meas["isi_carrier"].values[:, gapped_meas["valid"].values == 0]).max()) == 0.0
@@ -456,7 +463,7 @@ def test_a_ten_percent_gap_is_masked_and_the_estimate_stays_within_two_sigma(wit
     assert gapped.attrs["fit_ok"] == whole.attrs["fit_ok"]
 
 
-def test_a_glitch_of_the_config_fails_the_fit_and_names_where(with_instrument_noise):
+def test_a_glitch_of_the_config_fails_the_fit_and_names_where(with_instrument_noise, clean_chain):
     """A 10 nm, 10 s readout glitch on MOSA 12 (instrument.glitches); the same data without it pass."""
     cfg, inputs, meas = with_instrument_noise
     bound = cfg["estimation"]["self_checks"]["glitch_max"]
@@ -470,4 +477,31 @@ def test_a_glitch_of_the_config_fails_the_fit_and_names_where(with_instrument_no
     assert "glitch" in est.attrs["failed_checks"].split(";")
     at = float(est.attrs["glitch_worst"].split("= ")[1][:-2])
     assert 1790.0 < at < 1830.0
-    assert _defect_chain(cfg, inputs, meas)[2].attrs["check_glitch"] < bound
+    assert clean_chain[2].attrs["check_glitch"] < bound
+
+
+def test_averaged_readouts_and_the_wiener_subtraction(with_instrument_noise, clean_chain):
+    """estimation.dws_readouts: average lowers the sensing-noise floor by √2; estimation.subtraction:
+    wiener removes less where the injected noise exceeds the TTL, and is reported beside the direct one."""
+    cfg, inputs, _ = with_instrument_noise
+    meas, td, direct_only = clean_chain
+    out = {}
+    for readouts in ("primary", "average"):
+        est_cfg = dict(cfg["estimation"], estimators=["ls", "fd"], subtraction="wiener", dws_readouts=readouts)
+        out[readouts] = estimate_variant(ChannelInputs(inputs.orbits, inputs.jitter, meas, td,
+                                                       noise_only=inputs.noise_only),
+                                         load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"], 1)
+    f = out["primary"]["frequency"].values
+    band = (f > 0.1) & (f < 1.0)
+    floor = out["average"]["bound_floor_asd"].values / out["primary"]["bound_floor_asd"].values
+    np.testing.assert_allclose(np.median(floor[:, band], axis=1), 1 / np.sqrt(2), rtol=0.1)
+    for ds in out.values():
+        direct, optimal = ds["residual_asd"].values, ds["residual_asd_wiener"].values
+        assert np.all(optimal[:, band] <= 1.02 * direct[:, band])  # h ≤ 1: never more of the injected noise
+        top = f > 0.5  # the injected noise above the TTL: the Wiener residual is clearly lower there
+        assert np.all(optimal[:, top].mean(axis=1) < 0.8 * direct[:, top].mean(axis=1))
+        gain = ds["wiener_gain"].values
+        assert np.all((gain >= 0) & (gain <= 1)) and np.all(gain[:, f < 0.05] > 0.99)
+        assert ds.attrs["subtraction"] == "wiener" and ds.attrs["max_residual_ratio_flat_wiener"] > 0
+    # the direct subtraction's product is that of a run without the option
+    assert "residual_asd_wiener" not in direct_only and "subtraction" not in direct_only.attrs

@@ -230,6 +230,10 @@ def _check_estimation(config: Mapping[str, Any], fs: float, duration: float) -> 
                                              "of the fitted span")
 
     check_estimator_names(config)
+    if est["dws_readouts"] == "average" and "iv" in est["estimators"]:
+        raise _err("estimation.dws_readouts", "average uses the redundant readout in the regressors, so iv has no "
+                                              "independent instrument left; leave iv out of estimation.estimators "
+                                              "or use primary")
     if est["subtract_with"] is not None and est["subtract_with"] not in est["estimators"]:
         raise _err("estimation.subtract_with", f"{est['subtract_with']!r} is not among estimation.estimators "
                                                f"{est['estimators']}")

@@ -398,6 +398,8 @@ properties:
             default: []
             description: "further channel families whose rotations are fitted jointly with the estimate's own (its three rotations always are); they must be in tdi.channels"
       combination: {type: string, enum: [ivw, joint], default: ivw, description: "rotation average used for the subtraction: ivw (the paper) or joint GLS with the shared noise"}
+      dws_readouts: {type: string, enum: [primary, average], default: primary, description: "DWS angles the regressors and the subtraction are built from: the primary readout (the one the loop uses; the paper) or the mean of the primary and the redundant photodiode, whose sensing noise is independent (1/sqrt(2) of the floor). average leaves no independent readout for the instruments of iv"}
+      subtraction: {type: string, enum: [direct, wiener], default: direct, description: "direct: X - theta.R at every frequency (the paper); wiener: also the optimal linear subtraction h(f) = S_TTL/(S_TTL + S_inj), with S_inj from the fitted coefficients and the redundant readout's difference, reported beside the direct one (docs/estimation.md#wiener-subtraction)"}
       asd_band:
         type: array
         items: {type: number, exclusiveMinimum: 0}

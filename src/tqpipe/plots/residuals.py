@@ -28,6 +28,9 @@ def _panel(ax, ds: xr.Dataset, title: str) -> None:
                   label=f"TTL in {ch} (before)")
         ax.loglog(f, ds["residual_asd"].sel(channel=ch).values * PM, color=c, lw=1.3,
                   label=f"TTL residual in {ch}")
+        if "residual_asd_wiener" in ds:  # the optimal subtraction beside the paper's direct one
+            ax.loglog(f, ds["residual_asd_wiener"].sel(channel=ch).values * PM, color=c, lw=1.0, ls="--",
+                      label=f"TTL residual in {ch}, Wiener")
     _shade_raises(ax, ds)
     requirement_lines(ax, ds, "X", PM)
     flat, per_link = float(ds.attrs["max_residual_ratio_flat"]), float(ds.attrs["max_residual_ratio"])

@@ -19,7 +19,7 @@ import xarray as xr
 from .. import estimation, labels
 from ..config import section_defaults
 from .. import gaps
-from ..estimation import eiv, selfcheck, subtract
+from ..estimation import eiv, selfcheck, subtract, wiener
 from ..physics import phasemeter, quadratic
 from ..spectra import tdi_asd, tdi_asd_averages
 from ..tdi.delays import DelayModel
@@ -43,6 +43,8 @@ class ChannelSettings:
     reg_order: int  # regressors: slow signals, a measured error bound
     filt: dict[str, Any]
     smooth: int
+    dws_readouts: str = "primary"  # estimation.dws_readouts
+    subtraction: str = "direct"  # estimation.subtraction
 
     @property
     def linear(self) -> list[str]:
@@ -219,6 +221,41 @@ def gap_weighted(series: tuple[np.ndarray, slice], ch: ChannelState) -> tuple[np
     return values[..., start - sl.start: stop - sl.start] * w[start - wsl.start: stop - wsl.start], slice(start, stop)
 
 
+def _readout_difference_models(ch: ChannelState, fits: Mapping[str, tuple]) -> dict[str, tuple[np.ndarray, slice]]:
+    """θ̂·R_D through X, Y, Z for the subtracting estimate of every band (bands, n): R_D the
+    regressors of the primary minus the redundant readout, the Wiener subtraction's noise probe."""
+    s = ch.s
+    thetas = np.array([fits[b][1][s.primary][s.combination][0] for b in fits])
+    out = {}
+    for c in MICHELSON:
+        regs, sl = estimation.channel_regressors(ch.catalogue[c], ch.filtered, ["readout_difference"], ch.delays,
+                                                 s.reg_order, s.model)
+        out[c] = gap_weighted((estimation.weighted_sum(thetas, regs[0]), sl), ch)
+        del regs
+    return out
+
+
+def _wiener(ch: ChannelState, series: dict, est: dict, difference: dict, fixed: dict,
+            asd_kw: Mapping[str, float]) -> dict[str, np.ndarray]:
+    """The Wiener subtraction of one estimate (:mod:`tqpipe.estimation.wiener`): its gain h(f) and
+    the residual and after-subtraction ASDs in X, Y, Z, (channel, frequency) each."""
+    fs = ch.fs
+    common = subtract.align({**series, **{f"est_{c}": v for c, v in est.items()},
+                             **{f"diff_{c}": v for c, v in difference.items()}})[0]
+    pad = int(round(fs / float(asd_kw["fmin"]))) if asd_kw.get("fmin") else common["est_X"].size
+    out: dict[str, list] = {"gain": [], "residual": [], "after": []}
+    for c in MICHELSON:
+        f, model = tdi_asd(common[f"est_{c}"], fs, **asd_kw)
+        if not np.array_equal(f, fixed["frequency"]):
+            raise RuntimeError("the Wiener spectra are not on the product's frequency grid")
+        gain = wiener.wiener_gain(model**2, tdi_asd(common[f"diff_{c}"], fs, **asd_kw)[1] ** 2, ch.s.dws_readouts)
+        est_w = wiener.apply_gain(common[f"est_{c}"], fs, f, gain, pad)
+        out["gain"].append(gain)
+        out["residual"].append(tdi_asd(common[f"true_{c}"] - est_w, fs, **asd_kw)[1])
+        out["after"].append(tdi_asd(common[f"before_{c}"] - est_w, fs, **asd_kw)[1])
+    return {k: np.array(v) for k, v in out.items()}
+
+
 def _xyz_models(ch: ChannelState, fits: Mapping[str, tuple]) -> tuple[list, dict, dict]:
     """The fitted models of every band, estimator and combination through X, Y, Z: θ·R with the
     channel's regressors R, built once (48 signals through the channel; a weighted pass costs 12
@@ -305,6 +342,7 @@ def band_products(ch: ChannelState, fits: Mapping[str, tuple], series: dict, tru
     prior = float(measurements.attrs["ttl_magnitude"])
     order_keys, models, regressors_xyz = _xyz_models(ch, fits)
     models = {c: gap_weighted(v, ch) for c, v in models.items()}
+    difference = _readout_difference_models(ch, fits) if s.subtraction == "wiener" else None
     out, fixed, spectra, bounds = {}, None, None, {}
     for band_name, (band, results, diag) in fits.items():
         summary = _residuals(ch, band_name, results, order_keys, models, series, asd_kw)
@@ -318,6 +356,11 @@ def band_products(ch: ChannelState, fits: Mapping[str, tuple], series: dict, tru
         diag["sigma_asd"] = lambda c, cov=cov, spectra=spectra: np.sqrt(spectra.error_psd(cov, c))  # at the peaks only
         diag["checks"] = _self_checks(diag, fixed, residual, cov, results[s.primary], prior, cfg["self_checks"],
                                       s.model)
+        if difference is not None:
+            k = list(fits).index(band_name)
+            diag["wiener"] = _wiener(ch, series, {c: (models[c][0][order_keys.index((band_name, s.primary, s.combination))],
+                                                     models[c][1]) for c in MICHELSON},
+                                     {c: (v[k], sl) for c, (v, sl) in difference.items()}, fixed, asd_kw)
         own = _product_bounds(ch, band_name, band, bounds, summary, residual, bound_info)
         out[band_name] = estimate_dataset(BandProduct(ch.name, band_name, band, ch.rotations, results, summary,
                                                       s.primary, s.combination, theta, cov, truth, fixed, residual,

@@ -73,8 +73,9 @@ def estimate_variant(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     return estimate_channel(inputs, catalogue, channel, [band_name], cfg, tdi_cfg, seed, dws_bias)[band_name]
 
 
-def _noise_only_angles(inputs: ChannelInputs) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Measured angles and sensing noise of the noise-only realisation (for ``corrected``)."""
+def _noise_only_angles(inputs: ChannelInputs, average: bool = False) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Measured angles and sensing noise of the noise-only realisation (for ``corrected``), of the
+    primary readout or (``average``) the mean of both readouts, like the data's."""
     sim, jitter = inputs.noise_only, inputs.jitter
     if sim is None:
         raise ValueError("estimator 'corrected' needs the noise-only jitter product "
@@ -82,8 +83,18 @@ def _noise_only_angles(inputs: ChannelInputs) -> dict[str, tuple[np.ndarray, np.
     if sim.attrs.get("mode") != jitter.attrs.get("mode") or sim.sizes["time"] != jitter.sizes["time"]:
         raise ValueError(f"noise-only jitter ({sim.attrs.get('mode')} mode, {sim.sizes['time']} samples) does not "
                          f"belong to the jitter ({jitter.attrs.get('mode')} mode, {jitter.sizes['time']} samples)")
-    sim_m, sim_t = _angles(sim, "_measured"), _angles(sim, "")
+    sim_m, sim_t = _readout(sim, average), _angles(sim, "")
     return {"sim_measured": sim_m, "sim_noise": (sim_m[0] - sim_t[0], sim_m[1] - sim_t[1])}
+
+
+def _readout(jitter: xr.Dataset, average: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The measured angles the estimate uses: the primary readout, or the mean of it and the
+    redundant one (independent sensing noise: the noise variance halves)."""
+    primary = _angles(jitter, "_measured")
+    if not average:
+        return primary
+    redundant = _angles(jitter, "_redundant")
+    return 0.5 * (primary[0] + redundant[0]), 0.5 * (primary[1] + redundant[1])
 
 
 def _angles(jitter: xr.Dataset, kind: str, bias: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -163,29 +174,35 @@ def _settings(cfg: Mapping[str, Any], tdi_cfg: Mapping[str, Any], bands: Sequenc
                          f"{list(estimation.QUADRATIC_ESTIMATORS)} only, got {methods}")
     if combination not in COMBINATIONS:
         raise ValueError(f"estimation.combination must be one of {COMBINATIONS}, got {combination!r}")
+    if cfg["dws_readouts"] == "average" and "iv" in methods:
+        raise ValueError("estimation.dws_readouts: average leaves iv no independent instrument; leave iv out")
     return ChannelSettings(checked, methods, primary, combination, model, "fd" in methods and bool(cfg["fd"]["eiv_correction"]),
-                     int(tdi_cfg["order"]), int(cfg["regressor_order"]),
-                     {"edge_tolerance": float(cfg["edge_tolerance"]), "filter_order": int(cfg["filter_order"])},
-                     int(cfg["smooth_bins"]))
+                           int(tdi_cfg["order"]), int(cfg["regressor_order"]),
+                           {"edge_tolerance": float(cfg["edge_tolerance"]), "filter_order": int(cfg["filter_order"])},
+                           int(cfg["smooth_bins"]), str(cfg["dws_readouts"]), str(cfg["subtraction"]))
 
 
 def _angle_sets(inputs: ChannelInputs, s: ChannelSettings) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The angle sets the configured estimators read: measured and true always, the redundant
     readout for instruments, the noise-only realisation for a noise Gram or fd's EIV term."""
     # a readout bias leaves the readouts as they were: the loop moves the true angle instead
-    angles = {"measured": _angles(inputs.jitter, "_measured"), "true": _angles(inputs.jitter, "")}
+    average = s.dws_readouts == "average"
+    angles = {"measured": _readout(inputs.jitter, average), "true": _angles(inputs.jitter, "")}
     if s.needs("instruments"):
         angles["redundant"] = _angles(inputs.jitter, "_redundant")
+    if s.subtraction == "wiener":  # the noise probe: the true angles cancel in the difference
+        primary, redundant = _angles(inputs.jitter, "_measured"), _angles(inputs.jitter, "_redundant")
+        angles["readout_difference"] = (primary[0] - redundant[0], primary[1] - redundant[1])
     if s.needs("noise_gram") or s.fd_eiv:
-        angles.update(_noise_only_angles(inputs))
+        angles.update(_noise_only_angles(inputs, average))
     elif inputs.noise_only is not None:  # the errors-in-variables prediction: the sensing noise alone
-        angles["sim_noise"] = _noise_only_angles(inputs)["sim_noise"]
+        angles["sim_noise"] = _noise_only_angles(inputs, average)["sim_noise"]
     return angles
 
 
 def _rotation_regressors(ch: ChannelState) -> dict[str, dict[str, tuple[np.ndarray, slice]]]:
     """Every angle set through every rotation in one pass per rotation (shared interpolation weights)."""
-    kinds = list(ch.angles)
+    kinds = [k for k in ch.angles if k != "readout_difference"]  # the Wiener probe goes through X, Y, Z only
     # regressor sets that feed diagnostics only: float32 is plenty
     diagnostic = {"true"} | ({"sim_noise"} if "sim_measured" not in ch.angles else set())
     fd_kinds = [k for k in kinds if k == "measured" or (ch.s.fd_eiv and k in ("sim_measured", "sim_noise"))]

@@ -75,6 +75,10 @@ def estimate_dataset(p: BandProduct) -> xr.Dataset:
     attrs = _attributes(p, const, attrs_fd)
     if p.model != "linear":  # the linear model's product keeps its attributes unchanged
         attrs["estimation_model"] = p.model
+    if "wiener" in p.diag:  # the direct subtraction's product keeps its variables and attributes unchanged
+        wiener_data, wiener_attrs = _wiener_part(p)
+        data |= wiener_data
+        attrs |= wiener_attrs
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
@@ -158,6 +162,29 @@ def _variables(p: BandProduct, const: np.ndarray, punit: str) -> dict:
                                            cf_attrs("1", "max residual / flat requirement per estimator and combination")),
     }
     return data
+
+
+def _wiener_part(p: BandProduct) -> tuple[dict, dict]:
+    """The Wiener subtraction beside the direct one: its gain, residual and after ASDs, and the
+    headline ratios of both (``after_over_before_max``: the largest rise of a channel over no
+    subtraction at all)."""
+    w, fixed = p.diag["wiener"], p.fixed
+    data = {
+        "wiener_gain": (("channel", "frequency"), w["gain"],
+                        cf_attrs("1", "h(f) = 1 - S_inj/S_model of the Wiener subtraction (estimation.subtraction)")),
+        "residual_asd_wiener": (("channel", "frequency"), w["residual"],
+                                cf_attrs("m Hz-1/2", "ASD of the TTL residual X_TTL - h*X_TTL_hat")),
+        "after_asd_wiener": (("channel", "frequency"), w["after"],
+                             cf_attrs("m Hz-1/2", "ASD of the channel after the Wiener subtraction")),
+    }
+    attrs = {"subtraction": "wiener"}
+    for suffix, req in (("", fixed["requirement"]), ("_flat", fixed["requirement_flat"])):
+        ratio = w["residual"] / req
+        attrs[f"max_residual_ratio{suffix}_wiener"] = float(ratio.max())
+        attrs[f"passes{suffix}_wiener"] = int(ratio.max() < 1.0)
+    attrs["after_over_before_max"] = float((p.after / fixed["before"]).max())
+    attrs["after_over_before_max_wiener"] = float((w["after"] / fixed["before"]).max())
+    return data, attrs
 
 
 def _fd_part(p: BandProduct, names: list[str], coords: dict, data: dict) -> dict:

@@ -85,6 +85,30 @@ def stricter_text(ds: xr.Dataset, channel: str = "X") -> str:
     return f"The stricter reading in {channel}, by frequency: " + "; ".join(parts) + "."
 
 
+def wiener_lines(estimates: Mapping[Key, xr.Dataset]) -> list[str]:
+    """With ``estimation.subtraction: wiener``: the optimal subtraction beside the paper's direct one,
+    per estimate (an additional section; the verdicts above stay those of the paper's method)."""
+    rows = [(key, ds) for key, ds in sorted(estimates.items(), key=lambda kv: (kv[0].mode, kv[0].modulation,
+                                                                              kv[0].channel, kv[0].band, kv[0].bias))
+            if ds.attrs.get("subtraction") == "wiener"]
+    if not rows:
+        return []
+    lines = ["", "## Beyond the paper: the Wiener subtraction", "",
+             "The verdicts above are of the paper's direct subtraction. The optimal frequency-dependent one, "
+             "h(f) = S_TTL/(S_TTL + S_inj) (docs/estimation.md#wiener-subtraction), beside it: the largest residual "
+             "over the requirement in each reading, and the largest rise of X, Y, Z over no subtraction at all "
+             "(after/before; above 1 the subtraction made the channel worse somewhere).", "",
+             "| estimate | per link x NSF: direct | wiener | flat: direct | wiener | after/before: direct | wiener |",
+             "|---|---|---|---|---|---|---|"]
+    for key, ds in rows:
+        a = ds.attrs
+        name = f"{key.mode}_{key.modulation}_{key.channel}_{key.band}" + ("_dwsbias" if key.bias else "")
+        lines.append(f"| {name} | {a['max_residual_ratio']:.3g} | {a['max_residual_ratio_wiener']:.3g} | "
+                     f"{a['max_residual_ratio_flat']:.3g} | {a['max_residual_ratio_flat_wiener']:.3g} | "
+                     f"{a['after_over_before_max']:.3g} | {a['after_over_before_max_wiener']:.3g} |")
+    return lines
+
+
 @logged("claims")
 def claims_markdown(estimates: Mapping[Key, xr.Dataset], duration: float, fs: float,
                     headline: str = "both") -> str:
@@ -106,6 +130,7 @@ def claims_markdown(estimates: Mapping[Key, xr.Dataset], duration: float, fs: fl
               "self-check (bounds in estimation.self_checks); NOT INFORMATIVE: the run cannot tell. What each test "
               "computes and which number would flip it: docs/claims.md.", ""]
     lines += verdict_table(judged)
+    lines += wiener_lines(estimates)
     lines += ["", "Per-variant numbers: `summary.csv`; spectra: `estimates/*.nc`; bounds: `feasibility.csv`; "
               "figures: `figures/`.", ""]
     return "\n".join(lines)
