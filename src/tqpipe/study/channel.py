@@ -23,6 +23,7 @@ from .. import gaps
 from ..estimation import selfcheck, subtract
 from ..physics import phasemeter, quadratic
 from ..physics.orbits import tdi_delays
+from ..spectra import tdi_asd_averages
 from ..tdi.delays import DelayModel
 from .bands import ChannelSettings, ChannelState, band_products, gap_weighted, fit_band
 from .product import COMBINATIONS, MICHELSON
@@ -131,7 +132,8 @@ def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: in
     noise = ([d["sim_measured"] for d in design], [d["sim_noise"] for d in design]) if eiv else None
     weights = None
     if "valid" in design[0]:  # the gaps, ramped at their edges (one mask: the channels share their gaps)
-        weights = gaps.ramp_weights(design[0]["valid"], int(round(float(cfg["gap_ramp"]) * fs)))
+        ramp = float(cfg["gap_ramp_periods"]) / fd_band[0]
+        weights = gaps.ramp_weights(design[0]["valid"], int(round(ramp * fs)))
     est = estimation.fd_estimate([d["y"] for d in design], [d["measured"] for d in design], fs, options,
                                  regressor_noise=noise, each_channel=True, weights=weights)
     own = est.channels[:n_own]
@@ -310,12 +312,16 @@ def tdi_valid(tdi: xr.Dataset) -> np.ndarray | None:
     return valid
 
 
-def _asd_weights(ch: ChannelState, inputs: ChannelInputs, ramp_s: float) -> tuple[np.ndarray, slice]:
+def _asd_weights(ch: ChannelState, inputs: ChannelInputs, cfg: Mapping[str, Any]) -> tuple[np.ndarray, slice]:
     """The ramped gap mask the X, Y, Z series are multiplied by before their ASDs, normalised to
-    mean square 1 so the ASDs need no further scaling (on the TDI time range of the orbit grid)."""
+    mean square 1 so the ASDs need no further scaling (on the TDI time range of the orbit grid).
+    Its ramps last ``gap_ramp_periods`` periods of the lowest ASD bin."""
+    n = ch.valid.size
+    lowest = float(tdi_asd_averages(n, ch.fs, fmin=float(cfg["asd_band"][0]), fmax=float(cfg["asd_band"][1]))[0][0])
+    ramp_s = float(cfg["gap_ramp_periods"]) / lowest
     w = gaps.ramp_weights(ch.valid, int(round(ramp_s * ch.fs)))
     offset = int(np.searchsorted(ch.t_all, inputs.tdi["time"].values[0]))
-    log.info("gaps: %.3g %% of the TDI record masked for the ASDs (ramps of %g s)",
+    log.info("gaps: %.3g %% of the TDI record masked for the ASDs (ramps of %.0f s)",
              100 * gaps.masked_fraction(w), ramp_s)
     return w / np.sqrt(np.mean(w**2)), slice(offset, offset + w.size)
 
@@ -376,7 +382,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     series = _xyz_series(ch, inputs, ttl_eta, meas_delays, m_off)
     ch.glitch = _glitch(ch, design, lo, series, float(cfg["self_checks"]["glitch_window"]))
     if ch.valid is not None:
-        ch.asd_weights = _asd_weights(ch, inputs, float(cfg["gap_ramp"]))
+        ch.asd_weights = _asd_weights(ch, inputs, cfg)
         series = {k: gap_weighted(v, ch) for k, v in series.items()}
     fits = {name: fit_band(ch, design, band, fd_result, fd_failed, truth, inputs.jitter)
             for name, band in s.bands.items()}
