@@ -50,3 +50,21 @@ def test_where_the_injected_noise_dominates_the_wiener_residual_is_lower_and_nev
     assert np.all(optimal[injected_dominates] < 0.8 * direct[injected_dominates])
     assert np.all(optimal < 1.1 * direct)  # nowhere worse than the direct subtraction, beyond scatter
     assert gain[0] > 0.99 and gain[-1] < 0.2  # all of the model at low frequency, little at the top
+
+
+def test_claims_gain_a_wiener_section_only_when_an_estimate_carries_it():
+    import xarray as xr
+
+    from tqpipe.study.keys import Key
+    from tqpipe.study.summary import wiener_lines
+
+    attrs = {"max_residual_ratio": 2.0, "max_residual_ratio_flat": 3.0, "after_over_before_max": 1.5,
+             "max_residual_ratio_wiener": 1.9, "max_residual_ratio_flat_wiener": 2.5,
+             "after_over_before_max_wiener": 1.0}
+    direct = {Key("single", "off", "C3_14", "hf"): xr.Dataset(attrs={k: v for k, v in attrs.items()
+                                                                      if "wiener" not in k})}
+    assert wiener_lines(direct) == []
+    both = {Key("single", "off", "C3_14", "hf"): xr.Dataset(attrs={**attrs, "subtraction": "wiener"})}
+    lines = wiener_lines(both)
+    assert lines[1] == "## Beyond the paper: the Wiener subtraction"
+    assert lines[-1] == "| single_off_C3_14_hf | 2 | 1.9 | 3 | 2.5 | 1.5 | 1 |"
