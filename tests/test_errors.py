@@ -66,7 +66,8 @@ def test_a_full_disk_is_named_and_leaves_nothing(tmp_path):
         assert error_line("test", info.value).endswith(f"no space left on device writing {target}")
         assert list(Path(mount).iterdir()) == []  # neither the product nor a temporary
     finally:
-        subprocess.run(["umount", str(mount)])
+        # lazy: an HDF5 handle the failed write left to the garbage collector keeps the mount busy
+        subprocess.run(["umount", "-l", str(mount)])
 
 
 def _check(*args):
