@@ -23,6 +23,7 @@ include: "workflow/rules/report.smk"
 include: "workflow/rules/budget.smk"
 include: "workflow/rules/sweep.smk"
 include: "workflow/rules/monte_carlo.smk"
+include: "workflow/rules/gw.smk"
 
 
 rule all:

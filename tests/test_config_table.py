@@ -138,6 +138,14 @@ CASES = [
      "instrument.glitches.0.mosa", "14"),
     ("instrument: {gaps: [{start: 90000.0, length: 10.0}]}", "instrument.gaps[0].start", "not inside the record"),
     ("instrument: {gaps: [{start: 0.0, length: 50000.0}]}", "instrument.gaps", "at least half the record"),
+    # --- the GW signal: a source the chain carries, an estimate it can repeat
+    ("gw: {enabled: true, galactic_binary: {frequency: 1.2}}", "gw.galactic_binary.frequency", "pass band"),
+    ("gw: {enabled: true, galactic_binary: {frequency: 3.0}}", "gw.galactic_binary.frequency", "Nyquist"),
+    ("gw: {enabled: true, galactic_binary: {amplitude: 0.0}}", "gw.galactic_binary.amplitude", "must be > 0"),
+    ("gw: {galactic_binary: {latitude: 91.0}}", "gw.galactic_binary.latitude", "maximum of 90"),
+    ("gw: {enabled: true, report: {band: mid}}", "gw.report.band", "not in estimation.bands"),
+    ("gw: {enabled: true, report: {channel: C9_99}}", "gw.report.channel", "C9_99"),
+    ("{gw: {enabled: true}, tdi: {channels: [Y, Z, C3_14_r1, C3_14_r2, C3_14_r3]}}", "tdi.channels", "add X"),
 ]
 
 
@@ -152,7 +160,8 @@ def test_the_table_is_long_enough():
 
 def test_the_shipped_configs_pass(monkeypatch):
     monkeypatch.chdir(ROOT)
-    for extra in ("ci.yaml", "sensitivity.yaml", "reliability.yaml", "monte_carlo.yaml", "monte_carlo_paper.yaml"):
+    for extra in ("ci.yaml", "sensitivity.yaml", "reliability.yaml", "monte_carlo.yaml", "monte_carlo_paper.yaml",
+                  "gw.yaml"):
         build_config(_merged((ROOT / "config" / extra).read_text()))
     build_config(load_yaml(ROOT / "config" / "config.yaml"))
 

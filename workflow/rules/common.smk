@@ -217,6 +217,24 @@ def table_report(tables, caption=None):
             for name, product in tables.items()}
 
 
+# ---- GW signal through the chain (config `gw:`, tqpipe.physics.gw, tqpipe.study.gw; rule in gw.smk)
+GW = config["gw"]
+GW_TABLE = "gw.csv"
+GW_VARIANT = f"{GW['report']['mode']}_{GW['report']['modulation']}"
+
+
+def gw_inputs(wildcards=None):
+    """The products of the variant gw.report that results/gw.csv compares with and without the signal."""
+    out = {"orbits": result(ORBITS), "jitter": variant_product(JITTER, GW_VARIANT),
+           "measurements": variant_product(MEASUREMENTS, GW_VARIANT), "tdi": variant_product(TDI, GW_VARIANT)}
+    out |= noise_only_input(expand(result(NOISE_ONLY_JITTER), mode=GW["report"]["mode"])[0])
+    return out
+
+
+def gw_outputs():
+    return [result(GW_TABLE)] if GW["enabled"] else []
+
+
 def all_outputs():
     """Final targets of the default run."""
     # an imported file has no simulated orbits or closed loop to draw
@@ -230,6 +248,7 @@ def all_outputs():
         *(result(t) for t in REPORT_TABLES.values()),
         *report_figure_paths().values(),
         *(variant_product(NOISE_BUDGET_FIGURE, v) for v in variants.budget_variants(config)),
+        *gw_outputs(),
     ]
 
 

@@ -25,9 +25,26 @@ def jitter_params(config: Mapping[str, Any]) -> dict:
 
 
 def measurement_params(config: Mapping[str, Any]) -> dict:
-    """The part of a validated config that the measurement stage depends on."""
-    return {"seed": config["seed"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
-            "instrument": dict(config["instrument"]), "fs": config["fs"], "duration": config["duration"]}
+    """The part of a validated config that the measurement stage depends on; ``gw`` (its sky
+    position resolved) only when ``gw.enabled``: with it off nothing of the run changes."""
+    out = {"seed": config["seed"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
+           "instrument": dict(config["instrument"]), "fs": config["fs"], "duration": config["duration"]}
+    if config["gw"]["enabled"]:
+        out["gw"] = gw_section(config)
+    return out
+
+
+def gw_section(config: Mapping[str, Any]) -> dict:
+    """The ``gw`` section with a null sky position replaced by the orbit's source."""
+    from ..physics.gw import resolve_sky
+
+    return resolve_sky(config["gw"], config["orbit"])
+
+
+def gw_params(config: Mapping[str, Any]) -> dict:
+    """The part of a validated config that ``results/gw.csv`` depends on: the estimate's and the
+    TDI stage's (it repeats both, with and without the signal) and the ``gw`` section."""
+    return {**estimate_params(config), "gw": gw_section(config)}
 
 
 def import_params(config: Mapping[str, Any]) -> dict:

@@ -24,6 +24,8 @@ MODEL: dict[str, tuple[float, float, float]] = {
     "measurements": (300.0, 3.5e-3, 11.0),
     "tdi": (300.0, 2.0e-3, 22.0),
     "estimate": (500.0, 7.5e-3, 28.0),
+    # not benchmarked at paper scale: two estimates of one band one after the other and the TDI of the signal
+    "gw": (500.0, 7.5e-3, 78.0),
     "budget": (300.0, 2.0e-3, 22.0),
     "report": (500.0, 0.0, 11.0),
     "sensitivity": (500.0, 0.0, 5.0),
@@ -43,7 +45,7 @@ def peak_memory_mb(stage: str, config: Mapping[str, Any]) -> float:
     if stage not in MODEL:
         raise KeyError(f"no resource model for stage {stage!r}; known: {sorted(MODEL)}")
     base, per_sample, _ = MODEL[stage]
-    if stage == "estimate":  # what the estimators add (fd: its full-length transforms and bound series)
+    if stage in ("estimate", "gw"):  # what the estimators add (fd: its full-length transforms and bound series)
         per_sample += memory_mb_per_sample(config["estimation"]["estimators"])
     return base + per_sample * job_samples(stage, config)
 

@@ -75,6 +75,8 @@ def fitted_bands(config: Mapping[str, Any]) -> list[str]:
     check = config["variants"]["dws_bias_check"]
     if check["enabled"]:
         names.add(check["band"])
+    if config["gw"]["enabled"]:
+        names.add(config["gw"]["report"]["band"])
     return sorted(n for n in names if n in config["estimation"]["bands"])
 
 
@@ -128,8 +130,31 @@ def check_config(config: Mapping[str, Any]) -> None:
     _check_estimation(config, fs, duration)
     _check_tdi_names(config)
     _check_budget(config, fs, duration)
+    _check_gw(config, fs)
     check_import(config)
     _check_memory(config)
+
+
+def _check_gw(config: Mapping[str, Any], fs: float) -> None:
+    """With ``gw.enabled``: a source the chain can carry and a TDI product with X in it."""
+    gw = config["gw"]
+    if not gw["enabled"]:
+        return
+    gb = gw["galactic_binary"]
+    if config["input"]["lisainstrument"] is not None:
+        raise _err("gw.enabled", "the signal is added by the measurement stage, which an imported file replaces "
+                                 "(and its orbits carry no spacecraft positions)")
+    if not gb["amplitude"] > 0:
+        raise _err("gw.galactic_binary.amplitude", f"{gb['amplitude']!r}: results/gw.csv fits the signal's "
+                                                   "amplitude, so it must be > 0")
+    _below_nyquist("gw.galactic_binary.frequency", float(gb["frequency"]), fs)
+    pass_band = float(config["instrument"]["anti_aliasing"]["pass_band"])
+    if float(gb["frequency"]) > pass_band:
+        raise _err("gw.galactic_binary.frequency", f"{gb['frequency']!r} Hz is above the phasemeter's pass band "
+                                                   f"(instrument.anti_aliasing.pass_band = {pass_band!r} Hz): the "
+                                                   "signal is added after the filter, exact only where it is flat")
+    if "X" not in config["tdi"]["channels"]:
+        raise _err("tdi.channels", "gw.enabled: results/gw.csv measures the signal in X; add X")
 
 
 def _check_defects(instrument: Mapping[str, Any], duration: float) -> None:
@@ -299,7 +324,10 @@ def _check_memory(config: Mapping[str, Any]) -> None:
     ram = physical_memory()
     if ram is None:
         return
-    for stage, key in (("estimate", "duration"), ("jitter", "closed_loop.transient")):
+    stages = (("estimate", "duration"), ("jitter", "closed_loop.transient"))
+    if config["gw"]["enabled"]:
+        stages += (("gw", "gw.enabled"),)
+    for stage, key in stages:
         need = peak_memory_mb(stage, config) * 1e6
         if need > ram:
             raise _err(key, f"the largest job would need about {need / 1e9:.3g} GB (estimated from measured "

@@ -32,8 +32,10 @@ def check_variants(config: Mapping[str, Any]) -> None:
     from ..study.channel import channel_rotations
 
     check = config["variants"]["dws_bias_check"]
+    gw = config["gw"]
     for key, channel in [*((f"variants.channels.{k}", c) for k, c in enumerate(config["variants"]["channels"])),
-                         *((("variants.dws_bias_check.channel", check["channel"]),) if check["enabled"] else ())]:
+                         *((("variants.dws_bias_check.channel", check["channel"]),) if check["enabled"] else ()),
+                         *((("gw.report.channel", gw["report"]["channel"]),) if gw["enabled"] else ())]:
         try:
             members = channel_rotations(channel, catalogue)
         except ValueError as exc:
@@ -54,6 +56,8 @@ def check_variants(config: Mapping[str, Any]) -> None:
                 raise ConfigError(f"invalid config key {key}.channels.{k}: {exc}") from None
     if check["enabled"] and check["band"] not in bands:
         raise ConfigError(f"invalid config key variants.dws_bias_check.band: {check['band']!r} is not in estimation.bands")
+    if gw["enabled"] and gw["report"]["band"] not in bands:
+        raise ConfigError(f"invalid config key gw.report.band: {gw['report']['band']!r} is not in estimation.bands")
 
 
 def budget_variants(config: Mapping[str, Any]) -> list[str]:

@@ -436,6 +436,37 @@ properties:
         enum: [both, per_link_nsf, flat]
         default: both
         description: "which reading the figures draw and the headline uses: both (default), per_link_nsf or flat; products and claims carry both verdicts either way"
+  gw:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: "gravitational-wave signal through the chain (tqpipe.physics.gw, docs/physics.md): the link response of a galactic binary added to the ISI carrier and sideband of every MOSA by the measurement stage, and results/gw.csv (tqpipe.study.gw: leakage into the null channels, shift of the fitted coefficients, amplitude and SNR in X before and after the subtraction). Off: no product changes"
+    properties:
+      enabled: {type: boolean, default: false}
+      galactic_binary:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: "monochromatic binary at the geocentre: h+ = A (1 + cos^2 i) cos(2 pi f t + phi0), hx = 2 A cos i sin(2 pi f t + phi0); defaults: RX J0806.3+1527 (HM Cnc) as tabulated by Kupfer et al. 2018 (MNRAS 480, 302) and Huang et al. 2020 (PRD 102, 063021)"
+        properties:
+          name: {type: string, default: "RX J0806.3+1527"}
+          frequency: {type: number, exclusiveMinimum: 0, default: 6.22e-3, description: "GW frequency (Hz), twice the orbital frequency (P = 321.5 s)"}
+          amplitude: {type: number, minimum: 0, default: 6.4e-23, description: "A = 2 (G Mc)^(5/3) (pi f)^(2/3) / (c^4 d) (m1 = 0.55, m2 = 0.27 Msun, d = 5 kpc)"}
+          inclination: {type: number, minimum: 0, maximum: 180, default: 38.0, description: "iota (deg)"}
+          polarization: {type: number, default: 0.0, description: "polarisation angle psi (deg) from the basis (p, q) of tqpipe.physics.gw; not measured for this source"}
+          initial_phase: {type: number, default: 0.0, description: "phi0, GW phase at the geocentre at t = 0 (deg)"}
+          longitude: {type: ["number", "null"], default: null, description: "ecliptic longitude (deg); null: orbit.source_longitude (TianQin points at RX J0806.3+1527)"}
+          latitude: {type: ["number", "null"], minimum: -90, maximum: 90, default: null, description: "ecliptic latitude (deg); null: orbit.source_latitude"}
+      report:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: "the estimate results/gw.csv compares with and without the signal (one variant, channel family and band; every null channel of tdi.channels for the leakage)"
+        properties:
+          mode: {type: string, enum: [symmetric, single], default: single}
+          modulation: {type: string, enum: ["off", "on"], default: "off"}
+          channel: {type: string, default: C3_14}
+          band: {type: string, default: hf}
   variants:
     type: object
     default: {}

@@ -157,6 +157,10 @@ def run_measurements(params: Mapping[str, Any], orbits: PathLike, jitter: PathLi
     orb = read_orbits(orbits, fs=params["fs"], duration=params["duration"])
     jit = read_jitter(jitter, fs=params["fs"], duration=params["duration"])
     ds = simulate_measurements(orb, jit, params["noise"], params["ttl"], params["instrument"], params["seed"])
+    if "gw" in params:  # dag.params.measurement_params: only with gw.enabled (sky position resolved)
+        from ..physics.gw import add_gw
+
+        ds = add_gw(ds, orb, params["gw"])  # before the gaps: nothing is recorded there, the GW neither
     ds = apply_defects(ds, params["instrument"]["glitches"], params["instrument"]["gaps"])
     io.write_dataset(ds, out, stage="measurements", title="TianQin interferometric measurements (carrier, sideband)",
                      params=params, seed=params["seed"], inputs=(orb, jit))
