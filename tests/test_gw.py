@@ -15,6 +15,7 @@ from tqpipe.physics import gw, noise
 from tqpipe.physics.closedloop import simulate_jitter
 from tqpipe.physics.instrument import simulate_measurements
 from tqpipe.physics.orbits import OrbitParams, simulate_orbits, tdi_delays
+from tqpipe.spectra import tdi_asd
 from tqpipe.study import gw as study_gw
 from tqpipe.study.channel import ChannelInputs
 from tqpipe.tdi import TdiSettings, load_catalogue, run_tdi
@@ -234,6 +235,11 @@ def test_reference_binary_leaves_the_fit_and_keeps_its_amplitude(chain):
     # the noisy amplitude agrees with the injected one within its own sigma (weak: SNR < 1 in 1/2 h)
     for est, sigma, _ in (cmp.before, cmp.after):
         assert abs(est - 1.0) < 4 * sigma
+    # X after the subtraction as the table rebuilds it is the estimate's: same ASD in X
+    series = study_gw._x_after(inputs, sig, cmp.estimate["estimate"].values[None], cfg["estimation"], cfg["tdi"], cat)
+    band = cfg["estimation"]["asd_band"]
+    f, after = tdi_asd(series["x"] - series["models"][0], FS, fmin=band[0], fmax=band[1])
+    np.testing.assert_allclose(after, cmp.estimate["after_asd"].sel(channel="X").values, rtol=0.02)
 
 
 # (e) a signal in the null channel on purpose ------------------------------------------------

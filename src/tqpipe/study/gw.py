@@ -75,6 +75,7 @@ class GwComparison:
     before: tuple[float, float, float]  # (â, σ_â, SNR) before the subtraction
     after: tuple[float, float, float]   # the same after it
     retention: float            # noise-free signal kept by the subtraction
+    estimate: xr.Dataset | None = None  # the estimate product from the data with the signal
 
 
 def signal_tdi(inputs: ChannelInputs, gw_cfg: Mapping[str, Any], orbit_cfg: Mapping[str, Any] | None,
@@ -134,27 +135,40 @@ def amplitude_fit(x: np.ndarray, g: np.ndarray, fs: float, psd: float, valid: np
     return est, sigma
 
 
+def _readout(jitter: xr.Dataset, readouts: str) -> tuple[np.ndarray, np.ndarray]:
+    """(eta, phi) (6, n) the estimate's regressors are built from (``estimation.dws_readouts``):
+    the primary readout, or the mean of it and the redundant one."""
+    mosas = list(labels.MOSAS)
+    out = [jitter[f"dws_{a}_measured"].sel(mosa=mosas).values for a in ("eta", "phi")]
+    if readouts == "average":
+        out = [0.5 * (x + jitter[f"dws_{a}_redundant"].sel(mosa=mosas).values) for x, a in zip(out, ("eta", "phi"))]
+    elif readouts != "primary":
+        raise ValueError(f"estimation.dws_readouts: unknown value {readouts!r}")
+    return out[0], out[1]
+
+
 def _x_models(inputs: ChannelInputs, thetas: np.ndarray, model: str, tdi_cfg: Mapping[str, Any],
-              reg_order: int, catalogue: Mapping) -> tuple[np.ndarray, slice]:
+              reg_order: int, catalogue: Mapping, readouts: str = "primary") -> tuple[np.ndarray, slice]:
     r""":math:`\theta_k\cdot R_X` for every row of ``thetas`` (K, P): the TTL model in X as the
-    estimate builds it (measured angles through the phasemeter filter and X), on the orbit grid."""
+    estimate builds it for the direct subtraction (the measured angles of ``readouts`` through the
+    phasemeter filter and X), on the orbit grid."""
     orbits, jitter, meas = inputs.orbits, inputs.jitter, inputs.measurements
     fs = float(orbits.attrs["sampling_rate"])
     t_all = orbits["time"].values
     delays = DelayModel(tdi_delays(orbits, t_all, bool(tdi_cfg["use_ranging_bias"])), fs,
                         delay_order=int(tdi_cfg["delay_order"]))
-    mosas = list(labels.MOSAS)
-    angles = {"measured": tuple(jitter[f"dws_{a}_measured"].sel(mosa=mosas).values for a in ("eta", "phi"))}
+    angles = {"measured": _readout(jitter, readouts)}
     filtered = estimation.FilteredAngles(angles, t_all - float(meas.attrs["ttl_drift_epoch"]),
                                          phasemeter_filter(meas))
     return estimation.channel_regressors(catalogue["X"], filtered, ["measured"], delays, reg_order, model,
                                          weights=thetas)
 
 
-def _x_after(inputs: ChannelInputs, signal: xr.Dataset, thetas: np.ndarray, model: str,
-             tdi_cfg: Mapping[str, Any], reg_order: int, catalogue: Mapping) -> dict[str, np.ndarray]:
+def _x_after(inputs: ChannelInputs, signal: xr.Dataset, thetas: np.ndarray, est_cfg: Mapping[str, Any],
+             tdi_cfg: Mapping[str, Any], catalogue: Mapping) -> dict[str, np.ndarray]:
     """X (data), g_X (signal) and the X models of ``thetas`` on their common samples."""
-    models, sl = _x_models(inputs, thetas, model, tdi_cfg, reg_order, catalogue)
+    models, sl = _x_models(inputs, thetas, est_cfg.get("model", "linear"), tdi_cfg, int(est_cfg["regressor_order"]),
+                           catalogue, str(est_cfg.get("dws_readouts", "primary")))
     t_all, t_tdi = inputs.orbits["time"].values, inputs.tdi["time"].values
     offset = int(np.searchsorted(t_all, t_tdi[0]))
     lo, hi = max(sl.start, offset), min(sl.stop, offset + t_tdi.size)
@@ -203,14 +217,13 @@ def compare(inputs: ChannelInputs, catalogue: Mapping, gw_cfg: Mapping[str, Any]
                                tdi_cfg, seed)
     theta_w, theta_0 = with_["estimate"].values, without["estimate"].values
     shift = (theta_w - theta_0) / without["sigma"].values
-    series = _x_after(inputs, signal, np.stack([theta_w, theta_w - theta_0]), est_cfg.get("model", "linear"),
-                      tdi_cfg, int(est_cfg["regressor_order"]), catalogue)
+    series = _x_after(inputs, signal, np.stack([theta_w, theta_w - theta_0]), est_cfg, tdi_cfg, catalogue)
     amp, before, after, retention = _x_numbers(series, fs, src.frequency)
     log.info("GW %s: coefficients move by up to %.3g sigma; X amplitude %.4g m, recovered %.4f +- %.4f before, "
              "%.4f +- %.4f after the subtraction (SNR %.3g -> %.3g); noise-free retention %.6f", src.name,
              np.abs(shift).max(), amp, before[0], before[1], after[0], after[1], before[2], after[2], retention)
     return GwComparison(src, variant or f"{rep['channel']}_{rep['band']}", leakage, null_snr,
-                        [str(p) for p in with_["param"].values], shift, amp, before, after, retention)
+                        [str(p) for p in with_["param"].values], shift, amp, before, after, retention, with_)
 
 
 def gw_rows(cmp: GwComparison) -> list[dict[str, str]]:
