@@ -87,6 +87,13 @@ CASES = [
     ("closed_loop: {transient: 1.0e+9}", "closed_loop.transient", "only costs memory"),
     ("closed_loop: {computation_delay: 100000}", "closed_loop.computation_delay", "one period"),
     ("closed_loop: {inertia_mosa: 600.0}", "closed_loop.inertia_sc.2", "twice"),
+    # --- the DWS readout beyond white noise
+    ("closed_loop: {dws: {gain_error: 0.7}}", "closed_loop.dws.gain_error", "maximum"),
+    ("closed_loop: {dws: {cross_talk: {'12': 0.1}}}", "closed_loop.dws.cross_talk", "required property"),
+    ("closed_loop: {dws: {gain_error: -0.5, cross_talk: 0.5}}", "closed_loop.dws.cross_talk", "pitch from yaw"),
+    ("closed_loop: {dws: {enabled: false, corner: 0.1}}", "closed_loop.dws.corner", "sensing noise"),
+    ("closed_loop: {dws: {f_min: 3.0}}", "closed_loop.dws.f_min", "Nyquist"),
+    ("closed_loop: {dws: {corner: -1.0}}", "closed_loop.dws.corner", "minimum"),
     # --- noise-budget figure
     ("figures: {noise_budget: {duration: 1.0}}", "figures.noise_budget.duration", "too short"),
     ("figures: {noise_budget: {duration: 100000.0}}", "figures.noise_budget.duration", "longer than the run"),

@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from .. import labels
 from ..config import ConfigError, validate_config
 from ..stages import load_tdi_catalogue
 from .resources import peak_memory_mb
@@ -175,6 +176,28 @@ def _check_closed_loop(cl: Mapping[str, Any], fs: float) -> None:
     if not lo < hi:
         raise _err("closed_loop.correlation_band", f"[{lo!r}, {hi!r}] Hz needs low < high")
     _below_nyquist("closed_loop.correlation_band.1", hi, fs, inclusive=True)
+    _check_dws(cl["dws"], fs)
+
+
+def _check_dws(dws: Mapping[str, Any], fs: float) -> None:
+    """The DWS readout options: a 1/f part needs the sensing noise it colours; its flattening
+    frequency is sampled at fs."""
+    if float(dws["corner"]) > 0 and not dws["enabled"]:
+        raise _err("closed_loop.dws.corner", f"{dws['corner']!r} Hz colours the DWS sensing noise, which is off "
+                                             "(closed_loop.dws.enabled: false); set enabled or corner: 0")
+    _below_nyquist("closed_loop.dws.f_min", float(dws["f_min"]), fs)
+
+    def per_mosa(key: str) -> dict[str, float]:
+        value = dws[key]
+        return {m: float(value[m]) for m in value} if isinstance(value, Mapping) else \
+            {m: float(value) for m in labels.MOSAS}
+
+    gain, cross = per_mosa("gain_error"), per_mosa("cross_talk")
+    for m, c in cross.items():
+        if abs(c) >= 1.0 + gain[m]:  # eigenvalues 1 + g ± c of [[1+g, c], [c, 1+g]]
+            raise _err("closed_loop.dws.cross_talk", f"MOSA {m}: |{c!r}| >= 1 + gain_error = {1.0 + gain[m]!r}: the "
+                                                     "readout can no longer tell pitch from yaw (its 2x2 response is "
+                                                     "singular or flips a sign), no loop closes on it")
 
 
 

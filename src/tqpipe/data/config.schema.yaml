@@ -111,6 +111,51 @@ properties:
           enabled: {type: boolean, default: true}
           asd: {type: number, minimum: 0, default: 1.0e-8, description: "DWS angular sensing noise before magnification (rad/Hz^1/2)"}
           magnification: {type: number, exclusiveMinimum: 0, default: 300.0, description: "telescope and imaging magnification M"}
+          corner: {type: number, minimum: 0, default: 0.0, description: "1/f corner of the sensing noise (Hz): ASD = asd/M sqrt(1 + corner/f), the 1/f part on its own random streams, in both readouts; 0 = white"}
+          f_min: {type: number, exclusiveMinimum: 0, default: 1.0e-5, description: "below it the 1/f part flattens (Hz), as noise.f_min does for the instrument noises"}
+          gain_error:
+            type: [number, object]
+            minimum: -0.5
+            maximum: 0.5
+            default: 0.0
+            additionalProperties: false
+            required: ["12", "13", "23", "21", "31", "32"]
+            description: "primary readout: measured = (1 + gain_error) true + ...; one value or one per MOSA (the redundant readout stays ideal)"
+            properties:
+              "12": {type: number, minimum: -0.5, maximum: 0.5}
+              "13": {type: number, minimum: -0.5, maximum: 0.5}
+              "23": {type: number, minimum: -0.5, maximum: 0.5}
+              "21": {type: number, minimum: -0.5, maximum: 0.5}
+              "31": {type: number, minimum: -0.5, maximum: 0.5}
+              "32": {type: number, minimum: -0.5, maximum: 0.5}
+          cross_talk:
+            type: [number, object]
+            minimum: -0.5
+            maximum: 0.5
+            default: 0.0
+            additionalProperties: false
+            required: ["12", "13", "23", "21", "31", "32"]
+            description: "primary readout: measured eta += cross_talk true phi, measured phi += cross_talk true eta; one value or one per MOSA"
+            properties:
+              "12": {type: number, minimum: -0.5, maximum: 0.5}
+              "13": {type: number, minimum: -0.5, maximum: 0.5}
+              "23": {type: number, minimum: -0.5, maximum: 0.5}
+              "21": {type: number, minimum: -0.5, maximum: 0.5}
+              "31": {type: number, minimum: -0.5, maximum: 0.5}
+              "32": {type: number, minimum: -0.5, maximum: 0.5}
+          cubic:
+            type: [number, object]
+            default: 0.0
+            additionalProperties: false
+            required: ["12", "13", "23", "21", "31", "32"]
+            description: "primary readout: measured += cubic true^3 on each angle (rad^-2); one value or one per MOSA"
+            properties:
+              "12": {type: number}
+              "13": {type: number}
+              "23": {type: number}
+              "21": {type: number}
+              "31": {type: number}
+              "32": {type: number}
       modulation:
         type: object
         default: {}

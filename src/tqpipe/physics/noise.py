@@ -82,6 +82,8 @@ __all__ = [
     "asd_model",
     "generate",
     "generate_native",
+    "generate_shape",
+    "SHAPES",
     "pad_length",
     "resolve_config",
     "generate_all",
@@ -177,15 +179,20 @@ def nsf(f: Any, f_knee: float = NSF_KNEE, f_min: float = F_MIN) -> np.ndarray:
     return np.sqrt(1.0 + f_knee**4 / (ft2 * ft2))
 
 
-def _shape(src: NoiseSource, ft2: np.ndarray, f_knee: float | None) -> np.ndarray:
+#: the spectral shapes of :class:`NoiseSource` (what :func:`generate_shape` also takes)
+SHAPES: tuple[str, ...] = ("nsf4", "nsf2", "flicker")
+
+
+def _shape(src: NoiseSource | str, ft2: np.ndarray, f_knee: float | None) -> np.ndarray:
     """Native ASD shape (dimensionless) as a function of f̃² = f² + f_min²."""
-    if src.shape == "nsf4":
+    shape = src if isinstance(src, str) else src.shape
+    if shape == "nsf4":
         return np.sqrt(1.0 + f_knee**4 / (ft2 * ft2))
-    if src.shape == "nsf2":
+    if shape == "nsf2":
         return np.sqrt(1.0 + f_knee**2 / ft2)
-    if src.shape == "flicker":
+    if shape == "flicker":
         return ft2 ** -0.25          # sqrt(1 Hz / f̃)
-    raise AssertionError(f"unhandled shape {src.shape!r}")  # registry is internal
+    raise AssertionError(f"unhandled shape {shape!r}")  # registry is internal
 
 
 def _resolve(name: str, level: Any, f_min: Any, f_knee: Any) -> tuple[NoiseSource, float, float, float | None]:
@@ -302,6 +309,27 @@ def generate_native(name: str, n: int, fs: float, level: float | None = None,
     if rng is None:
         raise ValueError("generate_native needs an explicit rng (e.g. tqpipe.physics.noise.stream_rng(seed, name, label))")
     return _synthesise(src, n, fs, level, rng, f_min, f_knee, native=True)
+
+
+def generate_shape(shape: str, n: int, fs: float, level: float, rng: np.random.Generator,
+                   f_min: float = F_MIN, f_knee: float | None = None) -> np.ndarray:
+    """``n`` samples at ``fs`` of a noise outside the registry (the closed loop's DWS sensing
+    noise) with one-sided ASD ``level · shape(f̃)``, one of :data:`SHAPES` (``flicker``:
+    ``level · sqrt(1 Hz/f̃)``), synthesised like every registered source (padded FFT, the
+    same flattening at ``f_min``); not integrated: in the unit of ``level`` × Hz^1/2."""
+    if shape not in SHAPES:
+        raise ValueError(f"unknown noise shape {shape!r}; expected one of {SHAPES}")
+    if (f_knee is None) != (shape == "flicker"):
+        raise ValueError(f"noise shape {shape!r} {'takes no' if shape == 'flicker' else 'needs an'} f_knee")
+    n, fs = _check_n_fs(n, fs)
+    level = _finite_number(level, "level")
+    f_min = _check_f_min(f_min)
+    if rng is None:
+        raise ValueError("generate_shape needs an explicit rng (tqpipe.rng.stream_rng)")
+    big_n = pad_length(n, fs, f_min)
+    f = np.arange(big_n // 2 + 1) * (fs / big_n)
+    amp = (level * math.sqrt(big_n * fs) / 2.0) * _shape(shape, f * f + f_min * f_min, f_knee)
+    return _realise(amp, big_n, n, rng)
 
 
 # --------------------------------------------------------------------------- config / full set

@@ -17,7 +17,9 @@ included); the free deviations ζ = (φ_S, μ) enter as Q = Q_ref(t) + E ζ and 
 the locked MOSA's beam; symmetric: each MOSA half of it) and the optional modulation.
 
 Measurement: the four DWS angles from ``eq:jitter2DWS`` with the actual opening angles
-(set-points) plus white sensing noise; attitude determination ``eq:singleTransform`` /
+(set-points) plus sensing noise (white; optionally a 1/f part and a non-ideal response of the
+primary readout: gain error, pitch–yaw cross-talk, cubic term, :mod:`.readout`, all off by
+default); attitude determination ``eq:singleTransform`` /
 ``eq:symTransform``; one PID-with-lead controller per channel, Tustin-discretised, with
 ``computation_delay`` samples of delay. The closed loop is built with python-control
 (:func:`closed_loop`, :mod:`.control`) for margins, spectral radius, analytic spectra and the scipy
@@ -35,7 +37,8 @@ the commanded set-point, so they do not fight it. The modulation therefore appea
 
 Modules: :mod:`.mechanics` (mass matrices, DWS kinematics), :mod:`.control` (controllers,
 plant, loop margins, predicted ASDs), :mod:`.kernel` (numba simulator), :mod:`.setpoints`
-(references, modulation), :mod:`.simulate` (the jitter products). Every function takes the
+(references, modulation), :mod:`.readout` (the DWS readout beyond white noise),
+:mod:`.simulate` (the jitter products). Every function takes the
 validated ``closed_loop`` config section; its defaults live in the configuration schema only.
 """
 

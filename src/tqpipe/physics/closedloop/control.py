@@ -15,6 +15,7 @@ import numpy as np
 
 from ._checks import LOOPS, check_fs, check_mode, check_section
 from .mechanics import attitude_matrix, dws_matrix, effective_inertias, mass_matrices
+from .readout import sensing_asd
 
 log = logging.getLogger(__name__)
 
@@ -111,15 +112,21 @@ def _vec(name: str, n: int = 4) -> list[str]:
     return [f"{name}[{i}]" for i in range(n)]
 
 
+def _measured(g: np.ndarray, response: np.ndarray | None) -> np.ndarray:
+    """pos → measured DWS angles: the kinematics ``g``, then the readout's linear response."""
+    return g if response is None else np.asarray(response, float) @ g
+
+
 def closed_loop(mode: str, cfg: Mapping[str, Any], fs: float,
                 psi1: float = math.pi / 6, psi2: float = -math.pi / 6,
-                t_ad: np.ndarray | None = None) -> ct.StateSpace:
+                t_ad: np.ndarray | None = None, response: np.ndarray | None = None) -> ct.StateSpace:
     """LTI closed loop of one satellite at frozen opening angles (python-control interconnect).
 
     Inputs: ``w[0..3]`` generalized disturbance forces (roll, pitch, yaw, μ; N m) and
     ``nd[0..3]`` DWS sensing noise (η1, φ1, η2, φ2; rad). Outputs: ``pos[0..3]`` (θ_S, η_S,
     φ_S, μ), ``dws[0..3]`` true DWS angles, ``meas[0..3]`` measured, ``ua[0..3]`` applied
-    control forces.
+    control forces. ``response`` (4×4 on η1, φ1, η2, φ2; None = identity) is the linear part
+    of the primary readout's gain error and cross-talk (:func:`.readout.response_matrix`).
     """
     cfg = check_section(cfg)
     fs = check_fs(fs)
@@ -127,8 +134,8 @@ def closed_loop(mode: str, cfg: Mapping[str, Any], fs: float,
     g = dws_matrix(mode, psi1, psi2)
     if t_ad is None:
         t_ad = attitude_matrix(mode) if cfg["attitude_determination"] == "nominal" else np.linalg.inv(g)
-    sensor = _static(np.block([[g, np.zeros((4, 4))], [g, np.eye(4)]]), _vec("pos") + _vec("nd"),
-                     _vec("dws") + _vec("meas"), "sensor", fs)
+    sensor = _static(np.block([[g, np.zeros((4, 4))], [_measured(g, response), np.eye(4)]]),
+                     _vec("pos") + _vec("nd"), _vec("dws") + _vec("meas"), "sensor", fs)
     ad = _static(np.asarray(t_ad, float), _vec("meas"), _vec("est"), "attitude", fs)
     ctrl = build_controllers(mode, cfg, fs)
     delay = _delay(int(cfg["computation_delay"]), fs)
@@ -140,12 +147,13 @@ def closed_loop(mode: str, cfg: Mapping[str, Any], fs: float,
                            name="closed_loop")
 
 
-def _open_loop(mode: str, cfg: dict, fs: float, psi1: float, psi2: float) -> ct.StateSpace:
+def _open_loop(mode: str, cfg: dict, fs: float, psi1: float, psi2: float,
+               response: np.ndarray | None = None) -> ct.StateSpace:
     """MIMO return path at the plant input: ua (injected) → ucmd delayed (4×4)."""
     plant = build_plant(mode, cfg, fs)
     g = dws_matrix(mode, psi1, psi2)
     t_ad = attitude_matrix(mode) if cfg["attitude_determination"] == "nominal" else np.linalg.inv(g)
-    sensor = _static(g, _vec("pos"), _vec("meas"), "sensor", fs)
+    sensor = _static(_measured(g, response), _vec("pos"), _vec("meas"), "sensor", fs)
     ad = _static(np.asarray(t_ad, float), _vec("meas"), _vec("est"), "attitude", fs)
     ctrl = build_controllers(mode, cfg, fs)
     delay = _delay(int(cfg["computation_delay"]), fs)
@@ -156,15 +164,16 @@ def _open_loop(mode: str, cfg: dict, fs: float, psi1: float, psi2: float) -> ct.
 
 
 def loop_transfer(mode: str, cfg: Mapping[str, Any], fs: float, loop: str,
-                  psi1: float = math.pi / 6, psi2: float = -math.pi / 6) -> ct.StateSpace:
+                  psi1: float = math.pi / 6, psi2: float = -math.pi / 6,
+                  response: np.ndarray | None = None) -> ct.StateSpace:
     """Loop-at-a-time transfer L_k(z) of ``loop`` broken at its actuator, all other loops
-    closed; the closed loop of that channel is 1/(1 + L_k)."""
+    closed; the closed loop of that channel is 1/(1 + L_k). ``response``: as :func:`closed_loop`."""
     cfg = check_section(cfg)
     fs = check_fs(fs)
     if loop not in LOOPS:
         raise ValueError(f"loop must be one of {LOOPS}, got {loop!r}")
     k = LOOPS.index(loop)
-    ol = _open_loop(mode, cfg, fs, psi1, psi2)
+    ol = _open_loop(mode, cfg, fs, psi1, psi2, response)
     a, b, c, d = ol.A, ol.B, ol.C, ol.D
     rest = [i for i in range(4) if i != k]
     # close the other loops: u_r = r_r (the controller output already carries the minus sign)
@@ -255,29 +264,33 @@ def _margins_siso(sys: ct.StateSpace, fmin: float = 1e-7) -> dict[str, float]:
 
 
 def loop_margins(mode: str, cfg: Mapping[str, Any], fs: float,
-                 psi1: float = math.pi / 6, psi2: float = -math.pi / 6) -> dict[str, dict[str, float]]:
+                 psi1: float = math.pi / 6, psi2: float = -math.pi / 6,
+                 response: np.ndarray | None = None) -> dict[str, dict[str, float]]:
     """Gain, crossover, phase and gain margins of every loop (loop at a time).
 
     ``gain_margin_db`` is the upper margin (gain increase to instability, from the delay and
     the lead pole); ``lower_gain_margin_db`` the gain reduction to instability of these
     conditionally stable (double integrator + integrator) loops, as a negative dB number.
+    ``response``: as :func:`closed_loop` (None: the ideal readout of the design).
     """
     cfg = check_section(cfg)
     fs = check_fs(fs)
-    key = (mode, fs, json.dumps(cfg, sort_keys=True), float(psi1), float(psi2))
+    resp = None if response is None else tuple(np.asarray(response, float).ravel().tolist())
+    key = (mode, fs, json.dumps(cfg, sort_keys=True), float(psi1), float(psi2), resp)
     return copy.deepcopy(_loop_margins_cached(key))
 
 
 @functools.lru_cache(maxsize=32)
 def _loop_margins_cached(key: tuple) -> dict[str, dict[str, float]]:
-    mode, fs, cfg_json, psi1, psi2 = key
+    mode, fs, cfg_json, psi1, psi2, resp = key
+    response = None if resp is None else np.array(resp).reshape(4, 4)
     cfg = json.loads(cfg_json)
     log.debug("loop margins: %s mode at %g Hz, psi = (%g, %g) rad", mode, fs, psi1, psi2)
     inertia = effective_inertias(mode, cfg)
     fc = _crossovers(cfg)
     out = {}
     for k, loop in enumerate(LOOPS):
-        lk = loop_transfer(mode, cfg, fs, loop, psi1, psi2)
+        lk = loop_transfer(mode, cfg, fs, loop, psi1, psi2, response)
         out[loop] = {
             "gain": controller_gain(inertia[k], fc[k], float(cfg["lead_ratio"])),
             "inertia": float(inertia[k]),
@@ -288,9 +301,11 @@ def _loop_margins_cached(key: tuple) -> dict[str, dict[str, float]]:
 
 
 def spectral_radius(mode: str, cfg: Mapping[str, Any], fs: float,
-                    psi1: float = math.pi / 6, psi2: float = -math.pi / 6) -> float:
-    """max |eig| of the discrete closed loop (< 1: stable)."""
-    return float(np.max(np.abs(np.linalg.eigvals(closed_loop(mode, cfg, fs, psi1, psi2).A))))
+                    psi1: float = math.pi / 6, psi2: float = -math.pi / 6,
+                    response: np.ndarray | None = None) -> float:
+    """max |eig| of the discrete closed loop (< 1: stable); ``response`` as :func:`closed_loop`."""
+    sys = closed_loop(mode, cfg, fs, psi1, psi2, response=response)
+    return float(np.max(np.abs(np.linalg.eigvals(sys.A))))
 
 
 # ----------------------------------------------------------------------------- noise levels
@@ -333,16 +348,19 @@ def _output_selector(mode: str) -> np.ndarray:
 
 def predicted_asd(f: np.ndarray, mode: str, cfg: Mapping[str, Any], fs: float,
                   psi1: float = math.pi / 6, psi2: float = -math.pi / 6,
-                  sources: tuple[str, ...] = ("thruster", "mosa_torque", "dws")) -> dict[str, np.ndarray]:
+                  sources: tuple[str, ...] = ("thruster", "mosa_torque", "dws"),
+                  response: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Analytic one-sided ASDs of :data:`LOCAL_OUTPUTS` at ``f`` (Hz): the discrete
-    closed-loop transfer functions times the white input ASDs, summed in power over the
-    independent inputs. ``sources`` selects which noise sources contribute."""
+    closed-loop transfer functions times the input ASDs (white; the DWS sensing noise with
+    its 1/f part, :func:`.readout.sensing_asd`), summed in power over the independent inputs.
+    ``sources`` selects which noise sources contribute; ``response`` as :func:`closed_loop`
+    (the cubic term, not linear, is not in this model)."""
     cfg = check_section(cfg)
     fs = check_fs(fs)
     for s in sources:
         if s not in ("thruster", "mosa_torque", "dws"):
             raise ValueError(f"sources: unknown noise source {s!r}")
-    sys = closed_loop(mode, cfg, fs, psi1, psi2)
+    sys = closed_loop(mode, cfg, fs, psi1, psi2, response=response)
     asd_in = input_asds(mode, cfg)
     keep = np.zeros(8, bool)
     keep[:3] = "thruster" in sources
@@ -351,6 +369,11 @@ def predicted_asd(f: np.ndarray, mode: str, cfg: Mapping[str, Any], fs: float,
     asd_in = np.where(keep, asd_in, 0.0)
     sel = _output_selector(mode)
     h = np.einsum("oj,jif->oif", sel, frequency_response(sys, f))
-    power = np.einsum("oif,i->of", np.abs(h) ** 2, asd_in**2)
+    if float(cfg["dws"]["corner"]) > 0.0:  # coloured sensing noise: the input ASDs depend on f
+        asd_f = np.repeat(asd_in[:, None], np.size(f), axis=1)
+        asd_f[4:] = sensing_asd(f, cfg) if "dws" in sources else 0.0
+        power = np.einsum("oif,if->of", np.abs(h) ** 2, asd_f**2)
+    else:
+        power = np.einsum("oif,i->of", np.abs(h) ** 2, asd_in**2)
     return {name: np.sqrt(power[j]) for j, name in enumerate(LOCAL_OUTPUTS)}
 

@@ -16,6 +16,7 @@ from ...rng import stream_rng
 from ._checks import AXES, check_fs, check_mode, check_positive, check_section
 from .control import input_asds, loop_margins, spectral_radius
 from .kernel import simulate_satellite
+from .readout import RESPONSE_KEYS, DwsReadout, SatelliteReadout, cubic_slope_change, dws_readout
 from .mechanics import mass_matrices
 from .setpoints import band_correlation, modulation_signal, second_derivative, setpoints
 
@@ -67,8 +68,9 @@ class _Run:
     n_tr: int
     std_thr: float     # per-sample std of the thruster torque noise
     std_mot: float     # ... of the MOSA motor torque noise
-    std_dws: float     # ... of the DWS sensing noise
+    std_dws: float     # ... of the DWS sensing noise (its white part)
     mod_all: np.ndarray  # MOSA yaw set-point modulation (mosa, transient + kept samples)
+    readout: DwsReadout  # the DWS readout beyond white noise (1/f part, response errors)
 
     @property
     def ntot(self) -> int:
@@ -78,6 +80,12 @@ class _Run:
         """White Gaussian samples of one named disturbance stream over the whole span."""
         x = stream_rng(self.seed, "closedloop", *name).standard_normal(self.ntot)
         return x * std
+
+    def sensing(self, kind: str, mosa: str, angle: str) -> np.ndarray:
+        """The DWS sensing noise of one readout angle (``kind`` dws or dws_redundant): the white
+        stream, plus the 1/f part on its own stream when ``closed_loop.dws.corner`` > 0."""
+        white = self.draw(self.std_dws, kind, mosa, angle)
+        return self.readout.sensing(self.seed, self.ntot, self.fs, white, kind, mosa, angle)
 
 
 def _run(psi: Any, fs: float, duration: float, mode: str, modulation: Any, cfg: Mapping[str, Any],
@@ -107,6 +115,7 @@ def _run(psi: Any, fs: float, duration: float, mode: str, modulation: Any, cfg: 
         std_mot=float(mt["asd"]) * math.sqrt(fs / 2) if mt["enabled"] else 0.0,
         std_dws=float(dw["asd"]) / float(dw["magnification"]) * math.sqrt(fs / 2) if dw["enabled"] else 0.0,
         mod_all=modulation_signal(cfg, t_all) if modulation else np.zeros((6, ntot)),
+        readout=dws_readout(cfg, fs),
     )
     return run, psi, modulation
 
@@ -152,12 +161,16 @@ def _satellite(run: _Run, s_i: int, psi: np.ndarray, series: dict[str, dict[str,
     il, ir = labels.MOSAS.index(left), labels.MOSAS.index(right)
     phi_ref, a1, a2 = setpoints(mode, psi[il], psi[ir], math.radians(float(cfg["locked_opening_angle"])))
     w, ff_b, ff_m = _drive(run, sc, a1, a2, phi_ref)
-    std_dws = run.std_dws
-    nd = np.stack([run.draw(std_dws, "dws", left, "eta"), run.draw(std_dws, "dws", left, "phi"),
-                   run.draw(std_dws, "dws", right, "eta"), run.draw(std_dws, "dws", right, "phi")])
+    nd = np.stack([run.sensing("dws", left, "eta"), run.sensing("dws", left, "phi"),
+                   run.sensing("dws", right, "eta"), run.sensing("dws", right, "phi")])
     p1 = np.concatenate([np.full(n_tr, a1[0]), a1])
     p2 = np.concatenate([np.full(n_tr, a2[0]), a2])
-    pos, ua = simulate_satellite(mode, cfg, fs, w, nd, p1, p2)
+    readout = run.readout.satellite(il, ir, run.mod_all)
+    pos, ua = simulate_satellite(mode, cfg, fs, w, nd, p1, p2, readout)
+    if readout is not None and not np.all(np.isfinite(pos)):
+        # a negative cubic folds the response over at |θ| = sqrt((1 + g)/(3|k|)): the loop runs away
+        raise ValueError(f"closed_loop.dws.cubic / gain_error / cross_talk: the loop of satellite {sc} diverged "
+                         "with this readout response (a negative cubic reverses the DWS slope at large angles)")
     keep = slice(n_tr, None)
     pos, ua, nd = pos[:, keep], ua[:, keep], nd[:, keep]
     m1, m2 = run.mod_all[il][keep], run.mod_all[ir][keep]
@@ -175,11 +188,12 @@ def _satellite(run: _Run, s_i: int, psi: np.ndarray, series: dict[str, dict[str,
         mosa["yaw"][idx] = yv
         mosa["eta"][idx] = ev
         mosa["phi"][idx] = pv
-        mosa["eta_m"][idx] = ev + ne
-        mosa["phi_m"][idx] = pv + npv
-        # redundant quadrant photodiode: same angles, own sensing noise, not in the loop
-        mosa["eta_r"][idx] = ev + run.draw(std_dws, "dws_redundant", labels.MOSAS[idx], "eta")[keep]
-        mosa["phi_r"][idx] = pv + run.draw(std_dws, "dws_redundant", labels.MOSAS[idx], "phi")[keep]
+        er, pr = run.readout.respond(idx, ev, pv)  # ev, pv themselves with an ideal response
+        mosa["eta_m"][idx] = er + ne
+        mosa["phi_m"][idx] = pr + npv
+        # redundant quadrant photodiode: same angles, own sensing noise, ideal response, not in the loop
+        mosa["eta_r"][idx] = ev + run.sensing("dws_redundant", labels.MOSAS[idx], "eta")[keep]
+        mosa["phi_r"][idx] = pv + run.sensing("dws_redundant", labels.MOSAS[idx], "phi")[keep]
         mosa["setpoint"][idx] = sp
     trq["roll"][s_i], trq["pitch"][s_i] = ua[0], ua[1]
     trq["yaw"][s_i] = ua[2] + (ff_b[0] + ff_m[0])[keep]
@@ -196,10 +210,21 @@ def _satellite(run: _Run, s_i: int, psi: np.ndarray, series: dict[str, dict[str,
     diag["jitter_rms"][ir] = np.sqrt(np.mean((dyn2 - dyn2.mean()) ** 2))
     diag["correlation"][s_i] = band_correlation(mosa["phi_m"][il], mosa["phi_m"][ir], fs, cfg["correlation_band"]) \
         if diagnostics and n > 8 * fs / float(cfg["correlation_band"][0]) else float("nan")
+    return _radius(run, readout, diagnostics, a1, a2)
+
+
+def _radius(run: _Run, readout: SatelliteReadout | None, diagnostics: bool, a1: np.ndarray,
+            a2: np.ndarray) -> float:
+    """Closed-loop spectral radius at the first and last set-point (0 without diagnostics).
+    A non-ideal readout is always checked: its gain error or cross-talk can break the loop."""
+    response = None if readout is None else readout.response
     radius = 0.0
-    for j in ((0, -1) if diagnostics else ()):
-        radius = max(radius, spectral_radius(mode, cfg, fs, float(a1[j]), float(a2[j])))
-    return radius
+    for j in ((0, -1) if diagnostics or readout is not None else ()):
+        radius = max(radius, spectral_radius(run.mode, run.cfg, run.fs, float(a1[j]), float(a2[j]), response))
+    if radius >= 1.0:
+        raise ValueError(f"closed_loop.dws.gain_error / cross_talk: the loop is unstable with this readout "
+                         f"response (spectral radius {radius:.6g})")
+    return radius if diagnostics else 0.0
 
 
 def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modulation: bool,
@@ -227,6 +252,9 @@ def simulate_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, modu
         radius = max(radius, _satellite(run, s_i, psi, series, diag, diagnostics))
     log.info("closed loop: three satellites simulated; %s", "loop diagnostics" if diagnostics else "no diagnostics")
     attrs = _attributes(run, modulation, diag, radius if diagnostics else float("nan"), diagnostics)
+    attrs.update(run.readout.attributes())
+    if np.any(run.readout.cubic):
+        attrs["dws_cubic_slope_change"] = cubic_slope_change(run.readout, series["mosa"]["eta"], series["mosa"]["phi"])
     return _dataset(series, diag, attrs, run.fs)
 
 
@@ -325,11 +353,16 @@ def noise_only_jitter(psi: np.ndarray, fs: float, duration: float, mode: str, cf
     it into the true angles), without the realisation in the data: the bias-corrected
     estimator takes :math:`G = E[A^\top E]` from it. Thruster and MOSA torque noise are off,
     modulation is off, and the seed is :func:`noise_only_seed` of the run's ``seed``, so the
-    realisation depends on the mode, not on the modulation of the data.
+    realisation depends on the mode, not on the modulation of the data. The sensing noise keeps
+    its configured spectrum (white and 1/f: a noise model is what this estimator assumes known);
+    the readout response is the nominal one (a known gain error or cross-talk would have been
+    calibrated out of the readout, so the model does not carry one).
     """
     cfg = dict(check_section(cfg))
     cfg["thruster"] = dict(cfg["thruster"], enabled=False)
     cfg["mosa_torque"] = dict(cfg["mosa_torque"], enabled=False)
+    if not dws_readout(cfg, float(fs)).ideal:
+        cfg["dws"] = dict(cfg["dws"], **{key: 0.0 for key in RESPONSE_KEYS})
     sub_seed = noise_only_seed(seed, mode)
     log.info("noise-only closed loop: %s mode, seed %d -> %d", mode, seed, sub_seed)
     return simulate_jitter(psi, fs, duration, mode, False, cfg, sub_seed, diagnostics=False)
