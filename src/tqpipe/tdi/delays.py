@@ -36,7 +36,9 @@ import numpy as np
 
 from .. import labels
 from .combination import Chain, parse_chain, split_operator
-from .kernels import (_accumulate, _add_identity, _advance, _combine2, _copy_rows, _interp_shift, _nest, _shift_rows, _valid_mask)
+from .fused import fused_apply
+from .kernels import (_accumulate, _add_identity, _advance, _combine2, _copy_rows, _interp_shift, _shift_rows, _valid_mask)
+from .nesting import nest_into, valid_bounds
 
 # ----------------------------------------------------------------------------- delay model
 
@@ -148,10 +150,10 @@ class DelayModel:
         if prefix is not None:
             if not chain:
                 raise ValueError("prefix given for an empty chain")
-            return _nest(prefix, self.shift_samples(chain[-1]), self._h_delay)
+            return nest_into(prefix, self.shift_samples(chain[-1]), self._h_delay, np.empty(self.n))
         tau = np.zeros(self.n)
         for op in chain:
-            tau = _nest(tau, self.shift_samples(op), self._h_delay)
+            tau = nest_into(tau, self.shift_samples(op), self._h_delay, np.empty(self.n))
         return tau
 
     def sliced(self, sl: slice) -> "DelayModel":
@@ -242,12 +244,29 @@ class ChainPlan:
         n = delays.n
         self._store = len(self.chains) * n * 8 <= max_bytes
         self.tau: dict[Chain, np.ndarray] = {}
-        valid = np.ones(n, dtype=bool)
-        for ch, tau in self._walk(self.chains):
+        # stored shifts: one row per chain (the fused pass reads them in place)
+        self._tau_rows = np.empty((len(self.chains), n)) if self._store else None
+        self._row = {ch: k for k, ch in enumerate(self.chains)}
+        bounds = []
+        for ch, tau in self._walk(self.chains, self._tau_rows):
             if self._store:
                 self.tau[ch] = tau
-            valid &= _valid_mask(tau, n, self.h)
-        idx = np.flatnonzero(valid)
+            bounds.append(valid_bounds(tau, n, self.h))
+        self.valid = self._valid_range(bounds)
+
+    def _valid_range(self, bounds: Sequence[tuple[int, int, int]]) -> slice:
+        """The intersection of the chains' valid samples, from each chain's (first, last,
+        count); a chain with a gap (or none valid) is checked sample by sample."""
+        delays, label, n = self.delays, self.label, self.delays.n
+        if all(c > 0 and c == last - first + 1 for first, last, c in bounds):
+            start = max(b[0] for b in bounds)
+            stop = min(b[1] for b in bounds) + 1
+            idx = np.arange(start, max(start, stop))
+        else:
+            valid = np.ones(n, dtype=bool)
+            for _, tau in self._walk(self.chains):
+                valid &= _valid_mask(tau, n, self.h)
+            idx = np.flatnonzero(valid)
         if idx.size == 0:
             longest = max(self.chains, key=len)
             span = sum(abs(float(np.mean(delays.delay_samples(split_operator(op)[1] if op[0] == "D"
@@ -262,10 +281,11 @@ class ChainPlan:
         if idx.size != stop - start:
             raise ValueError(f"{label}: valid samples are not contiguous (do the delays jump?); "
                              f"{stop - start - idx.size} invalid samples inside [{start}, {stop})")
-        self.valid = slice(start, stop)
+        return slice(start, stop)
 
-    def _walk(self, chains: Sequence[Chain]):
-        """Yield (chain, total shift in samples) for sorted ``chains``, sharing prefixes."""
+    def _walk(self, chains: Sequence[Chain], rows: np.ndarray | None = None):
+        """Yield (chain, total shift in samples) for sorted ``chains``, sharing prefixes;
+        with ``rows``, a plan chain's shift is written into its row."""
         n = self.delays.n
         hd = self.delays._h_delay
         stack: list[tuple[Chain, np.ndarray]] = []
@@ -275,9 +295,15 @@ class ChainPlan:
                 stack.pop()
             pre, tau = stack[-1] if stack else ((), zero)
             for l in range(len(pre), len(ch)):
-                tau = _nest(tau, self.delays.shift_samples(ch[l]), hd)
+                r = self._row.get(ch[: l + 1]) if rows is not None else None
+                dest = rows[r] if r is not None else np.empty(n)
+                tau = nest_into(tau, self.delays.shift_samples(ch[l]), hd, dest)
                 stack.append((ch[: l + 1], tau))
-            yield ch, (tau if ch else zero)
+            if not ch and rows is not None:
+                rows[self._row[ch]] = 0.0
+                yield ch, rows[self._row[ch]]
+            else:
+                yield ch, (tau if ch else zero)
 
     @property
     def n_valid(self) -> int:
@@ -293,14 +319,24 @@ class ChainPlan:
         ``row … row+B-1`` (used to push many regressors through different polynomials in
         one pass).  Every chain must be one of the plan's.  Returns (batch, n_valid).
         """
-        start = self.valid.start
-        out = np.zeros((batch, self.n_valid))
-        comp = np.zeros((batch, self.n_valid))
         terms_by_chain = {parse_chain(ch): list(t) for ch, t in chain_terms.items() if t}
         unknown = set(terms_by_chain) - set(self.chains)
         if unknown:
             raise ValueError(f"{self.label}: chains {sorted(unknown)} are not in this plan")
         wanted = sorted(terms_by_chain)
+        if self._store and all(len(t) == 2 for ch in wanted for t in terms_by_chain[ch]):
+            rows = [self._row[ch] if ch else -1 for ch in wanted]
+            return fused_apply(self._tau_rows, rows, [terms_by_chain[ch] for ch in wanted], self.valid.start,
+                               self.n_valid, self.h, batch)
+        return self._apply_by_chain(terms_by_chain, wanted, batch)
+
+    def _apply_by_chain(self, terms_by_chain: Mapping[Chain, list[tuple]], wanted: Sequence[Chain],
+                        batch: int) -> np.ndarray:
+        """:meth:`apply` one kernel pass per chain (output-row triples, or shifts not stored):
+        the same operations per sample as the fused pass, so the same bits."""
+        start = self.valid.start
+        out = np.zeros((batch, self.n_valid))
+        comp = np.zeros((batch, self.n_valid))
         source = ((ch, self.tau[ch]) for ch in wanted) if self._store else self._walk(wanted)
         for ch, tau in source:
             groups: dict[int | None, list[tuple[np.ndarray, float]]] = {}
