@@ -37,8 +37,8 @@ import numpy as np
 from .. import labels
 from .combination import Chain, parse_chain, split_operator
 from .fused import fused_apply
-from .kernels import (_accumulate, _add_identity, _advance, _combine2, _copy_rows, _interp_shift, _shift_rows, _valid_mask)
-from .nesting import nest_into, valid_bounds
+from .kernels import _accumulate, _add_identity, _combine2, _copy_rows, _interp_shift, _scale_checked, _shift_rows, _valid_mask
+from .nesting import advance, nest_into, valid_bounds
 
 # ----------------------------------------------------------------------------- delay model
 
@@ -47,6 +47,17 @@ def _check_order(order: int, what: str = "order") -> int:
     if isinstance(order, bool) or int(order) != order or order < 1 or int(order) % 2 == 0:
         raise ValueError(f"Lagrange {what} must be an odd positive integer, got {order!r}")
     return int(order)
+
+
+def _check_delays(arr: np.ndarray) -> None:
+    """Raise naming the first link whose delays are not finite or negative."""
+    for k, link in enumerate(labels.LINKS):
+        bad = ~np.isfinite(arr[k])
+        if bad.any():
+            raise ValueError(f"delay d_{link} has {int(bad.sum())} non-finite samples (first at index "
+                             f"{int(np.argmax(bad))})")
+        if np.any(arr[k] < 0):
+            raise ValueError(f"delay d_{link} has negative values (min {arr[k].min()!r} s)")
 
 
 class DelayModel:
@@ -90,19 +101,16 @@ class DelayModel:
             arr = np.repeat(arr[:, None], int(n), axis=1)
         if arr.ndim != 2 or arr.shape[0] != 6:
             raise ValueError(f"ltt must be shaped (6, n) (links {labels.LINKS} x time); got shape {arr.shape}")
-        for k, link in enumerate(labels.LINKS):
-            bad = ~np.isfinite(arr[k])
-            if bad.any():
-                raise ValueError(f"delay d_{link} has {int(bad.sum())} non-finite samples (first at index "
-                                 f"{int(np.argmax(bad))})")
-            if np.any(arr[k] < 0):
-                raise ValueError(f"delay d_{link} has negative values (min {arr[k].min()!r} s)")
+        arr = np.ascontiguousarray(arr)
+        samples = np.empty_like(arr)
+        if not _scale_checked(arr, self.fs, samples):
+            _check_delays(arr)
         if arr.shape[1] < self.delay_order + 1:
             raise ValueError(f"ltt has {arr.shape[1]} samples, fewer than the {self.delay_order + 1} "
                              "the delay interpolation needs")
         self.n = arr.shape[1]
-        self.ltt = np.ascontiguousarray(arr)
-        self._samples = {link: np.ascontiguousarray(arr[k] * self.fs) for k, link in enumerate(labels.LINKS)}
+        self.ltt = arr
+        self._samples = {link: samples[k] for k, link in enumerate(labels.LINKS)}
         self._adv: dict[str, np.ndarray] = {}
         self.adv_tol = float(adv_tol)
         self.adv_maxiter = int(adv_maxiter)
@@ -126,7 +134,7 @@ class DelayModel:
         if link not in self._adv:
             d = self._samples[link[::-1]]
             # tolerance in samples; float64 resolution of ~3 samples is ~4e-16
-            a, it, err = _advance(d, self._h_delay, self.adv_tol * self.fs, self.adv_maxiter)
+            a, it, err = advance(d, self._h_delay, self.adv_tol * self.fs, self.adv_maxiter)
             if not err <= self.adv_tol * self.fs * 10:
                 raise ValueError(f"advancement A_{link} (inverse of D_{link[::-1]}) did not converge: "
                                  f"max update {err / self.fs:.3e} s after {it} iterations")

@@ -14,7 +14,7 @@ import numpy as np
 
 from .combination import Chain, Combination, Polynomial, parse_chain
 from .delays import ChainPlan, DelayModel
-from .kernels import _transpose_into
+from .kernels import _all_finite, _transpose_into
 
 
 def as_delay_model(ltt, fs: float, delay_order: int = 5, n: int | None = None) -> DelayModel:
@@ -57,7 +57,7 @@ def _signals(combination: Combination, measurements, names: Sequence[str] | None
             squeeze, batch = sq, a2.shape[0]
         elif a2.shape[0] != batch:
             raise ValueError(f"measurement {m!r} has batch size {a2.shape[0]}, others {batch}")
-        if not np.all(np.isfinite(a2)):
+        if not _all_finite(a2):
             raise ValueError(f"measurement {m!r} contains NaN or inf")
         out[m] = np.ascontiguousarray(a2)
     return out, bool(squeeze)

@@ -346,9 +346,10 @@ def _pass_parallel(series, tau, crow, ptr, sidx, coef, start, h, out):
 
 
 def threads() -> int:
-    """Threads of the fused pass: numba's, capped by ``OMP_NUM_THREADS`` when set (a
-    Snakemake job with ``threads: 1`` stays on one core).  The bits do not depend on it."""
-    nthreads = nb.get_num_threads()
+    """Threads of the fused and nesting passes: numba's (``NUMBA_NUM_THREADS``, default the
+    core count), capped by ``OMP_NUM_THREADS`` when set, so a Snakemake job with
+    ``threads: 1`` stays on one core.  The bits do not depend on it (blocks are independent)."""
+    nthreads = nb.config.NUMBA_NUM_THREADS
     omp = os.environ.get("OMP_NUM_THREADS", "").strip()
     if omp.isdigit() and int(omp) > 0:
         nthreads = min(nthreads, int(omp))
@@ -382,8 +383,6 @@ def fused_apply(tau_rows: np.ndarray, rows: Sequence[int], terms: Sequence[Seque
     addresses = np.array([a.ctypes.data for a in arrays], dtype=np.int64)
     out = np.empty((batch, n_valid))
     kernel = _pass_parallel if threads() > 1 else _pass_serial
-    if threads() > 1:
-        nb.set_num_threads(threads())
     kernel(addresses, tau_rows, np.asarray(rows, dtype=np.int64), np.asarray(ptr, dtype=np.int64),
            np.asarray(sidx, dtype=np.int64), np.asarray(coef, dtype=float), int(start), int(h), out)
     del arrays  # the kernel read them by address: kept alive until here
