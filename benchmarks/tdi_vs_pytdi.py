@@ -9,16 +9,24 @@
    (b) a plain batch axis (every η carries 48 rows).
    Peak memory of the batch (tracemalloc peak of the evaluation, process max RSS).
 
+Times are the best of two runs for tqpipe and one for pytdi; tqpipe's numba kernels are
+compiled (or loaded from numba's cache) by a warm-up on 2000 samples first, so compile time
+is excluded (pytdi has none).  tqpipe's fused pass and nesting run on numba's threads
+(NUMBA_NUM_THREADS, default the core count) capped by OMP_NUM_THREADS; OMP_NUM_THREADS=1
+gives the one-core figure (the bits are the same).
+
 Run:  .venv/bin/python benchmarks/tdi_vs_pytdi.py [--hours 24] [--no-pytdi] [--orbits]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import time
 import tracemalloc
 
+import numba
 import numpy as np
 
 from tqpipe import labels
@@ -59,6 +67,8 @@ def main() -> None:
     Xraw = on_carriers(X)
     print(f"data: {n} samples ({n / fs / 3600:.1f} h at {fs} Hz), delays {'orbits' if args.orbits else 'toy'}, "
           f"|ddot| max {np.max(np.abs(np.gradient(ltt, 1 / fs, axis=1))):.2e}")
+    print(f"threads: NUMBA_NUM_THREADS={numba.config.NUMBA_NUM_THREADS}, "
+          f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; load average {os.getloadavg()[0]:.2f}")
 
     # warm-up (numba JIT, cached on disk after the first run)
     small = DelayModel(ltt[:, :2000], fs)

@@ -37,7 +37,8 @@ import numpy as np
 from .. import labels
 from .combination import Chain, parse_chain, split_operator
 from .fused import fused_apply
-from .kernels import _accumulate, _add_identity, _combine2, _copy_rows, _interp_shift, _scale_checked, _shift_rows, _valid_mask
+from .kernels import (_accumulate, _add_identity, _combine2, _copy_rows, _interp_shift, _scale_checked, _shift_rows,
+                      _valid_mask)
 from .nesting import advance, nest_into, valid_bounds
 
 # ----------------------------------------------------------------------------- delay model

@@ -26,23 +26,25 @@ kernel was freshly compiled or loaded from the cache, nor on how blocks go to th
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Sequence
 
 import numba as nb
 import numpy as np
-
 from numba import types
 from numba.extending import intrinsic
 
 from .kernels import _denominators, _split, _weights_fast
+
+log = logging.getLogger(__name__)
 
 BLOCK = 128  # output samples per block: the weights (2h x BLOCK) and the sums stay in L1/L2
 
 
 @intrinsic
 def _as_pointer(typingctx, address):
-    """float64 pointer from an integer address (``ndarray.ctypes.data``)."""
+    """float64 pointer from an integer address (``ndarray.__array_interface__["data"][0]``)."""
     sig = types.CPointer(types.float64)(types.int64)
 
     def codegen(context, builder, signature, args):
@@ -100,8 +102,8 @@ def _block_identity(x: np.ndarray, c0: int, cf: float, L: int, out: np.ndarray, 
 
 
 @nb.njit(cache=True, boundscheck=False)
-def _block_combine(series: np.ndarray, n: int, sidx: np.ndarray, coef: np.ndarray, t0: int, t1: int, b: int, w0: int, nw: int,
-                   hi: np.ndarray, lo: np.ndarray) -> None:
+def _block_combine(series: np.ndarray, n: int, sidx: np.ndarray, coef: np.ndarray, t0: int, t1: int, b: int,
+                   w0: int, nw: int, hi: np.ndarray, lo: np.ndarray) -> None:
     """hi, lo over input samples w0 … w0+nw-1: the TwoSum combination of ``_combine2``, from zero."""
     for k in range(nw):
         hi[k] = 0.0
@@ -260,6 +262,59 @@ def _wdot(eps: np.ndarray, L: int, invden: np.ndarray, v: np.ndarray, v0: int, v
         vals[i] = ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))
 
 
+
+@nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
+def _wdot_keep(eps: np.ndarray, L: int, invden: np.ndarray, v: np.ndarray, v0: int, vals: np.ndarray, W: np.ndarray,
+               h: int) -> None:
+    """:func:`_wdot`, keeping the weights in W for a second series (the divisions overlap the sums)."""
+    nt = 2 * h
+    n4 = nt - nt % 4
+    n8 = nt - nt % 8
+    for i in range(L):
+        e = eps[i]
+        p0 = p1 = p2 = p3 = 1.0
+        for j in range(0, n4, 4):
+            p0 *= e - (j - (h - 1))
+            p1 *= e - (j + 1 - (h - 1))
+            p2 *= e - (j + 2 - (h - 1))
+            p3 *= e - (j + 3 - (h - 1))
+        for j in range(n4, nt):
+            p0 *= e - (j - (h - 1))
+        p = (p0 * p1) * (p2 * p3)
+        q = v0 + i
+        ref = v[q + h - 1]
+        s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
+        for j in range(0, n8, 8):
+            w = p * invden[j] / (e - (j - (h - 1)))
+            W[j, i] = w
+            s0 += w * (v[q + j] - ref)
+            w = p * invden[j + 1] / (e - (j + 1 - (h - 1)))
+            W[j + 1, i] = w
+            s1 += w * (v[q + j + 1] - ref)
+            w = p * invden[j + 2] / (e - (j + 2 - (h - 1)))
+            W[j + 2, i] = w
+            s2 += w * (v[q + j + 2] - ref)
+            w = p * invden[j + 3] / (e - (j + 3 - (h - 1)))
+            W[j + 3, i] = w
+            s3 += w * (v[q + j + 3] - ref)
+            w = p * invden[j + 4] / (e - (j + 4 - (h - 1)))
+            W[j + 4, i] = w
+            s4 += w * (v[q + j + 4] - ref)
+            w = p * invden[j + 5] / (e - (j + 5 - (h - 1)))
+            W[j + 5, i] = w
+            s5 += w * (v[q + j + 5] - ref)
+            w = p * invden[j + 6] / (e - (j + 6 - (h - 1)))
+            W[j + 6, i] = w
+            s6 += w * (v[q + j + 6] - ref)
+            w = p * invden[j + 7] / (e - (j + 7 - (h - 1)))
+            W[j + 7, i] = w
+            s7 += w * (v[q + j + 7] - ref)
+        for j in range(n8, nt):
+            w = p * invden[j] / (e - (j - (h - 1)))
+            W[j, i] = w
+            s0 += w * (v[q + j] - ref)
+        vals[i] = ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))
+
 @nb.njit(cache=True, boundscheck=False, error_model="numpy")
 def _block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.ndarray, sidx: np.ndarray, coef: np.ndarray,
            start: int, i0: int, L: int, invden: np.ndarray, out: np.ndarray, h: int) -> None:
@@ -303,6 +358,13 @@ def _block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.ndarra
             v = _row(series, sidx[t0], 0, n)
             _wdot(eps, L, invden, v, w0, vals, h)
             _block_add(v, w0 + h - 1, coef[t0], vals, L, o[0], cp[0])
+            continue
+        if B == 1:  # hi and lo of a combination: one pass makes the weights, the second reuses them
+            _block_combine(series, n, sidx, coef, t0, t1, 0, w0, L + nt - 1, hi, lo)
+            _wdot_keep(eps, L, invden, hi, 0, vals, W, h)
+            _block_add(hi, h - 1, 1.0, vals, L, o[0], cp[0])
+            _dot(lo, 0, L, W, vals, h)
+            _block_add(lo, h - 1, 1.0, vals, L, o[0], cp[0])
             continue
         _weights(eps, L, invden, P, W, h)
         for b in range(B):
@@ -380,9 +442,12 @@ def fused_apply(tau_rows: np.ndarray, rows: Sequence[int], terms: Sequence[Seque
             sidx.append(index[id(x)])
             coef.append(float(c))
         ptr.append(len(sidx))
-    addresses = np.array([a.ctypes.data for a in arrays], dtype=np.int64)
+    addresses = np.array([a.__array_interface__["data"][0] for a in arrays], dtype=np.int64)
     out = np.empty((batch, n_valid))
-    kernel = _pass_parallel if threads() > 1 else _pass_serial
+    nthreads = threads()
+    log.debug("fused pass: %d chains, %d terms, %d series x %d rows, %d samples, %d thread(s)",
+              len(terms), len(sidx), len(arrays), batch, n_valid, nthreads)
+    kernel = _pass_parallel if nthreads > 1 else _pass_serial
     kernel(addresses, tau_rows, np.asarray(rows, dtype=np.int64), np.asarray(ptr, dtype=np.int64),
            np.asarray(sidx, dtype=np.int64), np.asarray(coef, dtype=float), int(start), int(h), out)
     del arrays  # the kernel read them by address: kept alive until here
