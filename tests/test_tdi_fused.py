@@ -106,3 +106,28 @@ def test_fused_pass_on_a_single_valid_sample_and_short_blocks():
         ref = plan._apply_by_chain(terms, sorted(terms), 1)
         assert plan.apply(terms, 1).tobytes() == ref.tobytes()
 
+
+
+@pytest.mark.parametrize("delays", sorted(DELAYS))
+@pytest.mark.parametrize("order", [21, 31, 7])
+def test_rows_pass_has_the_bits_of_the_sample_major_kernels(delays, order, monkeypatch):
+    """apply_rows (row-major, by blocks of samples) against apply_blocks (transposed copy)."""
+    comb = load_catalogue()["C3_14_r1"]
+    dm = DelayModel(DELAYS[delays](N), FS)
+    width = 3
+    arrays, blocks = [], {}
+    for k, m in enumerate(comb.measurements):
+        arrays.append(_rng(k, order).standard_normal((width, N)))
+        for ch, c in comb.polynomial(m).items():
+            for tail in ((), ("D_12",)):
+                blocks.setdefault(ch + tail, []).append((k, c, (k % 4) * width))
+    plan = ChainPlan(set(blocks), dm, order=order)
+    xt = np.empty((N, width * len(arrays)))
+    for k, a in enumerate(arrays):
+        kernels._transpose_into(a, xt, k * width)
+    ref = plan.apply_blocks({ch: [(k * width, c, d) for k, c, d in b] for ch, b in blocks.items()}, xt, width,
+                            4 * width)
+    for threads in ("1", "2"):
+        monkeypatch.setenv("OMP_NUM_THREADS", threads)
+        out = plan.apply_rows(blocks, arrays, width, 4 * width)
+        assert out.tobytes() == ref.tobytes(), (delays, order, threads)

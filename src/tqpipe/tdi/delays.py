@@ -38,8 +38,9 @@ from .. import labels
 from .combination import Chain, parse_chain, split_operator
 from .fused import fused_apply
 from .kernels import (_accumulate, _add_identity, _combine2, _copy_rows, _interp_shift, _scale_checked, _shift_rows,
-                      _valid_mask)
+                      _transpose_into, _valid_mask)
 from .nesting import advance, nest_into, valid_bounds
+from .rows import rows_pass
 
 # ----------------------------------------------------------------------------- delay model
 
@@ -404,3 +405,30 @@ class ChainPlan:
             else:
                 _shift_rows(xt, out, src, dst, coefs, width, tau, start, self.h)
         return out
+
+    def apply_rows(self, chain_blocks: Mapping[Chain, Sequence[tuple[int, float, int]]], arrays: Sequence[np.ndarray],
+                   width: int, n_out: int) -> np.ndarray:
+        r""":meth:`apply_blocks` on row-major arrays read in place: the same sums, the same bits.
+
+        ``arrays[k]`` is (width, n); ``chain_blocks[chain]`` lists ``(k, coefficient, output
+        row)``: the rows of array k, shifted by the chain and scaled, add to output rows
+        ``output …``. Returns (n_out, n_valid).
+        """
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in arrays]
+        for a in arrays:
+            if a.shape != (width, self.delays.n):
+                raise ValueError(f"{self.label}: signals shaped {a.shape}, expected ({width}, {self.delays.n})")
+        blocks = {parse_chain(ch): list(b) for ch, b in chain_blocks.items() if b}
+        unknown = set(blocks) - set(self.chains)
+        if unknown:
+            raise ValueError(f"{self.label}: chains {sorted(unknown)} are not in this plan")
+        wanted = sorted(blocks)
+        if not self._store:  # shifts not kept: the sample-major kernel, chain by chain
+            xt = np.empty((self.delays.n, width * len(arrays)))
+            for k, a in enumerate(arrays):
+                _transpose_into(a, xt, k * width)
+            moved = {ch: [(k * width, c, d) for k, c, d in b] for ch, b in blocks.items()}
+            return self.apply_blocks(moved, xt, width, n_out)
+        rows = [self._row[ch] if ch else -1 for ch in wanted]
+        return rows_pass(self._tau_rows, rows, [blocks[ch] for ch in wanted], arrays, width, self.valid.start,
+                         n_out, self.n_valid, self.h)
