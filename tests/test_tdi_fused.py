@@ -62,7 +62,7 @@ def test_fused_pass_has_the_bits_of_the_per_chain_kernels(delays, name, carriers
     wanted = sorted(terms)
     ref = plan._apply_by_chain(terms, wanted, batch)
     for threads in ("1", "2"):
-        monkeypatch.setenv("OMP_NUM_THREADS", threads)
+        monkeypatch.setenv("TQPIPE_TDI_THREADS", threads)
         out = plan.apply(terms, batch)
         assert out.shape == ref.shape and out.tobytes() == ref.tobytes(), (delays, name, order, threads)
 
@@ -75,7 +75,7 @@ def test_block_nesting_has_the_bits_of_nest_and_advance(delays, monkeypatch):
     d12, d21 = dm.delay_samples("12"), dm.delay_samples("21")
     first = kernels._nest(np.zeros(N), d12, h)
     for threads in ("1", "2"):
-        monkeypatch.setenv("OMP_NUM_THREADS", threads)
+        monkeypatch.setenv("TQPIPE_TDI_THREADS", threads)
         assert nest_into(np.zeros(N), d12, h, np.empty(N)).tobytes() == first.tobytes()
         ref = kernels._nest(first, d21, h)
         assert nest_into(first, d21, h, np.empty(N)).tobytes() == ref.tobytes()
@@ -128,6 +128,6 @@ def test_rows_pass_has_the_bits_of_the_sample_major_kernels(delays, order, monke
     ref = plan.apply_blocks({ch: [(k * width, c, d) for k, c, d in b] for ch, b in blocks.items()}, xt, width,
                             4 * width)
     for threads in ("1", "2"):
-        monkeypatch.setenv("OMP_NUM_THREADS", threads)
+        monkeypatch.setenv("TQPIPE_TDI_THREADS", threads)
         out = plan.apply_rows(blocks, arrays, width, 4 * width)
         assert out.tobytes() == ref.tobytes(), (delays, order, threads)

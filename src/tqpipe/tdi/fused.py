@@ -408,14 +408,14 @@ def _pass_parallel(series, tau, crow, ptr, sidx, coef, start, h, out):
 
 
 def threads() -> int:
-    """Threads of the fused and nesting passes: numba's (``NUMBA_NUM_THREADS``, default the
-    core count), capped by ``OMP_NUM_THREADS`` when set, so a Snakemake job with
-    ``threads: 1`` stays on one core.  The bits do not depend on it (blocks are independent)."""
-    nthreads = nb.config.NUMBA_NUM_THREADS
-    omp = os.environ.get("OMP_NUM_THREADS", "").strip()
-    if omp.isdigit() and int(omp) > 0:
-        nthreads = min(nthreads, int(omp))
-    return nthreads
+    """Threads of the fused, rows and nesting passes: ``TQPIPE_TDI_THREADS`` (default 1), at
+    most numba's ``NUMBA_NUM_THREADS``.  One by default: on the shared 2-core machine, with
+    other jobs running, the two-thread passes were slower than one (X2 over a day 0.34 s
+    against 0.27 s, docs/performance.md), and a pipeline job has one core.  The bits do
+    not depend on it (the blocks are independent)."""
+    value = os.environ.get("TQPIPE_TDI_THREADS", "").strip()
+    wanted = int(value) if value.isdigit() and int(value) > 0 else 1
+    return min(wanted, nb.config.NUMBA_NUM_THREADS)
 
 
 def fused_apply(tau_rows: np.ndarray, rows: Sequence[int], terms: Sequence[Sequence[tuple[np.ndarray, float]]],
