@@ -52,7 +52,7 @@ def _terms(comb, batch: int, n: int):
 @pytest.mark.parametrize("delays", sorted(DELAYS))
 @pytest.mark.parametrize("name,carriers,order,batch", [
     ("X", True, 31, 1), ("X", False, 31, 3), ("C3_14_r1", False, 31, 1), ("C3_14_r1", False, 7, 2),
-    ("X", True, 21, 1)])
+    ("X", True, 21, 1), ("X", True, 41, 2)])
 def test_fused_pass_has_the_bits_of_the_per_chain_kernels(delays, name, carriers, order, batch, monkeypatch):
     comb = load_catalogue()[name]
     comb = on_carriers(comb) if carriers else comb

@@ -177,8 +177,8 @@ def _twosum_add(out: np.ndarray, comp: np.ndarray, i: int, big: float, val: floa
     comp[i] += ((o - (s_ - bp)) + (big - bp)) + val
     out[i] = s_
 
-# The stencil loops below are inlined into :func:`_block`, which is compiled once with
-# h = 16 a constant (order 31, the default) and once for any h: with a constant h the
+# The stencil loops below are inlined into :func:`_block`, compiled for h = 16 and h = 21
+# as constants (orders 31 and 41, :data:`_PASSES`) and for any h: with a constant h the
 # compiler unrolls the loop over j and vectorises the loop over the samples of the block
 # -- without reordering any sum.
 
@@ -383,28 +383,48 @@ def _block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.ndarra
             out[b, i0 + i] = o[b, i] + cp[b, i]
 
 
-@nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
-def _one_block(series, tau, crow, ptr, sidx, coef, start, blk, invden, out, h):
-    i0 = blk * BLOCK
-    L = min(BLOCK, out.shape[1] - i0)
-    if h == 16:  # order 31, the default
-        _block(series, tau, crow, ptr, sidx, coef, start, i0, L, invden, out, 16)
-    else:
-        _block(series, tau, crow, ptr, sidx, coef, start, i0, L, invden, out, h)
-
-
 @nb.njit(cache=True, boundscheck=False, error_model="numpy")
 def _pass_serial(series, tau, crow, ptr, sidx, coef, start, h, out):
+    """The fused pass, any h (see :func:`fused_apply`)."""
     invden = _denominators(h)
     for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
-        _one_block(series, tau, crow, ptr, sidx, coef, start, blk, invden, out, h)
+        i0 = blk * BLOCK
+        _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, h)
 
 
 @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
 def _pass_parallel(series, tau, crow, ptr, sidx, coef, start, h, out):
+    """:func:`_pass_serial` with the blocks spread over numba's threads."""
     invden = _denominators(h)
     for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
-        _one_block(series, tau, crow, ptr, sidx, coef, start, blk, invden, out, h)
+        i0 = blk * BLOCK
+        _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, h)
+
+
+def _constant_passes(H: int) -> tuple:
+    """Serial and parallel passes with the stencil half-width H a compile-time constant
+    (each compiled on first use, cached on disk under its own key)."""
+
+    @nb.njit(cache=True, boundscheck=False, error_model="numpy")
+    def serial(series, tau, crow, ptr, sidx, coef, start, h, out):
+        invden = _denominators(H)
+        for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
+            i0 = blk * BLOCK
+            _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, H)
+
+    @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
+    def parallel(series, tau, crow, ptr, sidx, coef, start, h, out):
+        invden = _denominators(H)
+        for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
+            i0 = blk * BLOCK
+            _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, H)
+
+    return serial, parallel
+
+
+# h = 16: order 31, the default of the functions; h = 21: order 41, the pipeline's (tdi.order)
+_PASSES = {H: _constant_passes(H) for H in (16, 21)}
+_GENERIC = (_pass_serial, _pass_parallel)
 
 
 def threads() -> int:
@@ -447,7 +467,7 @@ def fused_apply(tau_rows: np.ndarray, rows: Sequence[int], terms: Sequence[Seque
     nthreads = threads()
     log.debug("fused pass: %d chains, %d terms, %d series x %d rows, %d samples, %d thread(s)",
               len(terms), len(sidx), len(arrays), batch, n_valid, nthreads)
-    kernel = _pass_parallel if nthreads > 1 else _pass_serial
+    kernel = _PASSES.get(int(h), _GENERIC)[1 if nthreads > 1 else 0]
     kernel(addresses, tau_rows, np.asarray(rows, dtype=np.int64), np.asarray(ptr, dtype=np.int64),
            np.asarray(sidx, dtype=np.int64), np.asarray(coef, dtype=float), int(start), int(h), out)
     del arrays  # the kernel read them by address: kept alive until here

@@ -109,30 +109,51 @@ def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.n
                     out[bdst[k] + b, i0 + i] += bcoef[k] * acc
 
 
-@nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
-def _rows_one(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, blk, invden, out, h):
-    i0 = blk * BLOCK
-    L = min(BLOCK, out.shape[1] - i0)
-    if h == 11:  # order 21, the regressors' default
-        _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, L, invden, out, 11)
-    elif h == 16:  # order 31
-        _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, L, invden, out, 16)
-    else:
-        _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, L, invden, out, h)
-
-
 @nb.njit(cache=True, boundscheck=False, error_model="numpy")
 def _rows_serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+    """The rows pass, any h (see :func:`rows_pass`)."""
     invden = _denominators(h)
     for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
-        _rows_one(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, blk, invden, out, h)
+        i0 = blk * BLOCK
+        _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
+                    invden, out, h)
 
 
 @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
 def _rows_parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+    """:func:`_rows_serial` with the blocks spread over numba's threads."""
     invden = _denominators(h)
     for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
-        _rows_one(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, blk, invden, out, h)
+        i0 = blk * BLOCK
+        _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
+                    invden, out, h)
+
+
+def _constant_passes(H: int) -> tuple:
+    """Serial and parallel rows passes with H a compile-time constant (compiled on first use)."""
+
+    @nb.njit(cache=True, boundscheck=False, error_model="numpy")
+    def serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+        invden = _denominators(H)
+        for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
+            i0 = blk * BLOCK
+            _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
+                        invden, out, H)
+
+    @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
+    def parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+        invden = _denominators(H)
+        for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
+            i0 = blk * BLOCK
+            _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
+                        invden, out, H)
+
+    return serial, parallel
+
+
+# h = 11: order 21, the regressors' (estimation.regressor_order); h = 16: order 31
+_PASSES = {H: _constant_passes(H) for H in (11, 16)}
+_GENERIC = (_rows_serial, _rows_parallel)
 
 
 def rows_pass(tau_rows: np.ndarray, rows: list[int], blocks: list[list[tuple[int, float, int]]],
@@ -152,7 +173,7 @@ def rows_pass(tau_rows: np.ndarray, rows: list[int], blocks: list[list[tuple[int
         ptr.append(len(bsrc))
     addresses = np.array([x.__array_interface__["data"][0] for x in arrays], dtype=np.int64)
     out = np.zeros((n_out, n_valid))
-    kernel = _rows_parallel if threads() > 1 else _rows_serial
+    kernel = _PASSES.get(int(h), _GENERIC)[1 if threads() > 1 else 0]
     kernel(addresses, tau_rows, np.asarray(rows, dtype=np.int64), np.asarray(ptr, dtype=np.int64),
            np.asarray(bsrc, dtype=np.int64), np.asarray(bcoef, dtype=float), np.asarray(bdst, dtype=np.int64),
            int(width), int(start), int(h), out)
