@@ -9,16 +9,23 @@
    (b) a plain batch axis (every η carries 48 rows).
    Peak memory of the batch (tracemalloc peak of the evaluation, process max RSS).
 
+Times are the best of two runs for tqpipe and one for pytdi; tqpipe's numba kernels are
+compiled (or loaded from numba's cache) by a warm-up on 2000 samples first, so compile time
+is excluded (pytdi has none).  tqpipe runs on one thread unless TQPIPE_TDI_THREADS asks for
+more (its fused, rows and nesting passes; the bits are the same); pytdi on one.
+
 Run:  .venv/bin/python benchmarks/tdi_vs_pytdi.py [--hours 24] [--no-pytdi] [--orbits]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import time
 import tracemalloc
 
+import numba
 import numpy as np
 
 from tqpipe import labels
@@ -59,6 +66,8 @@ def main() -> None:
     Xraw = on_carriers(X)
     print(f"data: {n} samples ({n / fs / 3600:.1f} h at {fs} Hz), delays {'orbits' if args.orbits else 'toy'}, "
           f"|ddot| max {np.max(np.abs(np.gradient(ltt, 1 / fs, axis=1))):.2e}")
+    print(f"threads: TQPIPE_TDI_THREADS={os.environ.get('TQPIPE_TDI_THREADS', 'unset')} "
+          f"(NUMBA_NUM_THREADS={numba.config.NUMBA_NUM_THREADS}); load average {os.getloadavg()[0]:.2f}")
 
     # warm-up (numba JIT, cached on disk after the first run)
     small = DelayModel(ltt[:, :2000], fs)

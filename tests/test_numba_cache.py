@@ -1,5 +1,6 @@
-"""The interpolation kernels give the same bits freshly compiled and loaded from numba's
-cache (with reassociating fastmath they did not), in separate processes."""
+"""The interpolation kernels (and the fused evaluation built on them) give the same bits
+freshly compiled and loaded from numba's cache (with reassociating fastmath they did not),
+in separate processes."""
 
 from __future__ import annotations
 
@@ -18,7 +19,12 @@ a = d._interp_shift(y, base, rng.uniform(1, 20, base.size), 16)
 x = np.ascontiguousarray(rng.standard_normal((2, 8, n)).cumsum(-1))
 out = np.zeros((8, n - 200)); comp = np.zeros_like(out)
 d._accumulate(x, out, comp, np.array([1.0, -0.5]), rng.uniform(30, 60, n), 100, 16)
-print(hashlib.sha256(a.tobytes() + out.tobytes() + comp.tobytes()).hexdigest())
+from tqpipe.tdi import DelayModel, evaluate, load_catalogue, on_carriers
+from tqpipe.testing import toy
+X = on_carriers(load_catalogue()["X"])
+dm = DelayModel(toy.toy_delays(3000, 5.0), 5.0)  # the fused pass and the block nesting
+x2, _ = evaluate(X, {m: rng.standard_normal(3000) for m in X.measurements}, dm)
+print(hashlib.sha256(a.tobytes() + out.tobytes() + comp.tobytes() + x2.tobytes()).hexdigest())
 """
 
 

@@ -36,7 +36,11 @@ import numpy as np
 
 from .. import labels
 from .combination import Chain, parse_chain, split_operator
-from .kernels import (_accumulate, _add_identity, _advance, _combine2, _copy_rows, _interp_shift, _nest, _shift_rows, _valid_mask)
+from .fused import fused_apply
+from .kernels import (_accumulate, _add_identity, _combine2, _copy_rows, _interp_shift, _scale_checked, _shift_rows,
+                      _transpose_into, _valid_mask)
+from .nesting import advance, nest_into, valid_bounds
+from .rows import rows_pass
 
 # ----------------------------------------------------------------------------- delay model
 
@@ -45,6 +49,17 @@ def _check_order(order: int, what: str = "order") -> int:
     if isinstance(order, bool) or int(order) != order or order < 1 or int(order) % 2 == 0:
         raise ValueError(f"Lagrange {what} must be an odd positive integer, got {order!r}")
     return int(order)
+
+
+def _check_delays(arr: np.ndarray) -> None:
+    """Raise naming the first link whose delays are not finite or negative."""
+    for k, link in enumerate(labels.LINKS):
+        bad = ~np.isfinite(arr[k])
+        if bad.any():
+            raise ValueError(f"delay d_{link} has {int(bad.sum())} non-finite samples (first at index "
+                             f"{int(np.argmax(bad))})")
+        if np.any(arr[k] < 0):
+            raise ValueError(f"delay d_{link} has negative values (min {arr[k].min()!r} s)")
 
 
 class DelayModel:
@@ -88,19 +103,16 @@ class DelayModel:
             arr = np.repeat(arr[:, None], int(n), axis=1)
         if arr.ndim != 2 or arr.shape[0] != 6:
             raise ValueError(f"ltt must be shaped (6, n) (links {labels.LINKS} x time); got shape {arr.shape}")
-        for k, link in enumerate(labels.LINKS):
-            bad = ~np.isfinite(arr[k])
-            if bad.any():
-                raise ValueError(f"delay d_{link} has {int(bad.sum())} non-finite samples (first at index "
-                                 f"{int(np.argmax(bad))})")
-            if np.any(arr[k] < 0):
-                raise ValueError(f"delay d_{link} has negative values (min {arr[k].min()!r} s)")
+        arr = np.ascontiguousarray(arr)
+        samples = np.empty_like(arr)
+        if not _scale_checked(arr, self.fs, samples):
+            _check_delays(arr)
         if arr.shape[1] < self.delay_order + 1:
             raise ValueError(f"ltt has {arr.shape[1]} samples, fewer than the {self.delay_order + 1} "
                              "the delay interpolation needs")
         self.n = arr.shape[1]
-        self.ltt = np.ascontiguousarray(arr)
-        self._samples = {link: np.ascontiguousarray(arr[k] * self.fs) for k, link in enumerate(labels.LINKS)}
+        self.ltt = arr
+        self._samples = {link: samples[k] for k, link in enumerate(labels.LINKS)}
         self._adv: dict[str, np.ndarray] = {}
         self.adv_tol = float(adv_tol)
         self.adv_maxiter = int(adv_maxiter)
@@ -124,7 +136,7 @@ class DelayModel:
         if link not in self._adv:
             d = self._samples[link[::-1]]
             # tolerance in samples; float64 resolution of ~3 samples is ~4e-16
-            a, it, err = _advance(d, self._h_delay, self.adv_tol * self.fs, self.adv_maxiter)
+            a, it, err = advance(d, self._h_delay, self.adv_tol * self.fs, self.adv_maxiter)
             if not err <= self.adv_tol * self.fs * 10:
                 raise ValueError(f"advancement A_{link} (inverse of D_{link[::-1]}) did not converge: "
                                  f"max update {err / self.fs:.3e} s after {it} iterations")
@@ -148,10 +160,10 @@ class DelayModel:
         if prefix is not None:
             if not chain:
                 raise ValueError("prefix given for an empty chain")
-            return _nest(prefix, self.shift_samples(chain[-1]), self._h_delay)
+            return nest_into(prefix, self.shift_samples(chain[-1]), self._h_delay, np.empty(self.n))
         tau = np.zeros(self.n)
         for op in chain:
-            tau = _nest(tau, self.shift_samples(op), self._h_delay)
+            tau = nest_into(tau, self.shift_samples(op), self._h_delay, np.empty(self.n))
         return tau
 
     def sliced(self, sl: slice) -> "DelayModel":
@@ -242,12 +254,29 @@ class ChainPlan:
         n = delays.n
         self._store = len(self.chains) * n * 8 <= max_bytes
         self.tau: dict[Chain, np.ndarray] = {}
-        valid = np.ones(n, dtype=bool)
-        for ch, tau in self._walk(self.chains):
+        # stored shifts: one row per chain (the fused pass reads them in place)
+        self._tau_rows = np.empty((len(self.chains), n)) if self._store else None
+        self._row = {ch: k for k, ch in enumerate(self.chains)}
+        bounds = []
+        for ch, tau in self._walk(self.chains, self._tau_rows):
             if self._store:
                 self.tau[ch] = tau
-            valid &= _valid_mask(tau, n, self.h)
-        idx = np.flatnonzero(valid)
+            bounds.append(valid_bounds(tau, n, self.h))
+        self.valid = self._valid_range(bounds)
+
+    def _valid_range(self, bounds: Sequence[tuple[int, int, int]]) -> slice:
+        """The intersection of the chains' valid samples, from each chain's (first, last,
+        count); a chain with a gap (or none valid) is checked sample by sample."""
+        delays, label, n = self.delays, self.label, self.delays.n
+        if all(c > 0 and c == last - first + 1 for first, last, c in bounds):
+            start = max(b[0] for b in bounds)
+            stop = min(b[1] for b in bounds) + 1
+            idx = np.arange(start, max(start, stop))
+        else:
+            valid = np.ones(n, dtype=bool)
+            for _, tau in self._walk(self.chains):
+                valid &= _valid_mask(tau, n, self.h)
+            idx = np.flatnonzero(valid)
         if idx.size == 0:
             longest = max(self.chains, key=len)
             span = sum(abs(float(np.mean(delays.delay_samples(split_operator(op)[1] if op[0] == "D"
@@ -262,10 +291,11 @@ class ChainPlan:
         if idx.size != stop - start:
             raise ValueError(f"{label}: valid samples are not contiguous (do the delays jump?); "
                              f"{stop - start - idx.size} invalid samples inside [{start}, {stop})")
-        self.valid = slice(start, stop)
+        return slice(start, stop)
 
-    def _walk(self, chains: Sequence[Chain]):
-        """Yield (chain, total shift in samples) for sorted ``chains``, sharing prefixes."""
+    def _walk(self, chains: Sequence[Chain], rows: np.ndarray | None = None):
+        """Yield (chain, total shift in samples) for sorted ``chains``, sharing prefixes;
+        with ``rows``, a plan chain's shift is written into its row."""
         n = self.delays.n
         hd = self.delays._h_delay
         stack: list[tuple[Chain, np.ndarray]] = []
@@ -275,9 +305,15 @@ class ChainPlan:
                 stack.pop()
             pre, tau = stack[-1] if stack else ((), zero)
             for l in range(len(pre), len(ch)):
-                tau = _nest(tau, self.delays.shift_samples(ch[l]), hd)
+                r = self._row.get(ch[: l + 1]) if rows is not None else None
+                dest = rows[r] if r is not None else np.empty(n)
+                tau = nest_into(tau, self.delays.shift_samples(ch[l]), hd, dest)
                 stack.append((ch[: l + 1], tau))
-            yield ch, (tau if ch else zero)
+            if not ch and rows is not None:
+                rows[self._row[ch]] = 0.0
+                yield ch, rows[self._row[ch]]
+            else:
+                yield ch, (tau if ch else zero)
 
     @property
     def n_valid(self) -> int:
@@ -293,14 +329,24 @@ class ChainPlan:
         ``row … row+B-1`` (used to push many regressors through different polynomials in
         one pass).  Every chain must be one of the plan's.  Returns (batch, n_valid).
         """
-        start = self.valid.start
-        out = np.zeros((batch, self.n_valid))
-        comp = np.zeros((batch, self.n_valid))
         terms_by_chain = {parse_chain(ch): list(t) for ch, t in chain_terms.items() if t}
         unknown = set(terms_by_chain) - set(self.chains)
         if unknown:
             raise ValueError(f"{self.label}: chains {sorted(unknown)} are not in this plan")
         wanted = sorted(terms_by_chain)
+        if self._store and all(len(t) == 2 for ch in wanted for t in terms_by_chain[ch]):
+            rows = [self._row[ch] if ch else -1 for ch in wanted]
+            return fused_apply(self._tau_rows, rows, [terms_by_chain[ch] for ch in wanted], self.valid.start,
+                               self.n_valid, self.h, batch)
+        return self._apply_by_chain(terms_by_chain, wanted, batch)
+
+    def _apply_by_chain(self, terms_by_chain: Mapping[Chain, list[tuple]], wanted: Sequence[Chain],
+                        batch: int) -> np.ndarray:
+        """:meth:`apply` one kernel pass per chain (output-row triples, or shifts not stored):
+        the same operations per sample as the fused pass, so the same bits."""
+        start = self.valid.start
+        out = np.zeros((batch, self.n_valid))
+        comp = np.zeros((batch, self.n_valid))
         source = ((ch, self.tau[ch]) for ch in wanted) if self._store else self._walk(wanted)
         for ch, tau in source:
             groups: dict[int | None, list[tuple[np.ndarray, float]]] = {}
@@ -359,3 +405,30 @@ class ChainPlan:
             else:
                 _shift_rows(xt, out, src, dst, coefs, width, tau, start, self.h)
         return out
+
+    def apply_rows(self, chain_blocks: Mapping[Chain, Sequence[tuple[int, float, int]]], arrays: Sequence[np.ndarray],
+                   width: int, n_out: int) -> np.ndarray:
+        r""":meth:`apply_blocks` on row-major arrays read in place: the same sums, the same bits.
+
+        ``arrays[k]`` is (width, n); ``chain_blocks[chain]`` lists ``(k, coefficient, output
+        row)``: the rows of array k, shifted by the chain and scaled, add to output rows
+        ``output …``. Returns (n_out, n_valid).
+        """
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in arrays]
+        for a in arrays:
+            if a.shape != (width, self.delays.n):
+                raise ValueError(f"{self.label}: signals shaped {a.shape}, expected ({width}, {self.delays.n})")
+        blocks = {parse_chain(ch): list(b) for ch, b in chain_blocks.items() if b}
+        unknown = set(blocks) - set(self.chains)
+        if unknown:
+            raise ValueError(f"{self.label}: chains {sorted(unknown)} are not in this plan")
+        wanted = sorted(blocks)
+        if not self._store:  # shifts not kept: the sample-major kernel, chain by chain
+            xt = np.empty((self.delays.n, width * len(arrays)))
+            for k, a in enumerate(arrays):
+                _transpose_into(a, xt, k * width)
+            moved = {ch: [(k * width, c, d) for k, c, d in b] for ch, b in blocks.items()}
+            return self.apply_blocks(moved, xt, width, n_out)
+        rows = [self._row[ch] if ch else -1 for ch in wanted]
+        return rows_pass(self._tau_rows, rows, [blocks[ch] for ch in wanted], arrays, width, self.valid.start,
+                         n_out, self.n_valid, self.h)

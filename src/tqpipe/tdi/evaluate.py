@@ -14,7 +14,7 @@ import numpy as np
 
 from .combination import Chain, Combination, Polynomial, parse_chain
 from .delays import ChainPlan, DelayModel
-from .kernels import _transpose_into
+from .kernels import _all_finite
 
 
 def as_delay_model(ltt, fs: float, delay_order: int = 5, n: int | None = None) -> DelayModel:
@@ -57,7 +57,7 @@ def _signals(combination: Combination, measurements, names: Sequence[str] | None
             squeeze, batch = sq, a2.shape[0]
         elif a2.shape[0] != batch:
             raise ValueError(f"measurement {m!r} has batch size {a2.shape[0]}, others {batch}")
-        if not np.all(np.isfinite(a2)):
+        if not _all_finite(a2):
             raise ValueError(f"measurement {m!r} contains NaN or inf")
         out[m] = np.ascontiguousarray(a2)
     return out, bool(squeeze)
@@ -177,12 +177,9 @@ def apply_regressors(combination: Combination, rx: Mapping[str, np.ndarray], tx:
     if len(widths) != 1:
         raise ValueError(f"regressors must all have the same number of rows, got {sorted(widths)}")
     width = widths.pop()
-    # sample-major: the kernel's inner loop runs over the rows (:meth:`ChainPlan.apply_blocks`)
-    xt = np.empty((dm.n, width * len(items)))
     blocks: dict[Chain, list[tuple[int, float, int]]] = {}
-    for k, (_, x, poly) in enumerate(items):
-        _transpose_into(x, xt, k * width)
+    for k, (_, _, poly) in enumerate(items):
         for c, v in poly.items():
-            blocks.setdefault(c, []).append((k * width, float(v), k * width))
-    out = p.apply_blocks(blocks, xt, width, width * len(items))
+            blocks.setdefault(c, []).append((k, float(v), k * width))
+    out = p.apply_rows(blocks, [x for _, x, _ in items], width, width * len(items))
     return {name: out[k * width:(k + 1) * width] for k, (name, _, _) in enumerate(items)}, p.valid

@@ -358,3 +358,25 @@ def _transpose_into(x: np.ndarray, out: np.ndarray, col: int) -> None:
                 for r in range(r0, r1):
                     out[i, col + r] = x[r, i]
 
+
+
+@nb.njit(cache=True, boundscheck=False)
+def _all_finite(x: np.ndarray) -> bool:
+    """No NaN or inf in the 2-D array ``x`` (one pass, no temporary array)."""
+    ok = True
+    for b in range(x.shape[0]):
+        for i in range(x.shape[1]):
+            ok &= np.isfinite(x[b, i])
+    return ok
+
+
+@nb.njit(cache=True, boundscheck=False)
+def _scale_checked(arr: np.ndarray, fs: float, out: np.ndarray) -> bool:
+    """out = arr * fs; False if some value is NaN, inf or negative (one pass)."""
+    ok = True
+    for k in range(arr.shape[0]):
+        for i in range(arr.shape[1]):
+            v = arr[k, i]
+            out[k, i] = v * fs
+            ok &= np.isfinite(v) and v >= 0.0
+    return ok

@@ -1,0 +1,180 @@
+r"""Numba kernels of the regressors' pass: blocks of rows through their chains, by blocks of samples.
+
+Block k holds the ``width`` rows of one (width, n) array; each of its chains adds
+:math:`a_k\,\hat x_b(i - \tau_i)` to output rows ``dst[k] … dst[k] + width - 1``, with the plain
+Lagrange sum (no compensation: regressors are small, slowly varying signals)
+
+.. math::  \hat x_b(u_i) = \sum_{j=0}^{2h-1} w_j(\epsilon_i)\, x_{b,\,k_i - h + 1 + j}
+
+taken in j order, the weights as in :func:`tqpipe.tdi.kernels._weights_fast`.  These are,
+sample by sample, the operations of ``_shift_rows`` and ``_copy_rows`` (chains in the plan's
+order, blocks in their order), so the result has the same bits.  For an output block of
+samples with one integer shift and no sample on a node, the weights are formed once per
+sample (:func:`tqpipe.tdi.fused._weights`) and every row's sum runs along the samples
+(vectorised); other blocks are done sample by sample.  The rows are read in place
+(row-major, by address): no transposed copy.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from .fused import BLOCK, _block_split, _row, _weights, threads
+from .kernels import _denominators, _split, _weights_fast
+
+
+@nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
+def _row_sums(x: np.ndarray, w0: int, L: int, W: np.ndarray, cf: float, out: np.ndarray, i0: int, h: int) -> None:
+    """out[i0 + i] += cf * sum_j W[j, i] x[w0 + i + j], the sum from 0 in j order."""
+    nt = 2 * h
+    for i in range(L):
+        q = w0 + i
+        acc = 0.0
+        for j in range(nt):
+            acc += W[j, i] * x[q + j]
+        out[i0 + i] += cf * acc
+
+
+@nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
+def _row_sums4(x0: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray, w0: int, L: int, W: np.ndarray,
+               cf: float, o0: np.ndarray, o1: np.ndarray, o2: np.ndarray, o3: np.ndarray, i0: int, h: int) -> None:
+    """:func:`_row_sums` of four rows at once (four independent sums in flight, one weight load)."""
+    nt = 2 * h
+    for i in range(L):
+        q = w0 + i
+        a0 = a1 = a2 = a3 = 0.0
+        for j in range(nt):
+            wj = W[j, i]
+            a0 += wj * x0[q + j]
+            a1 += wj * x1[q + j]
+            a2 += wj * x2[q + j]
+            a3 += wj * x3[q + j]
+        o0[i0 + i] += cf * a0
+        o1[i0 + i] += cf * a1
+        o2[i0 + i] += cf * a2
+        o3[i0 + i] += cf * a3
+
+
+@nb.njit(cache=True, boundscheck=False, error_model="numpy")
+def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.ndarray, bsrc: np.ndarray,
+                bcoef: np.ndarray, bdst: np.ndarray, width: int, start: int, i0: int, L: int, invden: np.ndarray,
+                out: np.ndarray, h: int) -> None:
+    """Output samples i0 … i0+L-1 of :func:`rows_pass`."""
+    n = tau.shape[1]
+    nt = 2 * h
+    eps = np.empty(BLOCK)
+    P = np.empty(BLOCK)
+    W = np.empty((nt, BLOCK))
+    w = np.empty(nt)
+    for c in range(ptr.shape[0] - 1):
+        k0 = ptr[c]
+        k1 = ptr[c + 1]
+        if crow[c] < 0:  # identity: exact copies
+            for k in range(k0, k1):
+                for b in range(width):
+                    x = _row(series, bsrc[k], b, n)
+                    o = out[bdst[k] + b]
+                    for i in range(L):
+                        o[i0 + i] += bcoef[k] * x[start + i0 + i]
+            continue
+        t = tau[crow[c]]
+        off, regular = _block_split(t, start + i0, L, eps)
+        if regular:
+            _weights(eps, L, invden, P, W, h)
+            w0 = start + i0 + off - (h - 1)
+            for k in range(k0, k1):
+                d = bdst[k]
+                b4 = width - width % 4
+                for b in range(0, b4, 4):
+                    _row_sums4(_row(series, bsrc[k], b, n), _row(series, bsrc[k], b + 1, n),
+                               _row(series, bsrc[k], b + 2, n), _row(series, bsrc[k], b + 3, n), w0, L, W, bcoef[k],
+                               out[d + b], out[d + b + 1], out[d + b + 2], out[d + b + 3], i0, h)
+                for b in range(b4, width):
+                    _row_sums(_row(series, bsrc[k], b, n), w0, L, W, bcoef[k], out[d + b], i0, h)
+            continue
+        for i in range(L):
+            ki, e = _split(start + i0 + i, t[start + i0 + i])
+            if e != 0.0:
+                _weights_fast(e, h, invden, w)
+            for k in range(k0, k1):
+                for b in range(width):
+                    x = _row(series, bsrc[k], b, n)
+                    if e == 0.0:
+                        out[bdst[k] + b, i0 + i] += bcoef[k] * x[ki]
+                        continue
+                    acc = 0.0
+                    for j in range(nt):
+                        acc += w[j] * x[ki - (h - 1) + j]
+                    out[bdst[k] + b, i0 + i] += bcoef[k] * acc
+
+
+@nb.njit(cache=True, boundscheck=False, error_model="numpy")
+def _rows_serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+    """The rows pass, any h (see :func:`rows_pass`)."""
+    invden = _denominators(h)
+    for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
+        i0 = blk * BLOCK
+        _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
+                    invden, out, h)
+
+
+@nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
+def _rows_parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+    """:func:`_rows_serial` with the blocks spread over numba's threads."""
+    invden = _denominators(h)
+    for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
+        i0 = blk * BLOCK
+        _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
+                    invden, out, h)
+
+
+def _constant_passes(H: int) -> tuple:
+    """Serial and parallel rows passes with H a compile-time constant (compiled on first use)."""
+
+    @nb.njit(cache=True, boundscheck=False, error_model="numpy")
+    def serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+        invden = _denominators(H)
+        for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
+            i0 = blk * BLOCK
+            _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
+                        invden, out, H)
+
+    @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
+    def parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+        invden = _denominators(H)
+        for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
+            i0 = blk * BLOCK
+            _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
+                        invden, out, H)
+
+    return serial, parallel
+
+
+# h = 11: order 21, the regressors' (estimation.regressor_order); h = 16: order 31
+_PASSES = {H: _constant_passes(H) for H in (11, 16)}
+_GENERIC = (_rows_serial, _rows_parallel)
+
+
+def rows_pass(tau_rows: np.ndarray, rows: list[int], blocks: list[list[tuple[int, float, int]]],
+              arrays: list[np.ndarray], width: int, start: int, n_out: int, n_valid: int, h: int) -> np.ndarray:
+    r"""Blocks of rows through their chains: (n_out, n_valid).
+
+    ``blocks[c]`` lists ``(array index, coefficient, output row)`` for chain c, whose total
+    shift is ``tau_rows[rows[c]]`` (-1: the identity); ``arrays`` are (width, n) C-contiguous
+    float64 arrays.  Output row ``d + b`` gets :math:`\sum a\,(\Pi_c x_b)(\mathrm{start} + i)`.
+    """
+    ptr, bsrc, bcoef, bdst = [0], [], [], []
+    for chain_blocks in blocks:
+        for k, a, d in chain_blocks:
+            bsrc.append(k)
+            bcoef.append(float(a))
+            bdst.append(d)
+        ptr.append(len(bsrc))
+    addresses = np.array([x.__array_interface__["data"][0] for x in arrays], dtype=np.int64)
+    out = np.zeros((n_out, n_valid))
+    kernel = _PASSES.get(int(h), _GENERIC)[1 if threads() > 1 else 0]
+    kernel(addresses, tau_rows, np.asarray(rows, dtype=np.int64), np.asarray(ptr, dtype=np.int64),
+           np.asarray(bsrc, dtype=np.int64), np.asarray(bcoef, dtype=float), np.asarray(bdst, dtype=np.int64),
+           int(width), int(start), int(h), out)
+    return out

@@ -1,0 +1,133 @@
+"""The fused evaluation and the block nesting give the bits of the per-chain kernels they replace.
+
+Every block kind is exercised: regular blocks (one integer shift, fractional positions),
+blocks where the integer shift changes (delays sweeping across whole samples), samples
+exactly on a node (integer delays), a batch axis, orders with and without a compiled
+constant stencil, and one or two threads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tqpipe.tdi import DelayModel, load_catalogue, on_carriers
+from tqpipe.tdi import kernels
+from tqpipe.tdi.delays import ChainPlan
+from tqpipe.tdi.nesting import advance, interp_into, nest_into, valid_bounds
+from tqpipe.testing import toy
+
+FS = 5.0
+N = 6000
+
+
+def _rng(*key):
+    return np.random.default_rng(np.random.SeedSequence([77, *key]))
+
+
+def _sweeping(n: int) -> np.ndarray:
+    """Delays that cross several whole samples over the record (fast, unphysical drift)."""
+    t = np.arange(n) / FS
+    base = toy.toy_delays(n, FS)
+    return base + 0.3 * np.sin(2 * np.pi * t / (n / FS))[None] * np.arange(1, 7)[:, None] / 6
+
+
+def _integer(n: int) -> np.ndarray:
+    """Constant delays of whole samples: every stencil position is exactly on a node."""
+    return np.repeat((np.array([3, 4, 3, 5, 4, 3], dtype=float) / FS)[:, None], n, axis=1)
+
+
+DELAYS = {"toy": lambda n: toy.toy_delays(n, FS), "sweeping": _sweeping, "integer": _integer}
+
+
+def _terms(comb, batch: int, n: int):
+    sig = {m: _rng(k, batch).standard_normal((batch, n)) * 10 ** (k % 3) for k, m in enumerate(comb.measurements)}
+    terms: dict = {}
+    for m, poly in comb.items():
+        for ch, c in poly.items():
+            terms.setdefault(ch, []).append((sig[m], c))
+    return terms
+
+
+@pytest.mark.parametrize("delays", sorted(DELAYS))
+@pytest.mark.parametrize("name,carriers,order,batch", [
+    ("X", True, 31, 1), ("X", False, 31, 3), ("C3_14_r1", False, 31, 1), ("C3_14_r1", False, 7, 2),
+    ("X", True, 21, 1), ("X", True, 41, 2)])
+def test_fused_pass_has_the_bits_of_the_per_chain_kernels(delays, name, carriers, order, batch, monkeypatch):
+    comb = load_catalogue()[name]
+    comb = on_carriers(comb) if carriers else comb
+    dm = DelayModel(DELAYS[delays](N), FS)
+    plan = ChainPlan(comb.chains, dm, order=order)
+    terms = _terms(comb, batch, N)
+    wanted = sorted(terms)
+    ref = plan._apply_by_chain(terms, wanted, batch)
+    for threads in ("1", "2"):
+        monkeypatch.setenv("TQPIPE_TDI_THREADS", threads)
+        out = plan.apply(terms, batch)
+        assert out.shape == ref.shape and out.tobytes() == ref.tobytes(), (delays, name, order, threads)
+
+
+@pytest.mark.parametrize("delays", sorted(DELAYS))
+def test_block_nesting_has_the_bits_of_nest_and_advance(delays, monkeypatch):
+    ltt = DELAYS[delays](N)
+    dm = DelayModel(ltt, FS)
+    h = dm._h_delay
+    d12, d21 = dm.delay_samples("12"), dm.delay_samples("21")
+    first = kernels._nest(np.zeros(N), d12, h)
+    for threads in ("1", "2"):
+        monkeypatch.setenv("TQPIPE_TDI_THREADS", threads)
+        assert nest_into(np.zeros(N), d12, h, np.empty(N)).tobytes() == first.tobytes()
+        ref = kernels._nest(first, d21, h)
+        assert nest_into(first, d21, h, np.empty(N)).tobytes() == ref.tobytes()
+        base = np.arange(N)
+        assert interp_into(-d21, d12, h, np.empty(N)).tobytes() == kernels._interp_shift(d12, base, -d21, h).tobytes()
+        a_ref, it_ref, err_ref = kernels._advance(d21, h, 1e-16 * FS, 50)
+        a, it, err = advance(d21, h, 1e-16 * FS, 50)
+        assert a.tobytes() == a_ref.tobytes() and it == it_ref and err == err_ref
+    tau = kernels._nest(ref, d12, h)
+    for hs in (4, 16):
+        mask = kernels._valid_mask(tau, N, hs)
+        idx = np.flatnonzero(mask)
+        assert valid_bounds(tau, N, hs) == (idx[0], idx[-1], idx.size)
+
+
+def test_fused_pass_on_a_single_valid_sample_and_short_blocks():
+    """Valid ranges shorter than a block and not a multiple of the stencil lanes."""
+    comb = on_carriers(load_catalogue()["X"])
+    for extra in (0, 1, 3, 130):
+        ltt = toy.toy_delays(400, FS)
+        dm = DelayModel(ltt, FS)
+        plan = ChainPlan(comb.chains, dm, order=31)
+        n_need = plan.valid.start + (400 - plan.valid.stop)
+        n = n_need + 1 + extra
+        dm = DelayModel(ltt[:, :n], FS)
+        plan = ChainPlan(comb.chains, dm, order=31)
+        terms = _terms(comb, 1, n)
+        ref = plan._apply_by_chain(terms, sorted(terms), 1)
+        assert plan.apply(terms, 1).tobytes() == ref.tobytes()
+
+
+
+@pytest.mark.parametrize("delays", sorted(DELAYS))
+@pytest.mark.parametrize("order", [21, 31, 7])
+def test_rows_pass_has_the_bits_of_the_sample_major_kernels(delays, order, monkeypatch):
+    """apply_rows (row-major, by blocks of samples) against apply_blocks (transposed copy)."""
+    comb = load_catalogue()["C3_14_r1"]
+    dm = DelayModel(DELAYS[delays](N), FS)
+    width = 3
+    arrays, blocks = [], {}
+    for k, m in enumerate(comb.measurements):
+        arrays.append(_rng(k, order).standard_normal((width, N)))
+        for ch, c in comb.polynomial(m).items():
+            for tail in ((), ("D_12",)):
+                blocks.setdefault(ch + tail, []).append((k, c, (k % 4) * width))
+    plan = ChainPlan(set(blocks), dm, order=order)
+    xt = np.empty((N, width * len(arrays)))
+    for k, a in enumerate(arrays):
+        kernels._transpose_into(a, xt, k * width)
+    ref = plan.apply_blocks({ch: [(k * width, c, d) for k, c, d in b] for ch, b in blocks.items()}, xt, width,
+                            4 * width)
+    for threads in ("1", "2"):
+        monkeypatch.setenv("TQPIPE_TDI_THREADS", threads)
+        out = plan.apply_rows(blocks, arrays, width, 4 * width)
+        assert out.tobytes() == ref.tobytes(), (delays, order, threads)
