@@ -430,5 +430,5 @@ class ChainPlan:
             moved = {ch: [(k * width, c, d) for k, c, d in b] for ch, b in blocks.items()}
             return self.apply_blocks(moved, xt, width, n_out)
         rows = [self._row[ch] if ch else -1 for ch in wanted]
-        return rows_pass(self._tau_rows, rows, [blocks[ch] for ch in wanted], arrays, width, self.valid.start,
-                         n_out, self.n_valid, self.h)
+        return rows_pass(self._tau_rows, rows, [blocks[ch] for ch in wanted], arrays, width, self.valid, n_out,
+                         self.h)

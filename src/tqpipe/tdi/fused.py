@@ -406,20 +406,20 @@ def _constant_passes(H: int) -> tuple:
     (each compiled on first use, cached on disk under its own key)."""
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy")
-    def serial(series, tau, crow, ptr, sidx, coef, start, h, out):
+    def _serial(series, tau, crow, ptr, sidx, coef, start, h, out):
         invden = _denominators(H)
         for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
             _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, H)
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
-    def parallel(series, tau, crow, ptr, sidx, coef, start, h, out):
+    def _parallel(series, tau, crow, ptr, sidx, coef, start, h, out):
         invden = _denominators(H)
         for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
             _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, H)
 
-    return serial, parallel
+    return _serial, _parallel
 
 
 # h = 16: order 31, the default of the functions; h = 21: order 41, the pipeline's (tdi.order)

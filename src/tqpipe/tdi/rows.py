@@ -133,7 +133,7 @@ def _constant_passes(H: int) -> tuple:
     """Serial and parallel rows passes with H a compile-time constant (compiled on first use)."""
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy")
-    def serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+    def _serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
         invden = _denominators(H)
         for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
@@ -141,14 +141,14 @@ def _constant_passes(H: int) -> tuple:
                         invden, out, H)
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
-    def parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+    def _parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
         invden = _denominators(H)
         for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
             _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
                         invden, out, H)
 
-    return serial, parallel
+    return _serial, _parallel
 
 
 # h = 11: order 21, the regressors' (estimation.regressor_order); h = 16: order 31
@@ -157,12 +157,13 @@ _GENERIC = (_rows_serial, _rows_parallel)
 
 
 def rows_pass(tau_rows: np.ndarray, rows: list[int], blocks: list[list[tuple[int, float, int]]],
-              arrays: list[np.ndarray], width: int, start: int, n_out: int, n_valid: int, h: int) -> np.ndarray:
-    r"""Blocks of rows through their chains: (n_out, n_valid).
+              arrays: list[np.ndarray], width: int, valid: slice, n_out: int, h: int) -> np.ndarray:
+    r"""Blocks of rows through their chains, on the valid samples.
 
     ``blocks[c]`` lists ``(array index, coefficient, output row)`` for chain c, whose total
     shift is ``tau_rows[rows[c]]`` (-1: the identity); ``arrays`` are (width, n) C-contiguous
-    float64 arrays.  Output row ``d + b`` gets :math:`\sum a\,(\Pi_c x_b)(\mathrm{start} + i)`.
+    float64 arrays.  Output row ``d + b`` gets :math:`\sum a\,(\Pi_c x_b)(\mathrm{start} + i)` for
+    the samples ``valid`` (start … stop-1) of the input grid; returns (n_out, stop - start).
     """
     ptr, bsrc, bcoef, bdst = [0], [], [], []
     for chain_blocks in blocks:
@@ -172,7 +173,8 @@ def rows_pass(tau_rows: np.ndarray, rows: list[int], blocks: list[list[tuple[int
             bdst.append(d)
         ptr.append(len(bsrc))
     addresses = np.array([x.__array_interface__["data"][0] for x in arrays], dtype=np.int64)
-    out = np.zeros((n_out, n_valid))
+    start = int(valid.start)
+    out = np.zeros((n_out, int(valid.stop) - start))
     kernel = _PASSES.get(int(h), _GENERIC)[1 if threads() > 1 else 0]
     kernel(addresses, tau_rows, np.asarray(rows, dtype=np.int64), np.asarray(ptr, dtype=np.int64),
            np.asarray(bsrc, dtype=np.int64), np.asarray(bcoef, dtype=float), np.asarray(bdst, dtype=np.int64),
