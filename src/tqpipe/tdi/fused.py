@@ -183,21 +183,27 @@ def _twosum_add(out: np.ndarray, comp: np.ndarray, i: int, big: float, val: floa
 # -- without reordering any sum.
 
 @nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
+def _stencil_product(e: float, h: int) -> float:
+    """prod_j (e - l_j) over the 2h nodes l_j = j - (h - 1), in four interleaved partial products."""
+    nt = 2 * h
+    n4 = nt - nt % 4
+    p0 = p1 = p2 = p3 = 1.0
+    for j in range(0, n4, 4):
+        p0 *= e - (j - (h - 1))
+        p1 *= e - (j + 1 - (h - 1))
+        p2 *= e - (j + 2 - (h - 1))
+        p3 *= e - (j + 3 - (h - 1))
+    for j in range(n4, nt):
+        p0 *= e - (j - (h - 1))
+    return (p0 * p1) * (p2 * p3)
+
+
+@nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
 def _weights(eps: np.ndarray, L: int, invden: np.ndarray, P: np.ndarray, W: np.ndarray, h: int) -> None:
     """W[j, i] = (p_i c_j) / (eps_i - l_j), the product p_i as in ``_weights_fast``."""
     nt = 2 * h
-    n4 = nt - nt % 4
     for i in range(L):
-        e = eps[i]
-        p0 = p1 = p2 = p3 = 1.0
-        for j in range(0, n4, 4):
-            p0 *= e - (j - (h - 1))
-            p1 *= e - (j + 1 - (h - 1))
-            p2 *= e - (j + 2 - (h - 1))
-            p3 *= e - (j + 3 - (h - 1))
-        for j in range(n4, nt):
-            p0 *= e - (j - (h - 1))
-        P[i] = (p0 * p1) * (p2 * p3)
+        P[i] = _stencil_product(eps[i], h)
     for j in range(nt):
         cj = invden[j]
         lj = j - (h - 1)
@@ -232,19 +238,10 @@ def _dot(v: np.ndarray, v0: int, L: int, W: np.ndarray, vals: np.ndarray, h: int
 def _wdot(eps: np.ndarray, L: int, invden: np.ndarray, v: np.ndarray, v0: int, vals: np.ndarray, h: int) -> None:
     """:func:`_weights` and :func:`_dot` in one loop (one series: no weights stored)."""
     nt = 2 * h
-    n4 = nt - nt % 4
     n8 = nt - nt % 8
     for i in range(L):
         e = eps[i]
-        p0 = p1 = p2 = p3 = 1.0
-        for j in range(0, n4, 4):
-            p0 *= e - (j - (h - 1))
-            p1 *= e - (j + 1 - (h - 1))
-            p2 *= e - (j + 2 - (h - 1))
-            p3 *= e - (j + 3 - (h - 1))
-        for j in range(n4, nt):
-            p0 *= e - (j - (h - 1))
-        p = (p0 * p1) * (p2 * p3)
+        p = _stencil_product(e, h)
         q = v0 + i
         ref = v[q + h - 1]
         s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
@@ -268,19 +265,10 @@ def _wdot_keep(eps: np.ndarray, L: int, invden: np.ndarray, v: np.ndarray, v0: i
                h: int) -> None:
     """:func:`_wdot`, keeping the weights in W for a second series (the divisions overlap the sums)."""
     nt = 2 * h
-    n4 = nt - nt % 4
     n8 = nt - nt % 8
     for i in range(L):
         e = eps[i]
-        p0 = p1 = p2 = p3 = 1.0
-        for j in range(0, n4, 4):
-            p0 *= e - (j - (h - 1))
-            p1 *= e - (j + 1 - (h - 1))
-            p2 *= e - (j + 2 - (h - 1))
-            p3 *= e - (j + 3 - (h - 1))
-        for j in range(n4, nt):
-            p0 *= e - (j - (h - 1))
-        p = (p0 * p1) * (p2 * p3)
+        p = _stencil_product(e, h)
         q = v0 + i
         ref = v[q + h - 1]
         s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
