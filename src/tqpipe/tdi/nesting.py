@@ -21,7 +21,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .fused import threads
+from .fused import _stencil_product, threads
 from .kernels import _denominators, _split, _weights_fast
 
 BLOCK = 256
@@ -62,18 +62,9 @@ def _nest_regular(tau: np.ndarray, y: np.ndarray, i0: int, L: int, off: int, eps
                   invden: np.ndarray, out: np.ndarray, add: bool, h: int) -> None:
     """out[i0 + i] = (y_k + sum_j w_j (y_{k-h+1+j} - y_k)) (+ tau[i0 + i] if ``add``), k = i0 + i + off."""
     nt = 2 * h
-    n4 = nt - nt % 4
     for i in range(L):
         e = eps[i]
-        p0 = p1 = p2 = p3 = 1.0
-        for j in range(0, n4, 4):
-            p0 *= e - (j - (h - 1))
-            p1 *= e - (j + 1 - (h - 1))
-            p2 *= e - (j + 2 - (h - 1))
-            p3 *= e - (j + 3 - (h - 1))
-        for j in range(n4, nt):
-            p0 *= e - (j - (h - 1))
-        p = (p0 * p1) * (p2 * p3)
+        p = _stencil_product(e, h)
         k = i0 + i + off
         ref = y[k]
         acc = 0.0
