@@ -355,6 +355,13 @@ def test_cramer_rao_bound_of_each_band_and_of_fd_in_the_products(with_dws_noise)
                     assert (days <= float(sel["bound_duration"]) / 86400 * (1 + 1e-9)) == (ratio <= 1.0), \
                         (name, b, ch, days, ratio)
                     assert float(sel["floor_ratio" + suffix]) <= ratio
+        # the error term tabulated over the sensing noise is the stored one at the simulated noise,
+        # and moves with it: the measured regressors' sensing noise counts in the Fisher matrix
+        scaled = ds["bound_error_scaled_asd"]
+        one = int(np.argmin(np.abs(np.log(ds["sensing_scale"].values))))
+        assert ds["sensing_scale"].values[one] == pytest.approx(1.0, rel=1e-12)
+        np.testing.assert_allclose(scaled.isel(sensing_scale=one).values, err.values, rtol=1e-6)
+        assert not np.allclose(scaled.isel(sensing_scale=0).values, err.values, rtol=1e-2, atol=0.0)
     # the band-limited hf bound is far above the whole band's where the hf band has no data
     low = out["hf"]["frequency"].values < 0.05
     hf_err = out["hf"]["bound_error_asd"]

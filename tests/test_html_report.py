@@ -15,9 +15,9 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 #: figure name (full match) -> report category; every figure this run draws must match one
 FIGURE_CATEGORIES = [("orbits", "Orbits"), ("jitter_.+", "Jitter"), ("monte_carlo_residual_.+", "Monte Carlo"),
                      ("residual_.+", "Residuals"), ("coefficients_.+|condition_numbers", "Coefficients"),
-                     ("estimator_comparison", "Estimators"), ("feasibility_map", "Feasibility"),
+                     ("estimator_comparison", "Estimators"), ("feasibility_map|allocation_map", "Feasibility"),
                      ("noise_budget_.+", "Noise budget"), ("sensitivity", "Sensitivity")]
-TABLES = ("claims.md", "summary.csv", "feasibility.csv", "sensitivity.csv", "sensitivity.md", "monte_carlo.csv",
+TABLES = ("claims.md", "summary.csv", "feasibility.csv", "allocation.csv", "sensitivity.csv", "sensitivity.md", "monte_carlo.csv",
           "monte_carlo_pulls.csv", "monte_carlo.md")
 #: the browser window the first page is checked in
 WINDOW = (1400, 2000)

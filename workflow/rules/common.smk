@@ -172,7 +172,8 @@ def estimate_stems():
 
 
 #: tables of the report stage, by output name
-REPORT_TABLES = {"summary": "summary.csv", "feasibility": "feasibility.csv", "claims": "claims.md"}
+REPORT_TABLES = {"summary": "summary.csv", "feasibility": "feasibility.csv", "allocation": "allocation.csv",
+                 "claims": "claims.md"}
 #: tables of the sensitivity and Monte Carlo summaries (their Markdown is appended to claims.md)
 SENSITIVITY_TABLES = {"csv": "sensitivity.csv", "md": "sensitivity.md"}
 SENSITIVITY_FIGURE = "figures/sensitivity.png"
@@ -207,7 +208,10 @@ def report_params():
     return {"duration": config["duration"], "fs": config["fs"], "channels": channels, "bands": bands,
             "channel_comparisons": config["figures"]["channel_comparisons"],
             "estimators": config["estimation"]["estimators"],
-            "requirement_convention": config["requirement"]["convention"]}
+            "requirement_convention": config["requirement"]["convention"],
+            "allocation": {"dws_asd": config["closed_loop"]["dws"]["asd"],
+                           "magnification": config["closed_loop"]["dws"]["magnification"],
+                           "magnitude": config["ttl"]["magnitude"], "days": config["requirement"]["allocation_days"]}}
 
 
 def table_report(tables, caption=None):
@@ -384,6 +388,7 @@ REPORT_FIGURE_CAPTIONS = [
     ("estimator_comparison", "estimator_comparison", "Estimators", None),
     ("condition_numbers", "condition_numbers", "Coefficients", "All estimates"),
     ("feasibility_map", "feasibility_map", "Feasibility", None),
+    ("allocation_map", "allocation_map", "Feasibility", None),
     ("coefficients_.+", "coefficients", "Coefficients", "Per estimate"),
     ("residual_.+", "residual_estimate", "Residuals", "Per estimate"),
 ]

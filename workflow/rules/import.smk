@@ -12,7 +12,7 @@ rule import_lisainstrument:
         # made from the imported products: removed before the import, so that a failed import
         # leaves nothing an earlier input made (a constant list: it never reruns the import itself)
         derived=[result(p) for p in ("tdi", "estimates", "budget", "figures", "summary.csv", "feasibility.csv",
-                                     "claims.md")],
+                                     "allocation.csv", "claims.md")],
     log:
         job_record("log", "import_lisainstrument"),
     benchmark:

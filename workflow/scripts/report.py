@@ -1,4 +1,4 @@
-"""Snakemake adapter of the summary, feasibility table, claims and residual figures."""
+"""Snakemake adapter of the summary, feasibility and allocation tables, claims and residual figures."""
 
 from tqpipe.dag.scripting import run_script
 from tqpipe.stages.report import run_report
@@ -6,7 +6,7 @@ from tqpipe.stages.report import run_report
 
 def main(snakemake) -> None:
     out = dict(snakemake.output.items())
-    tables = {k: out.pop(k) for k in ("summary", "feasibility", "claims")}
+    tables = {k: out.pop(k) for k in ("summary", "feasibility", "allocation", "claims")}
     estimates = dict(snakemake.input.items())
     # markdown sections appended to the claims (sweep, Monte Carlo), when configured
     appendices = tuple(estimates.pop(k) for k in ("sensitivity_md", "monte_carlo_md") if k in estimates)

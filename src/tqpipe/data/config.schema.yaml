@@ -481,6 +481,12 @@ properties:
         enum: [both, per_link_nsf, flat]
         default: both
         description: "which reading the figures draw and the headline uses: both (default), per_link_nsf or flat; products and claims carry both verdicts either way"
+      allocation_days:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 1
+        default: [1.0, 3.0, 10.0]
+        description: "data lengths (days) of results/allocation.csv: the DWS sensing noise, magnification and coefficient magnitude at which the Cramer-Rao residual meets each reading after that much data (tqpipe.study.allocation)"
   gw:
     type: object
     default: {}

@@ -112,6 +112,10 @@ class FdEstimate(CovarianceSigmas):
     channels: tuple["FdEstimate", ...] = ()  # each channel alone (``each_channel=True``)
     sub_band_fisher: tuple[np.ndarray, ...] = ()  # (p, p) N^-1 of each of ``FdOptions.sub_bands``
     variance_factor: float = 1.0  # κ of the gap mask, in the covariances (1: no gaps)
+    #: with ``regressor_noise``: how N depends on the sensing noise (:func:`sensing_normals`), for
+    #: the whole band and each sub-band; None without
+    sensing_normal: tuple[np.ndarray, np.ndarray] | None = None
+    sub_band_sensing_normal: tuple[tuple[np.ndarray, np.ndarray], ...] = ()
 
     @property
     def n_samples(self) -> int:
@@ -350,6 +354,23 @@ def _sub_band_fisher(sp: _Spectra, weight: np.ndarray, band: tuple[float, float]
     return _solve((normal + normal.T) / 2, np.zeros(p), f"the normal matrix of sub-band {band} Hz")[1]
 
 
+def sensing_normals(sp: _Spectra, weight: np.ndarray, sel: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    r"""How the Fisher matrix N moves with the sensing noise, from the noise-only realisation (scaled parameters).
+
+    With measured regressors :math:`A = A_t + sE` (sensing noise scaled by s),
+    :math:`N(s) = N(1) + (s-1)\,X + (s^2-1)\,N_{ee}`: :math:`N_{ee} = 2\sum_k \mathrm{Re}(\hat E_k^H W_k
+    \hat E_k)` and the loop's cross term :math:`X = (G - N_{ee}) + (G - N_{ee})^\top`, with G the
+    errors-in-variables term (the loop feeds the sensing noise into the true angles). Returns
+    :math:`(N_{ee}, X)` on the bins ``sel`` (all by default) with the final weights W.
+    """
+    sel = slice(None) if sel is None else sel
+    e = sp.sim_e[:, :, sel]
+    n_ee = _weighted_products(_flat(e), weight[sel], e)
+    gram = _weighted_products(_flat(sp.sim_a[:, :, sel]), weight[sel], e)
+    cross = (gram - n_ee) + (gram - n_ee).T
+    return (n_ee + n_ee.T) / 2, cross
+
+
 def _validated(y, a, fs: float, options: FdOptions, regressor_noise, weights=None) -> tuple:
     ys, a_list, sim_a, sim_e = _check_inputs(y, a, regressor_noise)
     fs = float(fs)
@@ -390,13 +411,20 @@ def _estimate(sp: _Spectra, ys: list[np.ndarray], a_list: list[np.ndarray], fs: 
     log.info("fd: %d channel(s), %d parameters, %d bins in %.3g-%.3g Hz, %d iteration(s), condition %.3g%s",
              n_chan, sp.a.shape[1], m, *band, options.iterations, cond, ", EIV-corrected" if sp.sim_a is not None
              else "")
-    subs = []
+    subs, sensing = [], []
+    unscale = np.outer(scale, scale)  # scaled-parameter normal matrices -> N in the units of θ
     for sub in options.sub_bands:
-        f_sub = _sub_band_fisher(sp, weight, check_band(sub, fs, name="options.sub_bands")) / np.outer(scale, scale)
+        lo, hi = check_band(sub, fs, name="options.sub_bands")
+        f_sub = _sub_band_fisher(sp, weight, (lo, hi)) / unscale
         subs.append((f_sub + f_sub.T) / 2)
+        if sp.sim_a is not None:
+            sensing.append(tuple(x * unscale for x in sensing_normals(
+                sp, weight, (sp.frequency >= lo) & (sp.frequency <= hi))))
+    whole = None if sp.sim_a is None else tuple(x * unscale for x in sensing_normals(sp, weight))
     return FdEstimate(theta_out, (cov + cov.T) / 2, (fisher + fisher.T) / 2, residual, sp.frequency, psd,
                       float(np.sqrt(cond)), tuple(options.band), m, int(options.iterations), sp.sim_a is not None,
-                      sub_band_fisher=tuple(subs), variance_factor=sp.kappa)
+                      sub_band_fisher=tuple(subs), variance_factor=sp.kappa, sensing_normal=whole,
+                      sub_band_sensing_normal=tuple(sensing))
 
 
 def fd_estimate(

@@ -54,14 +54,26 @@ def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str
         out["condition_numbers"] = sorted(available)
         if estimators and "fd" in estimators:  # fd's Fisher matrix is the bound
             out["feasibility_map"] = sorted(available)  # bound against achieved residual (dws-bias checks left out)
+            out["allocation_map"] = sorted(available)   # the DWS allocation the bound allows
     return out
+
+
+def allocation_reference(params: Mapping[str, Any]) -> tuple[Any, list[float]]:
+    """The simulated DWS noise, magnification and coefficient magnitude the allocation is
+    relative to, and its days, from the report's ``params["allocation"]``."""
+    from ..study.allocation import Reference
+
+    a = params["allocation"]
+    return Reference(float(a["dws_asd"]), float(a["magnification"]), float(a["magnitude"])), list(a["days"])
 
 
 def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tables: Mapping[str, PathLike],
                figures: Mapping[str, PathLike], dpi: int = 150, appendices: tuple[PathLike, ...] = ()) -> None:
     """Summary table, feasibility table, claims and residual figures from the estimate
     products (keyed by stem); ``tables`` names the ``summary``, ``feasibility`` and ``claims``
-    paths; ``appendices`` (sensitivity.md, monte_carlo.md) are appended to the claims in order."""
+    paths, and optionally ``allocation`` (``params["allocation"]`` then gives the reference
+    parameters and days, :func:`allocation_reference`); ``appendices`` (sensitivity.md,
+    monte_carlo.md) are appended to the claims in order."""
     from ..plots.residuals import (describe, plot_channel_comparison, plot_coefficients, plot_condition_numbers, plot_residuals)
     from ..study.keys import Key
     from ..study.summary import claims_markdown, summary_csv
@@ -75,6 +87,12 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tab
 
     io.write_text(tables["summary"], summary_csv(keyed))
     io.write_text(tables["feasibility"], feasibility_csv(keyed))
+    if "allocation" in tables or "allocation_map" in figures:
+        from ..study import allocation
+
+        ref, days = allocation_reference(params)
+        if "allocation" in tables:
+            io.write_text(tables["allocation"], allocation.allocation_csv(keyed, ref, days))
     text = claims_markdown(keyed, params["duration"], params["fs"], params.get("requirement_convention", "both"))
     for extra in appendices:
         with open(extra, encoding="utf-8") as fh:
@@ -88,7 +106,13 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tab
         stems = layout[name]
         keys = [Key.parse(s, channels, bands) for s in stems]
         titles = [describe(data[s], k.mode, k.modulation) for s, k in zip(stems, keys)]
-        if name == "feasibility_map":
+        if name == "allocation_map":
+            from ..plots.allocation import plot_allocation
+
+            curves = allocation.allocation_curves({k: data[s] for s, k in zip(stems, keys)}, ref)
+            plot_allocation(allocation.DAYS_GRID, curves, (ref.dws_asd, ref.magnification, ref.magnitude), days,
+                            path, dpi=dpi)
+        elif name == "feasibility_map":
             plot_feasibility(feasibility_rows({k: data[s] for s, k in zip(stems, keys)}), path, dpi=dpi)
         elif name == "estimator_comparison":
             from ..study.sensitivity import plot_estimator_comparison

@@ -312,10 +312,11 @@ def _bounds(ch: ChannelState, fixed: dict, regressors_xyz: dict, models: dict, s
         feasibility.BoundInputs(xyz, regressors_xyz, ch.angles["measured"], ch.angles["true"], ch.dt, ch.delays,
                                 ch.s.reg_order, ch.aa, truth),
         {**series, **{f"est_{c}": (models[c][0][0], models[c][1]) for c in MICHELSON}}, ch.fs, asd_kw)
-    covs = {}
+    covs, sensing = {}, {}
     if bound_info is not None:
         covs = {**bound_info["sub_band_fisher"], "fd": bound_info["fisher"]}
-    return spectra, feasibility.bounds(spectra, covs, (fixed["requirement"], fixed["requirement_flat"]))
+        sensing = bound_info["sensing_normal"]
+    return spectra, feasibility.bounds(spectra, covs, (fixed["requirement"], fixed["requirement_flat"]), sensing)
 
 
 def _product_bounds(ch: ChannelState, band_name: str, band: tuple[float, float], bounds: dict, summary: dict,

@@ -142,7 +142,9 @@ def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: in
             "eiv_corrected": est.eiv_corrected, "condition": est.condition_number, "n_channels": len(design),
             "window": " ".join(str(w) for w in window), "duration": est.n_samples / fs,
             "variance_factor": est.variance_factor,
-            "sub_band_fisher": dict(zip(sub_bands, est.sub_band_fisher))}
+            "sub_band_fisher": dict(zip(sub_bands, est.sub_band_fisher)),
+            "sensing_normal": ({**dict(zip(sub_bands, est.sub_band_sensing_normal)), "fd": est.sensing_normal}
+                               if est.sensing_normal is not None else {})}
     return {"ests": [(e.estimate, e.condition_number, e.n_samples) for e in own],
             "covs": [e.covariance for e in own], "ivw": combined, "joint": combined, "info": info}
 

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
+from scipy import linalg
 
 from .. import estimation
 from ..estimation import bound as crb
@@ -47,6 +48,11 @@ class BoundInputs:
     truth: np.ndarray         # (48,) true coefficients
 
 
+#: sensing-noise scales s (angular sensing noise over the simulated one) the error term is
+#: tabulated at, for the DWS allocation (tqpipe.study.allocation): 1/10 to 10, s = 1 included
+SENSING_SCALES = np.geomspace(0.1, 10.0, 41)
+
+
 @dataclass(frozen=True)
 class Bound:
     """The Cramér–Rao residual of one fit in each channel, on the product's frequency grid."""
@@ -55,6 +61,8 @@ class Bound:
     floor_asd: np.ndarray     # (channel, bin) sensing noise injected with the true coefficients
     asd: np.ndarray           # both
     summary: dict             # bound_summary(...)
+    #: (scale, channel, bin) the error term at each of SENSING_SCALES (None: not available)
+    scaled_error_asd: np.ndarray | None = None
 
 
 class ChannelSpectra:
@@ -72,6 +80,7 @@ class ChannelSpectra:
         self.inputs, self.window, self.fs, self.asd_kw = inputs, window, fs, dict(asd_kw)
         self.channels = tuple(inputs.combinations)
         self._cross: dict[str, np.ndarray] = {}
+        self._noise_cross: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._floor: dict[str, np.ndarray] = {}
 
     def cross(self, channel: str) -> np.ndarray:
@@ -82,6 +91,43 @@ class ChannelSpectra:
             rows = align({**self.window, "bound_regressors": self.inputs.regressors[channel]})[0]["bound_regressors"]
             self._cross[channel] = tdi_cross_psd(rows, self.fs, **self.asd_kw)[1]
         return self._cross[channel]
+
+    def noise_cross(self, channel: str) -> tuple[np.ndarray, np.ndarray]:
+        """Real parts of the cross-spectral matrices (bin, 48, 48) of the sensing-noise part E of
+        the regressors in ``channel`` with itself and with the measured regressors R: (S_EE, S_RE)."""
+        if channel not in self._noise_cross:
+            inputs = self.inputs
+            (eta_m, phi_m), (eta_t, phi_t) = inputs.measured, inputs.true
+            noise = estimation.build_regressors(inputs.combinations[channel], eta_m - eta_t, phi_m - phi_t, inputs.dt,
+                                                inputs.delays, inputs.order, prefilter=inputs.prefilter)
+            common = align({**self.window, "bound_regressors": inputs.regressors[channel], "bound_noise": noise})[0]
+            p = common["bound_noise"].shape[0]
+            both = np.concatenate([common["bound_regressors"], common["bound_noise"]])
+            cross = tdi_cross_psd(both, self.fs, **self.asd_kw)[1].real
+            self._noise_cross[channel] = (cross[:, p:, p:], cross[:, :p, p:])
+        return self._noise_cross[channel]
+
+    def scaled_error_psd(self, covariance: np.ndarray, sensing: tuple[np.ndarray, np.ndarray],
+                         scales: np.ndarray = SENSING_SCALES) -> np.ndarray | None:
+        r"""(scale, channel, bin) error PSD at the sensing-noise scales s: :math:`\mathrm{tr}(C(s) S(s))`
+        with :math:`C(s)^{-1} = C^{-1} + (s-1) X + (s^2-1) N_{ee}` (``sensing`` = (N_ee, X),
+        :func:`tqpipe.estimation.frequency.sensing_normals`) and :math:`S(s) = S + (s-1)(S_{TE} +
+        S_{TE}^\top) + (s^2-1) S_{EE}`, :math:`S_{TE} = S_{RE} - S_{EE}`. None when the fit has other
+        than the 48 linear parameters (the quadratic model)."""
+        n_ee, x = sensing
+        if covariance.shape != (48, 48) or n_ee.shape != (48, 48):
+            return None
+        normal = linalg.pinvh(covariance)
+        covs = np.array([linalg.pinvh(normal + (s - 1) * x + (s * s - 1) * n_ee) for s in scales])
+        out = []
+        for channel in self.channels:
+            s_ee, s_re = self.noise_cross(channel)
+            s_te = s_re - s_ee
+            base = self.cross(channel).real
+            per = [np.einsum("pq,bpq->b", c, base + (s - 1) * (s_te + s_te.transpose(0, 2, 1)) + (s * s - 1) * s_ee)
+                   for s, c in zip(scales, covs)]
+            out.append(np.maximum(np.array(per), 0.0))
+        return np.stack(out, axis=1)
 
     def floor(self, channel: str) -> np.ndarray:
         """(bin,) ASD of the true coefficients times the measured-minus-true angles in ``channel`` (measured)."""
@@ -120,16 +166,20 @@ class ChannelSpectra:
 
 
 def bounds(spectra: ChannelSpectra, covariances: Mapping[str, np.ndarray],
-           requirements: tuple[np.ndarray, np.ndarray]) -> dict[str, Bound]:
+           requirements: tuple[np.ndarray, np.ndarray],
+           sensing: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None) -> dict[str, Bound]:
     """The bound of every fit in ``covariances`` (key -> Fisher covariance) in every channel.
     ``requirements`` are the requirement ASDs (channel, bin) in the two conventions (per link x
-    NSF through the channel, flat)."""
+    NSF through the channel, flat). ``sensing`` (key -> (N_ee, X), fd's): the error term is
+    also tabulated over :data:`SENSING_SCALES` for the keys it has."""
     out = {}
     for key, cov in covariances.items():
         error_psd = spectra.error_psd(cov)
         floor_psd = spectra.floor_asd**2
         summary = bound_summary(error_psd, floor_psd, *requirements, spectra.channels)
-        out[key] = Bound(np.sqrt(error_psd), spectra.floor_asd, crb.bound_asd(error_psd, floor_psd), summary)
+        scaled = spectra.scaled_error_psd(cov, sensing[key]) if sensing and key in sensing else None
+        out[key] = Bound(np.sqrt(error_psd), spectra.floor_asd, crb.bound_asd(error_psd, floor_psd), summary,
+                         None if scaled is None else np.sqrt(scaled))
         log.info("bound %s: %.3g x flat requirement in %s (floor %.3g)", key, summary["bound_residual_ratio_flat"],
                  summary["worst_channel_flat"], summary["floor_ratio_flat"])
     return out
@@ -196,6 +246,13 @@ def bound_variables(bounds: Mapping[str, ProductBound], requirement: np.ndarray,
         "achieved_residual_ratio_flat": (bc, np.array([np.max(b.achieved / requirement_flat, axis=-1) for b in one]),
                                          cf_attrs("1", "max achieved residual / flat requirement")),
     }
+    if all(b.bound.scaled_error_asd is not None for b in one):
+        coords["sensing_scale"] = ("sensing_scale", SENSING_SCALES,
+                                   cf_attrs("1", "DWS angular sensing noise over the simulated one"))
+        data["bound_error_scaled_asd"] = (("bound", "sensing_scale", "channel", "frequency"),
+                                          np.array([b.bound.scaled_error_asd for b in one]),
+                                          cf_attrs("m Hz-1/2", "estimation-error term of the bound at scaled DWS "
+                                                   "sensing noise (Fisher matrix and regressor spectra rescaled)"))
     for name, what in (("bound_residual_ratio", "max bound / requirement (per link x NSF through the channel)"),
                        ("bound_residual_ratio_flat", "max bound / flat requirement"),
                        ("floor_ratio", "max floor / requirement (per link x NSF through the channel)"),
