@@ -7,6 +7,8 @@ tests, dry runs); ``slow`` holds the whole-DAG, cluster, chromium and long physi
 
 from __future__ import annotations
 
+import hashlib
+import os
 import re
 import shutil
 import subprocess
@@ -195,3 +197,67 @@ def damage():
     """Ways to corrupt a netCDF product in place: ``truncate`` (half the file), ``overwrite``
     (random bytes, same size), ``flip_a_data_bit`` (one bit inside a data chunk)."""
     return SimpleNamespace(truncate=_truncate, overwrite=_overwrite, flip_a_data_bit=_flip_a_data_bit)
+
+
+#: the smallest DAG that runs every stage kind: the whole-DAG reproducibility tests
+#: (tests/test_reliability.py) and the cluster test (tests/test_cluster.py) run it
+RELIABILITY_CONFIG = "config/reliability.yaml"
+#: products the reproducibility tests compare byte for byte (figures are not part of that promise)
+PRODUCT_SUFFIXES = (".nc", ".csv", ".md")
+
+
+def _reliability_command(*extra: str) -> list[str]:
+    # the documented command (the profile in profiles/default is picked up by itself)
+    return [sys.executable, "-m", "snakemake", "--configfile", RELIABILITY_CONFIG, *extra]
+
+
+def _reliability_env(cache: Path) -> dict:
+    return {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+
+
+def _reliability_run(work: Path, cache: Path, *extra: str) -> None:
+    res = subprocess.run(_reliability_command(*extra), cwd=work, env=_reliability_env(cache), capture_output=True,
+                         text=True, timeout=900)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+
+
+def _product_checksums(work: Path) -> dict[str, str]:
+    results = work / "results"
+    return {str(p.relative_to(results)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(results.rglob("*")) if p.is_file() and p.suffix in PRODUCT_SUFFIXES}
+
+
+@pytest.fixture(scope="session")
+def reliability() -> SimpleNamespace:
+    """Runs of the reliability DAG: ``command(*extra)`` (argv), ``env(cache)`` (with that numba
+    cache), ``run(work, cache, *extra)`` (checked), ``checksums(work)`` (of the products)."""
+    return SimpleNamespace(command=_reliability_command, env=_reliability_env, run=_reliability_run,
+                           checksums=_product_checksums)
+
+
+@pytest.fixture(scope="session")
+def reliability_reference(tmp_path_factory):
+    """Clean run of the reliability DAG: empty NUMBA_CACHE_DIR, one core. Returns (checksums,
+    warm cache dir, base dir); the run's project copy is ``base / "reference"``. Tests that use
+    it carry ``xdist_group("reliability")``."""
+    base = tmp_path_factory.mktemp("reliability")
+    cache = base / "numba-cache"
+    work = _copy_project(base, "reference")
+    _reliability_run(work, cache, "--cores", "1")
+    sums = _product_checksums(work)
+    names = set(sums)
+    # every stage kind is in the comparison
+    for expected in ("orbits.nc", "jitter/single_off.nc", "measurements/single_off.nc", "tdi/single_off.nc",
+                     "estimates/single_off_C3_14_hf.nc", "summary.csv", "claims.md"):
+        assert expected in names, sorted(names)
+    assert any(cache.rglob("*.nbi")), "the reference run did not fill the numba cache"
+    # provenance of the non-netCDF products: claims.md footer, PNG text chunk
+    from PIL import Image
+
+    from tqpipe.provenance import source_hash
+
+    claims = (work / "results" / "claims.md").read_text()
+    assert claims.rstrip().endswith(f"source sha256 {source_hash()} -->")
+    with Image.open(work / "results" / "figures" / "orbits.png") as png:
+        assert source_hash() in png.text["Source"]
+    return sums, cache, base

@@ -1,11 +1,12 @@
-"""The reduced DAG (config/ci.yaml) through a real SLURM cluster gives the same products, byte
-for byte, as a local run, and the scheduler's accounting holds one job per rule instance with
-the rule's own threads, memory and run time.
+"""The reliability DAG (config/reliability.yaml: every stage kind) through a real SLURM cluster
+gives the same products, byte for byte and figures included, as a local run, and the
+scheduler's accounting holds one job per rule instance with the rule's own threads, memory and
+run time.
 
 Needs the local cluster of workflow/cluster/local-slurm.sh (``start``) and the ``[cluster]``
 extra; skipped without them, failed instead when TQPIPE_REQUIRE_CLUSTER=1 (set by .ci/run).
-The local reference run is ``$TQPIPE_LOCAL_RESULTS`` when set (.ci/run points it at the
-results/ of its own reduced-DAG run, made by this same tree), else this test runs one itself.
+The local run is the reproducibility tests' reference (conftest.reliability_reference), so the
+test runs in their xdist group.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ from tqpipe.dag.runlock import LOCK_NAME
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "workflow" / "cluster" / "local-slurm.sh"
-CLUSTER_ARGS = ("--profile", "profiles/slurm", "--workflow-profile", "none", "--configfile", "config/ci.yaml")
+CLUSTER_ARGS = ("--profile", "profiles/slurm", "--workflow-profile", "none",
+                "--configfile", "config/reliability.yaml")
 #: files under results/ that no rule writes: the placeholder git keeps so the folder exists, and
 #: the screenshot tests/test_html_report.py leaves there (`.ci/run` runs the tests before the DAG)
 NOT_PRODUCTS = {".gitkeep", "report_screenshot.png", LOCK_NAME}  # the run lock holds its PID
@@ -158,15 +160,9 @@ def test_product_comparison_sees_every_difference(tmp_path):
 
 
 @pytest.mark.slow
-def test_reduced_dag_on_slurm_matches_a_local_run(checked_snakemake, workdir):
-    if os.environ.get("TQPIPE_LOCAL_RESULTS"):
-        local = Path(os.environ["TQPIPE_LOCAL_RESULTS"])
-        assert (local / "summary.csv").is_file(), f"TQPIPE_LOCAL_RESULTS={local} holds no reduced-DAG results"
-    else:
-        work = workdir("local")
-        checked_snakemake(work, "--cores", "2", "--configfile", "config/ci.yaml")
-        local = work / "results"
-
+@pytest.mark.xdist_group("reliability")
+def test_the_reliability_dag_on_slurm_matches_a_local_run(checked_snakemake, workdir, reliability_reference):
+    local = reliability_reference[2] / "reference" / "results"
     work = workdir("cluster")
     plan = planned_jobs(checked_snakemake(work, "-n", *CLUSTER_ARGS).stdout)
     # the target rule `all` only gathers inputs: Snakemake finishes it itself, nothing to submit
@@ -181,11 +177,11 @@ def test_reduced_dag_on_slurm_matches_a_local_run(checked_snakemake, workdir):
     start = time.monotonic()
     checked_snakemake(work, *CLUSTER_ARGS)
     wall = time.monotonic() - start
-    print(f"reduced DAG through SLURM: {wall:.0f} s wall, {len(submitted)} jobs")
+    print(f"reliability DAG through SLURM: {wall:.0f} s wall, {len(submitted)} jobs")
 
     diffs, compared = product_differences(local, work / "results")
     assert not diffs, "cluster and local products differ:\n" + "\n".join(diffs)
-    assert compared >= 30, f"only {compared} product files compared"
+    assert compared >= 15, f"only {compared} product files compared"
 
     records = accounted_jobs(work, since)
     assert len({r["run"] for r in records}) == 1, f"jobs of more than one Snakemake run: {records}"

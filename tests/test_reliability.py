@@ -3,97 +3,48 @@ is byte-identical whatever numba's cache state, the core count, or a kill -9 fol
 documented rerun (the same command again).
 
 Runs are compared with each other, never with stored checksums: the physics may change.
-One clean run (empty numba cache, ``--cores 1``) is the reference of every test.
+One clean run (empty numba cache, ``--cores 1``, ``reliability_reference`` of conftest.py) is
+the reference of every test; the products compared are the netCDF, CSV and Markdown files
+(figures are not part of the promise).
 """
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-CONFIG = "config/reliability.yaml"
-#: products compared byte for byte (figures are not part of the promise)
-PRODUCT_SUFFIXES = (".nc", ".csv", ".md")
-# whole-DAG runs; one xdist worker runs them all, so the reference run is made once per session
+# whole-DAG runs; one xdist worker runs them all (and tests/test_cluster.py's run, which shares
+# the reference), so the reference run (conftest.reliability_reference) is made once per session
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("reliability")]
-
-
-def _command(*extra: str) -> list[str]:
-    # the documented command (the profile in profiles/default is picked up by itself)
-    return [sys.executable, "-m", "snakemake", "--configfile", CONFIG, *extra]
-
-
-def _env(cache: Path) -> dict:
-    return {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
-
-
-def _run(work: Path, cache: Path, *extra: str) -> None:
-    res = subprocess.run(_command(*extra), cwd=work, env=_env(cache), capture_output=True, text=True,
-                         timeout=900)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-
-
-def _checksums(work: Path) -> dict[str, str]:
-    results = work / "results"
-    return {str(p.relative_to(results)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(results.rglob("*")) if p.is_file() and p.suffix in PRODUCT_SUFFIXES}
 
 
 def _temporaries(work: Path) -> list[Path]:
     return sorted(p for p in (work / "results").rglob("*.tmp"))
 
 
-@pytest.fixture(scope="session")
-def reference(tmp_path_factory, copy_project):
-    """Clean run: empty NUMBA_CACHE_DIR, one core. Returns (checksums, warm cache dir, base dir)."""
-    base = tmp_path_factory.mktemp("reliability")
-    cache = base / "numba-cache"
-    work = copy_project(base, "reference")
-    _run(work, cache, "--cores", "1")
-    sums = _checksums(work)
-    names = set(sums)
-    # every stage kind is in the comparison
-    for expected in ("orbits.nc", "jitter/single_off.nc", "measurements/single_off.nc", "tdi/single_off.nc",
-                     "estimates/single_off_C3_14_hf.nc", "summary.csv", "claims.md"):
-        assert expected in names, sorted(names)
-    assert any(cache.rglob("*.nbi")), "the reference run did not fill the numba cache"
-    # provenance of the non-netCDF products: claims.md footer, PNG text chunk
-    from PIL import Image
-
-    from tqpipe.provenance import source_hash
-
-    claims = (work / "results" / "claims.md").read_text()
-    assert claims.rstrip().endswith(f"source sha256 {source_hash()} -->")
-    with Image.open(work / "results" / "figures" / "orbits.png") as png:
-        assert source_hash() in png.text["Source"]
-    return sums, cache, base
-
-
-def test_cold_cache_two_cores_gives_the_same_bytes(reference, copy_project):
-    sums, _, base = reference
+def test_cold_cache_two_cores_gives_the_same_bytes(reliability, reliability_reference, copy_project):
+    sums, _, base = reliability_reference
     work = copy_project(base, "cold2")
-    _run(work, base / "cold2-cache", "--cores", "2")
-    assert _checksums(work) == sums
+    reliability.run(work, base / "cold2-cache", "--cores", "2")
+    assert reliability.checksums(work) == sums
 
 
-def test_warm_cache_gives_the_same_bytes(reference, copy_project):
-    sums, cache, base = reference
+def test_warm_cache_gives_the_same_bytes(reliability, reliability_reference, copy_project):
+    sums, cache, base = reliability_reference
     work = copy_project(base, "warm2")
-    _run(work, cache, "--cores", "2")
-    assert _checksums(work) == sums
+    reliability.run(work, cache, "--cores", "2")
+    assert reliability.checksums(work) == sums
 
 
-def _kill_when(work: Path, cache: Path, ready, timeout: float = 600.0) -> None:
+def _kill_when(reliability, work: Path, cache: Path, ready, timeout: float = 600.0) -> None:
     """Start the documented command; kill -9 its whole process group once ``ready()`` holds."""
-    proc = subprocess.Popen(_command("--cores", "2"), cwd=work, env=_env(cache), start_new_session=True,
+    proc = subprocess.Popen(reliability.command("--cores", "2"), cwd=work, env=reliability.env(cache), start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     t0 = time.monotonic()
     try:
@@ -125,15 +76,15 @@ KILL_POINTS = {
 
 
 @pytest.mark.parametrize("point", list(KILL_POINTS))
-def test_kill_9_then_rerun_gives_the_same_bytes(reference, copy_project, point):
-    sums, cache, base = reference
+def test_kill_9_then_rerun_gives_the_same_bytes(reliability, reliability_reference, copy_project, point):
+    sums, cache, base = reliability_reference
     work = copy_project(base, f"kill_{point}")
-    _kill_when(work, cache, lambda: KILL_POINTS[point](work))
+    _kill_when(reliability, work, cache, lambda: KILL_POINTS[point](work))
     if point == "during_write":
         assert _temporaries(work), "the kill left no temporary file: nothing was tested"
-    assert _checksums(work) != sums  # the kill did interrupt the run
-    _run(work, cache)  # the documented rerun: the same command, nothing else
-    assert _checksums(work) == sums
+    assert reliability.checksums(work) != sums  # the kill did interrupt the run
+    reliability.run(work, cache)  # the documented rerun: the same command, nothing else
+    assert reliability.checksums(work) == sums
     assert _temporaries(work) == []
 
 
@@ -142,18 +93,18 @@ DAMAGE = {"tdi/single_off.nc": "truncate", "estimates/single_off_C3_14_hf.nc": "
           "jitter/single_noise_only.nc": "flip_a_data_bit"}
 
 
-def test_corrupt_products_are_named_made_again_and_end_byte_identical(reference, damage):
+def test_corrupt_products_are_named_made_again_and_end_byte_identical(reliability, reliability_reference, damage):
     """A truncated, a random-overwritten and a bit-flipped intermediate: the plain rerun names
     each in one line, makes it and everything downstream again, and ends with the clean bytes."""
-    sums, cache, base = reference
+    sums, cache, base = reliability_reference
     work = base / "corrupt"
     shutil.copytree(base / "reference", work, symlinks=True)  # products and Snakemake's records
     for name, kind in DAMAGE.items():
         getattr(damage, kind)(work / "results" / name)
-    assert _checksums(work) != sums
-    res = subprocess.run(_command("--cores", "2"), cwd=work, env=_env(cache), capture_output=True, text=True,
+    assert reliability.checksums(work) != sums
+    res = subprocess.run(reliability.command("--cores", "2"), cwd=work, env=reliability.env(cache), capture_output=True, text=True,
                          timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
     named = [line for line in res.stderr.splitlines() if line.startswith("tqpipe: ") and "is corrupt" in line]
     assert sorted(line.split()[1] for line in named) == sorted(f"results/{n}" for n in DAMAGE), named
-    assert _checksums(work) == sums
+    assert reliability.checksums(work) == sums
