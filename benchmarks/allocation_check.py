@@ -29,6 +29,7 @@ import json
 import time
 
 import numpy as np
+import xarray as xr
 
 from tqpipe.config import deep_merge, load_config
 from tqpipe.physics.closedloop import noise_only_jitter, simulate_jitter
@@ -47,7 +48,8 @@ POINTS = (("dws_asd", "sensing", "flat", "direct", 1.0),
 READING_VAR = {"flat": "requirement_flat_asd", "per_link_nsf": "requirement_asd"}
 
 
-def run_chain(cfg: dict, seed: int, mode: str, family: str, band: str, readouts: tuple[str, ...] = ("primary",)):
+def run_chain(cfg: dict, seed: int, mode: str, family: str, band: str,
+              readouts: tuple[str, ...] = ("primary",)) -> list[xr.Dataset]:
     """The estimate products of one variant and channel family from a whole in-process chain,
     one per entry of ``readouts`` (``estimation.dws_readouts``)."""
     dur, fs = float(cfg["duration"]), float(cfg["fs"])
@@ -64,7 +66,7 @@ def run_chain(cfg: dict, seed: int, mode: str, family: str, band: str, readouts:
             for r in readouts]
 
 
-def seed_row(primary, average) -> dict:
+def seed_row(primary: xr.Dataset, average: xr.Dataset) -> dict:
     """The subtraction and readout numbers of one seed (``--part seeds``)."""
     f = primary["frequency"].values
     band = (f >= 0.1) & (f <= 1.0)
@@ -84,7 +86,7 @@ def seed_row(primary, average) -> dict:
     return row
 
 
-def predicted(base, axis: str, scale: float, reading: str) -> dict[str, float]:
+def predicted(base: xr.Dataset, axis: str, scale: float, reading: str) -> dict[str, float]:
     """The fd bound at the point, direct and Wiener, as the map predicts it from the baseline's
     product (max ratio over X, Y, Z)."""
     kw = {"sensing_scale": scale} if axis == "sensing" else {"magnitude_scale": scale}
@@ -93,7 +95,7 @@ def predicted(base, axis: str, scale: float, reading: str) -> dict[str, float]:
     return {k: float(np.max(np.sqrt(v) / r)) for k, v in psd.items()}
 
 
-def measured(ds, reading: str) -> dict[str, float]:
+def measured(ds: xr.Dataset, reading: str) -> dict[str, float]:
     """The run's own fd bound and its achieved residuals (direct, Wiener), max ratio over X, Y, Z."""
     r = ds[READING_VAR[reading]].values
     sel = ds.sel(bound="fd")
@@ -111,7 +113,8 @@ def point_config(cfg: dict, name: str, value: float) -> dict:
     return deep_merge(cfg, over)
 
 
-def check_point(cfg: dict, bases: dict, point: tuple, ref: Reference, args) -> dict:
+def check_point(cfg: dict, bases: dict[int, xr.Dataset], point: tuple, ref: Reference,
+                args: argparse.Namespace) -> dict:
     """Runs at one point of the map (``POINTS``) for every seed, against the map's prediction."""
     name, axis, reading, sub, days = point
     alloc = product_allocation(bases[args.reference_seed], "fd", days, reading, sub, ref)

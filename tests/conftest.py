@@ -212,7 +212,9 @@ def _reliability_command(*extra: str) -> list[str]:
 
 
 def _reliability_env(cache: Path) -> dict:
-    return {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    # this tree's tqpipe whatever is installed, as the cluster test's jobs import it
+    path = os.pathsep.join(p for p in (str(ROOT / "src"), os.environ.get("PYTHONPATH")) if p)
+    return {**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": path}
 
 
 def _reliability_run(work: Path, cache: Path, *extra: str) -> None:

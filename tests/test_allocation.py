@@ -157,3 +157,55 @@ def test_an_error_term_that_falls_with_the_sensing_noise_allows_less_of_it_below
     at = bound_psd(ds, "fd", sensing_scale=moving["sensing_scale"], tau=tau)["direct"]
     ratio = np.sqrt(at) / ds["requirement_flat_asd"].values
     assert 0.98 < ratio.max() <= 1.0 + 1e-9
+
+
+def test_the_rescaled_covariances_keep_an_ill_scaled_fisher_matrix():
+    """Constants and drifts differ by 1e5 in the units of θ and are nearly collinear: C(s) must
+    be the inverse of C⁻¹ + (s²−1)N_ee to working precision. A plain inverse of the inverse in
+    those units is off by a factor of several (measured 4.3 and 1.8 on this case): the constructed
+    failure the unit-diagonal form avoids."""
+    from scipy import linalg
+
+    from tqpipe.study.feasibility import _scaled_covariances
+
+    rng = np.random.default_rng(3)
+    scale = np.repeat([1.0, 1e5], 24)
+    base = rng.standard_normal((400, 48))
+    base[:, 24:] = 0.99 * base[:, :24] + 0.01 * rng.standard_normal((400, 24))
+    a = base * scale
+    normal = a.T @ a
+    e = 0.01 * rng.standard_normal((400, 48)) * scale
+    n_ee = e.T @ e
+    cov = np.linalg.inv(normal)
+    for s, c in zip((0.9, 2.0), _scaled_covariances(cov, n_ee, np.zeros((48, 48)), np.array([0.9, 2.0]))):
+        target = normal + (s * s - 1) * n_ee
+        d = np.sqrt(np.diag(target))
+        exact = np.diag(np.linalg.inv(target / np.outer(d, d))) / d**2
+        np.testing.assert_allclose(np.diag(c), exact, rtol=1e-8)
+        plain = np.diag(linalg.pinvh(linalg.pinvh(cov) + (s * s - 1) * n_ee))
+        assert np.max(np.abs(plain / exact - 1)) > 0.5
+
+
+def test_scales_where_n_is_not_positive_definite_are_cut_from_the_table():
+    from tqpipe.study.feasibility import SENSING_SCALES, _scaled_covariances, _valid_table
+
+    rng = np.random.default_rng(4)
+    a = rng.standard_normal((300, 48))
+    normal = a.T @ a
+    # all the information from the sensing noise: removing it (s < 1) leaves N(s) indefinite
+    covs = _scaled_covariances(np.linalg.inv(normal), 1.5 * normal, np.zeros((48, 48)), SENSING_SCALES)
+    assert covs[0] is None and covs[-1] is not None
+    table = np.ones((SENSING_SCALES.size, 3, 5))
+    table[:5] = np.nan
+    scales, kept = _valid_table([table, table])
+    assert scales[0] == SENSING_SCALES[5] and scales[-1] == SENSING_SCALES[-1]
+    assert np.all(np.isfinite(kept)) and kept.shape == (2, SENSING_SCALES.size - 5, 3, 5)
+    assert _valid_table([table, None]) is None
+
+
+def test_an_allocation_beyond_the_table_is_flagged_and_no_reference_gives_a_header():
+    ds = _tabulated(_product(error_factor=0.0, floor_factor=1e-6), 0.0)
+    one = product_allocation(ds, "fd", 1.0, "flat", "direct", REF)
+    assert one["sensing_at_table_edge"] == 1 and one["sensing_scale"] == pytest.approx(10.0)
+    assert allocation_csv({Key("single", "off", "C3_12", "hf", False): _product()}, None, [1.0]).strip() \
+        == ",".join(COLUMNS)

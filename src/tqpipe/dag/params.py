@@ -58,10 +58,16 @@ def tdi_params(config: Mapping[str, Any]) -> dict:
     return {"fs": config["fs"], "tdi": dict(config["tdi"])}
 
 
+def _curves(config: Mapping[str, Any]) -> dict:
+    """The requirement section as the stages that draw its curves use it: the allocation's days
+    are the report's alone (changing them must not rerun an estimate)."""
+    return {k: v for k, v in config["requirement"].items() if k != "allocation_days"}
+
+
 def estimate_params(config: Mapping[str, Any]) -> dict:
     """The part of a validated config that the estimation stage depends on."""
     return {"fs": config["fs"], "duration": config["duration"], "seed": config["seed"],
-            "estimation": dict(config["estimation"]), "requirement": dict(config["requirement"]),
+            "estimation": dict(config["estimation"]), "requirement": _curves(config),
             "tdi": dict(config["tdi"])}
 
 
@@ -70,7 +76,7 @@ def budget_params(config: Mapping[str, Any]) -> dict:
     return {"seed": config["seed"], "fs": config["fs"], "noise": dict(config["noise"]), "ttl": dict(config["ttl"]),
             # the budget is of the noise: the data defects (glitches, gaps) are not its business
             "instrument": {k: v for k, v in config["instrument"].items() if k not in ("glitches", "gaps")},
-            "tdi": dict(config["tdi"]), "requirement": dict(config["requirement"]),
+            "tdi": dict(config["tdi"]), "requirement": _curves(config),
             "budget_duration": config["figures"]["noise_budget"]["duration"]}
 
 

@@ -21,14 +21,21 @@ AXES = (("dws_asd_max", "largest DWS sensing noise\nbefore M (nrad/Hz$^{1/2}$)",
 
 
 def plot_allocation(days: np.ndarray, curves: Mapping[str, Mapping[str, Mapping[str, Mapping[str, np.ndarray]]]],
-                    reference: tuple[float, float, float], marked_days: list[float], path: str | os.PathLike,
-                    dpi: int = 150) -> Path:
+                    reference: tuple[float, float, float] | None, marked_days: list[float],
+                    path: str | os.PathLike, dpi: int = 150) -> Path:
     """One row per reading, one column per allocated quantity against data length ``days``:
     ``curves[label][reading][subtraction][column]`` (columns of :data:`AXES`, in SI; 0 or inf
     where no value meets the requirement), direct solid and Wiener dashed, the simulated
-    ``reference`` (DWS noise, magnification, magnitude; dotted) and the table's ``marked_days``."""
-    if not curves:
-        raise ValueError("plot_allocation: no bound to draw")
+    ``reference`` (DWS noise, magnification, magnitude; dotted) and the table's ``marked_days``.
+    Without curves (no fd bound, or no reference: a run without DWS noise or TTL) the figure
+    says so. The curve has a gap where no value meets the requirement at a length (0) and where
+    any value does (inf: the TTL itself below the requirement); ``allocation.csv`` tells them apart."""
+    if not curves or reference is None:
+        fig, ax = plt.subplots(figsize=(DOUBLE_WIDTH, 1.5))
+        ax.axis("off")
+        ax.text(0.5, 0.5, "no DWS allocation: " + ("no simulated DWS noise or TTL to scale" if reference is None
+                                                    else "no estimate carries an fd bound"), ha="center", va="center")
+        return save_figure(fig, path, dpi=dpi)
     readings = list(next(iter(curves.values())))
     fig, axes = plt.subplots(len(readings), len(AXES), figsize=(DOUBLE_WIDTH, 4.6), sharex=True, squeeze=False)
     for i, reading in enumerate(readings):
@@ -36,7 +43,7 @@ def plot_allocation(days: np.ndarray, curves: Mapping[str, Mapping[str, Mapping[
             for sub, ls in (("direct", "-"), ("wiener", "--")):
                 for j, (col, _, unit) in enumerate(AXES):
                     y = np.asarray(per[reading][sub][col], dtype=float) * unit
-                    y[~np.isfinite(y) | (y <= 0)] = np.nan  # unreachable at that length: no point
+                    y[~np.isfinite(y) | (y <= 0)] = np.nan  # unreachable or unlimited: a gap
                     axes[i, j].plot(days, y, ls=ls, color=f"C{k}", label=f"{label}, {sub}" if i == j == 0 else None)
         for j, (_, ylabel, unit) in enumerate(AXES):
             ax = axes[i, j]

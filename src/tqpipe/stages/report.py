@@ -60,11 +60,16 @@ def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str
 
 def allocation_reference(params: Mapping[str, Any]) -> tuple[Any, list[float]]:
     """The simulated DWS noise, magnification and coefficient magnitude the allocation is
-    relative to, and its days, from the report's ``params["allocation"]``."""
+    relative to (None when one of them is 0: nothing to scale), and its days, from the report's
+    ``params["allocation"]``."""
     from ..study.allocation import Reference
 
     a = params["allocation"]
-    return Reference(float(a["dws_asd"]), float(a["magnification"]), float(a["magnitude"])), list(a["days"])
+    values = (float(a["dws_asd"]), float(a["magnification"]), float(a["magnitude"]))
+    if min(values) <= 0:
+        logger.info("no DWS allocation: closed_loop.dws.asd, magnification or ttl.magnitude is 0")
+        return None, list(a["days"])
+    return Reference(*values), list(a["days"])
 
 
 def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tables: Mapping[str, PathLike],
@@ -109,9 +114,9 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tab
         if name == "allocation_map":
             from ..plots.allocation import plot_allocation
 
-            curves = allocation.allocation_curves({k: data[s] for s, k in zip(stems, keys)}, ref)
-            plot_allocation(allocation.DAYS_GRID, curves, (ref.dws_asd, ref.magnification, ref.magnitude), days,
-                            path, dpi=dpi)
+            curves = {} if ref is None else allocation.allocation_curves({k: data[s] for s, k in zip(stems, keys)}, ref)
+            plot_allocation(allocation.DAYS_GRID, curves, None if ref is None else
+                            (ref.dws_asd, ref.magnification, ref.magnitude), days, path, dpi=dpi)
         elif name == "feasibility_map":
             plot_feasibility(feasibility_rows({k: data[s] for s, k in zip(stems, keys)}), path, dpi=dpi)
         elif name == "estimator_comparison":

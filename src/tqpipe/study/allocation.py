@@ -62,8 +62,8 @@ SUBTRACTIONS = ("direct", "wiener")
 
 #: columns of results/allocation.csv
 COLUMNS = ("mode", "modulation", "channels", "band", "claims", "reading", "subtraction", "days", "reachable",
-           "sensing_scale", "dws_asd_max", "magnification_min", "magnitude_scale", "magnitude_max",
-           "limiting_channel", "limiting_frequency")
+           "sensing_scale", "sensing_scale_low", "sensing_at_table_edge", "dws_asd_max", "magnification_min",
+           "magnitude_scale", "magnitude_max", "limiting_channel", "limiting_frequency")
 
 
 @dataclass(frozen=True)
@@ -147,10 +147,13 @@ def bound_psd(ds: xr.Dataset, bound: str, sensing_scale: float = 1.0, magnitude_
 
 
 def _tabulated_sensing(ds: xr.Dataset, bound: str, tau: float, r2: np.ndarray, wiener: bool,
-                       points: int = 801) -> tuple[float, int, int]:
-    """Largest sensing scale of the product's tabulated error term (``bound_error_scaled_asd``)
-    meeting r² at every (channel, bin), on a fine log grid of its range (linear interpolation
-    between the tabulated scales), and the (channel, bin) that limits it there; 0 when none does."""
+                       points: int = 801) -> dict[str, Any]:
+    """The sensing scales of the product's tabulated error term (``bound_error_scaled_asd``)
+    that meet r² at every (channel, bin), on a fine log grid of the table's range (linear
+    interpolation between its scales): the largest (``high``) and the smallest (``low``; below
+    it the error term, which grows as the sensing noise falls, fails again), whether ``high`` is
+    the table's top (``at_edge``: at least that), and the (channel, bin) limiting ``high``.
+    ``high`` = 0 when no scale of the table meets it."""
     scales = ds["sensing_scale"].values
     fine = np.geomspace(scales[0], scales[-1], points)
     p = _interpolated_error(ds, bound, fine) / tau + fine[:, None, None] ** 2 * ds["bound_floor_asd"].values[None] ** 2
@@ -159,12 +162,12 @@ def _tabulated_sensing(ds: xr.Dataset, bound: str, tau: float, r2: np.ndarray, w
         p = s_ttl * p / (s_ttl + p)
     ratio = p / r2[None]
     ok = np.flatnonzero(ratio.reshape(points, -1).max(axis=1) <= 1.0)
-    if ok.size == 0:
-        i, j = np.unravel_index(int(np.argmax(ratio[0])), r2.shape)
-        return 0.0, int(i), int(j)
-    k = int(ok[-1])
+    k = int(ok[-1]) if ok.size else 0
     i, j = np.unravel_index(int(np.argmax(ratio[k])), r2.shape)
-    return float(fine[k]), int(i), int(j)
+    if not ok.size:
+        return {"high": 0.0, "low": 0.0, "at_edge": 0, "limit": (int(i), int(j))}
+    return {"high": float(fine[k]), "low": float(fine[ok[0]]), "at_edge": int(k == points - 1),
+            "limit": (int(i), int(j))}
 
 
 def product_allocation(ds: xr.Dataset, bound: str, days: float, reading: str, subtraction: str,
@@ -173,7 +176,8 @@ def product_allocation(ds: xr.Dataset, bound: str, days: float, reading: str, su
 
     The sensing axis (DWS noise, magnification) uses the product's error term tabulated over the
     sensing scale when it has one (``bound_error_scaled_asd``), else the error term held fixed;
-    the magnitude axis holds the error term at the simulated sensing noise."""
+    the magnitude axis holds the error term at the simulated sensing noise. The limiting channel
+    and frequency are the sensing axis'."""
     if reading not in READINGS:
         raise ValueError(f"reading must be one of {sorted(READINGS)}, got {reading!r}")
     if subtraction not in SUBTRACTIONS:
@@ -184,19 +188,19 @@ def product_allocation(ds: xr.Dataset, bound: str, days: float, reading: str, su
     scales = allowed_scales(sel["bound_error_asd"].values ** 2, ds["bound_floor_asd"].values ** 2,
                             ds["ttl_asd"].values ** 2, r, tau)
     channels, freq = [str(c) for c in ds["channel"].values], ds["frequency"].values
-    c, ch_c, fr_c = _limit(scales["direct" if subtraction == "direct" else "wiener_magnitude"], channels, freq)
+    c = _limit(scales["direct" if subtraction == "direct" else "wiener_magnitude"], channels, freq)[0]
     if "bound_error_scaled_asd" in ds:
-        s, i, j = _tabulated_sensing(ds, bound, tau, r**2, subtraction == "wiener")
-        ch, fr = channels[i], float(freq[j])
+        t = _tabulated_sensing(ds, bound, tau, r**2, subtraction == "wiener")
+        s, low, edge = t["high"], t["low"], t["at_edge"]
+        ch, fr = channels[t["limit"][0]], float(freq[t["limit"][1]])
     else:
         s, ch, fr = _limit(scales["direct" if subtraction == "direct" else "wiener_sensing"], channels, freq)
-    if c < s:  # name the axis that binds harder
-        ch, fr = ch_c, fr_c
+        low, edge = 0.0, 0
     with np.errstate(divide="ignore"):
         mag_min = ref.magnification / s if s > 0 else np.inf
-    return {"reachable": int(s > 0), "sensing_scale": s, "dws_asd_max": s * ref.dws_asd, "magnification_min": mag_min,
-            "magnitude_scale": c, "magnitude_max": c * ref.magnitude, "limiting_channel": ch,
-            "limiting_frequency": fr}
+    return {"reachable": int(s > 0), "sensing_scale": s, "sensing_scale_low": low, "sensing_at_table_edge": edge,
+            "dws_asd_max": s * ref.dws_asd, "magnification_min": mag_min, "magnitude_scale": c,
+            "magnitude_max": c * ref.magnitude, "limiting_channel": ch, "limiting_frequency": fr}
 
 
 def allocation_rows(estimates: Mapping[Key, xr.Dataset], ref: Reference,
@@ -253,9 +257,11 @@ def allocation_curves(estimates: Mapping[Key, xr.Dataset], ref: Reference,
     return out
 
 
-def allocation_csv(estimates: Mapping[Key, xr.Dataset], ref: Reference, days: Sequence[float]) -> str:
-    """``results/allocation.csv`` text (header only when no product carries a bound)."""
+def allocation_csv(estimates: Mapping[Key, xr.Dataset], ref: Reference | None, days: Sequence[float]) -> str:
+    """``results/allocation.csv`` text (header only when no product carries a bound, or without
+    a reference: a simulation without DWS noise or TTL has nothing to allocate)."""
     lines = [",".join(COLUMNS)]
-    lines += [",".join(row[c] for c in COLUMNS) for row in allocation_rows(estimates, ref, days)]
+    if ref is not None:
+        lines += [",".join(row[c] for c in COLUMNS) for row in allocation_rows(estimates, ref, days)]
     return "\n".join(lines) + "\n"
 

@@ -117,16 +117,20 @@ class ChannelSpectra:
         n_ee, x = sensing
         if covariance.shape != (48, 48) or n_ee.shape != (48, 48):
             return None
-        normal = linalg.pinvh(covariance)
-        covs = np.array([linalg.pinvh(normal + (s - 1) * x + (s * s - 1) * n_ee) for s in scales])
+        covs = _scaled_covariances(covariance, n_ee, x, scales)
         out = []
         for channel in self.channels:
             s_ee, s_re = self.noise_cross(channel)
             s_te = s_re - s_ee
             base = self.cross(channel).real
-            per = [np.einsum("pq,bpq->b", c, base + (s - 1) * (s_te + s_te.transpose(0, 2, 1)) + (s * s - 1) * s_ee)
+            per = [np.full(base.shape[0], np.nan) if c is None else
+                   np.einsum("pq,bpq->b", c, base + (s - 1) * (s_te + s_te.transpose(0, 2, 1)) + (s * s - 1) * s_ee)
                    for s, c in zip(scales, covs)]
-            out.append(np.maximum(np.array(per), 0.0))
+            per = np.array(per)
+            # tr(C S) >= 0 when S(s) is positive semi-definite: a clearly negative trace means the
+            # extrapolated S(s) is not (left out, NaN); rounding leaves -0-ish values (set to 0)
+            per = np.where(per < -1e-9 * np.nanmax(np.abs(per)), np.nan, np.maximum(per, 0.0))
+            out.append(per)
         return np.stack(out, axis=1)
 
     def floor(self, channel: str) -> np.ndarray:
@@ -163,6 +167,31 @@ class ChannelSpectra:
             floor = add_aligned(floor, (meas - true, sl))
         common = align({**self.window, "bound_floor": floor, "bound_regressors": inputs.regressors[channel]})[0]
         return tdi_asd(common["bound_floor"][0], self.fs, **self.asd_kw)[1]
+
+
+def _scaled_covariances(covariance: np.ndarray, n_ee: np.ndarray, x: np.ndarray,
+                        scales: np.ndarray) -> list[np.ndarray | None]:
+    """C(s) = (C⁻¹ + (s−1) X + (s²−1) N_ee)⁻¹ at each scale, None where that matrix is not
+    positive definite (more sensing noise removed than the realisation's information holds).
+
+    The inversions run on the unit-diagonal form D⁻¹CD⁻¹ (D² = diag C): in the units of θ the
+    constants' and drifts' entries differ by ~1e10 and a plain inverse loses N."""
+    d = np.sqrt(np.diag(covariance))
+    if not np.all(d > 0):
+        raise ValueError("covariance has non-positive diagonal entries")
+    outer = np.outer(d, d)
+    normal = linalg.pinvh(covariance / outer)
+    out: list[np.ndarray | None] = []
+    for s in scales:
+        n_s = normal + ((s - 1) * x + (s * s - 1) * n_ee) * outer
+        lam = linalg.eigvalsh(n_s)
+        if not lam[0] > lam[-1] * n_s.shape[0] * np.finfo(float).eps:
+            log.warning("bound at sensing scale %.3g: N(s) is not positive definite (smallest eigenvalue %.3g); "
+                        "left out of the table", s, lam[0])
+            out.append(None)
+            continue
+        out.append(linalg.pinvh(n_s) * outer)
+    return out
 
 
 def bounds(spectra: ChannelSpectra, covariances: Mapping[str, np.ndarray],
@@ -246,11 +275,11 @@ def bound_variables(bounds: Mapping[str, ProductBound], requirement: np.ndarray,
         "achieved_residual_ratio_flat": (bc, np.array([np.max(b.achieved / requirement_flat, axis=-1) for b in one]),
                                          cf_attrs("1", "max achieved residual / flat requirement")),
     }
-    if all(b.bound.scaled_error_asd is not None for b in one):
-        coords["sensing_scale"] = ("sensing_scale", SENSING_SCALES,
+    table = _valid_table([b.bound.scaled_error_asd for b in one])
+    if table is not None:
+        coords["sensing_scale"] = ("sensing_scale", table[0],
                                    cf_attrs("1", "DWS angular sensing noise over the simulated one"))
-        data["bound_error_scaled_asd"] = (("bound", "sensing_scale", "channel", "frequency"),
-                                          np.array([b.bound.scaled_error_asd for b in one]),
+        data["bound_error_scaled_asd"] = (("bound", "sensing_scale", "channel", "frequency"), table[1],
                                           cf_attrs("m Hz-1/2", "estimation-error term of the bound at scaled DWS "
                                                    "sensing noise (Fisher matrix and regressor spectra rescaled)"))
     for name, what in (("bound_residual_ratio", "max bound / requirement (per link x NSF through the channel)"),
@@ -259,6 +288,30 @@ def bound_variables(bounds: Mapping[str, ProductBound], requirement: np.ndarray,
                        ("floor_ratio_flat", "max floor / flat requirement")):
         data[name] = (bc, per_channel(name), cf_attrs("1", what))
     return coords, data
+
+
+def _valid_table(tables: list[np.ndarray | None]) -> tuple[np.ndarray, np.ndarray] | None:
+    """(scales, (bound, scale, channel, bin) table) of the error term over the sensing scale,
+    on the run of SENSING_SCALES around s = 1 where every bound's table is finite (a product
+    holds no NaN); None when a bound has none."""
+    if not tables or any(t is None for t in tables):
+        return None
+    stacked = np.array(tables)
+    finite = np.all(np.isfinite(stacked), axis=(0, 2, 3))
+    one = int(np.argmin(np.abs(np.log(SENSING_SCALES))))
+    if not finite[one]:
+        return None
+    lo, hi = one, one
+    while lo > 0 and finite[lo - 1]:
+        lo -= 1
+    while hi < finite.size - 1 and finite[hi + 1]:
+        hi += 1
+    if hi - lo < 1:
+        return None
+    if lo > 0 or hi < finite.size - 1:
+        log.info("sensing-scale table limited to %.3g-%.3g (outside it N(s) or S(s) is not positive definite)",
+                 SENSING_SCALES[lo], SENSING_SCALES[hi])
+    return SENSING_SCALES[lo:hi + 1], stacked[:, lo:hi + 1]
 
 
 #: the rows of every bound in results/feasibility.csv: each Michelson channel, then their worst
