@@ -371,48 +371,34 @@ def _block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.ndarra
             out[b, i0 + i] = o[b, i] + cp[b, i]
 
 
-@nb.njit(cache=True, boundscheck=False, error_model="numpy")
-def _pass_serial(series, tau, crow, ptr, sidx, coef, start, h, out):
-    """The fused pass, any h (see :func:`fused_apply`)."""
-    invden = _denominators(h)
-    for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
-        i0 = blk * BLOCK
-        _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, h)
-
-
-@nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
-def _pass_parallel(series, tau, crow, ptr, sidx, coef, start, h, out):
-    """:func:`_pass_serial` with the blocks spread over numba's threads."""
-    invden = _denominators(h)
-    for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
-        i0 = blk * BLOCK
-        _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, h)
-
-
-def _constant_passes(H: int) -> tuple:
-    """Serial and parallel passes with the stencil half-width H a compile-time constant
-    (each compiled on first use, cached on disk under its own key)."""
+def _passes(H: int) -> tuple:
+    """Serial and parallel fused passes (see :func:`fused_apply`), the blocks spread over
+    numba's threads in the second. H > 0: the stencil half-width a compile-time constant (the
+    argument h is then ignored); H = 0: any h, from the argument. Each is compiled on first
+    use and cached on disk under its own key."""
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy")
     def _serial(series, tau, crow, ptr, sidx, coef, start, h, out):
-        invden = _denominators(H)
+        hh = H if H > 0 else h  # folded by the compiler: a constant for H > 0
+        invden = _denominators(hh)
         for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
-            _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, H)
+            _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, hh)
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
     def _parallel(series, tau, crow, ptr, sidx, coef, start, h, out):
-        invden = _denominators(H)
+        hh = H if H > 0 else h
+        invden = _denominators(hh)
         for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
-            _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, H)
+            _block(series, tau, crow, ptr, sidx, coef, start, i0, min(BLOCK, out.shape[1] - i0), invden, out, hh)
 
     return _serial, _parallel
 
 
 # h = 16: order 31, the default of the functions; h = 21: order 41, the pipeline's (tdi.order)
-_PASSES = {H: _constant_passes(H) for H in (16, 21)}
-_GENERIC = (_pass_serial, _pass_parallel)
+_PASSES = {H: _passes(H) for H in (16, 21)}
+_GENERIC = _passes(0)
 
 
 def threads() -> int:

@@ -109,51 +109,35 @@ def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.n
                     out[bdst[k] + b, i0 + i] += bcoef[k] * acc
 
 
-@nb.njit(cache=True, boundscheck=False, error_model="numpy")
-def _rows_serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
-    """The rows pass, any h (see :func:`rows_pass`)."""
-    invden = _denominators(h)
-    for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
-        i0 = blk * BLOCK
-        _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
-                    invden, out, h)
-
-
-@nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
-def _rows_parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
-    """:func:`_rows_serial` with the blocks spread over numba's threads."""
-    invden = _denominators(h)
-    for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
-        i0 = blk * BLOCK
-        _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
-                    invden, out, h)
-
-
-def _constant_passes(H: int) -> tuple:
-    """Serial and parallel rows passes with H a compile-time constant (compiled on first use)."""
+def _passes(H: int) -> tuple:
+    """Serial and parallel rows passes (see :func:`rows_pass`), the blocks spread over numba's
+    threads in the second. H > 0: the stencil half-width a compile-time constant (the argument
+    h is then ignored); H = 0: any h, from the argument. Each compiled on first use."""
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy")
     def _serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
-        invden = _denominators(H)
+        hh = H if H > 0 else h  # folded by the compiler: a constant for H > 0
+        invden = _denominators(hh)
         for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
             _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
-                        invden, out, H)
+                        invden, out, hh)
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
     def _parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
-        invden = _denominators(H)
+        hh = H if H > 0 else h
+        invden = _denominators(hh)
         for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
             _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
-                        invden, out, H)
+                        invden, out, hh)
 
     return _serial, _parallel
 
 
 # h = 11: order 21, the regressors' (estimation.regressor_order); h = 16: order 31
-_PASSES = {H: _constant_passes(H) for H in (11, 16)}
-_GENERIC = (_rows_serial, _rows_parallel)
+_PASSES = {H: _passes(H) for H in (11, 16)}
+_GENERIC = _passes(0)
 
 
 def rows_pass(tau_rows: np.ndarray, rows: list[int], blocks: list[list[tuple[int, float, int]]],
