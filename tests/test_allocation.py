@@ -187,7 +187,9 @@ def test_the_rescaled_covariances_keep_an_ill_scaled_fisher_matrix():
 
 
 def test_scales_where_n_is_not_positive_definite_are_cut_from_the_table():
-    from tqpipe.study.feasibility import SENSING_SCALES, _scaled_covariances, _valid_table
+    from tqpipe.study.feasibility import _scaled_covariances, _valid_table, sensing_scales
+
+    SENSING_SCALES = sensing_scales(0.1, 10.0, 41)
 
     rng = np.random.default_rng(4)
     a = rng.standard_normal((300, 48))
@@ -197,10 +199,10 @@ def test_scales_where_n_is_not_positive_definite_are_cut_from_the_table():
     assert covs[0] is None and covs[-1] is not None
     table = np.ones((SENSING_SCALES.size, 3, 5))
     table[:5] = np.nan
-    scales, kept = _valid_table([table, table])
+    scales, kept = _valid_table([table, table], SENSING_SCALES)
     assert scales[0] == SENSING_SCALES[5] and scales[-1] == SENSING_SCALES[-1]
     assert np.all(np.isfinite(kept)) and kept.shape == (2, SENSING_SCALES.size - 5, 3, 5)
-    assert _valid_table([table, None]) is None
+    assert _valid_table([table, None], SENSING_SCALES) is None
 
 
 def test_an_allocation_beyond_the_table_is_flagged_and_no_reference_gives_a_header():

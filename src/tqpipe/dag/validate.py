@@ -246,6 +246,8 @@ def _check_sampled_frequencies(config: Mapping[str, Any], fs: float, n: int) -> 
 def _check_estimation(config: Mapping[str, Any], fs: float, duration: float) -> None:
     """Estimator names, the ASD band, each fit band's settling edges, the subtracting estimator and fd's band."""
     est = config["estimation"]
+    if int(est["bound_sensing_scales"]["points"]) % 2 == 0:
+        raise _err("estimation.bound_sensing_scales.points", "must be odd, so that s = 1 is a grid point")
     lo, hi = (float(x) for x in est["asd_band"])
     if not lo < hi:
         raise _err("estimation.asd_band", f"[{lo!r}, {hi!r}] Hz needs low < high")

@@ -399,6 +399,15 @@ properties:
       regressor_order: {type: integer, minimum: 1, maximum: 169, default: 21, description: "odd Lagrange order of the TTL regressors through TDI (slow signals; the data and the true TTL keep tdi.order). 21: the error of theta.R in X is 5e-6 of the noise floor in X over 1e-3-1 Hz with the 1 Hz modulation on, and moves the most precise estimate (fd, modulation on) by 0.003 Fisher sigma; measured per order in docs/estimation.md"}
       edge_tolerance: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 1.0e-6, description: "the seconds discarded at both ends after band-passing are the band-pass's settling time: the last lag where its impulse response exceeds this fraction of its peak (order 8: ~1030 s for 0.01-0.1 Hz, ~100 s for 0.1-1 Hz)"}
       smooth_bins: {type: integer, minimum: 1, default: 64, description: "periodogram bins averaged for the residual spectrum in the covariance"}
+      bound_sensing_scales:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: "with fd: the DWS sensing-noise scales (over the simulated noise) at which each Cramer-Rao bound's error term is tabulated (bound_error_scaled_asd), the range of results/allocation.csv's sensing axis; log-spaced, s = 1 must be among them (docs/estimation.md#the-dws-allocation)"
+        properties:
+          low: {type: number, exclusiveMinimum: 0, maximum: 1.0, default: 0.1}
+          high: {type: number, minimum: 1.0, default: 10.0}
+          points: {type: integer, minimum: 3, default: 41, description: "odd, so that s = 1 is a grid point"}
       gap_ramp_periods: {type: number, exclusiveMinimum: 0, default: 2.0, description: "with instrument.gaps: fd's weight and that of the X, Y, Z series before their ASDs rise from 0 at a gap edge to 1 (cos^2) over this many periods of the lowest frequency each analyses (fd: its band's lower edge; the ASDs: their lowest log bin), so the step the gap leaves in the red noise does not leak into those bins. The band-passed estimators cut the band-pass's settling time at each gap edge instead, as at the series' ends"}
       model: {type: string, enum: [linear, quadratic], default: linear, description: "TTL model fitted: linear = the 48 parameters (constant + drift per MOSA, direction, angle); quadratic = those and 36 constant coefficients of eta^2, phi^2, eta phi of the measured angles per MOSA and direction (84); quadratic supports the ls and iv estimators"}
       estimators:

@@ -312,11 +312,12 @@ def _bounds(ch: ChannelState, fixed: dict, regressors_xyz: dict, models: dict, s
         feasibility.BoundInputs(xyz, regressors_xyz, ch.angles["measured"], ch.angles["true"], ch.dt, ch.delays,
                                 ch.s.reg_order, ch.aa, truth),
         {**series, **{f"est_{c}": (models[c][0][0], models[c][1]) for c in MICHELSON}}, ch.fs, asd_kw)
-    covs, sensing = {}, {}
+    covs, sensing, scales = {}, {}, None
     if bound_info is not None:
         covs = {**bound_info["sub_band_fisher"], "fd": bound_info["fisher"]}
-        sensing = bound_info["sensing_normal"]
-    return spectra, feasibility.bounds(spectra, covs, (fixed["requirement"], fixed["requirement_flat"]), sensing)
+        sensing, scales = bound_info["sensing_normal"], bound_info["sensing_scales"]
+    return spectra, feasibility.bounds(spectra, covs, (fixed["requirement"], fixed["requirement_flat"]), sensing,
+                                       scales)
 
 
 def _product_bounds(ch: ChannelState, band_name: str, band: tuple[float, float], bounds: dict, summary: dict,

@@ -25,6 +25,7 @@ from ..physics import phasemeter, quadratic
 from ..physics.orbits import tdi_delays
 from ..spectra import tdi_asd_averages
 from ..tdi.delays import DelayModel
+from . import feasibility
 from .bands import ChannelSettings, ChannelState, band_products, gap_weighted, fit_band
 from .product import COMBINATIONS, MICHELSON
 
@@ -144,7 +145,8 @@ def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: in
             "variance_factor": est.variance_factor,
             "sub_band_fisher": dict(zip(sub_bands, est.sub_band_fisher)),
             "sensing_normal": ({**dict(zip(sub_bands, est.sub_band_sensing_normal)), "fd": est.sensing_normal}
-                               if est.sensing_normal is not None else {})}
+                               if est.sensing_normal is not None else {}),
+            "sensing_scales": feasibility.sensing_scales(**cfg["bound_sensing_scales"])}
     return {"ests": [(e.estimate, e.condition_number, e.n_samples) for e in own],
             "covs": [e.covariance for e in own], "ivw": combined, "joint": combined, "info": info}
 

@@ -48,9 +48,14 @@ class BoundInputs:
     truth: np.ndarray         # (48,) true coefficients
 
 
-#: sensing-noise scales s (angular sensing noise over the simulated one) the error term is
-#: tabulated at, for the DWS allocation (tqpipe.study.allocation): 1/10 to 10, s = 1 included
-SENSING_SCALES = np.geomspace(0.1, 10.0, 41)
+def sensing_scales(low: float, high: float, points: int) -> np.ndarray:
+    """The sensing-noise scales s (angular sensing noise over the simulated one) the error term
+    is tabulated at (``estimation.bound_sensing_scales``), log-spaced with s = 1 exactly among them."""
+    if not (0 < low <= 1 <= high) or points < 3 or points % 2 == 0:
+        raise ValueError(f"estimation.bound_sensing_scales: need 0 < low <= 1 <= high and an odd number of points "
+                         f"(at least 3), got low={low!r}, high={high!r}, points={points!r}")
+    half = points // 2
+    return np.concatenate([np.geomspace(low, 1.0, half + 1)[:-1], [1.0], np.geomspace(1.0, high, half + 1)[1:]])
 
 
 @dataclass(frozen=True)
@@ -61,8 +66,9 @@ class Bound:
     floor_asd: np.ndarray     # (channel, bin) sensing noise injected with the true coefficients
     asd: np.ndarray           # both
     summary: dict             # bound_summary(...)
-    #: (scale, channel, bin) the error term at each of SENSING_SCALES (None: not available)
+    #: (scale, channel, bin) the error term at each of the sensing ``scales`` (None: not available)
     scaled_error_asd: np.ndarray | None = None
+    scales: np.ndarray | None = None
 
 
 class ChannelSpectra:
@@ -108,7 +114,7 @@ class ChannelSpectra:
         return self._noise_cross[channel]
 
     def scaled_error_psd(self, covariance: np.ndarray, sensing: tuple[np.ndarray, np.ndarray],
-                         scales: np.ndarray = SENSING_SCALES) -> np.ndarray | None:
+                         scales: np.ndarray) -> np.ndarray | None:
         r"""(scale, channel, bin) error PSD at the sensing-noise scales s: :math:`\mathrm{tr}(C(s) S(s))`
         with :math:`C(s)^{-1} = C^{-1} + (s-1) X + (s^2-1) N_{ee}` (``sensing`` = (N_ee, X),
         :func:`tqpipe.estimation.frequency.sensing_normals`) and :math:`S(s) = S + (s-1)(S_{TE} +
@@ -196,19 +202,21 @@ def _scaled_covariances(covariance: np.ndarray, n_ee: np.ndarray, x: np.ndarray,
 
 def bounds(spectra: ChannelSpectra, covariances: Mapping[str, np.ndarray],
            requirements: tuple[np.ndarray, np.ndarray],
-           sensing: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None) -> dict[str, Bound]:
+           sensing: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+           scales: np.ndarray | None = None) -> dict[str, Bound]:
     """The bound of every fit in ``covariances`` (key -> Fisher covariance) in every channel.
     ``requirements`` are the requirement ASDs (channel, bin) in the two conventions (per link x
     NSF through the channel, flat). ``sensing`` (key -> (N_ee, X), fd's): the error term is
-    also tabulated over :data:`SENSING_SCALES` for the keys it has."""
+    also tabulated over the sensing ``scales`` (:func:`sensing_scales`) for the keys it has."""
     out = {}
     for key, cov in covariances.items():
         error_psd = spectra.error_psd(cov)
         floor_psd = spectra.floor_asd**2
         summary = bound_summary(error_psd, floor_psd, *requirements, spectra.channels)
-        scaled = spectra.scaled_error_psd(cov, sensing[key]) if sensing and key in sensing else None
+        scaled = (spectra.scaled_error_psd(cov, sensing[key], scales)
+                  if sensing and key in sensing and scales is not None else None)
         out[key] = Bound(np.sqrt(error_psd), spectra.floor_asd, crb.bound_asd(error_psd, floor_psd), summary,
-                         None if scaled is None else np.sqrt(scaled))
+                         None if scaled is None else np.sqrt(scaled), None if scaled is None else scales)
         log.info("bound %s: %.3g x flat requirement in %s (floor %.3g)", key, summary["bound_residual_ratio_flat"],
                  summary["worst_channel_flat"], summary["floor_ratio_flat"])
     return out
@@ -275,7 +283,7 @@ def bound_variables(bounds: Mapping[str, ProductBound], requirement: np.ndarray,
         "achieved_residual_ratio_flat": (bc, np.array([np.max(b.achieved / requirement_flat, axis=-1) for b in one]),
                                          cf_attrs("1", "max achieved residual / flat requirement")),
     }
-    table = _valid_table([b.bound.scaled_error_asd for b in one])
+    table = _valid_table([b.bound.scaled_error_asd for b in one], one[0].bound.scales)
     if table is not None:
         coords["sensing_scale"] = ("sensing_scale", table[0],
                                    cf_attrs("1", "DWS angular sensing noise over the simulated one"))
@@ -290,15 +298,15 @@ def bound_variables(bounds: Mapping[str, ProductBound], requirement: np.ndarray,
     return coords, data
 
 
-def _valid_table(tables: list[np.ndarray | None]) -> tuple[np.ndarray, np.ndarray] | None:
+def _valid_table(tables: list[np.ndarray | None], scales: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """(scales, (bound, scale, channel, bin) table) of the error term over the sensing scale,
-    on the run of SENSING_SCALES around s = 1 where every bound's table is finite (a product
-    holds no NaN); None when a bound has none."""
+    on the run of ``scales`` around s = 1 where every bound's table is finite (a product holds
+    no NaN); None when a bound has none."""
     if not tables or any(t is None for t in tables):
         return None
     stacked = np.array(tables)
     finite = np.all(np.isfinite(stacked), axis=(0, 2, 3))
-    one = int(np.argmin(np.abs(np.log(SENSING_SCALES))))
+    one = int(np.argmin(np.abs(np.log(scales))))
     if not finite[one]:
         return None
     lo, hi = one, one
@@ -310,8 +318,8 @@ def _valid_table(tables: list[np.ndarray | None]) -> tuple[np.ndarray, np.ndarra
         return None
     if lo > 0 or hi < finite.size - 1:
         log.info("sensing-scale table limited to %.3g-%.3g (outside it N(s) or S(s) is not positive definite)",
-                 SENSING_SCALES[lo], SENSING_SCALES[hi])
-    return SENSING_SCALES[lo:hi + 1], stacked[:, lo:hi + 1]
+                 scales[lo], scales[hi])
+    return scales[lo:hi + 1], stacked[:, lo:hi + 1]
 
 
 #: the rows of every bound in results/feasibility.csv: each Michelson channel, then their worst
