@@ -86,11 +86,12 @@ def test_cross_spectra_give_the_psd_of_every_combination():
         f, s = cross(x, fs, fmin=1e-3)
         f1, a = asd(w @ x, fs, fmin=1e-3)
         np.testing.assert_array_equal(f, f1)
-        np.testing.assert_allclose(np.einsum("kp,bpq,kq->kb", w, s, w).real, a**2, rtol=1e-10)
-        np.testing.assert_allclose(np.einsum("bpp->pb", s).real, asd(x, fs, fmin=1e-3)[1] ** 2, rtol=1e-10)
-        np.testing.assert_allclose(s, np.conj(np.swapaxes(s, 1, 2)), rtol=0, atol=1e-12 * np.abs(s).max())
+        assert s.dtype == float
+        np.testing.assert_allclose(np.einsum("kp,bpq,kq->kb", w, s, w), a**2, rtol=1e-10)
+        np.testing.assert_allclose(np.einsum("bpp->pb", s), asd(x, fs, fmin=1e-3)[1] ** 2, rtol=1e-10)
+        np.testing.assert_allclose(s, np.swapaxes(s, 1, 2), rtol=0, atol=1e-12 * np.abs(s).max())
         # the diagonal alone misses the correlation: the combination x0 - x1 is far below it
-        diag_only = np.einsum("p,bpp->b", np.array([1.0, 1.0, 0.0]), s).real
+        diag_only = np.einsum("p,bpp->b", np.array([1.0, 1.0, 0.0]), s)
         assert np.all(asd(x[0] - x[1], fs, fmin=1e-3)[1] ** 2 < 0.05 * diag_only)
     with pytest.raises(ValueError, match=r"must be \(p, n\)"):
         log_cross_psd(x[0], fs)
@@ -114,3 +115,21 @@ def test_log_bin_averages_give_the_scatter_of_the_log_asd():
                       log_bins(n, fs, 1e-3, 2.0)])
     assert np.all(naive > k) and np.max(naive / k) > 2
     assert np.allclose(width[:-1], 0.1)
+
+
+@pytest.mark.parametrize("nseg", [3375, 3376, 52])
+def test_segment_transforms_at_chosen_frequencies_match_the_full_fft(nseg):
+    """The cross-spectra transform each segment at the few frequencies their bins use: the same
+    detrended, windowed values as the full FFT of every segment, for odd and even lengths (an odd
+    one's segments overrun the half-blocks by one sample), on a series with a large offset and
+    trend that the detrend must take off exactly."""
+    from tqpipe.spectra import _segment_dft, _segment_spectra
+
+    rng = stream_rng(12, "test", "segment-dft")
+    n, fs = 20011, 5.0
+    x = rng.standard_normal((3, n)) + 1e6 + 1e2 * np.arange(n)
+    full, norm = _segment_spectra(x, fs, nseg, "nuttall")
+    k = np.array([4, 5, 9, nseg // 2 - 1])
+    part, norm2 = _segment_dft(x, fs, nseg, k, "nuttall")
+    assert norm2 == norm and part.shape == full[..., k].shape
+    np.testing.assert_allclose(part, full[..., k], rtol=0, atol=1e-6 * np.abs(full[..., k]).max())

@@ -123,28 +123,72 @@ def log_asd(
 
 def log_cross_psd(x: np.ndarray, fs: float, fmin: float | None = None, fmax: float | None = None,
                   bins_per_decade: int = 10, window: str | tuple = "nuttall") -> tuple[np.ndarray, np.ndarray]:
-    r"""Cross-spectral matrices of the rows of ``x`` (p, n) on the bins of :func:`log_asd`, (bins, p, p).
+    r"""Co-spectral matrices (the real part of the cross-spectral matrices) of the rows of ``x``
+    (p, n) on the bins of :func:`log_asd`, (bins, p, p), real and symmetric.
 
-    The same segments, detrending, window and bin averages: :math:`w^\top S w` is the PSD
-    :func:`log_asd` gives for :math:`w\cdot x` (the squared ASD), for any weights w, so the
-    summed PSD of many combinations :math:`\sum_k \mathrm{PSD}(w_k\cdot x) = \mathrm{tr}(C S)`
-    with :math:`C = \sum_k w_k w_k^\top` costs one transform of the p rows.
+    The same segments, detrending, window and bin averages: for real weights w,
+    :math:`w^\top S w` is the PSD :func:`log_asd` gives for :math:`w\cdot x` (the squared ASD;
+    the quadrature part cancels in it), so the summed PSD of many combinations
+    :math:`\sum_k \mathrm{PSD}(w_k\cdot x) = \mathrm{tr}(C S)` with :math:`C = \sum_k w_k w_k^\top`
+    costs one pass over the p rows.
+
+    Each bin uses a few Welch frequencies of its segment length N (2-6 of N/2), so the
+    segments are transformed at those frequencies only (:func:`_segment_dft`), not by a full FFT.
     """
     x = _checked(x, fs, "log_cross_psd")
     if x.ndim != 2:
         raise ValueError(f"log_cross_psd: x must be (p, n), got shape {x.shape}")
-    bins = log_bins(x.shape[-1], fs, fmin, fmax, bins_per_decade)
-    out = np.empty((len(bins), x.shape[0], x.shape[0]), dtype=complex)
+    p, n = x.shape
+    bins = log_bins(n, fs, fmin, fmax, bins_per_decade)
+    # a linear fit over the whole record: every segment's own detrend removes it again, and
+    # without it the transforms would sum large offsets that the detrend then cancels
+    t = np.arange(n) - (n - 1) / 2
+    x = x - x.mean(axis=1, keepdims=True) - np.outer(x @ t / (t @ t), t)
+    out = np.empty((len(bins), p, p))
     for nseg in sorted({b[1] for b in bins}, reverse=True):
-        mine = [k for k, b in enumerate(bins) if b[1] == nseg]
-        spectra, norm = _segment_spectra(x, fs, nseg, window)
-        factor = np.ones(spectra.shape[-1])
-        factor[_one_sided(nseg)] = 2.0
-        for k in mine:
-            sel = bins[k][2]
-            z = (spectra[..., sel] * np.sqrt(factor[sel] / norm)).reshape(x.shape[0], -1)  # (p, segments·m)
-            out[k] = (z @ z.conj().T) / z.shape[1]
+        mine = [j for j, b in enumerate(bins) if b[1] == nseg]
+        used = np.flatnonzero(np.any([bins[j][2] for j in mine], axis=0))
+        z, norm = _segment_dft(x, fs, nseg, used, window)
+        one_sided = _one_sided(nseg)  # these count twice (never DC; Nyquist once)
+        weight = np.sqrt(np.where((used >= one_sided.start) & (used < one_sided.stop), 2.0, 1.0) / norm)
+        z *= weight
+        for j in mine:
+            parts = z[..., np.searchsorted(used, np.flatnonzero(bins[j][2]))]  # (p, segments, m)
+            flat = np.concatenate([parts.real, parts.imag], axis=1).reshape(p, -1)
+            out[j] = (flat @ flat.T) / (parts.shape[1] * parts.shape[2])
     return np.array([b[0] for b in bins]), out
+
+
+def _segment_dft(x: np.ndarray, fs: float, nseg: int, k: np.ndarray, window: str | tuple
+                 ) -> tuple[np.ndarray, float]:
+    r"""The transforms of :func:`_segment_spectra` at the frequency indices ``k`` only: (p,
+    segments, len(k)) complex, and the same normalisation.
+
+    One matrix product per half-segment block: with step :math:`h = N - \lfloor N/2 \rfloor`,
+    segment j is block j (h samples) followed by the first N - h samples of block j + 1, so
+    :math:`x_j\cdot M = B_j M_{:h} + B_{j+1, :N-h} M_{h:}` with M the windowed cosines and
+    sines at ``k`` and the mean and slope projections of the detrend. The detrend then comes
+    off the transform: :math:`\sum_u (x_u - \mu - \beta t_u) w_u e^{-i\omega u} = X -
+    \mu W_0 - \beta W_t`."""
+    p, n = x.shape
+    step = nseg - nseg // 2
+    segments = (n - nseg) // step + 1
+    u = np.arange(nseg)
+    t = u - (nseg - 1) / 2
+    w = signal.get_window(window, nseg)
+    phase = 2 * np.pi * np.outer(u, k) / nseg
+    m = k.size
+    basis = np.concatenate([w[:, None] * np.cos(phase), -w[:, None] * np.sin(phase),
+                            np.full((nseg, 1), 1.0 / nseg), (t / (t @ t))[:, None]], axis=1)
+    blocks = (segments + 1) * step
+    if blocks > n:  # at most one sample past the end, which no segment uses
+        x = np.concatenate([x, np.zeros((p, blocks - n))], axis=1)
+    b = x[:, :blocks].reshape(p, segments + 1, step)
+    z = b[:, :segments] @ basis[:step] + b[:, 1:, :nseg - step] @ basis[step:]
+    mean, slope = z[..., 2 * m: 2 * m + 1], z[..., 2 * m + 1:]
+    w0 = basis[:, :m].sum(axis=0) + 1j * basis[:, m:2 * m].sum(axis=0)
+    wt = t @ basis[:, :m] + 1j * (t @ basis[:, m:2 * m])
+    return z[..., :m] + 1j * z[..., m:2 * m] - mean * w0 - slope * wt, fs * (w @ w)
 
 
 def _segment_spectra(x: np.ndarray, fs: float, nseg: int, window: str | tuple) -> tuple[np.ndarray, float]:
@@ -302,7 +346,7 @@ def tdi_asd_averages(n: int, fs: float, fmin: float | None = None, fmax: float =
 def tdi_cross_psd(x: np.ndarray, fs: float, fmin: float | None = None, fmax: float = 1.0, lowpass: float = 1.2,
                   bins_per_decade: int = 10) -> tuple[np.ndarray, np.ndarray]:
     """:func:`log_cross_psd` of TDI outputs (p, n) after :func:`tdi_asd`'s low-pass: its
-    ``w^T S w`` is ``tdi_asd(w·x)**2``."""
+    ``w^T S w`` is ``tdi_asd(w·x)**2`` for real w."""
     y = _tdi_lowpassed(x, fs, lowpass, "tdi_cross_psd")
     return log_cross_psd(y, fs, fmin=fmin, fmax=min(fmax, lowpass), bins_per_decade=bins_per_decade)
 

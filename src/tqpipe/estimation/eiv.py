@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 from scipy import linalg
 
-from .band import prepare
 from .combine import combine_ivw, combine_stacked
 
 log = logging.getLogger(__name__)
@@ -80,17 +79,6 @@ def projection(estimate: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> flo
     """Least-squares projection of ``estimate`` on ``truth`` over ``mask``: θ̂·θ / θ·θ."""
     est, tru = np.asarray(estimate)[mask], np.asarray(truth)[mask]
     return float(np.dot(est, tru) / np.dot(tru, tru))
-
-
-def rotation_grams(arrays: Mapping[str, np.ndarray], true: np.ndarray, fs: float, band: tuple[float, float],
-                   filt: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
-    """(Σ_x, Σ_n) of one rotation of ``estimate_channel``'s design: its band-passed true-angle
-    regressors ``true`` and the regressors of the noise-only realisation's sensing noise
-    (``arrays["sim_noise"]``), band-passed and cut by the same :func:`prepare` (``filt``: its
-    ``edge_tolerance`` and ``filter_order``); None without the noise-only product."""
-    if "sim_noise" not in arrays:
-        return None
-    return grams(true, prepare(arrays["y"], arrays["sim_noise"], fs, band, **filt)[1])
 
 
 #: why the prediction is missing without the noise-only product

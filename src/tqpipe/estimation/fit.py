@@ -6,13 +6,12 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import fft as sp_fft
 
 from .. import gaps
 from .band import _check_finite, check_band, edge_cut, prepare
 from .estimators import time_domain
 from .linear import _ls_core
-from .spectral import CovarianceSigmas, _fisher_covariance, _spectral_meat, residual_psd_bins
+from .spectral import CovarianceSigmas, _fisher_covariance, _spectral_meat, residual_psd_bins, spectrum_planes
 
 log = logging.getLogger(__name__)
 
@@ -70,7 +69,7 @@ def fit(
 
     # frequency-domain sandwich: A^T Σ A = (1/n) Σ_k A_k^* A_k^T |R_k|^2 / n (two-sided sum)
     power = residual_psd_bins(resid, smooth_bins) / n
-    spec = sp_fft.rfft(a, axis=1)  # (p, n//2+1)
+    spec = spectrum_planes(a)  # (p, n//2+1) each
     meat = _spectral_meat(spec, spec, power, n)
     cov = ata_inv @ meat @ ata_inv
 
@@ -92,14 +91,14 @@ class LinearEstimate:
 
     :math:`M^\top = B\,X` with the p×p ``bread`` B (parameter units) and the basis X (p, n):
     the regressors for ``ls`` and ``corrected``, the instruments for ``iv``. Only the rFFT of
-    X is kept (``basis_spectrum``), so the sandwich :math:`M^\top\Sigma M = B\,X^\top\Sigma X\,B^\top`
+    X is kept (``basis_spectrum``, real and imaginary planes), so the sandwich :math:`M^\top\Sigma M = B\,X^\top\Sigma X\,B^\top`
     costs O(p² n) and needs nothing n×n.
     """
 
     estimate: np.ndarray  # (p,)
     residual: np.ndarray  # (n,), y - a^T theta
     bread: np.ndarray  # (p, p)
-    basis_spectrum: np.ndarray  # (p, n//2+1), rfft of the basis rows
+    basis_spectrum: tuple[np.ndarray, np.ndarray]  # (p, n//2+1) each, rfft of the basis rows (spectrum_planes)
     condition_number: float  # of the unit-column design a^T
     normal_condition: float  # of the scaled p×p matrix actually inverted
     n_samples: int
@@ -117,11 +116,6 @@ class LinearEstimate:
 
     def sigma(self, smooth_bins: int = 64) -> np.ndarray:
         return np.sqrt(np.diag(self.covariance(smooth_bins)))
-
-    @property
-    def transfer_spectrum(self) -> np.ndarray:
-        """rFFT of the rows of :math:`M^\\top` (p, n//2+1); O(p² n) to form."""
-        return self.bread @ self.basis_spectrum
 
 
 def linear_estimate(
@@ -177,7 +171,7 @@ def linear_estimate(
     theta, bread, basis, normal_cond = estimator.fit(core, y, a, {"noise_gram": noise_gram, "instruments": instruments})
     resid = y - a.T @ theta
     kappa = 1.0 if weights is None else gaps.variance_factor(weights)
-    return LinearEstimate(theta, resid, bread, sp_fft.rfft(basis, axis=1), core.condition_number,
+    return LinearEstimate(theta, resid, bread, spectrum_planes(basis), core.condition_number,
                           float(normal_cond), n, method, kappa)
 
 

@@ -50,28 +50,31 @@ def _two_sided_weights(n_bins: int, n: int) -> np.ndarray:
     return weights
 
 
-def _spectral_meat(spec_left: np.ndarray, spec_right: np.ndarray, power: np.ndarray, n: int) -> np.ndarray:
+def spectrum_planes(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """rFFT of the rows (p, n) as contiguous real and imaginary planes, (p, n//2+1) each: the
+    form :func:`_spectral_meat` and :func:`_fisher_covariance` multiply (the real/imag views of a
+    complex array have stride 2, which numpy's matmul cannot hand to BLAS)."""
+    spec = sp_fft.rfft(rows, axis=-1)
+    return np.ascontiguousarray(spec.real), np.ascontiguousarray(spec.imag)
+
+
+def _spectral_meat(left: tuple[np.ndarray, np.ndarray], right: tuple[np.ndarray, np.ndarray], power: np.ndarray,
+                   n: int) -> np.ndarray:
     r"""Frequency-domain :math:`X^\top \Sigma Z` for stationary (cross-)covariance :math:`\Sigma`.
 
-    ``spec_left`` (p, m) and ``spec_right`` (q, m) are rFFTs of the rows of X and Z;
-    ``power`` (m,) is :math:`S_k = \langle R^{(l)}_k R^{(r)*}_k\rangle / n`, real for an auto
-    spectrum, complex for a cross spectrum. With :math:`\Sigma_{tu} = c(t-u)` (circulant
-    approximation) :math:`X^\top\Sigma Z = \frac1n\sum_k X_k^* S_k Z_k^\top` over all n bins;
-    bins k and −k are complex conjugates for real inputs, hence the real part of the weighted
-    one-sided sum (written here in its conjugate, equal-real-part form
+    ``left`` (p, m) and ``right`` (q, m) are the rFFTs of the rows of X and Z as
+    :func:`spectrum_planes`; ``power`` (m,) is :math:`S_k = \langle R^{(l)}_k R^{(r)*}_k\rangle / n`,
+    real for an auto spectrum, complex for a cross spectrum. With :math:`\Sigma_{tu} = c(t-u)`
+    (circulant approximation) :math:`X^\top\Sigma Z = \frac1n\sum_k X_k^* S_k Z_k^\top` over all
+    n bins; bins k and −k are complex conjugates for real inputs, hence the real part of the
+    weighted one-sided sum (written here in its conjugate, equal-real-part form
     :math:`\sum_k X_k S_k^* Z_k^{*\top}`).
     """
-    weights = _two_sided_weights(spec_left.shape[1], n)
+    weights = _two_sided_weights(left[0].shape[1], n)
     w = weights * (np.conj(power) if np.iscomplexobj(power) else power)
     # Re[(X w) Z^H] in real arithmetic: two or four real GEMMs, much faster than the complex
     # product with a conjugated transpose
-    # contiguous copies: the real/imag views of a complex array have stride 2, which numpy's
-    # matmul cannot hand to BLAS (it then falls back to a loop ~10x slower)
-    xr, xi = np.ascontiguousarray(spec_left.real), np.ascontiguousarray(spec_left.imag)
-    if spec_right is spec_left:
-        zr, zi = xr, xi
-    else:
-        zr, zi = np.ascontiguousarray(spec_right.real), np.ascontiguousarray(spec_right.imag)
+    (xr, xi), (zr, zi) = left, right
     if np.iscomplexobj(w):
         wr, wi = w.real, w.imag
         return ((xr * wr - xi * wi) @ zr.T + (xr * wi + xi * wr) @ zi.T) / n
@@ -87,13 +90,14 @@ def _scaled_pinvh(mat: np.ndarray, rcond: float, what: str) -> np.ndarray:
     return linalg.pinvh(mat / np.outer(d, d), rtol=rcond) / np.outer(d, d)
 
 
-def _fisher_covariance(spec: np.ndarray, power: np.ndarray, n: int, fs: float, band: tuple[float, float]
-                       ) -> np.ndarray:
+def _fisher_covariance(spec: tuple[np.ndarray, np.ndarray], power: np.ndarray, n: int, fs: float,
+                       band: tuple[float, float]) -> np.ndarray:
     r"""Cramér–Rao covariance :math:`F^{-1}`, :math:`F = \sum_k \hat r_k^* \hat r_k^\top / S_n(f_k)`
-    over the pass band's Fourier bins (regressor rFFTs ``spec``, residual power per bin)."""
-    weights = _two_sided_weights(spec.shape[1], n)
+    over the pass band's Fourier bins (regressor rFFTs ``spec`` as :func:`spectrum_planes`,
+    residual power per bin)."""
+    weights = _two_sided_weights(spec[0].shape[1], n)
     f = sp_fft.rfftfreq(n, 1 / fs)
     inband = (f >= band[0]) & (f <= band[1]) & (power > 0)
-    sr, si, w = spec.real[:, inband], spec.imag[:, inband], weights[inband] / power[inband]  # fancy index: copies
+    sr, si, w = spec[0][:, inband], spec[1][:, inband], weights[inband] / power[inband]  # fancy index: copies
     fisher = ((sr * w) @ sr.T + (si * w) @ si.T) / n
     return _scaled_pinvh(fisher, JOINT_RCOND, "Fisher matrix")

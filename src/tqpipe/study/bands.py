@@ -120,7 +120,10 @@ def _prepared(ch: ChannelState, design: list[dict], band: tuple[float, float]) -
         y, a = estimation.prepare(arrays["y"], arrays["measured"], fs, band, **filt)
         true = estimation.prepare(arrays["y"], arrays["true"], fs, band, **filt)[1]
         nsr_regressor.append(np.var(a - true, axis=1) / np.var(true, axis=1))
-        grams.append(eiv.rotation_grams(arrays, true, fs, band, filt))
+        # the noise-only realisation's sensing noise, band-passed once for the EIV Grams and the noise Gram
+        sim_e = estimation.prepare(arrays["y"], arrays["sim_noise"], fs, band, **filt)[1] \
+            if "sim_noise" in arrays else None
+        grams.append(None if sim_e is None else eiv.grams(true, sim_e))  # None: no noise-only product
         del true
         p = {"y": y, "a": a, "noise": estimation.prepare(arrays["noise"], None, fs, band, **filt)[0]}
         if "valid" in arrays:
@@ -129,9 +132,9 @@ def _prepared(ch: ChannelState, design: list[dict], band: tuple[float, float]) -
             p["instruments"] = estimation.prepare(arrays["y"], arrays["redundant"], fs, band, **filt)[1]
         if "sim_measured" in arrays and s.needs("noise_gram"):
             sim_a = estimation.prepare(arrays["y"], arrays["sim_measured"], fs, band, **filt)[1]
-            sim_e = estimation.prepare(arrays["y"], arrays["sim_noise"], fs, band, **filt)[1]
             p["noise_gram"] = sim_a @ sim_e.T  # E[A^T E] from the independent noise-only realisation
-            del sim_a, sim_e
+            del sim_a
+        del sim_e
         prepared.append(p)
     return prepared, nsr_regressor, grams
 
@@ -308,14 +311,15 @@ def _bounds(ch: ChannelState, fixed: dict, regressors_xyz: dict, models: dict, s
     residual of fd's whole-band fit and of data limited to each fit band (fd's Fisher matrix on
     those bins), and what every estimate's σ propagates to the residual."""
     xyz = {c: ch.catalogue[c] for c in MICHELSON}
-    spectra = feasibility.ChannelSpectra(
-        feasibility.BoundInputs(xyz, regressors_xyz, ch.angles["measured"], ch.angles["true"], ch.dt, ch.delays,
-                                ch.s.reg_order, ch.aa, truth),
-        {**series, **{f"est_{c}": (models[c][0][0], models[c][1]) for c in MICHELSON}}, ch.fs, asd_kw)
     covs, sensing, scales = {}, {}, None
     if bound_info is not None:
         covs = {**bound_info["sub_band_fisher"], "fd": bound_info["fisher"]}
         sensing, scales = bound_info["sensing_normal"], bound_info["sensing_scales"]
+    spectra = feasibility.ChannelSpectra(
+        feasibility.BoundInputs(xyz, regressors_xyz, ch.angles["measured"], ch.angles["true"], ch.dt, ch.delays,
+                                ch.s.reg_order, ch.aa, truth),
+        {**series, **{f"est_{c}": (models[c][0][0], models[c][1]) for c in MICHELSON}}, ch.fs, asd_kw,
+        with_noise=bool(sensing))
     return spectra, feasibility.bounds(spectra, covs, (fixed["requirement"], fixed["requirement_flat"]), sensing,
                                        scales)
 

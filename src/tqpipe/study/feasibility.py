@@ -82,15 +82,19 @@ class ChannelSpectra:
     """
 
     def __init__(self, inputs: BoundInputs, window: Mapping[str, tuple[np.ndarray, slice]], fs: float,
-                 asd_kw: Mapping[str, float]):
+                 asd_kw: Mapping[str, float], with_noise: bool = False):
         self.inputs, self.window, self.fs, self.asd_kw = inputs, window, fs, dict(asd_kw)
+        #: the sensing-noise spectra will be asked for: the regressors' come from the same pass
+        self.with_noise = with_noise
         self.channels = tuple(inputs.combinations)
         self._cross: dict[str, np.ndarray] = {}
         self._noise_cross: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._floor: dict[str, np.ndarray] = {}
 
     def cross(self, channel: str) -> np.ndarray:
-        """(bin, 48, 48) cross-spectral matrices of the measured regressors in ``channel``."""
+        """(bin, 48, 48) co-spectral matrices of the measured regressors in ``channel``."""
+        if channel not in self._cross and self.with_noise:
+            self.noise_cross(channel)  # sets the regressors' block too
         if channel not in self._cross:
             # the error term of a covariance C is Σ_k PSD(w_k·R) with W^T W = C: tr(C S) with S the
             # cross-spectral matrices of the regressors R in the channel, transformed once for all C
@@ -99,18 +103,20 @@ class ChannelSpectra:
         return self._cross[channel]
 
     def noise_cross(self, channel: str) -> tuple[np.ndarray, np.ndarray]:
-        """Real parts of the cross-spectral matrices (bin, 48, 48) of the sensing-noise part E of
-        the regressors in ``channel`` with itself and with the measured regressors R: (S_EE, S_RE)."""
+        """Co-spectral matrices (bin, 48, 48) of the sensing-noise part E of the regressors in
+        ``channel`` with itself and with the measured regressors R: (S_EE, S_RE); R's own (S_RR)
+        come from the same pass and are kept for :meth:`cross`."""
         if channel not in self._noise_cross:
             inputs = self.inputs
             (eta_m, phi_m), (eta_t, phi_t) = inputs.measured, inputs.true
             noise = estimation.build_regressors(inputs.combinations[channel], eta_m - eta_t, phi_m - phi_t, inputs.dt,
                                                 inputs.delays, inputs.order, prefilter=inputs.prefilter)
             common = align({**self.window, "bound_regressors": inputs.regressors[channel], "bound_noise": noise})[0]
-            p = common["bound_noise"].shape[0]
+            q = common["bound_regressors"].shape[0]  # 48, more for the quadratic model
             both = np.concatenate([common["bound_regressors"], common["bound_noise"]])
-            cross = tdi_cross_psd(both, self.fs, **self.asd_kw)[1].real
-            self._noise_cross[channel] = (cross[:, p:, p:], cross[:, :p, p:])
+            cross = tdi_cross_psd(both, self.fs, **self.asd_kw)[1]
+            self._noise_cross[channel] = (cross[:, q:, q:], cross[:, :q, q:])
+            self._cross.setdefault(channel, cross[:, :q, :q])
         return self._noise_cross[channel]
 
     def scaled_error_psd(self, covariance: np.ndarray, sensing: tuple[np.ndarray, np.ndarray],
@@ -128,7 +134,7 @@ class ChannelSpectra:
         for channel in self.channels:
             s_ee, s_re = self.noise_cross(channel)
             s_te = s_re - s_ee
-            base = self.cross(channel).real
+            base = self.cross(channel)
             per = [np.full(base.shape[0], np.nan) if c is None else
                    np.einsum("pq,bpq->b", c, base + (s - 1) * (s_te + s_te.transpose(0, 2, 1)) + (s * s - 1) * s_ee)
                    for s, c in zip(scales, covs)]
@@ -156,13 +162,15 @@ class ChannelSpectra:
             return np.array([self.error_psd(covariance, c) for c in self.channels])
         w = crb.bound_weights(covariance)
         # tr(C S) >= 0 for C, S positive semi-definite; rounding may leave -0-ish values
-        return np.maximum(np.einsum("pq,bpq->b", w.T @ w, self.cross(channel)).real, 0.0)
+        return np.maximum(np.einsum("pq,bpq->b", w.T @ w, self.cross(channel)), 0.0)
 
     def _floor_asd(self, channel: str) -> np.ndarray:
         inputs = self.inputs
         comb = inputs.combinations[channel]
         (eta_m, phi_m), (eta_t, phi_t) = inputs.measured, inputs.true
         lin, quad = inputs.truth[:48], inputs.truth[48:]  # quad: the quadratic model's (none for linear)
+        if self.with_noise and not quad.size:  # θᵀ S_EE θ: the PSD of θ·E, the series below
+            return np.sqrt(np.maximum(np.einsum("p,bpq,q->b", lin, self.noise_cross(channel)[0], lin), 0.0))
         floor = estimation.build_regressors(comb, eta_m - eta_t, phi_m - phi_t, inputs.dt, inputs.delays,
                                             inputs.order, weights=lin, prefilter=inputs.prefilter)
         if quad.size:  # Q·(η_m² − η_t²): the second-order signals are not linear in the noise
