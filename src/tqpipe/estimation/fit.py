@@ -125,6 +125,7 @@ def linear_estimate(
     noise_gram: np.ndarray | None = None,
     instruments: np.ndarray | None = None,
     weights: np.ndarray | None = None,
+    shared: dict | None = None,
 ) -> LinearEstimate:
     r"""Linear estimate of θ in :math:`y = A_\mathrm{true}^\top\theta + n` from measured regressors ``a``.
 
@@ -151,6 +152,9 @@ def linear_estimate(
     ``noise_gram`` and ``instruments`` are ignored by the methods that do not use them (so one
     call signature serves a loop over methods). ``weights`` (n,): the gap mask ``y`` and ``a``
     carry (:func:`tqpipe.estimation.band.fit_weights`); the covariances are scaled by its κ.
+    ``shared``: a dict the caller passes with every method fitted to the same ``y``, ``a`` and
+    ``instruments``; the SVD of the design and the basis spectra are computed once into it
+    (the same numbers as computing them per method).
 
     The covariance (:meth:`LinearEstimate.covariance`) treats M as fixed. For ``"corrected"``
     that leaves out the scatter of :math:`E^\top E - G` and of the estimated G itself (second
@@ -160,18 +164,23 @@ def linear_estimate(
     a = np.asarray(a, dtype=float)
     if y.ndim != 1 or a.ndim != 2 or a.shape[1] != y.shape[0]:
         raise ValueError(f"y must be (n,) and a (p, n); got y {y.shape} and a {a.shape}")
-    _check_finite("y", y)
-    _check_finite("a", a)
     n, p = y.size, a.shape[0]
     if n <= p:
         raise ValueError(f"a: {p} parameters need more than {n} samples")
     estimator = time_domain(method)
-
-    core = _ls_core(y, a)  # scaled SVD; also gives the design condition number for every method
+    shared = {} if shared is None else shared
+    if "core" not in shared:
+        _check_finite("y", y)
+        _check_finite("a", a)
+        shared["core"] = _ls_core(y, a)  # scaled SVD; also gives the design condition number for every method
+    core = shared["core"]
     theta, bread, basis, normal_cond = estimator.fit(core, y, a, {"noise_gram": noise_gram, "instruments": instruments})
     resid = y - a.T @ theta
     kappa = 1.0 if weights is None else gaps.variance_factor(weights)
-    return LinearEstimate(theta, resid, bread, spectrum_planes(basis), core.condition_number,
-                          float(normal_cond), n, method, kappa)
+    key = "regressors" if estimator.regressor_basis else "instruments"  # what the basis is
+    if key not in shared:
+        shared[key] = spectrum_planes(basis)
+    return LinearEstimate(theta, resid, bread, shared[key], core.condition_number, float(normal_cond), n, method,
+                          kappa)
 
 

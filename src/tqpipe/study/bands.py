@@ -141,21 +141,29 @@ def _prepared(ch: ChannelState, design: list[dict], band: tuple[float, float]) -
 
 def _linear_results(s: ChannelSettings, prepared: list[dict], failed: dict[str, str]) -> dict[str, dict]:
     """Every time-domain estimator on every rotation, combined ivw and joint (failures recorded in ``failed``)."""
+    ests: dict[str, list] = {m: [] for m in s.linear}
+    for p in prepared:
+        shared: dict = {}  # this rotation's design SVD and basis spectra, once for all methods
+        for method in s.linear:
+            if method in failed:
+                continue
+            try:
+                ests[method].append(estimation.linear_estimate(
+                    p["y"], p["a"], method, noise_gram=p.get("noise_gram"), instruments=p.get("instruments"),
+                    weights=p.get("weights"), shared=shared))
+            except ValueError as exc:  # e.g. the noise Gram as large as the signal: reported, not fatal
+                if method == s.primary:
+                    raise
+                failed[method] = str(exc)
+        del shared  # the SVD's (n, p) design: freed before the next rotation's
     results = {}
     for method in s.linear:
-        try:
-            ests = [estimation.linear_estimate(p["y"], p["a"], method, noise_gram=p.get("noise_gram"),
-                                               instruments=p.get("instruments"), weights=p.get("weights"))
-                    for p in prepared]
-        except ValueError as exc:  # e.g. the noise Gram as large as the signal: reported, not fatal
-            if method == s.primary:
-                raise
-            failed[method] = str(exc)
+        if method in failed:
             continue
-        covs = [e.covariance(s.smooth) for e in ests]
-        joint = estimation.combine_joint(ests, s.smooth)
-        results[method] = {"ests": ests, "covs": covs,
-                           "ivw": estimation.combine_ivw([e.estimate for e in ests], covs),
+        covs = [e.covariance(s.smooth) for e in ests[method]]
+        joint = estimation.combine_joint(ests[method], s.smooth)
+        results[method] = {"ests": ests[method], "covs": covs,
+                           "ivw": estimation.combine_ivw([e.estimate for e in ests[method]], covs),
                            "joint": joint[:2], "stacked": joint[2]}
     return results
 
@@ -171,8 +179,10 @@ def fit_band(ch: ChannelState, design: list[dict], band: tuple[float, float], fd
         results["fd"] = fd_result
     results = {m: results[m] for m in s.methods if m in results}
     primary, smooth = s.primary, s.smooth
-    ls_like = results[primary]["ests"] if estimation.REGISTRY[primary].regressor_basis else \
-        [estimation.linear_estimate(p["y"], p["a"], "ls", weights=p.get("weights")) for p in prepared]
+    # the Fisher matrices of a fit in the regressors' basis: the subtracting one's, or least squares'
+    ls_like = (results[primary]["ests"] if estimation.REGISTRY[primary].regressor_basis else
+               results["ls"]["ests"] if "ls" in results else
+               [estimation.linear_estimate(p["y"], p["a"], "ls", weights=p.get("weights")) for p in prepared])
     fishers = [estimation.fisher_covariance(e, fs, band, smooth) for e in ls_like]
     edge = estimation.filter_edge(fs, band, s.filt["filter_order"], s.filt["edge_tolerance"])
     theta_primary = results[primary][s.combination][0]

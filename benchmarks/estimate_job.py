@@ -1,0 +1,112 @@
+"""Wall time and peak memory of one estimate job, this code against the code before, side by side.
+
+An estimate job is most of every DAG's time. This runs one (every band of one channel, as the
+``estimate`` rule does) outside Snakemake on the inputs an earlier run left in ``WORK/results``
+(orbits, jitter, noise-only jitter, measurements, TDI), under ``/usr/bin/time -v``, first with
+the code before (``--baseline TREE``: ``PYTHONPATH=TREE/src``) and then with this checkout,
+alternating for ``--rounds`` rounds, and prints each wall time and peak RSS, and the ratio of
+the best times. The products of the last round of each are compared variable by variable (the
+largest relative difference of every variable that differs). Never part of the test suite.
+
+    # inputs first: the stages before the estimate, e.g. one day of single/off
+    snakemake --cores 2 --configfile day.yaml results/tdi/single_off.nc results/jitter/single_noise_only.nc
+    git archive HEAD~1 | tar -x -C /tmp/before
+    .venv/bin/python benchmarks/estimate_job.py --work WORK --baseline /tmp/before \\
+        --config WORK/config/config.yaml WORK/day.yaml --channel C3_14
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: runs the estimate stage as the rule's script does, on WORK's inputs (argv: work, variant, channel, out, configs)
+JOB = """
+import os, sys
+from tqpipe import stages
+from tqpipe.config import load_config
+from tqpipe.dag import params
+work, variant, channel, out, *configs = sys.argv[1:]
+cfg = load_config(*configs)
+mode = variant.split("_")[0]
+os.chdir(work)
+inputs = {"orbits": "results/orbits.nc", "jitter": f"results/jitter/{variant}.nc",
+          "measurements": f"results/measurements/{variant}.nc", "tdi": f"results/tdi/{variant}.nc",
+          "noise_only": f"results/jitter/{mode}_noise_only.nc"}
+stages.run_estimate(params.estimate_params(cfg), inputs, channel,
+                    {b: os.path.join(out, b + ".nc") for b in cfg["variants"]["bands"]})
+"""
+
+
+def run_job(src: Path, args: argparse.Namespace, out: Path) -> tuple[float, float]:
+    """(wall s, peak RSS GB) of one estimate job with the package at ``src``."""
+    env = {**os.environ, "PYTHONPATH": str(src), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+           "MKL_NUM_THREADS": "1"}  # as Snakemake sets them for a one-thread rule
+    configs = [str(Path(c).resolve()) for c in args.config]
+    res = subprocess.run(["/usr/bin/time", "-v", sys.executable, "-c", JOB, str(args.work), args.variant,
+                          args.channel, str(out), *configs], env=env, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"estimate job with {src} failed:\n{res.stderr[-3000:]}")
+    wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): (\S+)", res.stderr).group(1)
+    seconds = sum(float(x) * 60**k for k, x in enumerate(reversed(wall.split(":"))))
+    rss = float(re.search(r"Maximum resident set size \(kbytes\): (\d+)", res.stderr).group(1)) / 1e6
+    return seconds, rss
+
+
+def compare(before: Path, after: Path) -> None:
+    """The variables of two products that differ, with their largest relative difference."""
+    import xarray as xr
+
+    for path in sorted(before.glob("*.nc")):
+        with xr.open_dataset(path) as a, xr.open_dataset(after / path.name) as b:
+            worst = []
+            for name in a.data_vars:
+                x, y = a[name].values, b[name].values
+                if x.dtype.kind in "fc" and x.size:
+                    d = float(np.max(np.abs(x - y)) / max(np.max(np.abs(x)), 1e-300))
+                    if d > 0:
+                        worst.append((d, name))
+                elif not np.array_equal(x, y):
+                    worst.append((float("inf"), name))
+            worst.sort(reverse=True)
+            print(f"  {path.name}: {len(a.data_vars) - len(worst)} variables identical, {len(worst)} differ"
+                  + (": " + ", ".join(f"{n} {d:.2g}" for d, n in worst[:6]) if worst else ""))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--work", type=Path, required=True, help="a run's directory whose results/ holds the inputs")
+    ap.add_argument("--config", nargs="+", required=True, help="the config files of that run, in merge order")
+    ap.add_argument("--channel", default="C3_14")
+    ap.add_argument("--variant", default="single_off")
+    ap.add_argument("--baseline", type=Path, help="a checkout of the code before (its src/ is used)")
+    ap.add_argument("--rounds", type=int, default=1)
+    args = ap.parse_args()
+    args.work = args.work.resolve()
+    trees = ([("before", args.baseline.resolve() / "src")] if args.baseline else []) + [("this", ROOT / "src")]
+    best: dict[str, tuple[float, float]] = {}
+    with tempfile.TemporaryDirectory(prefix="tqpipe-estimate-") as tmp:
+        for r in range(args.rounds):
+            for name, src in trees:
+                out = Path(tmp) / name
+                out.mkdir(exist_ok=True)
+                wall, rss = run_job(src, args, out)
+                print(f"round {r + 1} {name}: {wall:.1f} s, peak RSS {rss:.2f} GB", flush=True)
+                best[name] = min(best.get(name, (wall, rss)), (wall, rss))
+        if args.baseline:
+            print(f"best: before {best['before'][0]:.1f} s ({best['before'][1]:.2f} GB), this "
+                  f"{best['this'][0]:.1f} s ({best['this'][1]:.2f} GB): {best['before'][0] / best['this'][0]:.2f}x")
+            compare(Path(tmp) / "before", Path(tmp) / "this")
+
+
+if __name__ == "__main__":
+    main()
