@@ -258,4 +258,4 @@ def test_the_config_switch_replaces_the_simulation_rules_by_the_import(workdir, 
     res = snakemake(work, "-n", "--configfile", "imported.yaml")
     assert res.returncode == 0, res.stderr[-2000:]
     jobs = set(re.findall(r"^rule (\w+):", res.stdout, flags=re.M))
-    assert jobs == {"import_lisainstrument", "tdi", "estimate", "report", "all"}, jobs
+    assert jobs == {"import_lisainstrument", "tdi", "estimate", "estimate_figures_single_off", "report", "all"}, jobs

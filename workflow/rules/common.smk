@@ -196,10 +196,29 @@ def report_figure_paths():
     return {name: result(f"figures/{name}.png") for name in layout}
 
 
-def report_figures():
-    """:func:`report_figure_paths` flagged for the HTML report, captioned per figure name."""
+def report_figures(paths=None):
+    """``paths`` (name -> figure; default :func:`report_figure_paths`) flagged for the HTML
+    report, captioned per figure name."""
+    paths = report_figure_paths() if paths is None else paths
     return {name: in_report(path, *report_figure_caption(name), **estimate_labels(name))
-            for name, path in report_figure_paths().items()}
+            for name, path in paths.items()}
+
+
+def estimate_figure_groups():
+    """Estimate stems by variant (``{mode}_{modulation}``): one ``estimate_figures_{variant}``
+    job draws the figures of each estimate of its variant (tqpipe.stages.report.estimate_figures)."""
+    from tqpipe.study.keys import Key
+
+    params, groups = report_params(), {}
+    for stem in estimate_stems():
+        k = Key.parse(stem, params["channels"], params["bands"])
+        groups.setdefault(f"{k.mode}_{k.modulation}", []).append(stem)
+    return groups
+
+
+def estimate_figure_paths(stems):
+    """The figures of the estimates ``stems``, by name."""
+    return {name: result(f"figures/{name}.png") for name in report_stage.estimate_figures(stems)}
 
 
 def report_params():
@@ -251,6 +270,7 @@ def all_outputs():
         *estimate_outputs(),
         *(result(t) for t in REPORT_TABLES.values()),
         *report_figure_paths().values(),
+        *(p for stems in estimate_figure_groups().values() for p in estimate_figure_paths(stems).values()),
         *(variant_product(NOISE_BUDGET_FIGURE, v) for v in variants.budget_variants(config)),
         *gw_outputs(),
     ]

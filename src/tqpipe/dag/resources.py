@@ -28,6 +28,7 @@ MODEL: dict[str, tuple[float, float, float]] = {
     "gw": (500.0, 7.5e-3, 78.0),
     "budget": (300.0, 2.0e-3, 22.0),
     "report": (500.0, 0.0, 11.0),
+    "estimate_figures": (500.0, 0.0, 11.0),  # the report's per-estimate figures of one variant
     "sensitivity": (500.0, 0.0, 5.0),
     "monte_carlo": (500.0, 0.0, 11.0),  # as the report: reads estimate spectra, draws figures
     # not benchmarked at paper scale: the measurement stage's model (measured 1.6 s for 14 400 samples)

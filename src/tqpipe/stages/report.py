@@ -33,8 +33,10 @@ ESTIMATOR_FIGURE_PANELS = ("single_off_C3_12_hf", "symmetric_off_C3_14_hf", "sym
 
 def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str, Any]] | None = None,
                      estimators: list[str] | None = None) -> dict[str, list[str]]:
-    """Composite figures whose panels are all among the ``available`` estimate stems, the
-    configured channel comparisons, the estimator comparison, and one figure per estimate."""
+    """The figures of the report job: composite figures whose panels are all among the
+    ``available`` estimate stems, the configured channel comparisons, the estimator comparison,
+    the condition numbers and the feasibility and allocation maps. The figures of one estimate
+    each are :func:`estimate_figures`."""
     have = set(available)
     out = {}
     panels = [s for s in ESTIMATOR_FIGURE_PANELS if s in have] or sorted(s for s in have if "dwsbias" not in s)[:1]
@@ -47,15 +49,19 @@ def residual_figures(available: list[str], comparisons: Mapping[str, Mapping[str
     for name, stems in comparison_stems(comparisons or {}).items():
         if all(s in have for s in stems):
             out[name] = stems
-    for stem in available:
-        out[f"residual_{stem}"] = [stem]
-        out[f"coefficients_{stem}"] = [stem]
     if available:
         out["condition_numbers"] = sorted(available)
         if estimators and "fd" in estimators:  # fd's Fisher matrix is the bound
             out["feasibility_map"] = sorted(available)  # bound against achieved residual (dws-bias checks left out)
             out["allocation_map"] = sorted(available)   # the DWS allocation the bound allows
     return out
+
+
+def estimate_figures(available: list[str]) -> dict[str, list[str]]:
+    """The figures of one estimate each, ``residual_{stem}`` and ``coefficients_{stem}``: drawn
+    by one job per variant (:func:`run_estimate_figures`) as its estimates are done, beside the
+    other estimates, not in the report job at the end of the DAG."""
+    return {f"{kind}_{stem}": [stem] for stem in available for kind in ("residual", "coefficients")}
 
 
 def allocation_reference(params: Mapping[str, Any]) -> tuple[Any, list[float]]:
@@ -74,30 +80,26 @@ def allocation_reference(params: Mapping[str, Any]) -> tuple[Any, list[float]]:
 
 def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tables: Mapping[str, PathLike],
                figures: Mapping[str, PathLike], dpi: int = 150, appendices: tuple[PathLike, ...] = ()) -> None:
-    """Summary table, feasibility table, claims and residual figures from the estimate
-    products (keyed by stem); ``tables`` names the ``summary``, ``feasibility`` and ``claims``
-    paths, and optionally ``allocation`` (``params["allocation"]`` then gives the reference
-    parameters and days, :func:`allocation_reference`); ``appendices`` (sensitivity.md,
-    monte_carlo.md) are appended to the claims in order."""
-    from ..plots.residuals import (describe, plot_channel_comparison, plot_coefficients, plot_condition_numbers, plot_residuals)
+    """Summary table, feasibility table, claims and the figures of :func:`residual_figures` from
+    the estimate products (keyed by stem); ``tables`` names the ``summary``, ``feasibility`` and
+    ``claims`` paths, and optionally ``allocation`` (``params["allocation"]`` then gives the
+    reference parameters and days, :func:`allocation_reference`); ``appendices``
+    (sensitivity.md, monte_carlo.md) are appended to the claims in order."""
+    from ..study.feasibility import feasibility_csv
     from ..study.keys import Key
     from ..study.summary import claims_markdown, summary_csv
 
-    channels = list(params["channels"])
-    bands = list(params["bands"])
     data = {stem: read_estimate(path) for stem, path in estimates.items()}
-    keyed = {Key.parse(stem, channels, bands): ds for stem, ds in data.items()}
-    from ..study.feasibility import feasibility_csv, feasibility_rows
-    from ..plots.feasibility import plot_feasibility
-
+    keyed = {Key.parse(stem, list(params["channels"]), list(params["bands"])): ds for stem, ds in data.items()}
     io.write_text(tables["summary"], summary_csv(keyed))
     io.write_text(tables["feasibility"], feasibility_csv(keyed))
+    reference = None
     if "allocation" in tables or "allocation_map" in figures:
         from ..study import allocation
 
-        ref, days = allocation_reference(params)
+        reference = allocation_reference(params)
         if "allocation" in tables:
-            io.write_text(tables["allocation"], allocation.allocation_csv(keyed, ref, days))
+            io.write_text(tables["allocation"], allocation.allocation_csv(keyed, *reference))
     text = claims_markdown(keyed, params["duration"], params["fs"], params.get("requirement_convention", "both"))
     for extra in appendices:
         with open(extra, encoding="utf-8") as fh:
@@ -105,15 +107,43 @@ def run_report(params: Mapping[str, Any], estimates: Mapping[str, PathLike], tab
     from ..provenance import markdown_footer
 
     io.write_text(tables["claims"], text + markdown_footer())
+    layout = residual_figures(list(data), params.get("channel_comparisons", {}), params.get("estimators"))
+    draw_figures(params, data, {name: (layout[name], path) for name, path in figures.items()}, dpi, reference)
+
+
+def run_estimate_figures(params: Mapping[str, Any], estimates: Mapping[str, PathLike],
+                         figures: Mapping[str, PathLike], dpi: int = 150) -> None:
+    """The figures of :func:`estimate_figures` (named in ``figures``) from the estimate products
+    (keyed by stem) they are of."""
+    data = {stem: read_estimate(path) for stem, path in estimates.items()}
+    layout = estimate_figures(list(data))
+    unknown = sorted(set(figures) - set(layout))
+    if unknown:
+        raise ValueError(f"figures {unknown} are not figures of the estimates given ({sorted(data)})")
+    draw_figures(params, data, {name: (layout[name], path) for name, path in figures.items()}, dpi)
+
+
+def draw_figures(params: Mapping[str, Any], data: Mapping[str, Any],
+                 figures: Mapping[str, tuple[list[str], PathLike]], dpi: int,
+                 allocation_ref: tuple[Any, list[float]] | None = None) -> None:
+    """Draw each figure (name -> (its estimate stems, path)) from the products ``data`` (stem ->
+    Dataset); ``allocation_ref`` is :func:`allocation_reference`'s, for the allocation map."""
+    from ..plots.feasibility import plot_feasibility
+    from ..plots.residuals import (describe, plot_channel_comparison, plot_coefficients, plot_condition_numbers,
+                                   plot_residuals)
+    from ..study.feasibility import feasibility_rows
+    from ..study.keys import Key
+
     comparisons = params.get("channel_comparisons", {})
-    layout = residual_figures(list(data), comparisons, params.get("estimators"))
-    for name, path in figures.items():
-        stems = layout[name]
-        keys = [Key.parse(s, channels, bands) for s in stems]
+    for name, (stems, path) in figures.items():
+        keys = [Key.parse(s, list(params["channels"]), list(params["bands"])) for s in stems]
         titles = [describe(data[s], k.mode, k.modulation) for s, k in zip(stems, keys)]
+        logger.info("figure %s", name)
         if name == "allocation_map":
             from ..plots.allocation import plot_allocation
+            from ..study import allocation
 
+            ref, days = allocation_ref
             curves = {} if ref is None else allocation.allocation_curves({k: data[s] for s, k in zip(stems, keys)}, ref)
             plot_allocation(allocation.DAYS_GRID, curves, None if ref is None else
                             (ref.dws_asd, ref.magnification, ref.magnitude), days, path, dpi=dpi)
