@@ -99,3 +99,34 @@ def test_the_feasibility_figure_is_drawn_only_when_fd_gives_a_bound():
     assert "feasibility_map" not in residual_figures(stems, {}, ["ls"])
     assert "feasibility_map" not in residual_figures(stems, {}, None)
     assert residual_figures(stems, {}, ["ls", "fd"])["feasibility_map"] == stems
+
+
+def test_bound_spectra_from_the_shared_noise_pass_equal_their_own_passes():
+    """With the sensing-noise table the bound takes the regressors' co-spectra from the 96-row
+    pass that also gives the noise's, and the floor as θᵀS_EEθ; without it each has its own pass
+    (48 rows; θ·E through the channel). Both give the same numbers, and the noise blocks are
+    the noise's (far below the regressors' at low frequencies here), not the regressors' block."""
+    from tqpipe import estimation
+    from tqpipe.study.feasibility import BoundInputs, ChannelSpectra
+    from tqpipe.tdi import DelayModel, load_catalogue
+
+    n, fs = 24000, 5.0
+    rng = stream_rng(21, "test", "bound-spectra")
+    true = tuple(np.cumsum(rng.standard_normal((2, 6, n)), axis=-1) * 1e-9)
+    measured = tuple(t + 1e-9 * rng.standard_normal((6, n)) for t in true)
+    dt = np.arange(n) / fs - n / (2 * fs)
+    dm = DelayModel(np.full((6, n), 0.5777) + 1e-6 * rng.standard_normal((6, 1)), fs)
+    combs = {c: load_catalogue()[c] for c in ("X", "Y", "Z")}
+    regs = {c: estimation.build_regressors(comb, *measured, dt, dm, 31) for c, comb in combs.items()}
+    inputs = BoundInputs(combs, regs, measured, true, dt, dm, 31, None, rng.uniform(-3e-3, 3e-3, 48))
+    asd_kw = {"fmin": 1e-3, "fmax": 1.0}
+    window = {"ref": (np.zeros(n), slice(0, n))}
+    shared, own = (ChannelSpectra(inputs, window, fs, asd_kw, with_noise=w) for w in (True, False))
+    for c in combs:
+        np.testing.assert_allclose(shared.cross(c), own.cross(c), rtol=0, atol=1e-12 * np.abs(own.cross(c)).max())
+        np.testing.assert_allclose(shared.floor(c), own.floor(c), rtol=1e-9)
+    s_ee, s_re = shared.noise_cross("X")
+    diag = np.einsum("bpp->b", shared.cross("X"))
+    # the random-walk angles dominate the white sensing noise at low frequencies
+    assert np.einsum("bpp->b", s_ee)[0] < 1e-3 * diag[0]
+    assert np.abs(s_re - shared.cross("X")).max() > 0.01 * np.abs(shared.cross("X")).max()
