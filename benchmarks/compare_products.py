@@ -70,7 +70,10 @@ def compare_netcdf(path_a: Path, path_b: Path, ignored: set[str]) -> list[str]:
             same = (xa == xb).all() if xa.dtype.kind in "OUS" else xa.tobytes() == xb.tobytes()
             if not same:
                 n = int(np.count_nonzero(xa != xb)) if xa.dtype.kind not in "OUS" else -1
-                out.append(f"{name}: variable {var!r} values differ ({n} element(s))")
+                rel = ""
+                if xa.dtype.kind in "fc" and xa.size:  # how far apart, relative to the variable's largest value
+                    rel = f", largest {np.nanmax(np.abs(xa - xb)) / max(np.nanmax(np.abs(xa)), 1e-300):.2g} relative"
+                out.append(f"{name}: variable {var!r} values differ ({n} element(s){rel})")
             out += _attr_diffs(f"{name}:{var}", dict(va.attrs), dict(vb.attrs), set())
     return out
 

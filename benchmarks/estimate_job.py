@@ -5,8 +5,9 @@ An estimate job is most of every DAG's time. This runs one (every band of one ch
 (orbits, jitter, noise-only jitter, measurements, TDI), under ``/usr/bin/time -v``, first with
 the code before (``--baseline TREE``: ``PYTHONPATH=TREE/src``) and then with this checkout,
 alternating for ``--rounds`` rounds, and prints each wall time and peak RSS, and the ratio of
-the best times. The products of the last round of each are compared variable by variable (the
-largest relative difference of every variable that differs). Never part of the test suite.
+the best times. The products of the last round of each are compared with
+``compare_products.py``'s checks (every variable that differs, by how much, and the
+estimates in Fisher σ). Never part of the test suite.
 
     # inputs first: the stages before the estimate, e.g. one day of single/off
     snakemake --cores 2 --configfile day.yaml results/tdi/single_off.nc results/jitter/single_noise_only.nc
@@ -25,7 +26,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, os.path.dirname(__file__))
+from compare_products import ALWAYS_IGNORED, compare_estimates, compare_netcdf  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,23 +65,15 @@ def run_job(src: Path, args: argparse.Namespace, out: Path) -> tuple[float, floa
 
 
 def compare(before: Path, after: Path) -> None:
-    """The variables of two products that differ, with their largest relative difference."""
-    import xarray as xr
-
+    """How the products of the two trees differ (:mod:`compare_products`): every variable that
+    is not bit-identical, and the estimates' largest difference in Fisher σ."""
     for path in sorted(before.glob("*.nc")):
-        with xr.open_dataset(path) as a, xr.open_dataset(after / path.name) as b:
-            worst = []
-            for name in a.data_vars:
-                x, y = a[name].values, b[name].values
-                if x.dtype.kind in "fc" and x.size:
-                    d = float(np.max(np.abs(x - y)) / max(np.max(np.abs(x)), 1e-300))
-                    if d > 0:
-                        worst.append((d, name))
-                elif not np.array_equal(x, y):
-                    worst.append((float("inf"), name))
-            worst.sort(reverse=True)
-            print(f"  {path.name}: {len(a.data_vars) - len(worst)} variables identical, {len(worst)} differ"
-                  + (": " + ", ".join(f"{n} {d:.2g}" for d, n in worst[:6]) if worst else ""))
+        diffs = compare_netcdf(path, after / path.name, set(ALWAYS_IGNORED) | {"tqpipe_content_sha256"})
+        worst = compare_estimates(path, after / path.name, sigma=float("inf"))[1]
+        print(f"  {path.name}: {len(diffs)} difference(s); estimates "
+              + ", ".join(f"{k} {v:.2g} Fisher sigma" for k, v in worst.items()))
+        for line in diffs:
+            print("    " + line.split(": ", 1)[1])
 
 
 def main() -> None:

@@ -216,6 +216,12 @@ def estimate_figure_groups():
     return groups
 
 
+def estimate_figure_params():
+    """What the per-estimate figures read of the report's params (the stems' channels and bands):
+    a change to the allocation or the comparisons reruns the report, not these figures."""
+    return {k: report_params()[k] for k in ("channels", "bands")}
+
+
 def estimate_figure_paths(stems):
     """The figures of the estimates ``stems``, by name."""
     return {name: result(f"figures/{name}.png") for name in report_stage.estimate_figures(stems)}

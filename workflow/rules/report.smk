@@ -31,7 +31,7 @@ for _variant, _stems in estimate_figure_groups().items():
         output:
             **report_figures(estimate_figure_paths(_stems)),
         params:
-            **rule_params(stage=report_params(), dpi=config["figures"]["dpi"]),
+            **rule_params(stage=estimate_figure_params(), dpi=config["figures"]["dpi"]),
         log:
             job_record("log", f"estimate_figures/{_variant}"),
         benchmark:
