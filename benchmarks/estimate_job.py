@@ -37,6 +37,12 @@ import os, sys
 from tqpipe import stages
 from tqpipe.config import load_config
 from tqpipe.dag import params
+try:  # as the rule's adapter does (tqpipe.dag.scripting.run_script); a tree before it has no allocator module
+    from tqpipe.dag.allocator import reuse_freed_memory
+except ImportError:
+    pass
+else:
+    reuse_freed_memory()
 work, variant, channel, out, *configs = sys.argv[1:]
 cfg = load_config(*configs)
 mode = variant.split("_")[0]

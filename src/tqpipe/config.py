@@ -25,10 +25,20 @@ class ConfigError(ValueError):
     """Invalid configuration; the message names the key."""
 
 
+#: libyaml's safe loader where PyYAML was built with it (the same objects, ~8x faster to parse:
+#: every job reads the 40 kB schema and the TDI catalogue), else the pure-Python one
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def parse_yaml(stream: Any) -> Any:
+    """``yaml.safe_load`` of a string or open file, with libyaml's parser when present."""
+    return yaml.load(stream, Loader=SAFE_LOADER)
+
+
 def load_schema() -> dict:
     """The configuration schema shipped with the package."""
     text = resources.files("tqpipe").joinpath("data", SCHEMA_NAME).read_text()
-    return yaml.safe_load(text)
+    return parse_yaml(text)
 
 
 def deep_merge(base: Mapping, override: Mapping) -> dict:
@@ -48,7 +58,7 @@ def load_yaml(path: str | Path) -> dict:
     if not path.exists():
         raise ConfigError(f"config file {path} does not exist")
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = parse_yaml(path.read_text()) or {}
     except yaml.YAMLError as exc:  # name the file, line and column (Snakemake's loader names neither)
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 from .errors import DEBUG_VARIABLE, debugging, error_line
+from .allocator import reuse_freed_memory
 from ..steplog import step, to_stream
 
 
@@ -19,9 +20,11 @@ def run_script(main: Callable[[Any], None], snakemake: Any) -> None:
 
     A failure prints ``tqpipe RULE: error: …`` (and where the traceback is) as the last line on
     the console and exits with status 1; the traceback goes to the log. With ``TQPIPE_DEBUG=1``
-    the exception propagates with its traceback instead."""
+    the exception propagates with its traceback instead. Freed arrays are reused by the job
+    (:func:`tqpipe.dag.allocator.reuse_freed_memory`): a job allocates whole-record temporaries by the hundred."""
     log = snakemake.log[0] if len(snakemake.log) else None
     try:
+        reuse_freed_memory()
         if log is None:
             main(snakemake)
         else:

@@ -30,9 +30,8 @@ from functools import lru_cache
 from importlib import resources
 from typing import Any
 
-import yaml
-
 from .. import labels
+from ..config import parse_yaml
 from .combination import Combination, measurement_link
 
 logger = logging.getLogger(__name__)
@@ -42,7 +41,6 @@ ALLOWED_PREFIXES: tuple[str, ...] = ("eta_", "xi_", "isi_", "tmi_", "rfi_")
 
 _PAPER_OP = re.compile(r"\\(?:bf|mathbf|boldsymbol)\{([DA])\}_\{?([ijk]'?)\}?|([DA])_\{?([ijk]'?)\}?")
 
-
 #: catalogues shipped in ``tqpipe/data`` beside the default one, by the name a config gives them
 #: (``tdi.catalogue_extra``). They are data of the package, like the default catalogue: part of
 #: the source hash (an edit reruns the workflow) and installed with it.
@@ -51,11 +49,9 @@ PACKAGED_CATALOGUES: dict[str, str] = {
     "tdi_search_16": "data/tdi_search_16.yaml",
 }
 
-
 def default_catalogue_path() -> str:
     """Path of the catalogue shipped with tqpipe."""
     return str(resources.files("tqpipe").joinpath("data/tdi_catalogue.yaml"))
-
 
 def catalogue_file(catalogue: str | os.PathLike) -> str:
     """File of a catalogue as ``extra=`` or ``tdi.catalogue_extra`` names it: the packaged file of
@@ -66,7 +62,6 @@ def catalogue_file(catalogue: str | os.PathLike) -> str:
         return str(resources.files("tqpipe").joinpath(PACKAGED_CATALOGUES[name]))
     return name
 
-
 def paper_operator(kind: str, paper_label: str) -> str:
     r"""LISA operator for the paper's :math:`D_x` / :math:`A_x` (mapping in ``labels.PAPER_DELAY``, ``docs/conventions.md``).
 
@@ -76,7 +71,6 @@ def paper_operator(kind: str, paper_label: str) -> str:
         raise ValueError(f"unknown paper delay label {paper_label!r}; expected one of {list(labels.PAPER_DELAY)}")
     link = labels.PAPER_DELAY[paper_label]
     return f"D_{link}" if kind == "D" else f"A_{link[::-1]}"
-
 
 def _parse_paper_polynomial(text: str, where: str) -> dict[tuple[str, ...], float]:
     s = text.replace(" ", "").replace("~", "")
@@ -112,7 +106,6 @@ def _parse_paper_polynomial(text: str, where: str) -> dict[tuple[str, ...], floa
         out[key] = out.get(key, 0.0) + coef
     return out
 
-
 def from_paper(polynomials: Mapping[str, str], sign: float = -1.0, name: str | None = None) -> Combination:
     r"""Combination from the paper's notation, mapped to LISA labels.
 
@@ -129,7 +122,6 @@ def from_paper(polynomials: Mapping[str, str], sign: float = -1.0, name: str | N
         comps[f"eta_{labels.PAPER_MOSA[plab]}"] = {c: sign * v for c, v in poly.items()}
     return Combination(comps, name=name)
 
-
 def _validate(comb: Combination, entry: str) -> None:
     for m in comb.measurements:
         if not m.startswith(ALLOWED_PREFIXES) or measurement_link(m) is None \
@@ -138,7 +130,6 @@ def _validate(comb: Combination, entry: str) -> None:
                              f"{', '.join(p + 'ij' for p in ALLOWED_PREFIXES)} with ij in {labels.LINKS}")
     if comb.n_terms() == 0:
         raise ValueError(f"catalogue entry {entry!r} is empty")
-
 
 def _build(name: str, spec: Any, raw: Mapping[str, Any], done: dict[str, Combination], stack: tuple[str, ...]) -> Combination:
     if name in done:
@@ -177,7 +168,6 @@ def _build(name: str, spec: Any, raw: Mapping[str, Any], done: dict[str, Combina
     done[name] = comb
     return comb
 
-
 def parse_catalogue(data: Mapping[str, Any], source: str = "<catalogue>") -> dict[str, Combination]:
     """Build every entry of a parsed catalogue document (``{"combinations": {...}}``)."""
     if not isinstance(data, Mapping) or not isinstance(data.get("combinations"), Mapping):
@@ -190,13 +180,11 @@ def parse_catalogue(data: Mapping[str, Any], source: str = "<catalogue>") -> dic
         _build(name, raw[name], raw, done, ())
     return {name: done[name] for name in raw}
 
-
 @lru_cache(maxsize=8)
 def _load_file(path: str, mtime: float) -> dict[str, Combination]:
     with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
+        data = parse_yaml(fh)
     return parse_catalogue(data, source=path)
-
 
 def load_catalogue(path: str | os.PathLike | None = None,
                    extra: Iterable[str | os.PathLike] = ()) -> dict[str, Combination]:
@@ -211,7 +199,7 @@ def load_catalogue(path: str | os.PathLike | None = None,
     merged_raw: dict[str, Any] = {}
     for f in files:
         with open(f, encoding="utf-8") as fh:
-            data = yaml.safe_load(fh)
+            data = parse_yaml(fh)
         if not isinstance(data, Mapping) or not isinstance(data.get("combinations"), Mapping):
             raise ValueError(f"{f}: a TDI catalogue needs a top-level 'combinations' mapping")
         merged_raw.update(data["combinations"])
@@ -219,15 +207,13 @@ def load_catalogue(path: str | os.PathLike | None = None,
         return dict(_load_file(files[0], os.path.getmtime(files[0])))
     return parse_catalogue({"combinations": merged_raw}, source=" + ".join(files))
 
-
 def catalogue_metadata(path: str | os.PathLike | None = None) -> dict[str, dict[str, Any]]:
     """Descriptions, references and, for search-found entries, path strings and link counts
     of the entries (for file attributes, legends and docs); ``path`` as in :func:`catalogue_file`."""
     p = catalogue_file(path) if path is not None else default_catalogue_path()
     with open(p, encoding="utf-8") as fh:
-        raw = yaml.safe_load(fh)["combinations"]
+        raw = parse_yaml(fh)["combinations"]
     return {k: {kk: v[kk] for kk in ("description", "reference", "paths", "links") if kk in v} for k, v in raw.items()}
-
 
 #: channels the pipeline writes by default (``docs/stages.md``)
 DEFAULT_CHANNELS: tuple[str, ...] = (
@@ -236,7 +222,6 @@ DEFAULT_CHANNELS: tuple[str, ...] = (
     "C3_14_r1", "C3_14_r2", "C3_14_r3",
     "C28_16_r1", "C28_16_r2", "C28_16_r3",
 )
-
 
 def get(name: str, catalogue: Mapping[str, Combination] | None = None) -> Combination:
     """One catalogue entry; ``ValueError`` listing the known names if absent."""
