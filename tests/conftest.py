@@ -217,9 +217,9 @@ def _reliability_env(cache: Path) -> dict:
     return {**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": path}
 
 
-def _reliability_run(work: Path, cache: Path, *extra: str) -> None:
-    res = subprocess.run(_reliability_command(*extra), cwd=work, env=_reliability_env(cache), capture_output=True,
-                         text=True, timeout=900)
+def _reliability_run(work: Path, cache: Path, *extra: str, malloc: str = "reuse") -> None:
+    env = {**_reliability_env(cache), "TQPIPE_MALLOC": malloc}  # tqpipe.dag.allocator
+    res = subprocess.run(_reliability_command(*extra), cwd=work, env=env, capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
 
 
@@ -239,13 +239,14 @@ def reliability() -> SimpleNamespace:
 
 @pytest.fixture(scope="session")
 def reliability_reference(tmp_path_factory):
-    """Clean run of the reliability DAG: empty NUMBA_CACHE_DIR, one core. Returns (checksums,
+    """Clean run of the reliability DAG: empty NUMBA_CACHE_DIR, one core, glibc's own allocator
+    thresholds (the other runs keep freed blocks: the bytes may not depend on it). Returns (checksums,
     warm cache dir, base dir); the run's project copy is ``base / "reference"``. Tests that use
     it carry ``xdist_group("reliability")``."""
     base = tmp_path_factory.mktemp("reliability")
     cache = base / "numba-cache"
     work = _copy_project(base, "reference")
-    _reliability_run(work, cache, "--cores", "1")
+    _reliability_run(work, cache, "--cores", "1", malloc="default")
     sums = _product_checksums(work)
     names = set(sums)
     # every stage kind is in the comparison

@@ -1,9 +1,10 @@
 """Whole-DAG reproducibility: every product of the smallest full DAG (config/reliability.yaml)
-is byte-identical whatever numba's cache state, the core count, or a kill -9 followed by the
-documented rerun (the same command again).
+is byte-identical whatever numba's cache state, the core count, the allocator's thresholds, or a
+kill -9 followed by the documented rerun (the same command again).
 
 Runs are compared with each other, never with stored checksums: the physics may change.
-One clean run (empty numba cache, ``--cores 1``, ``reliability_reference`` of conftest.py) is
+One clean run (empty numba cache, ``--cores 1``, glibc's default allocator thresholds,
+``reliability_reference`` of conftest.py) is
 the reference of every test; the products compared are the netCDF, CSV and Markdown files
 (figures are not part of the promise).
 """

@@ -19,6 +19,7 @@ import sys
 
 from . import __version__, stages
 from .dag import params as stage_params
+from .dag.allocator import reuse_freed_memory
 from .dag.validate import build_config
 from .config import ConfigError, load_config
 from .dag.errors import error_line
@@ -140,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         return _import(argv[2:])
     args = build_parser().parse_args(argv)
     try:
+        reuse_freed_memory()  # as in a workflow job (tqpipe.dag.allocator)
         # the same checks as the workflow's DAG build: a config is valid for both or neither
         config = build_config(load_config(*args.config))
         STAGES[args.stage][0](args, config)

@@ -271,12 +271,18 @@ def zero_phase(x: np.ndarray, fs: float, sos: np.ndarray, pad: int) -> np.ndarra
     x = np.asarray(x, dtype=float)
     n = x.shape[-1]
     pad = max(0, min(int(pad), n - 1))
+    m = sp_fft.next_fast_len(n + 2 * pad, real=True)
+    # the extended series written once into the zero-filled buffer the transform reads (a
+    # concatenation padded again by the FFT copied every row twice)
+    ext = np.zeros(x.shape[:-1] + (m,))
+    ext[..., pad:pad + n] = x
     if pad:
-        first, last = x[..., :1], x[..., -1:]
-        x = np.concatenate([2 * first - x[..., pad:0:-1], x, 2 * last - x[..., -2:-pad - 2:-1]], axis=-1)
-    m = sp_fft.next_fast_len(x.shape[-1], real=True)
-    gain = _zero_phase_gain(np.asarray(sos, dtype=float).tobytes(), float(fs), m)
-    return sp_fft.irfft(sp_fft.rfft(x, m, axis=-1) * gain, m, axis=-1)[..., pad:pad + n]
+        ext[..., :pad] = 2 * x[..., :1] - x[..., pad:0:-1]
+        ext[..., pad + n:n + 2 * pad] = 2 * x[..., -1:] - x[..., -2:-pad - 2:-1]
+    spectrum = sp_fft.rfft(ext, axis=-1)
+    del ext
+    spectrum *= _zero_phase_gain(np.asarray(sos, dtype=float).tobytes(), float(fs), m)
+    return sp_fft.irfft(spectrum, m, axis=-1, overwrite_x=True)[..., pad:pad + n]
 
 
 @lru_cache(maxsize=16)
