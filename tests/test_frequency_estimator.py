@@ -269,3 +269,24 @@ def test_spectrum_smoothing_leaves_the_bin_out_and_keeps_the_dynamic_range():
     # values (~1e-4 here) where the small ones are
     red = np.r_[np.full(50, 1e12), np.full(50, 1e-6)]
     np.testing.assert_allclose(_smooth(red, 8)[60:], 1e-6, rtol=1e-12)
+
+
+@pytest.mark.parametrize("n_chan, q", [(1, 48), (3, 48), (4, 1)])
+def test_bin_weighting_gives_the_bits_of_the_einsum_it_replaces(n_chan, q):
+    """Z_k = W_k R_k as real and imaginary planes: the products and their order of the einsum,
+    for full weights, the identity of fd's first fit (a broadcast view) and exact zeros."""
+    from tqpipe.estimation.binwise import weighted_planes
+
+    rng = np.random.default_rng(3)
+    m = 1001
+    right = rng.standard_normal((n_chan, q, m)) * 1e3 + 1j * rng.standard_normal((n_chan, q, m)) * 1e-9
+    right[0, 0, :5] = -0.0
+    full = rng.standard_normal((m, n_chan, n_chan)) + 1j * rng.standard_normal((m, n_chan, n_chan))
+    identity = np.broadcast_to(np.eye(n_chan, dtype=complex), (m, n_chan, n_chan))
+    for weight in (full, identity):
+        ref = np.einsum("kcd,dqk->qck", weight, right).reshape(q, -1)
+        z_re, z_im = weighted_planes(weight, right)
+        assert z_re.tobytes() == np.ascontiguousarray(ref.real).tobytes()
+        assert z_im.tobytes() == np.ascontiguousarray(ref.imag).tobytes()
+    with pytest.raises(ValueError, match="weight must be"):
+        weighted_planes(full[:-1], right)

@@ -72,6 +72,7 @@ from scipy import linalg, signal
 from ..spectra import fast_length
 from .. import gaps
 from .band import _check_finite, check_band
+from .binwise import weighted_planes
 from .spectral import JOINT_RCOND, CovarianceSigmas
 
 log = logging.getLogger(__name__)
@@ -304,12 +305,11 @@ def _flat(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _weighted_products(left: tuple[np.ndarray, np.ndarray], weight: np.ndarray, right: np.ndarray) -> np.ndarray:
     r""":math:`2\sum_k \mathrm{Re}(L_k^H W_k R_k)` for L (C, p, m) given as :func:`_flat`, W (m, C, C),
-    R (C, q, m) -> (p, q), in real GEMMs: :math:`\mathrm{Re}(\bar l\,z) = l_r z_r + l_i z_i`."""
-    wr = np.einsum("kcd,dqk->qck", weight, right)  # (q, C, m), contiguous
-    q = right.shape[1]
+    R (C, q, m) -> (p, q), in real GEMMs: :math:`\mathrm{Re}(\bar l\,z) = l_r z_r + l_i z_i`, Z = W R
+    (:func:`tqpipe.estimation.binwise.weighted_planes`)."""
+    z_re, z_im = weighted_planes(weight, right)
     lr, li = left
-    return 2.0 * (lr @ np.ascontiguousarray(wr.real).reshape(q, -1).T
-                  + li @ np.ascontiguousarray(wr.imag).reshape(q, -1).T)
+    return 2.0 * (lr @ z_re.T + li @ z_im.T)
 
 
 def _solve(normal: np.ndarray, rhs: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray, float]:
