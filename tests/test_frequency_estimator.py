@@ -274,7 +274,8 @@ def test_spectrum_smoothing_leaves_the_bin_out_and_keeps_the_dynamic_range():
 @pytest.mark.parametrize("n_chan, q", [(1, 48), (3, 48), (4, 1)])
 def test_bin_weighting_gives_the_bits_of_the_einsum_it_replaces(n_chan, q):
     """Z_k = W_k R_k as real and imaginary planes: the products and their order of the einsum,
-    for full weights, the identity of fd's first fit (a broadcast view) and exact zeros."""
+    for full weights, the identity of fd's first fit (a broadcast view) and exact zeros, in
+    either memory order of the spectra."""
     from tqpipe.estimation.binwise import weighted_planes
 
     rng = np.random.default_rng(3)
@@ -283,10 +284,13 @@ def test_bin_weighting_gives_the_bits_of_the_einsum_it_replaces(n_chan, q):
     right[0, 0, :5] = -0.0
     full = rng.standard_normal((m, n_chan, n_chan)) + 1j * rng.standard_normal((m, n_chan, n_chan))
     identity = np.broadcast_to(np.eye(n_chan, dtype=complex), (m, n_chan, n_chan))
+    # the same spectra with the rows contiguous bin by bin, as a mask along the bins leaves them
+    bin_major = np.ascontiguousarray(right.transpose(0, 2, 1)).transpose(0, 2, 1)
     for weight in (full, identity):
         ref = np.einsum("kcd,dqk->qck", weight, right).reshape(q, -1)
-        z_re, z_im = weighted_planes(weight, right)
-        assert z_re.tobytes() == np.ascontiguousarray(ref.real).tobytes()
-        assert z_im.tobytes() == np.ascontiguousarray(ref.imag).tobytes()
+        for spectra in (right, bin_major):
+            z_re, z_im = weighted_planes(weight, spectra)
+            assert z_re.tobytes() == np.ascontiguousarray(ref.real).tobytes()
+            assert z_im.tobytes() == np.ascontiguousarray(ref.imag).tobytes()
     with pytest.raises(ValueError, match="weight must be"):
         weighted_planes(full[:-1], right)
