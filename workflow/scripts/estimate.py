@@ -13,4 +13,4 @@ def main(snakemake) -> None:
 
 
 if __name__ == "__main__":
-    run_script(main, snakemake)  # noqa: F821 - injected by Snakemake
+    run_script(main, snakemake, keep_freed_memory=True)  # noqa: F821 - injected by Snakemake

@@ -15,16 +15,18 @@ from .allocator import reuse_freed_memory
 from ..steplog import step, to_stream
 
 
-def run_script(main: Callable[[Any], None], snakemake: Any) -> None:
+def run_script(main: Callable[[Any], None], snakemake: Any, keep_freed_memory: bool = False) -> None:
     """Run ``main(snakemake)`` with stdout/stderr redirected to the rule's log file.
 
     A failure prints ``tqpipe RULE: error: …`` (and where the traceback is) as the last line on
     the console and exits with status 1; the traceback goes to the log. With ``TQPIPE_DEBUG=1``
-    the exception propagates with its traceback instead. Freed arrays are reused by the job
-    (:func:`tqpipe.dag.allocator.reuse_freed_memory`): a job allocates whole-record temporaries by the hundred."""
+    the exception propagates with its traceback instead. ``keep_freed_memory``: the job reuses
+    its freed arrays (:func:`tqpipe.dag.allocator.reuse_freed_memory`), for the stages that
+    allocate whole-record temporaries by the hundred (measured: it slows the figure jobs)."""
     log = snakemake.log[0] if len(snakemake.log) else None
     try:
-        reuse_freed_memory()
+        if keep_freed_memory:
+            reuse_freed_memory()
         if log is None:
             main(snakemake)
         else:
