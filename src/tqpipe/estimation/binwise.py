@@ -22,27 +22,8 @@ log = logging.getLogger(__name__)
 
 
 @nb.njit(cache=True)
-def _weigh(weight: np.ndarray, right: np.ndarray, out_re: np.ndarray, out_im: np.ndarray) -> None:
-    # right (C, q, m) with the bins contiguous: one row j of every channel at a time
-    n_bins, n_chan = weight.shape[0], weight.shape[1]
-    for j in range(right.shape[1]):
-        for c in range(n_chan):
-            base = c * n_bins
-            for k in range(n_bins):
-                acc_re = 0.0
-                acc_im = 0.0
-                for d in range(n_chan):
-                    w = weight[k, c, d]
-                    r = right[d, j, k]
-                    acc_re += w.real * r.real - w.imag * r.imag
-                    acc_im += w.real * r.imag + w.imag * r.real
-                out_re[j, base + k] = acc_re
-                out_im[j, base + k] = acc_im
-
-
-@nb.njit(cache=True)
-def _weigh_bin_major(weight: np.ndarray, right_t: np.ndarray, out_re: np.ndarray, out_im: np.ndarray) -> None:
-    # right_t (C, m, q), the rows contiguous (fd's spectra, cut from their bins by a mask): bin by bin
+def _weigh(weight: np.ndarray, right_t: np.ndarray, out_re: np.ndarray, out_im: np.ndarray) -> None:
+    # right_t (C, m, q), the rows contiguous: bin by bin
     n_bins, n_chan = weight.shape[0], weight.shape[1]
     for c in range(n_chan):
         base = c * n_bins
@@ -68,9 +49,6 @@ def weighted_planes(weight: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, 
     if weight.shape != (m, n_chan, n_chan):
         raise ValueError(f"weight must be (bins, channels, channels) = {(m, n_chan, n_chan)}, got {weight.shape}")
     out_re, out_im = np.empty((q, n_chan * m)), np.empty((q, n_chan * m))
-    right_t = right.transpose(0, 2, 1)
-    if q > 1 and right_t.flags.c_contiguous:  # read in its own order, not copied
-        _weigh_bin_major(weight, right_t, out_re, out_im)
-    else:
-        _weigh(weight, np.ascontiguousarray(right), out_re, out_im)
+    # fd's spectra are already in this order (a mask along the bins leaves it): no copy then
+    _weigh(weight, np.ascontiguousarray(right.transpose(0, 2, 1)), out_re, out_im)
     return out_re, out_im
