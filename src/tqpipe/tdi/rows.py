@@ -25,35 +25,46 @@ from .kernels import _denominators, _split, _weights_fast
 
 
 @nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
-def _row_sums(x: np.ndarray, w0: int, L: int, W: np.ndarray, cf: float, out: np.ndarray, i0: int, h: int) -> None:
-    """out[i0 + i] += cf * sum_j W[j, i] x[w0 + i + j], the sum from 0 in j order."""
-    nt = 2 * h
+def _row_sums(x: np.ndarray, w0: int, L: int, W: np.ndarray, cf: float, out: np.ndarray, i0: int, h: int,
+              acc: np.ndarray) -> None:
+    """out[i0 + i] += cf * sum_j W[j, i] x[w0 + i + j], the sum from 0 in j order.
+
+    The taps are the outer loop and the samples the inner one: each sample's sum still adds
+    its terms in j order (the same bits), and the inner loop has no carried dependency, so it
+    vectorises (a sum per sample in the inner loop waits on each add's latency)."""
     for i in range(L):
-        q = w0 + i
-        acc = 0.0
-        for j in range(nt):
-            acc += W[j, i] * x[q + j]
-        out[i0 + i] += cf * acc
+        acc[0, i] = 0.0
+    for j in range(2 * h):
+        q = w0 + j
+        for i in range(L):
+            acc[0, i] += W[j, i] * x[q + i]
+    for i in range(L):
+        out[i0 + i] += cf * acc[0, i]
 
 
 @nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
 def _row_sums4(x0: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray, w0: int, L: int, W: np.ndarray,
-               cf: float, o0: np.ndarray, o1: np.ndarray, o2: np.ndarray, o3: np.ndarray, i0: int, h: int) -> None:
-    """:func:`_row_sums` of four rows at once (four independent sums in flight, one weight load)."""
-    nt = 2 * h
+               cf: float, o0: np.ndarray, o1: np.ndarray, o2: np.ndarray, o3: np.ndarray, i0: int, h: int,
+               acc: np.ndarray) -> None:
+    """:func:`_row_sums` of four rows at once (one weight load for four products)."""
     for i in range(L):
-        q = w0 + i
-        a0 = a1 = a2 = a3 = 0.0
-        for j in range(nt):
+        acc[0, i] = 0.0
+        acc[1, i] = 0.0
+        acc[2, i] = 0.0
+        acc[3, i] = 0.0
+    for j in range(2 * h):
+        q = w0 + j
+        for i in range(L):
             wj = W[j, i]
-            a0 += wj * x0[q + j]
-            a1 += wj * x1[q + j]
-            a2 += wj * x2[q + j]
-            a3 += wj * x3[q + j]
-        o0[i0 + i] += cf * a0
-        o1[i0 + i] += cf * a1
-        o2[i0 + i] += cf * a2
-        o3[i0 + i] += cf * a3
+            acc[0, i] += wj * x0[q + i]
+            acc[1, i] += wj * x1[q + i]
+            acc[2, i] += wj * x2[q + i]
+            acc[3, i] += wj * x3[q + i]
+    for i in range(L):
+        o0[i0 + i] += cf * acc[0, i]
+        o1[i0 + i] += cf * acc[1, i]
+        o2[i0 + i] += cf * acc[2, i]
+        o3[i0 + i] += cf * acc[3, i]
 
 
 @nb.njit(cache=True, boundscheck=False, error_model="numpy")
@@ -67,6 +78,7 @@ def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.n
     P = np.empty(BLOCK)
     W = np.empty((nt, BLOCK))
     w = np.empty(nt)
+    sums = np.empty((4, BLOCK))
     for c in range(ptr.shape[0] - 1):
         k0 = ptr[c]
         k1 = ptr[c + 1]
@@ -89,9 +101,9 @@ def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.n
                 for b in range(0, b4, 4):
                     _row_sums4(_row(series, bsrc[k], b, n), _row(series, bsrc[k], b + 1, n),
                                _row(series, bsrc[k], b + 2, n), _row(series, bsrc[k], b + 3, n), w0, L, W, bcoef[k],
-                               out[d + b], out[d + b + 1], out[d + b + 2], out[d + b + 3], i0, h)
+                               out[d + b], out[d + b + 1], out[d + b + 2], out[d + b + 3], i0, h, sums)
                 for b in range(b4, width):
-                    _row_sums(_row(series, bsrc[k], b, n), w0, L, W, bcoef[k], out[d + b], i0, h)
+                    _row_sums(_row(series, bsrc[k], b, n), w0, L, W, bcoef[k], out[d + b], i0, h, sums)
             continue
         for i in range(L):
             ki, e = _split(start + i0 + i, t[start + i0 + i])
