@@ -8,7 +8,7 @@ import pytest
 from tqpipe import labels
 from tqpipe.config import section_defaults
 from tqpipe.tdi import (Combination, DelayModel, apply_polynomial, apply_regressors, evaluate, load_catalogue,
-                        on_carriers)
+                        on_carriers, regressor_rows)
 from tqpipe.testing import toy
 
 FS = 5.0
@@ -129,6 +129,32 @@ def test_regressor_kernel_equals_the_laser_kernel(short, cat, order):
         for ref, s_ref, key in ((ref_rx, s_rx, f"rx_{m}"), (ref_tx, s_tx, f"tx_{labels.reverse(m)}")):
             ref = ref[:, sl.start - s_ref.start: sl.stop - s_ref.start]
             assert np.abs(got[key] - ref).max() < 1e-12 * np.abs(ref).max(), key
+
+
+def test_regressor_rows_lay_out_the_items_in_their_order_with_the_same_bits(short, cat):
+    """``regressor_rows`` writes item k into rows k·B … of one array, whatever the item order:
+    the same bits as ``apply_regressors`` with its items in another order, zero
+    rows for a MOSA whose η the combination lacks, and a bad direction named."""
+    n, ltt, dm = short
+    c = cat["X"]
+    present = [m[4:] for m in c.measurements if m.startswith("eta_")]
+    absent = [m for m in labels.MOSAS if m not in present]
+    assert absent, "X reads every η: the zero-row case is not exercised"
+    signals = {m: rng(7, k).standard_normal((4, n)) for k, m in enumerate(labels.MOSAS)}
+    items = [(m, d, signals[m]) for m in reversed(labels.MOSAS) for d in ("tx", "rx")]
+    got, sl = regressor_rows(c, items, dm, order=21)
+    ref, s_ref = apply_regressors(c, signals, signals, dm, order=21)  # rx items first, then tx
+    assert s_ref == sl
+    assert got.shape == (4 * len(items), sl.stop - sl.start)
+    for k, (m, d, x) in enumerate(items):
+        rows = got[4 * k: 4 * (k + 1)]
+        ij = labels.reverse(m) if d == "tx" else m
+        if ij in absent:
+            assert not rows.any(), (m, d)
+            continue
+        np.testing.assert_array_equal(rows, ref[f"{d}_{m}"])
+    with pytest.raises(ValueError, match="regressor '12': direction must be 'rx' or 'tx', got 'up'"):
+        regressor_rows(c, [("12", "up", signals["12"])], dm)
 
 
 # --------------------------------------------------------------------------- bad input

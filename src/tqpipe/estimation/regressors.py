@@ -9,7 +9,7 @@ import numpy as np
 from ..labels import MOSAS, reverse
 from ..ttl import QUADRATIC_TERMS, quadratic_signals
 from ..tdi.delays import DelayModel
-from ..tdi.evaluate import apply_regressors
+from ..tdi.evaluate import regressor_rows
 from .band import _check_finite
 
 log = logging.getLogger(__name__)
@@ -197,29 +197,25 @@ def _channel_regressors(combination, angles: FilteredAngles, kinds, delays, orde
             raise ValueError(f"weights must have shape ({n_par},) or (K, {n_par}) with one angle set, "
                              f"got {weights.shape} and {n_sets} set(s)")
 
-    def signals(m: str, direction: str) -> np.ndarray:
-        k = index[m]
-        if weights is None:  # (S width, n): the sets one after the other
-            parts = [angles.signals(kind, part, k) for kind in kinds]
-            return parts[0] if n_sets == 1 else np.concatenate(parts)
-        base = (k * 2 + DIRECTIONS.index(direction)) * width
-        return weights[:, base: base + width] @ angles.signals(kinds[0], part, k)  # (K, n)
-
-    # one pass over the union of the channel's chains (one cached plan, one kernel per chain)
-    rx = {ij: signals(ij, "rx") for ij in MOSAS if f"eta_{ij}" in combination.measurements}
-    tx = {reverse(ij): signals(reverse(ij), "tx") for ij in rx}
-    if not rx:
+    present = [ij for ij in MOSAS if f"eta_{ij}" in combination.measurements]
+    if not present:
         raise ValueError(f"{combination.name}: no eta_ij measurement in the combination")
-    vals, valid = apply_regressors(combination, rx, tx, dm, dm.fs, order)
+    if weights is None:
+        # the items in the parameters' order (sets, then MOSA and direction): the pass writes
+        # (S, 12 width, n_valid) in place; a MOSA whose η is absent gets zero rows
+        items = [(m, d, angles.signals(kind, part, index[m])) for kind in kinds for m in MOSAS for d in DIRECTIONS]
+    else:  # (K, n) per item: its signals weighted; the models are the sum over the items in this order
+        def weighted(m: str, direction: str) -> np.ndarray:
+            base = (index[m] * 2 + DIRECTIONS.index(direction)) * width
+            return weights[:, base: base + width] @ angles.signals(kinds[0], part, index[m])
+
+        items = ([(ij, "rx", weighted(ij, "rx")) for ij in present]
+                 + [(reverse(ij), "tx", weighted(reverse(ij), "tx")) for ij in present])
+    out, valid = regressor_rows(combination, items, dm, dm.fs, order)
     valid = slice(valid.start + lost, valid.stop + lost)
     if weights is not None:
-        return np.sum(list(vals.values()), axis=0), valid
-    out = np.zeros((n_sets, n_par, valid.stop - valid.start))
-    for name, v in vals.items():
-        direction, m = name.split("_")
-        base = (index[m] * 2 + DIRECTIONS.index(direction)) * width
-        out[:, base: base + width] = v.reshape(n_sets, width, -1)
-    return out, valid
+        return np.sum(out.reshape(len(items), weights.shape[0], -1), axis=0), valid
+    return out.reshape(n_sets, n_par, -1), valid
 
 
 def weighted_sum(weights: np.ndarray, regressors: np.ndarray) -> np.ndarray:

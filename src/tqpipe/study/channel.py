@@ -215,11 +215,18 @@ def _rotation_regressors(ch: ChannelState) -> dict[str, dict[str, tuple[np.ndarr
     built = {}
     for rot in ch.rotations + ch.fd_extra:
         use = kinds if rot in ch.rotations else fd_kinds  # the other families: fd's sets only
-        regs, sl = estimation.channel_regressors(ch.catalogue[rot], ch.filtered, use, ch.delays, ch.s.reg_order,
-                                                 ch.s.model)
-        built[rot] = {k: ((regs[j].astype(np.float32) if k in diagnostic else regs[j].copy()), sl)
-                      for j, k in enumerate(use)}
-        del regs
+        built[rot] = {}
+        # the float64 sets as views of one block (all of it used); the diagnostic ones from a
+        # pass of their own, converted and their float64 block freed
+        for group, dtype in (([k for k in use if k not in diagnostic], None),
+                             ([k for k in use if k in diagnostic], np.float32)):
+            if not group:
+                continue
+            regs, sl = estimation.channel_regressors(ch.catalogue[rot], ch.filtered, group, ch.delays,
+                                                     ch.s.reg_order, ch.s.model)
+            built[rot] |= {k: (regs[j] if dtype is None else regs[j].astype(dtype), sl) for j, k in enumerate(group)}
+            del regs
+        built[rot] = {k: built[rot][k] for k in use}
     ch.filtered.release([k for k in kinds if k not in ("measured", "true")])
     return built
 

@@ -155,31 +155,49 @@ def apply_regressors(combination: Combination, rx: Mapping[str, np.ndarray], tx:
     ``({"rx_ij": (B, n_valid), "tx_ji": (B, n_valid)}, valid)``; a MOSA whose η is absent
     from the combination gives zeros.
     """
+    items = [(k, "rx", v) for k, v in rx.items()] + [(k, "tx", v) for k, v in tx.items()]
+    out, valid = regressor_rows(combination, items, ltt, fs, order, delay_order=delay_order)
+    width = out.shape[0] // max(len(items), 1)
+    return {f"{d}_{k}": out[j * width:(j + 1) * width] for j, (k, d, _) in enumerate(items)}, valid
+
+
+def regressor_rows(combination: Combination, items: Sequence[tuple[str, str, np.ndarray]], ltt,
+                   fs: float | None = None, order: int = 31, *, delay_order: int = 5) -> tuple[np.ndarray, slice]:
+    r"""Angle signals through a combination in one pass, written into one array in ``items`` order.
+
+    ``items`` lists ``(mosa, direction, signals)`` with ``signals`` (B, n), the same B for
+    all: direction ``"rx"``, MOSA ij: they enter :math:`\eta_{ij}` directly and meet
+    :math:`P_{ij}`; ``"tx"``, MOSA ji: they reach :math:`\eta_{ij}` after :math:`D_{ij}` and
+    meet :math:`P_{ij} D_{ij}`.  Returns (len(items) B, n_valid), item k in rows k B … (k + 1) B - 1
+    (zeros where its η is absent from the combination), and the valid slice.  Callers that lay
+    the items out in their own order get their result without a copy.
+    """
     dm = as_delay_model(ltt, fs, delay_order)
     chains: set[Chain] = set()
-    items: list[tuple[str, np.ndarray, dict[Chain, float]]] = []
-    for key, src, is_tx in [(k, v, False) for k, v in rx.items()] + [(k, v, True) for k, v in tx.items()]:
-        mosa = key
-        ij = mosa[::-1] if is_tx else mosa
+    arrays, polys = [], []
+    for mosa, direction, src in items:
+        if direction not in ("rx", "tx"):
+            raise ValueError(f"regressor {mosa!r}: direction must be 'rx' or 'tx', got {direction!r}")
+        ij = mosa[::-1] if direction == "tx" else mosa
         poly = combination.polynomial(f"eta_{ij}")
-        if is_tx:
+        if direction == "tx":
             poly = {c + (f"D_{ij}",): v for c, v in poly.items()}
         x = np.asarray(src, dtype=float)
         x = x[None] if x.ndim == 1 else x
         if x.shape[-1] != dm.n:
-            raise ValueError(f"regressor {key!r} has {x.shape[-1]} samples, the delays have {dm.n}")
+            raise ValueError(f"regressor {mosa!r} has {x.shape[-1]} samples, the delays have {dm.n}")
         if not np.all(np.isfinite(x)):
-            raise ValueError(f"regressor {key!r} contains NaN or inf")
-        items.append(((f"tx_{mosa}" if is_tx else f"rx_{mosa}"), np.ascontiguousarray(x), poly))
+            raise ValueError(f"regressor {mosa!r} contains NaN or inf")
+        arrays.append(np.ascontiguousarray(x))
+        polys.append(poly)
         chains |= set(poly)
     p = ChainPlan(chains or {()}, dm, order=order, label=f"regressors of {combination.name or 'combination'}")
-    widths = {x.shape[0] for _, x, _ in items}
+    widths = {x.shape[0] for x in arrays}
     if len(widths) != 1:
         raise ValueError(f"regressors must all have the same number of rows, got {sorted(widths)}")
     width = widths.pop()
     blocks: dict[Chain, list[tuple[int, float, int]]] = {}
-    for k, (_, _, poly) in enumerate(items):
+    for k, poly in enumerate(polys):
         for c, v in poly.items():
             blocks.setdefault(c, []).append((k, float(v), k * width))
-    out = p.apply_rows(blocks, [x for _, x, _ in items], width, width * len(items))
-    return {name: out[k * width:(k + 1) * width] for k, (name, _, _) in enumerate(items)}, p.valid
+    return p.apply_rows(blocks, arrays, width, width * len(items)), p.valid

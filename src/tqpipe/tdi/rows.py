@@ -10,9 +10,10 @@ taken in j order, the weights as in :func:`tqpipe.tdi.kernels._weights_fast`.  T
 sample by sample, the operations of ``_shift_rows`` and ``_copy_rows`` (chains in the plan's
 order, blocks in their order), so the result has the same bits.  For an output block of
 samples with one integer shift and no sample on a node, the weights are formed once per
-sample (:func:`tqpipe.tdi.fused._weights`) and every row's sum runs along the samples
-(vectorised); other blocks are done sample by sample.  The rows are read in place
-(row-major, by address): no transposed copy.
+sample (:func:`tqpipe.tdi.fused._weights`) and the sums loop over the taps outside and the
+samples inside, so the inner loop vectorises and each sample still adds its taps in j order;
+other blocks are done sample by sample.  The rows are read in place (row-major, by
+address): no transposed copy.
 """
 
 from __future__ import annotations
