@@ -5,8 +5,8 @@
 # Seed rule, shared orbits and outputs as in config/monte_carlo.yaml. A large run (per seed:
 # 4 jitter, 2 noise-only jitter if `corrected` is configured, 4 measurement, 4 TDI and 13
 # estimate jobs at 6 h; 530 jobs in all with the estimators of config/config.yaml, `snakemake -n`);
-# it is not part of CI. Measured with every estimator (572 jobs): 57.6 min wall with --cores 2 on the
-# 2-core development machine (docs/performance.md).
+# it is not part of CI. With every estimator (576 steps) it takes about 100 min wall with --cores 2
+# on the 2-core development machine (57.6 min on an older version; docs/performance.md).
 duration: 21600.0      # s (6 h)
 
 tdi:
