@@ -226,7 +226,6 @@ def _rotation_regressors(ch: ChannelState) -> dict[str, dict[str, tuple[np.ndarr
                                                      ch.s.reg_order, ch.s.model)
             built[rot] |= {k: (regs[j] if dtype is None else regs[j].astype(dtype), sl) for j, k in enumerate(group)}
             del regs
-        built[rot] = {k: built[rot][k] for k in use}
     ch.filtered.release([k for k in kinds if k not in ("measured", "true")])
     return built
 
