@@ -29,13 +29,6 @@ def _temporaries(work: Path) -> list[Path]:
     return sorted(p for p in (work / "results").rglob("*.tmp"))
 
 
-def test_cold_cache_two_cores_gives_the_same_bytes(reliability, reliability_reference, copy_project):
-    sums, _, base = reliability_reference
-    work = copy_project(base, "cold2")
-    reliability.run(work, base / "cold2-cache", "--cores", "2")
-    assert reliability.checksums(work) == sums
-
-
 def test_warm_cache_gives_the_same_bytes(reliability, reliability_reference, copy_project):
     sums, cache, base = reliability_reference
     work = copy_project(base, "warm2")
@@ -76,15 +69,22 @@ KILL_POINTS = {
 }
 
 
-@pytest.mark.parametrize("point", list(KILL_POINTS))
-def test_kill_9_then_rerun_gives_the_same_bytes(reliability, reliability_reference, copy_project, point):
-    sums, cache, base = reliability_reference
-    work = copy_project(base, f"kill_{point}")
-    _kill_when(reliability, work, cache, lambda: KILL_POINTS[point](work))
-    if point == "during_write":
-        assert _temporaries(work), "the kill left no temporary file: nothing was tested"
-    assert reliability.checksums(work) != sums  # the kill did interrupt the run
-    reliability.run(work, cache)  # the documented rerun: the same command, nothing else
+def test_kill_9_at_each_point_then_rerun_on_a_cold_cache_gives_the_same_bytes(reliability, reliability_reference,
+                                                                           copy_project):
+    """One run on an empty numba cache with two cores, killed with -9 at each point in turn: each
+    kill is followed by the documented rerun (the same command), which the next point kills again;
+    the last rerun ends. Each kill finds the state the one before left (a half-compiled cache,
+    an incomplete job, a temporary file), and the bytes must still be the reference's: this is
+    also the cold-cache, two-core comparison (two jitter jobs compile into one empty cache)."""
+    sums, _, base = reliability_reference
+    work = copy_project(base, "kill_chain")
+    cache = base / "kill_chain-cache"
+    for point, ready in KILL_POINTS.items():
+        _kill_when(reliability, work, cache, lambda: ready(work))
+        if point == "during_write":
+            assert _temporaries(work), "the kill left no temporary file: nothing was tested"
+        assert reliability.checksums(work) != sums, f"the kill at {point} did not interrupt the run"
+    reliability.run(work, cache, "--cores", "2")  # the documented rerun: the same command, nothing else
     assert reliability.checksums(work) == sums
     assert _temporaries(work) == []
 
