@@ -1,7 +1,8 @@
 """Wall time and peak memory of one estimate job, this code against the code before, side by side.
 
-An estimate job is most of every DAG's time. This runs one (every band of one channel, as the
-``estimate`` rule does) outside Snakemake on the inputs an earlier run left in ``WORK/results``
+An estimate job is most of every DAG's time. This runs one (every band of each ``--channel``,
+one after the other, as the ``estimate`` rule does for a variant; the code before ran one job per
+channel, and so does ``--baseline``'s tree here) outside Snakemake on the inputs an earlier run left in ``WORK/results``
 (orbits, jitter, noise-only jitter, measurements, TDI), under ``/usr/bin/time -v``, first with
 the code before (``--baseline TREE``: ``PYTHONPATH=TREE/src``) and then with this checkout,
 alternating for ``--rounds`` rounds, and prints each wall time and peak RSS, and the ratio of
@@ -50,18 +51,31 @@ os.chdir(work)
 inputs = {"orbits": "results/orbits.nc", "jitter": f"results/jitter/{variant}.nc",
           "measurements": f"results/measurements/{variant}.nc", "tdi": f"results/tdi/{variant}.nc",
           "noise_only": f"results/jitter/{mode}_noise_only.nc"}
-stages.run_estimate(params.estimate_params(cfg), inputs, channel,
-                    {b: os.path.join(out, b + ".nc") for b in cfg["variants"]["bands"]})
+outputs = {c: {b: os.path.join(out, f"{c}_{b}.nc") for b in cfg["variants"]["bands"]} for c in channel.split(",")}
+if hasattr(stages, "run_estimates"):  # a tree before it has one channel per job
+    stages.run_estimates(params.estimate_params(cfg), inputs, outputs)
+else:
+    for c, per_band in outputs.items():
+        stages.run_estimate(params.estimate_params(cfg), inputs, c, per_band)
 """
 
 
-def run_job(src: Path, args: argparse.Namespace, out: Path) -> tuple[float, float]:
+def run_jobs(src: Path, args: argparse.Namespace, out: Path, per_channel: bool) -> tuple[float, float]:
+    """(summed wall s, largest peak RSS GB) of the estimate jobs of ``args.channel`` with the
+    package at ``src``: one job per channel (``per_channel``, the DAG before the variant job) or
+    one job of them all."""
+    groups = [[c] for c in args.channel] if per_channel else [args.channel]
+    runs = [run_job(src, args, out, ",".join(g)) for g in groups]
+    return sum(w for w, _ in runs), max(r for _, r in runs)
+
+
+def run_job(src: Path, args: argparse.Namespace, out: Path, channels: str) -> tuple[float, float]:
     """(wall s, peak RSS GB) of one estimate job with the package at ``src``."""
     env = {**os.environ, "PYTHONPATH": str(src), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
            "MKL_NUM_THREADS": "1"}  # as Snakemake sets them for a one-thread rule
     configs = [str(Path(c).resolve()) for c in args.config]
     res = subprocess.run(["/usr/bin/time", "-v", sys.executable, "-c", JOB, str(args.work), args.variant,
-                          args.channel, str(out), *configs], env=env, capture_output=True, text=True)
+                          channels, str(out), *configs], env=env, capture_output=True, text=True)
     if res.returncode != 0:
         raise RuntimeError(f"estimate job with {src} failed:\n{res.stderr[-3000:]}")
     wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): (\S+)", res.stderr).group(1)
@@ -86,7 +100,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--work", type=Path, required=True, help="a run's directory whose results/ holds the inputs")
     ap.add_argument("--config", nargs="+", required=True, help="the config files of that run, in merge order")
-    ap.add_argument("--channel", default="C3_14")
+    ap.add_argument("--channel", nargs="+", default=["C3_14"],
+                    help="null channels of the variant: one job of them all with this code, one job per "
+                         "channel with --baseline (--per-channel: one per channel with both)")
+    ap.add_argument("--per-channel", action="store_true")
     ap.add_argument("--variant", default="single_off")
     ap.add_argument("--baseline", type=Path, help="a checkout of the code before (its src/ is used)")
     ap.add_argument("--rounds", type=int, default=1)
@@ -99,7 +116,7 @@ def main() -> None:
             for name, src in trees:
                 out = Path(tmp) / name
                 out.mkdir(exist_ok=True)
-                wall, rss = run_job(src, args, out)
+                wall, rss = run_jobs(src, args, out, per_channel=args.per_channel or name == "before")
                 print(f"round {r + 1} {name}: {wall:.1f} s, peak RSS {rss:.2f} GB", flush=True)
                 best[name] = min(best.get(name, (wall, rss)), (wall, rss))
         if args.baseline:

@@ -42,7 +42,7 @@ def ttl_only():
 def test_noiseless_ttl_is_recovered_and_subtracted(ttl_only):
     cfg, orb, jit, meas, td = ttl_only
     ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
-                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"])
     rel = np.abs(ds["error"].values) / np.abs(ds["truth"].values)
     const = np.array([p.endswith("constant") for p in ds["param"].values])
     assert rel[const].max() < 1e-10
@@ -62,7 +62,7 @@ def test_default_regressor_order_costs_far_less_than_the_noise(ttl_only):
     cfg, orb, jit, meas, td = ttl_only
     def worst(order):
         est = dict(cfg["estimation"], regressor_order=order)
-        ds = estimate_variant(ChannelInputs(orb, jit, meas, td), load_catalogue(), "C3_14", "hf", est, cfg["tdi"], 1)
+        ds = estimate_variant(ChannelInputs(orb, jit, meas, td), load_catalogue(), "C3_14", "hf", est, cfg["tdi"])
         rel = np.abs(ds["error"].values) / np.abs(ds["truth"].values)
         const = np.array([p.endswith("constant") for p in ds["param"].values])
         return rel[const].max(), ds.attrs["max_residual_ratio"]
@@ -79,7 +79,7 @@ def test_dws_noise_biases_the_fit_and_is_reported(ttl_only):
     cfg, orb, _, meas, td = ttl_only
     jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cfg["closed_loop"], 1)
     ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
-                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"])
     nsr = ds["dws_noise_to_signal"].values
     assert np.all(nsr > 0) and np.all(np.isfinite(nsr))
     # with real DWS sensing noise the fit is no longer exact
@@ -94,19 +94,19 @@ def test_nan_in_dws_and_bad_band_fail_before_fitting(ttl_only):
     bad["dws_phi_measured"][2, 100] = np.nan
     with pytest.raises(ValueError, match="dws_phi_measured.*NaN"):
         estimate_variant(ChannelInputs(orb, bad, meas, td),
-                         load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+                         load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"])
     est = dict(cfg["estimation"], bands={"hf": [0.1, 3.0]})
     with pytest.raises(ValueError, match=r"estimation.bands.hf.*fs/2"):
-        estimate_variant(ChannelInputs(orb, jit, meas, td), load_catalogue(), "C3_14", "hf", est, cfg["tdi"], 1)
+        estimate_variant(ChannelInputs(orb, jit, meas, td), load_catalogue(), "C3_14", "hf", est, cfg["tdi"])
     with pytest.raises(ValueError, match="C9_99"):
         estimate_variant(ChannelInputs(orb, jit, meas, td),
-                         load_catalogue(), "C9_99", "hf", cfg["estimation"], cfg["tdi"], 1)
+                         load_catalogue(), "C9_99", "hf", cfg["estimation"], cfg["tdi"])
 
 
 def test_report_parses_names_and_marks_missing_claims(ttl_only):
     cfg, orb, jit, meas, td = ttl_only
     ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
-                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"])
     key = Key.parse("single_off_C3_14_hf", ["C3_14", "C28_16"], ["hf", "lf"])
     assert key == Key("single", "off", "C3_14", "hf", False)
     assert Key.parse("single_off_C3_14_hf_dwsbias", ["C3_14"], ["hf"]).bias
@@ -122,7 +122,7 @@ def test_claims_on_failed_fits_are_unreliable_with_the_reason(ttl_only):
     checks when it is not."""
     cfg, orb, jit, meas, td = ttl_only
     ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
-                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"])
     key = Key("single", "off", "C3_12", "hf")
     assert ds.attrs["fit_ok"] == 1 and ds.attrs["failed_checks"] == ""
     text, verdict, evidence = claims({key: ds}, DURATION)[0]
@@ -142,10 +142,10 @@ def test_both_bands_from_one_job_equal_separate_estimates(ttl_only):
     jit = simulate_jitter(orb["psi"], FS, DURATION, "single", False, cfg["closed_loop"], 1)
     both = estimate_channel(ChannelInputs(orb, jit, meas, td),
                             load_catalogue(), "C3_14", ["hf", "lf"], cfg["estimation"],
-                            cfg["tdi"], 1)
+                            cfg["tdi"])
     for band in ("hf", "lf"):
         one = estimate_variant(ChannelInputs(orb, jit, meas, td),
-                               load_catalogue(), "C3_14", band, cfg["estimation"], cfg["tdi"], 1)
+                               load_catalogue(), "C3_14", band, cfg["estimation"], cfg["tdi"])
         # NaN-aware: chi2 is not applicable (NaN) without instrument noise
         assert set(both[band].attrs) == set(one.attrs)
         for key, value in one.attrs.items():
@@ -163,7 +163,7 @@ def test_corrected_and_iv_estimators_reduce_the_errors_in_variables_bias(ttl_onl
     est_cfg = dict(cfg["estimation"], estimators=["ls", "corrected", "iv"])
     sim = noise_only_jitter(orb["psi"], FS, DURATION, "single", cfg["closed_loop"], 1)
     ds = estimate_channel(ChannelInputs(orb, jit, meas, td, noise_only=sim), load_catalogue(), "C3_14", ["hf"],
-                          est_cfg, cfg["tdi"], 1)["hf"]
+                          est_cfg, cfg["tdi"])["hf"]
     assert list(ds["estimator"].values) == ["ls", "corrected", "iv"] and ds.attrs["estimators_not_applicable"] == ""
     const = np.array([p.endswith("constant") for p in ds["param"].values])
     t = ds["truth"].values[const]
@@ -198,7 +198,7 @@ def test_sensitivity_table_claims_and_figure_from_estimates(ttl_only, tmp_path):
 
     cfg, orb, jit, meas, td = ttl_only
     ds = estimate_variant(ChannelInputs(orb, jit, meas, td),
-                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+                          load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"])
     worse = ds.copy()
     worse.attrs = dict(ds.attrs, max_residual_ratio=3.0, passes=0, max_residual_ratio_flat=3.0, passes_flat=0)
     key = Key("symmetric", "off", "C3_14", "hf")
@@ -233,7 +233,7 @@ def test_lf_fit_on_the_reduced_chain_does_not_ring():
                  TdiSettings(order=cfg["tdi"]["order"], clock_correction="on", reduce_modulation=True))
     sim = noise_only_jitter(orb["psi"], FS, 7200.0, "single", cfg["closed_loop"], seed)
     ds = estimate_channel(ChannelInputs(orb, jit, meas, td, noise_only=sim), load_catalogue(), "C3_14", ["lf"],
-                          cfg["estimation"], cfg["tdi"], seed)["lf"]
+                          cfg["estimation"], cfg["tdi"])["lf"]
     a = ds.attrs
     print({k: a[k] for k in ("max_residual_ratio", "max_residual_ratio_flat", "coefficient_rms_error", "edge",
                              "check_stationarity", "check_chi2", "failed_checks")})
@@ -258,7 +258,7 @@ def test_fd_is_fitted_once_stored_in_every_band_and_can_drive_the_subtraction(wi
     shrinkage of the constants."""
     cfg, inputs = with_dws_noise
     est_cfg = dict(cfg["estimation"], estimators=["ls", "fd"], subtract_with="fd")
-    out = estimate_channel(inputs, load_catalogue(), "C3_14", ["hf", "lf"], est_cfg, cfg["tdi"], 1)
+    out = estimate_channel(inputs, load_catalogue(), "C3_14", ["hf", "lf"], est_cfg, cfg["tdi"])
     hf, lf = out["hf"], out["lf"]
     assert list(hf["estimator"].values) == ["ls", "fd"] and hf.attrs["estimator"] == "fd"
     fd = hf["method_estimate"].sel(estimator="fd")
@@ -296,10 +296,10 @@ def test_subtract_with_must_be_a_configured_estimator(with_dws_noise):
     cfg, inputs = with_dws_noise
     est_cfg = dict(cfg["estimation"], estimators=["ls"], subtract_with="fd")
     with pytest.raises(ValueError, match=r"estimation.subtract_with: 'fd' is not among estimation.estimators \['ls'\]"):
-        estimate_channel(inputs, load_catalogue(), "C3_14", ["hf"], est_cfg, cfg["tdi"], 1)
+        estimate_channel(inputs, load_catalogue(), "C3_14", ["hf"], est_cfg, cfg["tdi"])
     bad_band = dict(cfg["estimation"], estimators=["fd"], fd=dict(cfg["estimation"]["fd"], band=[1e-3, 3.0]))
     with pytest.raises(ValueError, match=r"estimation.fd.band.*fs/2"):
-        estimate_channel(inputs, load_catalogue(), "C3_14", ["hf"], bad_band, cfg["tdi"], 1)
+        estimate_channel(inputs, load_catalogue(), "C3_14", ["hf"], bad_band, cfg["tdi"])
 
 
 def test_fd_joint_channels_fit_other_families_with_the_own_rotations(with_dws_noise):
@@ -309,14 +309,14 @@ def test_fd_joint_channels_fit_other_families_with_the_own_rotations(with_dws_no
     est_cfg = dict(cfg["estimation"], estimators=["ls", "fd"],
                    fd=dict(cfg["estimation"]["fd"], joint_channels=["C3_12", "C3_14"], eiv_correction=False))
     with pytest.raises(ValueError, match=r"TDI file lacks channels \['C3_12_r1', 'C3_12_r2', 'C3_12_r3'\]"):
-        estimate_channel(inputs, load_catalogue(), "C3_14", ["hf"], est_cfg, cfg["tdi"], 1)
+        estimate_channel(inputs, load_catalogue(), "C3_14", ["hf"], est_cfg, cfg["tdi"])
     more = run_tdi(inputs.measurements, tdi_delays(inputs.orbits, inputs.measurements["time"].values, False), FS,
                    CHANNELS + ["C3_12_r1", "C3_12_r2", "C3_12_r3"], TdiSettings(order=51, clock_correction="off"))
     six = estimate_channel(ChannelInputs(inputs.orbits, inputs.jitter, inputs.measurements, more), load_catalogue(),
-                           "C3_14", ["hf"], est_cfg, cfg["tdi"], 1)["hf"]
+                           "C3_14", ["hf"], est_cfg, cfg["tdi"])["hf"]
     own = estimate_channel(ChannelInputs(inputs.orbits, inputs.jitter, inputs.measurements, more), load_catalogue(),
                            "C3_14", ["hf"], dict(est_cfg, fd=dict(est_cfg["fd"], joint_channels=[])),
-                           cfg["tdi"], 1)["hf"]
+                           cfg["tdi"])["hf"]
     assert six.attrs["fd_n_channels"] == 6 and own.attrs["fd_n_channels"] == 3 and six.attrs["fd_eiv_corrected"] == 0
     assert list(six["rotation"].values) == ["C3_14_r1", "C3_14_r2", "C3_14_r3"]
     s6 = six["method_sigma"].sel(estimator="fd", combination="joint").values
@@ -339,7 +339,7 @@ def test_cramer_rao_bound_of_each_band_and_of_fd_in_the_products(with_dws_noise)
 
     cfg, inputs = with_dws_noise
     est_cfg = dict(cfg["estimation"], estimators=["ls", "fd"])
-    out = estimate_channel(inputs, load_catalogue(), "C3_14", ["hf", "lf"], est_cfg, cfg["tdi"], 1)
+    out = estimate_channel(inputs, load_catalogue(), "C3_14", ["hf", "lf"], est_cfg, cfg["tdi"])
     for name, ds in out.items():
         assert list(ds["bound"].values) == ["band", "fd"]
         err = ds["bound_error_asd"]
@@ -384,7 +384,7 @@ def test_multivariate_eiv_prediction_matches_the_observed_ls_projection(with_dws
     1/(1 + r) does not. Without the noise-only product the prediction is NaN with the reason."""
     cfg, inputs = with_dws_noise
     est_cfg = dict(cfg["estimation"], estimators=["ls"], combination=combination)
-    ds = estimate_variant(inputs, load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"], 1)
+    ds = estimate_variant(inputs, load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"])
     a = ds.attrs
     print(combination, a["predicted_projection"], a["observed_projection"], a["expected_attenuation_median"])
     assert a["observed_projection"] == a["observed_attenuation"] and a["predicted_projection_note"] == ""
@@ -395,7 +395,7 @@ def test_multivariate_eiv_prediction_matches_the_observed_ls_projection(with_dws
     assert abs(a["expected_attenuation_median"] - a["observed_projection"]) > max(0.08, 2 * miss)
     assert ds["eiv_predicted_estimate"].shape == (48,)
     bare = ChannelInputs(inputs.orbits, inputs.jitter, inputs.measurements, inputs.tdi)
-    none = estimate_variant(bare, load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"], 1)
+    none = estimate_variant(bare, load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"])
     assert np.isnan(none.attrs["predicted_projection"]) and "noise-only" in none.attrs["predicted_projection_note"]
     assert "eiv_predicted_estimate" not in none
     np.testing.assert_array_equal(none["estimate"].values, ds["estimate"].values)  # the fit does not change
@@ -405,7 +405,7 @@ def test_a_glitch_in_a_tdi_input_fails_the_fit_and_names_where(with_dws_noise):
     """50 samples of one rotation multiplied by 1000 (a 10 s glitch): the glitch check fails the
     fit, names the rotation and the time; the same data without it pass the check."""
     cfg, inputs = with_dws_noise
-    clean = estimate_variant(inputs, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+    clean = estimate_variant(inputs, load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"])
     assert clean.attrs["check_glitch"] < 10 and "glitch" not in clean.attrs["failed_checks"]
     td = inputs.tdi.copy(deep=True)
     k = int(np.searchsorted(td["time"].values, 1800.0))
@@ -413,7 +413,7 @@ def test_a_glitch_in_a_tdi_input_fails_the_fit_and_names_where(with_dws_noise):
     assert np.abs(td["tdi"].sel(channel="C3_14_r2").values - inputs.tdi["tdi"].sel(channel="C3_14_r2").values).max() > 0
     glitched = estimate_variant(ChannelInputs(inputs.orbits, inputs.jitter, inputs.measurements, td,
                                               noise_only=inputs.noise_only),
-                                load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+                                load_catalogue(), "C3_14", "hf", cfg["estimation"], cfg["tdi"])
     assert glitched.attrs["check_glitch"] > 1e4 and glitched.attrs["fit_ok"] == 0
     assert "glitch" in glitched.attrs["failed_checks"].split(";")
     worst = glitched.attrs["glitch_worst"]
@@ -436,7 +436,7 @@ def _defect_chain(cfg, inputs, meas, glitches=(), gaps=()):
                  TdiSettings.from_config(cfg["tdi"]))
     est_cfg = dict(cfg["estimation"], estimators=["ls"])
     est = estimate_variant(ChannelInputs(inputs.orbits, inputs.jitter, meas, td, noise_only=inputs.noise_only),
-                           load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"], 1)
+                           load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"])
     return meas, td, est
 
 
@@ -497,7 +497,7 @@ def test_averaged_readouts_and_the_wiener_subtraction(with_instrument_noise, cle
         est_cfg = dict(cfg["estimation"], estimators=["ls", "fd"], subtraction="wiener", dws_readouts=readouts)
         out[readouts] = estimate_variant(ChannelInputs(inputs.orbits, inputs.jitter, meas, td,
                                                        noise_only=inputs.noise_only),
-                                         load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"], 1)
+                                         load_catalogue(), "C3_14", "hf", est_cfg, cfg["tdi"])
     f = out["primary"]["frequency"].values
     band = (f > 0.1) & (f < 1.0)
     floor = out["average"]["bound_floor_asd"].values / out["primary"]["bound_floor_asd"].values

@@ -43,7 +43,7 @@ def test_sigma_and_fisher_match_scatter_with_dws_noise_only():
         meas = simulate_measurements(orb, jit, quiet, cfg["ttl"], cfg["instrument"], 1)
         td = run_tdi(meas, tdi_delays(orb, meas["time"].values, True), FS,
                      ["X", "Y", "Z", "C3_14_r1", "C3_14_r2", "C3_14_r3"], TdiSettings(clock_correction="off"))
-        ds = estimate_variant(ChannelInputs(orb, jit, meas, td), cat, "C3_14", "hf", cfg["estimation"], cfg["tdi"], 1)
+        ds = estimate_variant(ChannelInputs(orb, jit, meas, td), cat, "C3_14", "hf", cfg["estimation"], cfg["tdi"])
         ests.append(ds["estimate"].values)
         sig.append(ds["sigma"].values)
         fis.append(ds["fisher_sigma"].values)

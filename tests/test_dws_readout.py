@@ -254,7 +254,7 @@ def chain():
         j["dws_eta_measured"] = (("mosa", "time"), eta)
         j["dws_phi_measured"] = (("mosa", "time"), phi)
         ds = estimate_variant(ChannelInputs(orb, j, meas, td), catalogue, "C3_14", "hf", cfg["estimation"],
-                              cfg["tdi"], seed)
+                              cfg["tdi"])
         if eta is true[0] and phi is true[1]:
             cache["ideal"] = ds
         return ds

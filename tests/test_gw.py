@@ -220,7 +220,7 @@ def test_reference_binary_leaves_the_fit_and_keeps_its_amplitude(chain):
     ulp = np.spacing(np.abs(meas["isi_carrier"].values).max())
     assert np.abs(quiet - plain).max() < 16 * ulp
     assert np.all(np.sqrt(np.mean((quiet - plain) ** 2, axis=1)) < 1e-3 * np.sqrt(np.mean(plain**2, axis=1)))
-    cmp = study_gw.compare(inputs, cat, cfg["gw"], cfg["orbit"], cfg["estimation"], cfg["tdi"], 1)
+    cmp = study_gw.compare(inputs, cat, cfg["gw"], cfg["orbit"], cfg["estimation"], cfg["tdi"])
     text = study_gw.gw_csv(cmp)
     print(text)
     assert np.abs(cmp.shift).max() < 0.1
@@ -249,7 +249,7 @@ def test_a_signal_in_the_fit_band_moves_the_fit_by_many_sigma(chain):
     loud = _config(**IN_BAND)
     with_gw = gw.add_gw(meas, orb, loud["gw"], loud["orbit"])
     cmp = study_gw.compare(ChannelInputs(orb, jit, with_gw, tdi(with_gw)), cat, loud["gw"], loud["orbit"],
-                           loud["estimation"], loud["tdi"], 1)
+                           loud["estimation"], loud["tdi"])
     print(f"in-band source: fit moves by up to {np.abs(cmp.shift).max():.3g} sigma; C3_14 leakage "
           f"{cmp.leakage['C3_14_r1']:.3f}, SNR there {cmp.null_snr['C3_14_r1']:.3g}; retention {cmp.retention:.5f}")
     assert np.abs(cmp.shift).max() > 5.0

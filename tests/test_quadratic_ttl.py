@@ -61,7 +61,7 @@ def _estimate(chain, quad, model, jitter=None, tag=None, dws_bias=0.0):
     meas, td = run(quad, jitter, tag)
     est = dict(cfg["estimation"], model=model)
     return estimate_variant(ChannelInputs(orb, jitter, meas, td), load_catalogue(), "C3_14", "hf", est,
-                            cfg["tdi"], 1, dws_bias)
+                            cfg["tdi"], dws_bias)
 
 
 def _kind(ds, suffix):
@@ -290,7 +290,7 @@ def test_estimate_refuses_bad_model_and_unsupported_estimator(chain):
     inputs = ChannelInputs(orb, jit, meas, td)
     with pytest.raises(ValueError, match=r"estimation\.model"):
         estimate_variant(inputs, load_catalogue(), "C3_14", "hf", dict(cfg["estimation"], model="cubic"),
-                         cfg["tdi"], 1)
+                         cfg["tdi"])
     with pytest.raises(ValueError, match=r"estimation\.model.*estimation\.estimators"):
         estimate_variant(inputs, load_catalogue(), "C3_14", "hf",
-                         dict(cfg["estimation"], model="quadratic", estimators=["fd"]), cfg["tdi"], 1)
+                         dict(cfg["estimation"], model="quadratic", estimators=["fd"]), cfg["tdi"])

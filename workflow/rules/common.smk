@@ -57,6 +57,8 @@ TDI = "tdi/{mode}_{modulation}.nc"
 ESTIMATE = "estimates/{mode}_{modulation}_{channel}_{band}.nc"
 # one estimate job per channel writes the channel's estimates of every band
 ESTIMATE_JOB = "estimates/{mode}_{modulation}_{channel}"
+# the estimate job of a whole variant (every null channel of the grid, one after the other)
+VARIANT_ESTIMATE_JOB = "estimates/{mode}_{modulation}"
 BUDGET = "budget/{mode}_{modulation}.nc"
 NOISE_BUDGET_FIGURE = "figures/noise_budget_{mode}_{modulation}.png"
 
@@ -146,6 +148,13 @@ def estimate_outputs():
         reference = {w: BIAS_CHECK[w] for w in ("mode", "modulation", "channel", "band")}
         out += expand([result(ESTIMATE), result(DWSBIAS_ESTIMATE)], **reference)
     return sorted(set(out))
+
+
+def grid_estimates(pattern):
+    """``pattern`` (with {channel} and {band}) for every null channel of the grid and every band an
+    estimate job fits, channel by channel: the order the estimate script pairs them in."""
+    return [path for channel in CHANNELS for path in expand(pattern, channel=channel, band=ESTIMATE_BANDS,
+                                                              allow_missing=True)]
 
 
 def noise_only_input(path):
@@ -348,12 +357,12 @@ def sensitivity_outputs():
     return [*(result(t) for t in SENSITIVITY_TABLES.values()), result(SENSITIVITY_FIGURE)] if SWEEP["enabled"] else []
 
 
-def job_resources(stage):
+def job_resources(stage, tasks=1):
     """``resources:`` of a main-run job (memory MB, runtime min), computed from the run's
-    duration by ``tqpipe.dag.resources``. Each job also has ``threads`` 1, so Snakemake sets the
-    BLAS/OpenMP thread variables of the job to 1 and ``--cores`` jobs run side by side
-    without oversubscribing the cores."""
-    return job_model.job_resources(stage, config)
+    duration by ``tqpipe.dag.resources`` (``tasks``: done one after the other in the job). Each
+    job also has ``threads`` 1, so Snakemake sets the BLAS/OpenMP thread variables of the job to
+    1 and ``--cores`` jobs run side by side without oversubscribing the cores."""
+    return job_model.job_resources(stage, config, tasks)
 
 
 def sweep_resources(stage):

@@ -54,30 +54,46 @@ if MC["enabled"]:
         benchmark:
             job_record("benchmark", TDI, MC_SEED_RUN)
 
+    MC_ESTIMATE_INPUTS = dict(orbits=rules.orbits.output.nc, jitter=rules.mc_jitter.output.nc,
+                              measurements=rules.mc_measurements.output.nc, tdi=rules.mc_tdi.output.nc,
+                              catalogue=CATALOGUE_EXTRA, **noise_only_input(rules.mc_jitter_noise_only.output.nc))
+
+    # the seed's grid: one job per variant, as rule estimate
     use rule estimate as mc_estimate with:
         input:
-            orbits=rules.orbits.output.nc,
-            jitter=rules.mc_jitter.output.nc,
-            measurements=rules.mc_measurements.output.nc,
-            tdi=rules.mc_tdi.output.nc,
-            catalogue=CATALOGUE_EXTRA,
-            **noise_only_input(rules.mc_jitter_noise_only.output.nc),
+            **MC_ESTIMATE_INPUTS,
+        output:
+            grid_estimates(result(ESTIMATE, MC_SEED_RUN)),
+        params:
+            **mc_params(stage_params.estimate_params, channels=CHANNELS, bands=ESTIMATE_BANDS, dws_bias=0.0),
+        log:
+            job_record("log", VARIANT_ESTIMATE_JOB, MC_SEED_RUN),
+        benchmark:
+            job_record("benchmark", VARIANT_ESTIMATE_JOB, MC_SEED_RUN)
+
+    # an estimate of the seed outside its grid (the DWS-bias check's reference), as rule estimate_channel
+    use rule estimate_channel as mc_estimate_channel with:
+        input:
+            **MC_ESTIMATE_INPUTS,
         output:
             expand(result(ESTIMATE, MC_SEED_RUN), band=ESTIMATE_BANDS, allow_missing=True),
         params:
-            **mc_params(stage_params.estimate_params, bands=ESTIMATE_BANDS, dws_bias=0.0),
+            **mc_params(stage_params.estimate_params, channels=lambda wildcards: [wildcards.channel],
+                        bands=ESTIMATE_BANDS, dws_bias=0.0),
         log:
             job_record("log", ESTIMATE_JOB, MC_SEED_RUN),
         benchmark:
             job_record("benchmark", ESTIMATE_JOB, MC_SEED_RUN)
 
+    ruleorder: mc_estimate > mc_estimate_channel
+
     # claim 7 per seed: the DWS-bias re-estimate of the seed's own data (mc_estimate's inputs)
-    use rule mc_estimate as mc_estimate_dwsbias with:
+    use rule mc_estimate_channel as mc_estimate_dwsbias with:
         output:
             result(DWSBIAS_ESTIMATE, MC_SEED_RUN),
         params:
-            **mc_params(stage_params.estimate_params, bands=lambda wildcards: [wildcards.band],
-                        dws_bias=float(BIAS_CHECK["bias"])),
+            **mc_params(stage_params.estimate_params, channels=lambda wildcards: [wildcards.channel],
+                        bands=lambda wildcards: [wildcards.band], dws_bias=float(BIAS_CHECK["bias"])),
         log:
             job_record("log", DWSBIAS_ESTIMATE, MC_SEED_RUN),
         benchmark:

@@ -81,7 +81,7 @@ if SWEEP_POINTS:
         resources:
             **sweep_resources("tdi"),
 
-    use rule estimate as sweep_estimate with:
+    use rule estimate_channel as sweep_estimate with:
         input:
             unpack(sweep_noise_only_input),  # keyed like the jitter it belongs to
             orbits=lambda wildcards: sweep_product("orbits", wildcards.key),
@@ -93,7 +93,8 @@ if SWEEP_POINTS:
         output:
             expand(result(ESTIMATE, SWEEP_POINT_RUN), band=SWEEP_BANDS, allow_missing=True),
         params:
-            **sweep_params(stage_params.estimate_params, bands=SWEEP_BANDS, dws_bias=0.0),
+            **sweep_params(stage_params.estimate_params, channels=lambda wildcards: [wildcards.channel],
+                           bands=SWEEP_BANDS, dws_bias=0.0),
         log:
             job_record("log", ESTIMATE_JOB, SWEEP_POINT_RUN),
         benchmark:

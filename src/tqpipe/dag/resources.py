@@ -61,10 +61,14 @@ def job_samples(stage: str, config: Mapping[str, Any]) -> float:
     return duration * float(config["fs"])
 
 
-def job_resources(stage: str, config: Mapping[str, Any]) -> dict[str, int]:
-    """``{"mem_mb", "runtime"}`` (MB, minutes) of one job of ``stage`` for a validated config."""
+def job_resources(stage: str, config: Mapping[str, Any], tasks: int = 1) -> dict[str, int]:
+    """``{"mem_mb", "runtime"}`` (MB, minutes) of one job of ``stage`` for a validated config.
+    ``tasks``: the job does that many of the stage's tasks one after the other (the null channels
+    of a variant's estimate job), each the memory of one, so the run time alone grows."""
+    if tasks < 1:
+        raise ValueError(f"job_resources: tasks must be at least 1, got {tasks!r}")
     mem = MEMORY_HEADROOM * peak_memory_mb(stage, config)
-    runtime = TIME_HEADROOM * MODEL[stage][2] * job_samples(stage, config) / 1e5 / 60.0
+    runtime = tasks * TIME_HEADROOM * MODEL[stage][2] * job_samples(stage, config) / 1e5 / 60.0
     return {"mem_mb": int(math.ceil(mem)), "runtime": max(MIN_RUNTIME, int(math.ceil(runtime)))}
 
 

@@ -274,15 +274,27 @@ ESTIMATE_INPUTS = ("orbits", "jitter", "measurements", "tdi")
 
 def run_estimate(params: Mapping[str, Any], inputs: Mapping[str, PathLike], channel: str,
                  outputs: Mapping[str, PathLike], dws_bias: float = 0.0) -> None:
-    """Estimation stage: ``results/estimates/{mode}_{modulation}_{channel}_{band}.nc`` for every
-    band of ``outputs`` (band name -> path), sharing the regressors between the bands.
+    """Estimation stage of one null channel: ``results/estimates/{mode}_{modulation}_{channel}_{band}.nc``
+    for every band of ``outputs`` (band name -> path), sharing the regressors between the bands
+    (:func:`run_estimates` of that channel alone)."""
+    run_estimates(params, inputs, {channel: outputs}, dws_bias)
 
-    ``inputs`` maps :data:`ESTIMATE_INPUTS` (and ``noise_only``, the noise-only jitter product
-    of the errors-in-variables prediction, the ``corrected`` estimator and fd's EIV term) to files."""
+
+def run_estimates(params: Mapping[str, Any], inputs: Mapping[str, PathLike],
+                  outputs: Mapping[str, Mapping[str, PathLike]], dws_bias: float = 0.0) -> None:
+    """Estimation stage of one variant's null channels: for each channel of ``outputs`` (channel
+    -> band name -> path) its product of every band, one channel after the other.
+
+    The inputs are read once, and the bound's spectra in X, Y, Z (which do not depend on the
+    null channel) are computed once for all channels; every product is the one a job of its
+    channel alone writes. ``inputs`` maps :data:`ESTIMATE_INPUTS` (and ``noise_only``, the
+    noise-only jitter product of the errors-in-variables prediction, the ``corrected``
+    estimator and fd's EIV term) to files."""
     # imported here: common.smk imports this module to build the DAG, which needs no numba
     from ..study.channel import ChannelInputs, estimate_channel
 
-    unknown = [b for b in outputs if b not in params["estimation"]["bands"]]
+    bands = {b for per_channel in outputs.values() for b in per_channel}
+    unknown = sorted(b for b in bands if b not in params["estimation"]["bands"])
     if unknown:
         raise ValueError(f"band(s) {unknown} are not defined under estimation.bands "
                          f"(have {sorted(params['estimation']['bands'])})")
@@ -297,18 +309,22 @@ def run_estimate(params: Mapping[str, Any], inputs: Mapping[str, PathLike], chan
         read_measurements(inputs["measurements"], fs=fs),
         read_tdi(inputs["tdi"], fs=fs),
         None if noise_only is None else read_jitter(noise_only, fs=fs, duration=duration))
-    products = estimate_channel(data, load_tdi_catalogue(params["tdi"]["catalogue_extra"]), channel, list(outputs),
-                                {**params["estimation"], "requirement": params["requirement"]}, params["tdi"],
-                                params["seed"], dws_bias)
-    # search-found channels: their path string and link count travel with the product
-    meta = channel_metadata(channel, params["tdi"]["catalogue_extra"])
-    for band, out in outputs.items():
-        products[band].attrs.update(meta)
-        io.write_dataset(products[band], out, stage="estimate",
-                         title=f"TTL estimation from {channel} ({band}) and subtraction in X, Y, Z",
-                         params={**params, "channel": channel, "band": band, "dws_bias": dws_bias},
-                         seed=params["seed"], inputs=[d for d in (data.orbits, data.jitter, data.measurements, data.tdi,
-                                                             data.noise_only) if d is not None])
+    catalogue = load_tdi_catalogue(params["tdi"]["catalogue_extra"])
+    shared: dict = {}
+    for channel, per_band in outputs.items():
+        products = estimate_channel(data, catalogue, channel, list(per_band),
+                                    {**params["estimation"], "requirement": params["requirement"]}, params["tdi"],
+                                    dws_bias, shared)
+        # search-found channels: their path string and link count travel with the product
+        meta = channel_metadata(channel, params["tdi"]["catalogue_extra"])
+        for band, out in per_band.items():
+            products[band].attrs.update(meta)
+            io.write_dataset(products[band], out, stage="estimate",
+                             title=f"TTL estimation from {channel} ({band}) and subtraction in X, Y, Z",
+                             params={**params, "channel": channel, "band": band, "dws_bias": dws_bias},
+                             seed=params["seed"], inputs=[d for d in (data.orbits, data.jitter, data.measurements,
+                                                                     data.tdi, data.noise_only) if d is not None])
+        del products
 
 
 def read_estimate(path: PathLike):

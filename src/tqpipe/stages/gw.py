@@ -53,6 +53,5 @@ def run_gw(params: Mapping[str, Any], inputs: Mapping[str, PathLike], out: PathL
     rep = params["gw"]["report"]
     cmp = study_gw.compare(data, load_tdi_catalogue(params["tdi"]["catalogue_extra"]), params["gw"], None,
                            {**params["estimation"], "requirement": params["requirement"]}, params["tdi"],
-                           params["seed"],
                            variant=f"{rep['mode']}_{rep['modulation']}_{rep['channel']}_{rep['band']}")
     io.write_text(out, study_gw.gw_csv(cmp))

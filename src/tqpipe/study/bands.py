@@ -316,7 +316,7 @@ def _fixed_spectra(ch: ChannelState, common: dict, req_cfg: Mapping[str, Any], a
 
 
 def _bounds(ch: ChannelState, fixed: dict, regressors_xyz: dict, models: dict, series: dict, truth: np.ndarray,
-            bound_info: dict | None, asd_kw: Mapping[str, float]) -> tuple[Any, dict]:
+            bound_info: dict | None, asd_kw: Mapping[str, float], shared: dict | None = None) -> tuple[Any, dict]:
     """Floors and regressor cross-spectra in X, Y, Z on the residual's time range: the Cramér–Rao
     residual of fd's whole-band fit and of data limited to each fit band (fd's Fisher matrix on
     those bins), and what every estimate's σ propagates to the residual."""
@@ -329,7 +329,7 @@ def _bounds(ch: ChannelState, fixed: dict, regressors_xyz: dict, models: dict, s
         feasibility.BoundInputs(xyz, regressors_xyz, ch.angles["measured"], ch.angles["true"], ch.dt, ch.delays,
                                 ch.s.reg_order, ch.aa, truth),
         {**series, **{f"est_{c}": (models[c][0][0], models[c][1]) for c in MICHELSON}}, ch.fs, asd_kw,
-        with_noise=bool(sensing))
+        with_noise=bool(sensing), shared=shared)
     return spectra, feasibility.bounds(spectra, covs, (fixed["requirement"], fixed["requirement_flat"]), sensing,
                                        scales)
 
@@ -349,8 +349,11 @@ def _product_bounds(ch: ChannelState, band_name: str, band: tuple[float, float],
 
 
 def band_products(ch: ChannelState, fits: Mapping[str, tuple], series: dict, truth: np.ndarray,
-                  bound_info: dict | None, cfg: Mapping[str, Any], measurements: xr.Dataset) -> dict[str, xr.Dataset]:
-    """The estimate product of every band: subtraction in X, Y, Z, bounds, self-checks."""
+                  bound_info: dict | None, cfg: Mapping[str, Any], measurements: xr.Dataset,
+                  shared: dict | None = None) -> dict[str, xr.Dataset]:
+    """The estimate product of every band: subtraction in X, Y, Z, bounds, self-checks.
+    ``shared``: the bound's spectra in X, Y, Z of the job's other null channels
+    (:class:`tqpipe.study.feasibility.ChannelSpectra`)."""
     s, fs = ch.s, ch.fs
     asd_kw = {"fmin": float(cfg["asd_band"][0]), "fmax": float(cfg["asd_band"][1])}
     # the requirement section travels with the estimation one (stages.run_estimate); the schema fills the rest
@@ -365,7 +368,7 @@ def band_products(ch: ChannelState, fits: Mapping[str, tuple], series: dict, tru
         theta, cov, residual, common = summary[(s.primary, s.combination)]
         if fixed is None:  # the same common range for every band: same channels, same delays
             fixed = _fixed_spectra(ch, common, req_cfg, asd_kw)
-            spectra, bounds = _bounds(ch, fixed, regressors_xyz, models, series, truth, bound_info, asd_kw)
+            spectra, bounds = _bounds(ch, fixed, regressors_xyz, models, series, truth, bound_info, asd_kw, shared)
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
         diag["after"], diag["asd_averages"] = after, _asd_averages(common["before_X"].size, fs, asd_kw, fixed)
         diag["rx_tx"] = rx_tx_correlation(cov, s.model)

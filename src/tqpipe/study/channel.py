@@ -69,10 +69,9 @@ class ChannelInputs:
 
 
 def estimate_variant(inputs: ChannelInputs, catalogue: Mapping, channel: str, band_name: str,
-                     cfg: Mapping[str, Any], tdi_cfg: Mapping[str, Any], seed: int,
-                     dws_bias: float = 0.0) -> xr.Dataset:
+                     cfg: Mapping[str, Any], tdi_cfg: Mapping[str, Any], dws_bias: float = 0.0) -> xr.Dataset:
     """Estimate the 48 TTL parameters from ``channel`` in ``band_name`` and subtract in X, Y, Z."""
-    return estimate_channel(inputs, catalogue, channel, [band_name], cfg, tdi_cfg, seed, dws_bias)[band_name]
+    return estimate_channel(inputs, catalogue, channel, [band_name], cfg, tdi_cfg, dws_bias)[band_name]
 
 
 def _noise_only_angles(inputs: ChannelInputs, average: bool = False) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -337,8 +336,8 @@ def _asd_weights(ch: ChannelState, inputs: ChannelInputs, cfg: Mapping[str, Any]
 
 
 def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, bands: Sequence[str],
-                     cfg: Mapping[str, Any], tdi_cfg: Mapping[str, Any], seed: int,
-                     dws_bias: float = 0.0) -> dict[str, xr.Dataset]:
+                     cfg: Mapping[str, Any], tdi_cfg: Mapping[str, Any], dws_bias: float = 0.0,
+                     shared: dict | None = None) -> dict[str, xr.Dataset]:
     """One estimate product per band in ``bands`` from the same channel.
 
     Everything that does not depend on the band is computed once: the regressors of the
@@ -354,7 +353,9 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     (its joint fit is the combination). ``cfg["subtract_with"]`` (None: ``cfg["estimators"][0]``)
     with ``cfg["combination"]`` is the estimate used for the subtraction and the headline
     numbers. ``corrected`` and fd's EIV term take the noise-only simulation from
-    ``inputs.noise_only``.
+    ``inputs.noise_only``. ``shared`` (a dict the caller keeps for the other channels of the
+    same inputs): the bound's spectra in X, Y, Z, which do not depend on the null channel, are
+    computed once for all of them.
     """
     orbits, measurements = inputs.orbits, inputs.measurements
     fs = float(orbits.attrs["sampling_rate"])
@@ -397,6 +398,6 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     fits = {name: fit_band(ch, design, band, fd_result, fd_failed, truth, inputs.jitter)
             for name, band in s.bands.items()}
     del design
-    return band_products(ch, fits, series, truth, bound_info, cfg, measurements)
+    return band_products(ch, fits, series, truth, bound_info, cfg, measurements, shared)
 
 

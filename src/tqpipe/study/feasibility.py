@@ -79,17 +79,32 @@ class ChannelSpectra:
     ``window`` is the series the achieved residual is aligned with (e.g. the true TTL, the
     data and the fitted models in X, Y, Z): the bound series are cut to the same common range
     and use the same estimator, so the bound's frequency grid is the product's.
+
+    ``shared``: the spectra already computed for the same inputs by another null channel of
+    the same job (:func:`shared_spectra`): X, Y, Z and their regressors do not depend on the null
+    channel, so they are kept under a key of everything else they depend on (the window's
+    ranges, the estimator, the truth, which pass) and computed once.
     """
 
     def __init__(self, inputs: BoundInputs, window: Mapping[str, tuple[np.ndarray, slice]], fs: float,
-                 asd_kw: Mapping[str, float], with_noise: bool = False):
+                 asd_kw: Mapping[str, float], with_noise: bool = False, shared: dict | None = None):
         self.inputs, self.window, self.fs, self.asd_kw = inputs, window, fs, dict(asd_kw)
         #: the sensing-noise spectra will be asked for: the regressors' come from the same pass
         self.with_noise = with_noise
         self.channels = tuple(inputs.combinations)
-        self._cross: dict[str, np.ndarray] = {}
-        self._noise_cross: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self._floor: dict[str, np.ndarray] = {}
+        store = ({}, {}, {}) if shared is None else shared.setdefault(self._key(), ({}, {}, {}))
+        self._cross: dict[str, np.ndarray] = store[0]
+        self._noise_cross: dict[str, tuple[np.ndarray, np.ndarray]] = store[1]
+        self._floor: dict[str, np.ndarray] = store[2]
+
+    def _key(self) -> tuple:
+        """What the spectra depend on besides the variant's inputs: the bound series are cut to
+        the window's common range (its series' lengths and valid slices, not their values)."""
+        ranges = tuple(sorted((name, np.shape(v)[-1], sl.start, sl.stop, sl.step)
+                              for name, (v, sl) in self.window.items()))
+        truth = self.inputs.truth
+        return (ranges, self.fs, tuple(sorted(self.asd_kw.items())), self.with_noise, self.channels,
+                truth.shape, truth.tobytes(), self.inputs.order)
 
     def cross(self, channel: str) -> np.ndarray:
         """(bin, 48, 48) co-spectral matrices of the measured regressors in ``channel``."""

@@ -197,7 +197,7 @@ def _x_numbers(series: Mapping[str, np.ndarray], fs: float, f0: float
 
 def compare(inputs: ChannelInputs, catalogue: Mapping, gw_cfg: Mapping[str, Any],
             orbit_cfg: Mapping[str, Any] | None, est_cfg: Mapping[str, Any], tdi_cfg: Mapping[str, Any],
-            seed: int, variant: str = "") -> GwComparison:
+            variant: str = "") -> GwComparison:
     """Estimate with and without the signal (``gw_cfg["report"]``'s channel and band) and
     measure the signal in X and in the null channels; ``inputs`` carry the signal."""
     rep = gw_cfg["report"]
@@ -212,9 +212,9 @@ def compare(inputs: ChannelInputs, catalogue: Mapping, gw_cfg: Mapping[str, Any]
         g_c = signal["tdi"].sel(channel=c).values
         leakage[c] = float(np.sqrt(np.mean(g_c**2) / np.mean(g_x**2)))
         null_snr[c] = snr(g_c, fs, noise_psd_at(quiet["tdi"].sel(channel=c).values, fs, src.frequency, valid))
-    with_ = estimate_variant(inputs, catalogue, rep["channel"], rep["band"], est_cfg, tdi_cfg, seed)
+    with_ = estimate_variant(inputs, catalogue, rep["channel"], rep["band"], est_cfg, tdi_cfg)
     without = estimate_variant(replace(inputs, tdi=quiet), catalogue, rep["channel"], rep["band"], est_cfg,
-                               tdi_cfg, seed)
+                               tdi_cfg)
     theta_w, theta_0 = with_["estimate"].values, without["estimate"].values
     shift = (theta_w - theta_0) / without["sigma"].values
     series = _x_after(inputs, signal, np.stack([theta_w, theta_w - theta_0]), est_cfg, tdi_cfg, catalogue)
