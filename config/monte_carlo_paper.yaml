@@ -1,12 +1,12 @@
 # Monte Carlo of the paper's grid: 20 seeds at 6 h for C3_12, C3_14 and C28_16 x the four
-# mode/modulation variants x both bands (12 estimate jobs + the DWS-bias check per seed,
-# 24 estimates per seed, 480 in all). Deep-merged onto config/config.yaml:
+# mode/modulation variants x both bands (4 estimate jobs of three channels each + the DWS-bias
+# check per seed, 24 estimates per seed, 480 in all). Deep-merged onto config/config.yaml:
 #   snakemake --cores 2 --configfile config/monte_carlo_paper.yaml
 # Seed rule, shared orbits and outputs as in config/monte_carlo.yaml. A large run (per seed:
-# 4 jitter, 2 noise-only jitter if `corrected` is configured, 4 measurement, 4 TDI and 13
-# estimate jobs at 6 h; 530 jobs in all with the estimators of config/config.yaml, `snakemake -n`);
-# it is not part of CI. With every estimator (576 steps) it takes about 100 min wall with --cores 2
-# on the 2-core development machine (57.6 min on an older version; docs/performance.md).
+# 4 jitter, 2 noise-only jitter if `corrected` is configured, 4 measurement, 4 TDI and 5
+# estimate jobs at 6 h; 408 jobs in all with the estimators of config/config.yaml, `snakemake -n`);
+# it is not part of CI. Its two-seed version measured 330 s of job time per seed on the 2-core
+# development machine, so the 20 seeds need at least an hour of both cores (docs/performance.md).
 duration: 21600.0      # s (6 h)
 
 tdi:

@@ -55,7 +55,7 @@ NOISE_ONLY_JITTER = "jitter/{mode}_noise_only.nc"
 MEASUREMENTS = "measurements/{mode}_{modulation}.nc"
 TDI = "tdi/{mode}_{modulation}.nc"
 ESTIMATE = "estimates/{mode}_{modulation}_{channel}_{band}.nc"
-# one estimate job per channel writes the channel's estimates of every band
+# the estimate job of one channel (outside the grid, DWS-bias check, sweep point): every band
 ESTIMATE_JOB = "estimates/{mode}_{modulation}_{channel}"
 # the estimate job of a whole variant (every null channel of the grid, one after the other)
 VARIANT_ESTIMATE_JOB = "estimates/{mode}_{modulation}"

@@ -80,10 +80,10 @@ class ChannelSpectra:
     data and the fitted models in X, Y, Z): the bound series are cut to the same common range
     and use the same estimator, so the bound's frequency grid is the product's.
 
-    ``shared``: the spectra already computed for the same inputs by another null channel of
-    the same job (:func:`shared_spectra`): X, Y, Z and their regressors do not depend on the null
-    channel, so they are kept under a key of everything else they depend on (the window's
-    ranges, the estimator, the truth, which pass) and computed once.
+    ``shared``: a dict that keeps the spectra for the other null channels estimated on the same
+    inputs (:func:`tqpipe.stages.run_estimates` keeps one per job): X, Y, Z and their regressors
+    do not depend on the null channel, so the spectra are stored under a key of everything else
+    they depend on (the window's ranges, the estimator, the truth, which pass) and computed once.
     """
 
     def __init__(self, inputs: BoundInputs, window: Mapping[str, tuple[np.ndarray, slice]], fs: float,
