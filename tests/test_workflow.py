@@ -69,3 +69,9 @@ def test_every_job_has_one_thread_and_resources_computed_from_the_duration(tiny_
     # the noise budget's length is its own duration
     short = validate_config({"figures": {"noise_budget": {"duration": 3600.0}}})
     assert job_resources("budget", short)["mem_mb"] < job_resources("budget", day)["mem_mb"]
+    # a variant's estimate job: its channels one after the other, each in one channel's memory
+    one, six = job_resources("estimate", day), job_resources("estimate", day, 6)
+    # (minutes, each rounded up)
+    assert six["mem_mb"] == one["mem_mb"] and 5 * one["runtime"] < six["runtime"] <= 6 * one["runtime"]
+    with pytest.raises(ValueError, match="tasks"):
+        job_resources("estimate", day, 0)
