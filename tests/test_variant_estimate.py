@@ -2,6 +2,7 @@
 on inputs read once, the bound's spectra in X, Y, Z computed once, and every product the bytes
 of a job of its channel alone."""
 
+import numpy as np
 import pytest
 
 from tqpipe import stages
@@ -58,8 +59,6 @@ def test_each_product_of_a_variant_job_is_the_bytes_of_its_channel_alone(chain, 
 
 def test_spectra_are_shared_only_on_the_same_window(chain):
     """Another common range (a longer valid slice of one window series) is another key."""
-    import numpy as np
-
     window = {"true_X": (np.zeros(100), slice(10, 110))}
     inputs = feasibility.BoundInputs({"X": {}}, {}, (None, None), (None, None), None, None, 21, None, np.zeros(48))
     shared: dict = {}

@@ -310,11 +310,11 @@ def run_estimates(params: Mapping[str, Any], inputs: Mapping[str, PathLike],
         read_tdi(inputs["tdi"], fs=fs),
         None if noise_only is None else read_jitter(noise_only, fs=fs, duration=duration))
     catalogue = load_tdi_catalogue(params["tdi"]["catalogue_extra"])
+    est_cfg = {**params["estimation"], "requirement": params["requirement"]}
+    sources = [d for d in (data.orbits, data.jitter, data.measurements, data.tdi, data.noise_only) if d is not None]
     shared: dict = {}
     for channel, per_band in outputs.items():
-        products = estimate_channel(data, catalogue, channel, list(per_band),
-                                    {**params["estimation"], "requirement": params["requirement"]}, params["tdi"],
-                                    dws_bias, shared)
+        products = estimate_channel(data, catalogue, channel, list(per_band), est_cfg, params["tdi"], dws_bias, shared)
         # search-found channels: their path string and link count travel with the product
         meta = channel_metadata(channel, params["tdi"]["catalogue_extra"])
         for band, out in per_band.items():
@@ -322,8 +322,7 @@ def run_estimates(params: Mapping[str, Any], inputs: Mapping[str, PathLike],
             io.write_dataset(products[band], out, stage="estimate",
                              title=f"TTL estimation from {channel} ({band}) and subtraction in X, Y, Z",
                              params={**params, "channel": channel, "band": band, "dws_bias": dws_bias},
-                             seed=params["seed"], inputs=[d for d in (data.orbits, data.jitter, data.measurements,
-                                                                     data.tdi, data.noise_only) if d is not None])
+                             seed=params["seed"], inputs=sources)
         del products
 
 
