@@ -230,6 +230,33 @@ def test_stacked_diagonal_blocks_are_the_individual_sandwiches():
     assert np.linalg.eigvalsh(c / np.outer(np.sqrt(np.diag(c)), np.sqrt(np.diag(c))))[0] > -1e-12
 
 
+def test_each_sandwich_is_computed_once_for_the_covariance_and_the_joint_fit(monkeypatch):
+    """The joint fit's diagonal blocks are the covariances' own sandwiches (the same bits, not a
+    second product), and a caller changing a returned covariance changes no later one."""
+    import importlib
+
+    fit, combine = (importlib.import_module(f"tqpipe.estimation.{m}") for m in ("fit", "combine"))
+    calls = []
+    original = fit._spectral_meat
+
+    def counted(*args):
+        calls.append(1)
+        return original(*args)
+
+    monkeypatch.setattr(fit, "_spectral_meat", counted)
+    monkeypatch.setattr(combine, "_spectral_meat", counted)
+    noise = stream_rng(6, "shared").standard_normal(6000) * 1e-12
+    fits = [estimation.linear_estimate(*_rotation(s, noise=np.roll(noise, s))) for s in (7, 8)]
+    covs = [f.covariance() for f in fits]
+    assert len(calls) == 2
+    stacked = estimation.stacked_covariance(fits)
+    assert len(calls) == 3  # the off-diagonal block only
+    fresh = [estimation.linear_estimate(*_rotation(s, noise=np.roll(noise, s))) for s in (7, 8)]
+    np.testing.assert_array_equal(stacked, estimation.stacked_covariance(fresh))
+    covs[0][:] = 0.0
+    np.testing.assert_array_equal(fits[0].covariance(), fresh[0].covariance())
+
+
 @pytest.mark.parametrize("n", [256, 255])
 def test_frequency_domain_sandwich_equals_explicit_circulant_covariance(n):
     """Unsmoothed periodograms ⇔ circulant Σ_rs[t, u] = c_rs(t − u), c_rs(τ) = (1/n) Σ_t r_r(t+τ) r_s(t).

@@ -74,6 +74,26 @@ def test_reader_names_file_and_problem(tmp_path):
         io.read_dataset(tmp_path / "nope.nc")
 
 
+def test_unread_variables_stay_on_disk_but_keep_their_contract(tmp_path):
+    """A variable the caller does not read is not loaded and its values are not checked; its
+    presence, dimensions and units still are, and every variable it does read is."""
+    path = tmp_path / "x.nc"
+    ds = _dataset().assign(unused=(("link", "time"), np.full((2, 50), np.nan), io.cf_attrs("m", "not read")))
+    ds.to_netcdf(path)  # the writer refuses NaN: written around it, as a damaged file
+    with pytest.raises(io.DataContractError, match="'unused' has 100 NaN"):
+        io.read_dataset(path)
+    got = io.read_dataset(path, required={"unused": ("link", "time")}, units={"unused": "m"}, unread=["unused"])
+    assert "unused" not in got and got["ltt"].shape == (2, 50)
+    with pytest.raises(io.DataContractError, match="'unused' has units 'm', expected 's'"):
+        io.read_dataset(path, units={"unused": "s"}, unread=["unused"])
+    with pytest.raises(io.DataContractError, match="'unused' has dimensions"):
+        io.read_dataset(path, required={"unused": ("time",)}, unread=["unused"])
+    ds["ltt"][0, 3] = np.inf
+    ds.to_netcdf(path)
+    with pytest.raises(io.DataContractError, match="'ltt' has 1 NaN/inf"):
+        io.read_dataset(path, unread=["unused"])
+
+
 def test_orbit_reader_on_a_real_orbit_file(tmp_path):
     path = tmp_path / "orbits.nc"
     params = {"duration": 60.0, "fs": 5.0, "seed": 1, "orbit": {}}

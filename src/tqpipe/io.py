@@ -186,6 +186,15 @@ def _disk_full(folder: Path) -> bool:
         return False
 
 
+def _check_dimensions(path: Path, ds: xr.Dataset, required: Mapping[str, Iterable[str]]) -> None:
+    for name, dims in required.items():
+        if name not in ds.variables:
+            raise DataContractError(f"{path}: required variable {name!r} is missing")
+        if tuple(ds[name].dims) != tuple(dims):
+            raise DataContractError(
+                f"{path}: variable {name!r} has dimensions {tuple(ds[name].dims)}, expected {tuple(dims)}")
+
+
 def read_dataset(
     path: str | os.PathLike,
     *,
@@ -194,27 +203,27 @@ def read_dataset(
     fs: float | None = None,
     duration: float | None = None,
     rtol: float = 1e-9,
+    unread: Iterable[str] = (),
 ) -> xr.Dataset:
     """Open ``path`` and check it; return the loaded Dataset.
 
     ``required`` maps variable name -> expected dimensions; ``units`` maps variable name ->
     expected ``units`` attribute; ``fs`` (Hz) and ``duration`` (s) are compared with the
-    ``time`` coordinate. Any NaN or inf in a numeric variable is refused.
+    ``time`` coordinate. Any NaN or inf in a numeric variable is refused. ``unread``: variables
+    the caller does not read, checked as ``required`` and ``units`` say but not loaded (their
+    values neither kept in memory nor checked).
     """
     path = Path(path)
     if not path.exists():
         raise DataContractError(f"{path}: file does not exist")
     try:
         with xr.open_dataset(path, engine="netcdf4") as handle:
-            ds = handle.load()
+            _check_dimensions(path, handle, required or {})
+            got_units = {name: handle[name].attrs.get("units") if name in handle.variables else None
+                         for name in (units or {})}
+            ds = handle.drop_vars([name for name in unread if name in handle.variables]).load()
     except OSError as exc:
         raise DataContractError(f"{path}: cannot be read as netCDF ({exc})") from exc
-    for name, dims in (required or {}).items():
-        if name not in ds.variables:
-            raise DataContractError(f"{path}: required variable {name!r} is missing")
-        if tuple(ds[name].dims) != tuple(dims):
-            raise DataContractError(
-                f"{path}: variable {name!r} has dimensions {tuple(ds[name].dims)}, expected {tuple(dims)}")
     # every numeric variable is passed on to the stage: refuse NaN/inf here, naming file and variable
     for name, var in ds.variables.items():
         if np.issubdtype(var.dtype, np.number):
@@ -224,9 +233,8 @@ def read_dataset(
                 raise DataContractError(f"{path}: variable {name!r} has {int(bad.sum())} NaN/inf value(s) "
                                         f"(first at index {first} of dimensions {tuple(var.dims)})")
     for name, unit in (units or {}).items():
-        got = ds[name].attrs.get("units") if name in ds.variables else None
-        if got != unit:
-            raise DataContractError(f"{path}: variable {name!r} has units {got!r}, expected {unit!r}")
+        if got_units[name] != unit:
+            raise DataContractError(f"{path}: variable {name!r} has units {got_units[name]!r}, expected {unit!r}")
     if fs is not None or duration is not None:
         if "time" not in ds.coords:
             raise DataContractError(f"{path}: no 'time' coordinate")

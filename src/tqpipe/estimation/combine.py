@@ -7,7 +7,7 @@ import numpy as np
 from scipy import fft as sp_fft
 
 from .fit import LinearEstimate
-from .spectral import JOINT_RCOND, _scaled_pinvh, _smooth_bins, _spectral_meat, residual_psd_bins
+from .spectral import JOINT_RCOND, _scaled_pinvh, _smooth_bins, _spectral_meat
 
 log = logging.getLogger(__name__)
 
@@ -68,11 +68,11 @@ def stacked_covariance(estimates: list[LinearEstimate], smooth_bins: int = 64) -
     for r, er in enumerate(estimates):
         for s in range(r, len(estimates)):
             es = estimates[s]
-            if r == s:  # the auto case exactly as LinearEstimate.covariance
-                power = residual_psd_bins(er.residual, smooth_bins) / n
+            if r == s:  # the auto case: LinearEstimate.covariance's own sandwich
+                block = er.sandwich(smooth_bins)
             else:
                 power = _smooth_bins(spectra[r] * spectra[s].conj(), smooth_bins) / n
-            block = er.bread @ _spectral_meat(er.basis_spectrum, es.basis_spectrum, power, n) @ es.bread.T
+                block = er.bread @ _spectral_meat(er.basis_spectrum, es.basis_spectrum, power, n) @ es.bread.T
             cov[r * p:(r + 1) * p, s * p:(s + 1) * p] = block
             cov[s * p:(s + 1) * p, r * p:(r + 1) * p] = block.T
     cov = (cov + cov.T) / 2  # exact symmetry: the diagonal blocks carry rounding asymmetry

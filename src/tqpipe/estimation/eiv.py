@@ -32,13 +32,21 @@ from .combine import combine_ivw, combine_stacked
 log = logging.getLogger(__name__)
 
 
+def gram(regressors: np.ndarray) -> np.ndarray:
+    """:math:`A A^\top` of band-passed, edge-cut regressors (p, n): Σ_x of the true ones, Σ_n of their noise."""
+    a = np.asarray(regressors, dtype=float)
+    if a.ndim != 2:
+        raise ValueError(f"regressors must be a (p, n) array, got shape {a.shape}")
+    return a @ a.T
+
+
 def grams(true_regressors: np.ndarray, noise_regressors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(Σ_x, Σ_n) = (A_x A_xᵀ, A_n A_nᵀ) of band-passed, equally cut regressors (p, n) each."""
     ax = np.asarray(true_regressors, dtype=float)
     an = np.asarray(noise_regressors, dtype=float)
     if ax.ndim != 2 or ax.shape != an.shape:
         raise ValueError(f"true and noise regressors must be equal (p, n) arrays, got {ax.shape} and {an.shape}")
-    return ax @ ax.T, an @ an.T
+    return gram(ax), gram(an)
 
 
 def predicted_estimate(sigma_x: np.ndarray, sigma_n: np.ndarray, theta: np.ndarray) -> np.ndarray:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,8 +36,8 @@ def fisher_covariance(est: "LinearEstimate", fs: float, band: tuple[float, float
     if not time_domain(est.method).regressor_basis:
         raise ValueError(f"fisher_covariance needs the regressors as basis (method 'ls' or 'corrected'), "
                          f"got {est.method!r}")
-    power = residual_psd_bins(est.residual, smooth_bins) / est.n_samples
-    fisher = _fisher_covariance(est.basis_spectrum, power, est.n_samples, fs, check_band(band, fs))
+    fisher = _fisher_covariance(est.basis_spectrum, est.residual_power(smooth_bins), est.n_samples, fs,
+                                check_band(band, fs))
     return fisher * est.variance_factor if est.variance_factor != 1.0 else fisher
 
 
@@ -106,13 +106,32 @@ class LinearEstimate:
     #: κ of the gap mask the inputs carry (:func:`tqpipe.gaps.variance_factor`; 1: none)
     variance_factor: float = 1.0
 
+    #: what :meth:`residual_power` and :meth:`sandwich` computed, per ``smooth_bins``: the
+    #: covariance, the joint combination and the Fisher matrix ask for the same ones
+    _computed: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def residual_power(self, smooth_bins: int = 64) -> np.ndarray:
+        """The smoothed residual periodogram over n, :math:`S_k` of the sandwich (rFFT bins)."""
+        key = ("power", smooth_bins)
+        if key not in self._computed:
+            self._computed[key] = residual_psd_bins(self.residual, smooth_bins) / self.n_samples
+        return self._computed[key]
+
+    def sandwich(self, smooth_bins: int = 64) -> np.ndarray:
+        r""":math:`M^\top\Sigma M` with :math:`\Sigma` from the smoothed residual periodogram, without
+        the gap mask's κ (the diagonal block of :func:`tqpipe.estimation.stacked_covariance`)."""
+        key = ("sandwich", smooth_bins)
+        if key not in self._computed:
+            meat = _spectral_meat(self.basis_spectrum, self.basis_spectrum, self.residual_power(smooth_bins),
+                                  self.n_samples)
+            self._computed[key] = self.bread @ meat @ self.bread.T
+        return self._computed[key]
+
     def covariance(self, smooth_bins: int = 64) -> np.ndarray:
         r"""Sandwich :math:`M^\top\Sigma M` with :math:`\Sigma` from the smoothed residual periodogram
         (times the gap mask's κ)."""
-        power = residual_psd_bins(self.residual, smooth_bins) / self.n_samples
-        meat = _spectral_meat(self.basis_spectrum, self.basis_spectrum, power, self.n_samples)
-        cov = self.bread @ meat @ self.bread.T
-        return cov * self.variance_factor if self.variance_factor != 1.0 else cov
+        cov = self.sandwich(smooth_bins)
+        return cov * self.variance_factor if self.variance_factor != 1.0 else cov.copy()
 
     def sigma(self, smooth_bins: int = 64) -> np.ndarray:
         return np.sqrt(np.diag(self.covariance(smooth_bins)))

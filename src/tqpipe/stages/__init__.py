@@ -42,14 +42,15 @@ def run_orbits(params: Mapping[str, Any], out: PathLike, figure: PathLike | None
             raise
 
 
-def read_orbits(path: PathLike, fs: float | None = None, duration: float | None = None):
-    """Open an orbit product and check the variables every consumer needs."""
+def read_orbits(path: PathLike, fs: float | None = None, duration: float | None = None, unread: tuple = ()):
+    """Open an orbit product and check the variables every consumer needs (``unread``: left on
+    disk, :func:`tqpipe.io.read_dataset`)."""
     return io.read_dataset(
         path,
         required={"ltt": ("link", "time"), "ltt_rate": ("link", "time"), "psi": ("mosa", "time"),
                   "ranging_bias": ("link",), "armlength": ("link", "time")},
         units={"ltt": "s", "psi": "rad", "ranging_bias": "s"},
-        fs=fs, duration=duration,
+        fs=fs, duration=duration, unread=unread,
     )
 
 
@@ -123,11 +124,11 @@ def run_noise_only_jitter(params: Mapping[str, Any], orbits: PathLike, mode: str
                      params={**params, "mode": mode, "noise_only": True}, seed=int(ds.attrs["seed"]), inputs=(orb,))
 
 
-def read_jitter(path: PathLike, fs: float | None = None, duration: float | None = None):
-    """Open a jitter product and check the variables every consumer needs."""
+def read_jitter(path: PathLike, fs: float | None = None, duration: float | None = None, unread: tuple = ()):
+    """Open a jitter product and check the variables every consumer needs (``unread``: left on disk)."""
     names = ("dws_eta", "dws_phi", "dws_eta_measured", "dws_phi_measured", "mosa_yaw")
     return io.read_dataset(path, required={n: ("mosa", "time") for n in names},
-                           units={n: "rad" for n in names}, fs=fs, duration=duration)
+                           units={n: "rad" for n in names}, fs=fs, duration=duration, unread=unread)
 
 
 def run_jitter_figures(jitter_files: Mapping[str, PathLike], outputs: Mapping[str, PathLike],
@@ -216,14 +217,14 @@ MEASUREMENT_VARS = ("isi_carrier", "tmi_carrier", "rfi_carrier", "isi_sideband",
                     "rfi_sideband", "ttl_true")
 
 
-def read_measurements(path: PathLike, fs: float | None = None):
-    """Open a measurement product and check what TDI and estimation need."""
+def read_measurements(path: PathLike, fs: float | None = None, unread: tuple = ()):
+    """Open a measurement product and check what TDI and estimation need (``unread``: left on disk)."""
     return io.read_dataset(
         path,
         required={**{v: ("mosa", "time") for v in MEASUREMENT_VARS},
                   "ttl_coefficients": ("mosa", "direction", "angle", "term"),
                   "modulation_frequency": ("mosa",)},
-        units={v: "m" for v in MEASUREMENT_VARS}, fs=fs)
+        units={v: "m" for v in MEASUREMENT_VARS}, fs=fs, unread=unread)
 
 
 def load_tdi_catalogue(extra):
@@ -263,13 +264,20 @@ def run_tdi_stage(params: Mapping[str, Any], orbits: PathLike, measurements: Pat
                      params=params, seed=int(meas.attrs.get("seed", -1)), inputs=(orb, meas))
 
 
-def read_tdi(path: PathLike, fs: float | None = None):
+def read_tdi(path: PathLike, fs: float | None = None, unread: tuple = ()):
     return io.read_dataset(path, required={"tdi": ("channel", "time"), "tdi_uncorrected": ("channel", "time")},
-                           units={"tdi": "m", "tdi_uncorrected": "m"}, fs=fs)
+                           units={"tdi": "m", "tdi_uncorrected": "m"}, fs=fs, unread=unread)
 
 
 #: input files of the estimation stage (``noise_only`` when :func:`tqpipe.dag.variants.estimate_reads_noise_only`)
 ESTIMATE_INPUTS = ("orbits", "jitter", "measurements", "tdi")
+_JITTER_UNREAD = ("sc_roll", "sc_pitch", "sc_yaw", "mosa_yaw", "torque_sc_roll", "torque_sc_pitch", "torque_sc_yaw",
+                  "torque_mosa", "mosa_setpoint", "mosa_stroke")
+#: what the estimation reads of none of its inputs: left on disk (each grows with the data length)
+ESTIMATE_UNREAD = {"orbits": ("position", "velocity"), "jitter": _JITTER_UNREAD, "noise_only": _JITTER_UNREAD,
+                   "measurements": (*(v for v in MEASUREMENT_VARS if v != "ttl_true"), "isi_beatnote_frequency",
+                                    "rfi_beatnote_frequency", "tmi_beatnote_frequency"),
+                   "tdi": ("tdi_uncorrected",)}
 
 
 def run_estimate(params: Mapping[str, Any], inputs: Mapping[str, PathLike], channel: str,
@@ -303,12 +311,13 @@ def run_estimates(params: Mapping[str, Any], inputs: Mapping[str, PathLike],
         raise ValueError(f"estimation stage: input file(s) {missing} not given")
     fs, duration = params["fs"], params["duration"]
     noise_only = inputs.get("noise_only")
+    unread = ESTIMATE_UNREAD
     data = ChannelInputs(
-        read_orbits(inputs["orbits"], fs=fs, duration=duration),
-        read_jitter(inputs["jitter"], fs=fs, duration=duration),
-        read_measurements(inputs["measurements"], fs=fs),
-        read_tdi(inputs["tdi"], fs=fs),
-        None if noise_only is None else read_jitter(noise_only, fs=fs, duration=duration))
+        read_orbits(inputs["orbits"], fs=fs, duration=duration, unread=unread["orbits"]),
+        read_jitter(inputs["jitter"], fs=fs, duration=duration, unread=unread["jitter"]),
+        read_measurements(inputs["measurements"], fs=fs, unread=unread["measurements"]),
+        read_tdi(inputs["tdi"], fs=fs, unread=unread["tdi"]),
+        None if noise_only is None else read_jitter(noise_only, fs=fs, duration=duration, unread=unread["noise_only"]))
     catalogue = load_tdi_catalogue(params["tdi"]["catalogue_extra"])
     est_cfg = {**params["estimation"], "requirement": params["requirement"]}
     sources = [d for d in (data.orbits, data.jitter, data.measurements, data.tdi, data.noise_only) if d is not None]

@@ -23,7 +23,7 @@ from ..estimation import eiv, selfcheck, subtract, wiener
 from ..physics import phasemeter, quadratic
 from ..spectra import tdi_asd, tdi_asd_averages
 from ..tdi.delays import DelayModel
-from . import feasibility, requirement
+from . import feasibility, requirement, reuse
 from .product import COMBINATIONS, MICHELSON, BandProduct, estimate_dataset
 
 log = logging.getLogger(__name__)
@@ -81,6 +81,12 @@ class ChannelState:
     valid: np.ndarray | None = None
     #: the ramped, normalised gap mask of the X, Y, Z series' ASDs and its slice of the orbit grid
     asd_weights: tuple[np.ndarray, slice] | None = None
+    #: the job's values for its other null channels (:mod:`tqpipe.study.reuse`), None: kept by none
+    shared: dict | None = None
+
+    def once(self, key: tuple, make):
+        """``make()``, or the value another null channel of the job computed under ``key``."""
+        return reuse.once(self.shared, key, make)
 
     def shift_series(self, comb) -> tuple[np.ndarray, slice]:
         """ΔC·R_true through ``comb``: what the operating point's move adds to its data."""
@@ -111,51 +117,81 @@ def rx_tx_correlation(cov: np.ndarray, model: str = "linear") -> np.ndarray:
     return np.array([cov[i, j] / (d[i] * d[j]) for i, j in zip(rx, tx)])
 
 
-def _prepared(ch: ChannelState, design: list[dict], band: tuple[float, float]) -> tuple[list, list, list]:
-    """Each rotation's band-passed, edge-cut inputs, its regressor noise-to-signal and its EIV Grams."""
+def noise_products(ch: ChannelState, design: list[dict], band: tuple[float, float]) -> list[dict]:
+    """Per rotation, what the band's fit needs of the noise-only realisation's regressors: the
+    Gram Σ_n of its band-passed sensing noise (the errors-in-variables prediction) and the noise
+    Gram E[AᵀE] of ``corrected``. Computed for every band before the fits, so those regressors
+    are not in memory while the fits run."""
+    s, fs = ch.s, ch.fs
+    out = []
+    for arrays in design:
+        filt = {**s.filt, "valid": arrays.get("valid")}  # every input of the fit masked alike
+        products = {}
+        if "sim_noise" in arrays:  # band-passed once for the EIV Grams and the noise Gram
+            sim_e = estimation.prepare(arrays["y"], arrays["sim_noise"], fs, band, **filt)[1]
+            products["sigma_n"] = eiv.gram(sim_e)
+            if "sim_measured" in arrays and s.needs("noise_gram"):
+                sim_a = estimation.prepare(arrays["y"], arrays["sim_measured"], fs, band, **filt)[1]
+                products["noise_gram"] = sim_a @ sim_e.T  # E[A^T E] from the independent noise-only realisation
+                del sim_a
+            del sim_e
+        out.append(products)
+    return out
+
+
+def _prepared(ch: ChannelState, design: list[dict], band: tuple[float, float], noise: list[dict]
+              ) -> tuple[list, list, list]:
+    """Each rotation's band-passed, edge-cut inputs, its regressor noise-to-signal and its EIV Grams
+    (``noise``: :func:`noise_products` of the band)."""
     s, fs = ch.s, ch.fs
     prepared, nsr_regressor, grams = [], [], []
-    for arrays in design:
+    for arrays, products in zip(design, noise):
         filt = {**s.filt, "valid": arrays.get("valid")}  # every input of the fit masked alike
         y, a = estimation.prepare(arrays["y"], arrays["measured"], fs, band, **filt)
         true = estimation.prepare(arrays["y"], arrays["true"], fs, band, **filt)[1]
         nsr_regressor.append(np.var(a - true, axis=1) / np.var(true, axis=1))
-        # the noise-only realisation's sensing noise, band-passed once for the EIV Grams and the noise Gram
-        sim_e = estimation.prepare(arrays["y"], arrays["sim_noise"], fs, band, **filt)[1] \
-            if "sim_noise" in arrays else None
-        grams.append(None if sim_e is None else eiv.grams(true, sim_e))  # None: no noise-only product
+        # None: no noise-only product
+        grams.append((eiv.gram(true), products["sigma_n"]) if "sigma_n" in products else None)
         del true
         p = {"y": y, "a": a, "noise": estimation.prepare(arrays["noise"], None, fs, band, **filt)[0]}
         if "valid" in arrays:
             p["weights"] = estimation.fit_weights(arrays["valid"], fs, band, n_parameters=a.shape[0], **s.filt)
-        if "redundant" in arrays:  # the instruments: regressors of the redundant DWS readout
-            p["instruments"] = estimation.prepare(arrays["y"], arrays["redundant"], fs, band, **filt)[1]
-        if "sim_measured" in arrays and s.needs("noise_gram"):
-            sim_a = estimation.prepare(arrays["y"], arrays["sim_measured"], fs, band, **filt)[1]
-            p["noise_gram"] = sim_a @ sim_e.T  # E[A^T E] from the independent noise-only realisation
-            del sim_a
-        del sim_e
+        if "noise_gram" in products:
+            p["noise_gram"] = products["noise_gram"]
         prepared.append(p)
     return prepared, nsr_regressor, grams
 
 
-def _linear_results(s: ChannelSettings, prepared: list[dict], failed: dict[str, str]) -> dict[str, dict]:
+def _instruments(ch: ChannelState, arrays: dict, band: tuple[float, float]) -> np.ndarray | None:
+    """The instruments of a rotation: the regressors of the redundant DWS readout, band-passed and
+    cut like the data (None: no estimator takes them)."""
+    if "redundant" not in arrays:
+        return None
+    filt = {**ch.s.filt, "valid": arrays.get("valid")}
+    return estimation.prepare(arrays["y"], arrays["redundant"], ch.fs, band, **filt)[1]
+
+
+def _linear_results(ch: ChannelState, design: list[dict], band: tuple[float, float], prepared: list[dict],
+                    failed: dict[str, str]) -> dict[str, dict]:
     """Every time-domain estimator on every rotation, combined ivw and joint (failures recorded in ``failed``)."""
+    s = ch.s
     ests: dict[str, list] = {m: [] for m in s.linear}
-    for p in prepared:
+    for p, arrays in zip(prepared, design):
         shared: dict = {}  # this rotation's design SVD and basis spectra, once for all methods
+        # band-passed when its fits run: one rotation's in memory at a time (their spectra stay)
+        instruments = _instruments(ch, arrays, band)
         for method in s.linear:
             if method in failed:
                 continue
             try:
                 ests[method].append(estimation.linear_estimate(
-                    p["y"], p["a"], method, noise_gram=p.get("noise_gram"), instruments=p.get("instruments"),
+                    p["y"], p["a"], method, noise_gram=p.get("noise_gram"), instruments=instruments,
                     weights=p.get("weights"), shared=shared))
             except ValueError as exc:  # e.g. the noise Gram as large as the signal: reported, not fatal
                 if method == s.primary:
                     raise
                 failed[method] = str(exc)
-        del shared  # the SVD's (n, p) design: freed before the next rotation's
+        del shared, instruments  # the SVD's (n, p) design: freed before the next rotation's
     results = {}
     for method in s.linear:
         if method in failed:
@@ -169,12 +205,12 @@ def _linear_results(s: ChannelSettings, prepared: list[dict], failed: dict[str, 
 
 
 def fit_band(ch: ChannelState, design: list[dict], band: tuple[float, float], fd_result: dict | None,
-              fd_failed: dict[str, str], truth: np.ndarray, jitter: xr.Dataset) -> tuple:
-    """(band, results per estimator, diagnostics) of one fit band."""
+             fd_failed: dict[str, str], truth: np.ndarray, jitter: xr.Dataset, noise: list[dict]) -> tuple:
+    """(band, results per estimator, diagnostics) of one fit band (``noise``: :func:`noise_products`)."""
     s, fs = ch.s, ch.fs
-    prepared, nsr_regressor, grams = _prepared(ch, design, band)
+    prepared, nsr_regressor, grams = _prepared(ch, design, band, noise)
     failed = dict(fd_failed)
-    results = _linear_results(s, prepared, failed)
+    results = _linear_results(ch, design, band, prepared, failed)
     if fd_result is not None:
         results["fd"] = fd_result
     results = {m: results[m] for m in s.methods if m in results}
@@ -195,7 +231,8 @@ def fit_band(ch: ChannelState, design: list[dict], band: tuple[float, float], fd
                     for r, p in zip(fit_residuals, prepared)),
         "stationarity": max(selfcheck.stationarity(r) for r in fit_residuals),
         "nsr_regressor": np.array(nsr_regressor),
-        "nsr_angle": dws_noise_to_signal(jitter, fs, band, s.filt["filter_order"], int(np.ceil(edge * fs))),
+        "nsr_angle": ch.once(("nsr_angle", band, s.filt["filter_order"], edge), lambda: dws_noise_to_signal(
+            jitter, fs, band, s.filt["filter_order"], int(np.ceil(edge * fs)))),
         "signal_to_noise": float(np.mean([np.std(p["y"] - r) / np.std(r) for p, r in zip(prepared, own)])),
         "fisher": estimation.combine_ivw([e.estimate for e in ls_like], fishers)[1],
         "failed": failed,
@@ -316,7 +353,7 @@ def _fixed_spectra(ch: ChannelState, common: dict, req_cfg: Mapping[str, Any], a
 
 
 def _bounds(ch: ChannelState, fixed: dict, regressors_xyz: dict, models: dict, series: dict, truth: np.ndarray,
-            bound_info: dict | None, asd_kw: Mapping[str, float], shared: dict | None = None) -> tuple[Any, dict]:
+            bound_info: dict | None, asd_kw: Mapping[str, float]) -> tuple[Any, dict]:
     """Floors and regressor cross-spectra in X, Y, Z on the residual's time range: the Cramér–Rao
     residual of fd's whole-band fit and of data limited to each fit band (fd's Fisher matrix on
     those bins), and what every estimate's σ propagates to the residual."""
@@ -329,7 +366,7 @@ def _bounds(ch: ChannelState, fixed: dict, regressors_xyz: dict, models: dict, s
         feasibility.BoundInputs(xyz, regressors_xyz, ch.angles["measured"], ch.angles["true"], ch.dt, ch.delays,
                                 ch.s.reg_order, ch.aa, truth),
         {**series, **{f"est_{c}": (models[c][0][0], models[c][1]) for c in MICHELSON}}, ch.fs, asd_kw,
-        with_noise=bool(sensing), shared=shared)
+        with_noise=bool(sensing), shared=ch.shared)
     return spectra, feasibility.bounds(spectra, covs, (fixed["requirement"], fixed["requirement_flat"]), sensing,
                                        scales)
 
@@ -349,11 +386,9 @@ def _product_bounds(ch: ChannelState, band_name: str, band: tuple[float, float],
 
 
 def band_products(ch: ChannelState, fits: Mapping[str, tuple], series: dict, truth: np.ndarray,
-                  bound_info: dict | None, cfg: Mapping[str, Any], measurements: xr.Dataset,
-                  shared: dict | None = None) -> dict[str, xr.Dataset]:
-    """The estimate product of every band: subtraction in X, Y, Z, bounds, self-checks.
-    ``shared``: the bound's spectra in X, Y, Z of the job's other null channels
-    (:class:`tqpipe.study.feasibility.ChannelSpectra`)."""
+                  bound_info: dict | None, cfg: Mapping[str, Any], measurements: xr.Dataset) -> dict[str, xr.Dataset]:
+    """The estimate product of every band: subtraction in X, Y, Z, bounds, self-checks (the
+    band-independent spectra in X, Y, Z taken from the job's other null channels, ``ch.shared``)."""
     s, fs = ch.s, ch.fs
     asd_kw = {"fmin": float(cfg["asd_band"][0]), "fmax": float(cfg["asd_band"][1])}
     # the requirement section travels with the estimation one (stages.run_estimate); the schema fills the rest
@@ -367,8 +402,10 @@ def band_products(ch: ChannelState, fits: Mapping[str, tuple], series: dict, tru
         summary = _residuals(ch, band_name, results, order_keys, models, series, asd_kw)
         theta, cov, residual, common = summary[(s.primary, s.combination)]
         if fixed is None:  # the same common range for every band: same channels, same delays
-            fixed = _fixed_spectra(ch, common, req_cfg, asd_kw)
-            spectra, bounds = _bounds(ch, fixed, regressors_xyz, models, series, truth, bound_info, asd_kw, shared)
+            window = {**series, **{f"est_{c}": models[c] for c in MICHELSON}}
+            fixed = ch.once(("fixed_spectra", reuse.window_key(window), tuple(sorted(asd_kw.items())), repr(req_cfg)),
+                            lambda: _fixed_spectra(ch, common, req_cfg, asd_kw))
+            spectra, bounds = _bounds(ch, fixed, regressors_xyz, models, series, truth, bound_info, asd_kw)
         after = np.array([tdi_asd(common[f"before_{c}"] - common[f"est_{c}"], fs, **asd_kw)[1] for c in MICHELSON])
         diag["after"], diag["asd_averages"] = after, _asd_averages(common["before_X"].size, fs, asd_kw, fixed)
         diag["rx_tx"] = rx_tx_correlation(cov, s.model)

@@ -25,8 +25,8 @@ from ..physics import phasemeter, quadratic
 from ..physics.orbits import tdi_delays
 from ..spectra import tdi_asd_averages
 from ..tdi.delays import DelayModel
-from . import feasibility
-from .bands import ChannelSettings, ChannelState, band_products, gap_weighted, fit_band
+from . import feasibility, reuse
+from .bands import ChannelSettings, ChannelState, band_products, gap_weighted, fit_band, noise_products
 from .product import COMBINATIONS, MICHELSON
 
 log = logging.getLogger(__name__)
@@ -205,15 +205,26 @@ def _angle_sets(inputs: ChannelInputs, s: ChannelSettings) -> dict[str, tuple[np
     return angles
 
 
-def _rotation_regressors(ch: ChannelState) -> dict[str, dict[str, tuple[np.ndarray, slice]]]:
-    """Every angle set through every rotation in one pass per rotation (shared interpolation weights)."""
+def _regressor_kinds(ch: ChannelState) -> tuple[list[str], list[str]]:
+    """The angle sets through the rotations: (the ones fd reads, the ones only the band fits read).
+    Without fd every set is of the first kind (built at once, no fd fit to keep small)."""
     kinds = [k for k in ch.angles if k != "readout_difference"]  # the Wiener probe goes through X, Y, Z only
+    if "fd" not in ch.s.methods:
+        return kinds, []
+    fd_kinds = [k for k in kinds if k == "measured" or (ch.s.fd_eiv and k in ("sim_measured", "sim_noise"))]
+    return fd_kinds, [k for k in kinds if k not in fd_kinds]
+
+
+def _rotation_regressors(ch: ChannelState, rotations: list[str], kinds: list[str]
+                         ) -> dict[str, dict[str, tuple[np.ndarray, slice]]]:
+    """The angle sets ``kinds`` through each of ``rotations`` in one pass per rotation (shared
+    interpolation weights); fd's other families take only the sets fd reads."""
     # regressor sets that feed diagnostics only: float32 is plenty
     diagnostic = {"true"} | ({"sim_noise"} if "sim_measured" not in ch.angles else set())
-    fd_kinds = [k for k in kinds if k == "measured" or (ch.s.fd_eiv and k in ("sim_measured", "sim_noise"))]
+    fd_kinds = _regressor_kinds(ch)[0]
     built = {}
-    for rot in ch.rotations + ch.fd_extra:
-        use = kinds if rot in ch.rotations else fd_kinds  # the other families: fd's sets only
+    for rot in rotations:
+        use = [k for k in kinds if rot in ch.rotations or k in fd_kinds]
         built[rot] = {}
         # the float64 sets as views of one block (all of it used); the diagnostic ones from a
         # pass of their own, converted and their float64 block freed
@@ -229,6 +240,20 @@ def _rotation_regressors(ch: ChannelState) -> dict[str, dict[str, tuple[np.ndarr
     return built
 
 
+def _add_regressors(ch: ChannelState, design: list[dict], lo: int, kinds: list[str]) -> None:
+    """The sets ``kinds`` of the own rotations into ``design``, on its window from ``lo`` (after fd:
+    they are not in memory while fd runs)."""
+    if not kinds:
+        return
+    built = _rotation_regressors(ch, ch.rotations, kinds)
+    for rot, arrays in zip(ch.rotations, design):
+        n = arrays["y"].size
+        for k, (reg, sl) in built[rot].items():
+            if sl.start > lo or sl.stop < lo + n:  # same chains and delays as the sets of the window
+                raise AssertionError(f"{rot}: the {k} regressors do not cover the fit window")
+            arrays[k] = reg[:, lo - sl.start: lo - sl.start + n]
+
+
 def _design(ch: ChannelState, inputs: ChannelInputs, ttl_null: dict, m_off: int
             ) -> tuple[list[dict[str, np.ndarray]], int]:
     """Per rotation: the clock-corrected data y, its noise (y minus the true TTL) and the regressors,
@@ -236,7 +261,7 @@ def _design(ch: ChannelState, inputs: ChannelInputs, ttl_null: dict, m_off: int
     window's first sample on the orbit grid."""
     tdi, t_tdi = inputs.tdi, inputs.tdi["time"].values
     offset = int(np.searchsorted(ch.t_all, t_tdi[0]))
-    built = _rotation_regressors(ch)
+    built = _rotation_regressors(ch, ch.rotations + ch.fd_extra, _regressor_kinds(ch)[0])
     lo = max(offset, *(r["measured"][1].start for r in built.values()),
              *(sl.start + m_off for _, sl in ttl_null.values()))
     hi = min(offset + t_tdi.size, *(r["measured"][1].stop for r in built.values()),
@@ -354,8 +379,9 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     with ``cfg["combination"]`` is the estimate used for the subtraction and the headline
     numbers. ``corrected`` and fd's EIV term take the noise-only simulation from
     ``inputs.noise_only``. ``shared`` (a dict the caller keeps for the other channels of the
-    same inputs): the bound's spectra in X, Y, Z, which do not depend on the null channel, are
-    computed once for all of them.
+    same inputs, configuration and DWS bias, :mod:`tqpipe.study.reuse`): what does not depend on
+    the null channel (the angle sets and their filtering, the series in X, Y, Z, their spectra
+    and the bound's) is computed once for all of them.
     """
     orbits, measurements = inputs.orbits, inputs.measurements
     fs = float(orbits.attrs["sampling_rate"])
@@ -364,7 +390,9 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     t_all = orbits["time"].values
     ltt = tdi_delays(orbits, t_all, tdi_cfg["use_ranging_bias"])
     delays = DelayModel(ltt, fs, delay_order=int(tdi_cfg["delay_order"]))
-    angles = _angle_sets(inputs, s)
+    # the angle sets, their filtering and the series in X, Y, Z do not depend on the null channel
+    angle_key = ("angle_sets", s.dws_readouts, s.subtraction, s.needs("instruments"), s.needs("noise_gram"), s.fd_eiv)
+    angles = reuse.once(shared, angle_key, lambda: _angle_sets(inputs, s))
     log.info("estimate %s: bands %s, estimators %s", channel, list(bands), s.methods)
     dt = t_all - float(measurements.attrs["ttl_drift_epoch"])
     truth = _truth(measurements, s.model)
@@ -377,10 +405,11 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     if missing:
         raise ValueError(f"TDI file lacks channels {missing}; add them to tdi.channels")
     aa = phasemeter_filter(measurements)
-    # every angle set passes the phasemeter filter once, for all rotations and X, Y, Z
-    ch = ChannelState(s, catalogue, rotations, fd_extra, fs, t_all, ltt, delays, angles,
-                      estimation.FilteredAngles(angles, dt, aa), dt, aa, bias_shift, channel, dws_bias,
-                      valid=tdi_valid(inputs.tdi))
+    # every angle set passes the phasemeter filter once, for all rotations and X, Y, Z (and the
+    # job's other null channels: a set released after its rotations is filtered again when asked for)
+    filtered = reuse.once(shared, ("filtered_angles", *angle_key), lambda: estimation.FilteredAngles(angles, dt, aa))
+    ch = ChannelState(s, catalogue, rotations, fd_extra, fs, t_all, ltt, delays, angles, filtered, dt, aa,
+                      bias_shift, channel, dws_bias, valid=tdi_valid(inputs.tdi), shared=shared)
     # the noise the null channel carries: the channel minus its true TTL (the self-checks' model)
     m_off = int(np.searchsorted(t_all, measurements["time"].values[0]))
     meas_delays = delays.sliced(slice(m_off, m_off + measurements.sizes["time"]))
@@ -390,14 +419,22 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     del ttl_null
     fd_result, fd_failed, bound_info = _fd_fit(ch, design, cfg)  # its transforms freed before the bands
     design = design[:len(rotations)]
-    series = _xyz_series(ch, inputs, ttl_eta, meas_delays, m_off)
+    _add_regressors(ch, design, lo, _regressor_kinds(ch)[1])
+    # the noise-only realisation's band-passed products, then its regressors freed before the fits
+    noise = {name: noise_products(ch, design, band) for name, band in s.bands.items()}
+    for arrays in design:
+        dropped = [arrays.pop(k) for k in ("sim_noise", "sim_measured") if k in arrays]
+        if dropped:  # the measured regressors are a view of one block with them: copied, the block freed
+            arrays["measured"] = arrays["measured"].copy()
+        del dropped
+    series = ch.once(("xyz_series", s.order), lambda: _xyz_series(ch, inputs, ttl_eta, meas_delays, m_off))
     ch.glitch = _glitch(ch, design, lo, series, float(cfg["self_checks"]["glitch_window"]))
     if ch.valid is not None:
         ch.asd_weights = _asd_weights(ch, inputs, cfg)
         series = {k: gap_weighted(v, ch) for k, v in series.items()}
-    fits = {name: fit_band(ch, design, band, fd_result, fd_failed, truth, inputs.jitter)
+    fits = {name: fit_band(ch, design, band, fd_result, fd_failed, truth, inputs.jitter, noise[name])
             for name, band in s.bands.items()}
     del design
-    return band_products(ch, fits, series, truth, bound_info, cfg, measurements, shared)
+    return band_products(ch, fits, series, truth, bound_info, cfg, measurements)
 
 

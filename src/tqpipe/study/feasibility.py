@@ -29,6 +29,7 @@ from ..estimation import bound as crb
 from ..estimation.subtract import add_aligned, align
 from ..io import cf_attrs
 from ..spectra import tdi_asd, tdi_cross_psd
+from .reuse import window_key
 
 log = logging.getLogger(__name__)
 
@@ -100,10 +101,8 @@ class ChannelSpectra:
     def _key(self) -> tuple:
         """What the spectra depend on besides the variant's inputs: the bound series are cut to
         the window's common range (its series' lengths and valid slices, not their values)."""
-        ranges = tuple(sorted((name, np.shape(v)[-1], sl.start, sl.stop, sl.step)
-                              for name, (v, sl) in self.window.items()))
         truth = self.inputs.truth
-        return (ranges, self.fs, tuple(sorted(self.asd_kw.items())), self.with_noise, self.channels,
+        return ("bound_spectra", window_key(self.window), self.fs, tuple(sorted(self.asd_kw.items())), self.with_noise, self.channels,
                 truth.shape, truth.tobytes(), self.inputs.order)
 
     def cross(self, channel: str) -> np.ndarray:
