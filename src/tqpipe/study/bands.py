@@ -117,6 +117,11 @@ def rx_tx_correlation(cov: np.ndarray, model: str = "linear") -> np.ndarray:
     return np.array([cov[i, j] / (d[i] * d[j]) for i, j in zip(rx, tx)])
 
 
+def _fit_filter(ch: ChannelState, arrays: dict) -> dict[str, Any]:
+    """The band-pass settings of a rotation's inputs: every input of the fit masked alike."""
+    return {**ch.s.filt, "valid": arrays.get("valid")}
+
+
 def noise_products(ch: ChannelState, design: list[dict], band: tuple[float, float]) -> list[dict]:
     """Per rotation, what the band's fit needs of the noise-only realisation's regressors: the
     Gram Σ_n of its band-passed sensing noise (the errors-in-variables prediction) and the noise
@@ -125,7 +130,7 @@ def noise_products(ch: ChannelState, design: list[dict], band: tuple[float, floa
     s, fs = ch.s, ch.fs
     out = []
     for arrays in design:
-        filt = {**s.filt, "valid": arrays.get("valid")}  # every input of the fit masked alike
+        filt = _fit_filter(ch, arrays)
         products = {}
         if "sim_noise" in arrays:  # band-passed once for the EIV Grams and the noise Gram
             sim_e = estimation.prepare(arrays["y"], arrays["sim_noise"], fs, band, **filt)[1]
@@ -146,7 +151,7 @@ def _prepared(ch: ChannelState, design: list[dict], band: tuple[float, float], n
     s, fs = ch.s, ch.fs
     prepared, nsr_regressor, grams = [], [], []
     for arrays, products in zip(design, noise):
-        filt = {**s.filt, "valid": arrays.get("valid")}  # every input of the fit masked alike
+        filt = _fit_filter(ch, arrays)
         y, a = estimation.prepare(arrays["y"], arrays["measured"], fs, band, **filt)
         true = estimation.prepare(arrays["y"], arrays["true"], fs, band, **filt)[1]
         nsr_regressor.append(np.var(a - true, axis=1) / np.var(true, axis=1))
@@ -167,8 +172,7 @@ def _instruments(ch: ChannelState, arrays: dict, band: tuple[float, float]) -> n
     cut like the data (None: no estimator takes them)."""
     if "redundant" not in arrays:
         return None
-    filt = {**ch.s.filt, "valid": arrays.get("valid")}
-    return estimation.prepare(arrays["y"], arrays["redundant"], ch.fs, band, **filt)[1]
+    return estimation.prepare(arrays["y"], arrays["redundant"], ch.fs, band, **_fit_filter(ch, arrays))[1]
 
 
 def _linear_results(ch: ChannelState, design: list[dict], band: tuple[float, float], prepared: list[dict],

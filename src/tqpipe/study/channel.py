@@ -218,18 +218,16 @@ def _regressor_kinds(ch: ChannelState) -> tuple[list[str], list[str]]:
 def _rotation_regressors(ch: ChannelState, rotations: list[str], kinds: list[str]
                          ) -> dict[str, dict[str, tuple[np.ndarray, slice]]]:
     """The angle sets ``kinds`` through each of ``rotations`` in one pass per rotation (shared
-    interpolation weights); fd's other families take only the sets fd reads."""
+    interpolation weights)."""
     # regressor sets that feed diagnostics only: float32 is plenty
     diagnostic = {"true"} | ({"sim_noise"} if "sim_measured" not in ch.angles else set())
-    fd_kinds = _regressor_kinds(ch)[0]
     built = {}
     for rot in rotations:
-        use = [k for k in kinds if rot in ch.rotations or k in fd_kinds]
         built[rot] = {}
         # the float64 sets as views of one block (all of it used); the diagnostic ones from a
         # pass of their own, converted and their float64 block freed
-        for group, dtype in (([k for k in use if k not in diagnostic], None),
-                             ([k for k in use if k in diagnostic], np.float32)):
+        for group, dtype in (([k for k in kinds if k not in diagnostic], None),
+                             ([k for k in kinds if k in diagnostic], np.float32)):
             if not group:
                 continue
             regs, sl = estimation.channel_regressors(ch.catalogue[rot], ch.filtered, group, ch.delays,
@@ -254,6 +252,15 @@ def _add_regressors(ch: ChannelState, design: list[dict], lo: int, kinds: list[s
             arrays[k] = reg[:, lo - sl.start: lo - sl.start + n]
 
 
+def _free_noise_only(design: list[dict]) -> None:
+    """Drop the noise-only realisation's regressors from ``design``. The measured ones are a view
+    of the same block (one pass built them): copied, so the block is freed."""
+    for arrays in design:
+        dropped = [arrays.pop(k) for k in ("sim_noise", "sim_measured") if k in arrays]
+        if dropped:
+            arrays["measured"] = arrays["measured"].copy()
+
+
 def _design(ch: ChannelState, inputs: ChannelInputs, ttl_null: dict, m_off: int
             ) -> tuple[list[dict[str, np.ndarray]], int]:
     """Per rotation: the clock-corrected data y, its noise (y minus the true TTL) and the regressors,
@@ -261,6 +268,7 @@ def _design(ch: ChannelState, inputs: ChannelInputs, ttl_null: dict, m_off: int
     window's first sample on the orbit grid."""
     tdi, t_tdi = inputs.tdi, inputs.tdi["time"].values
     offset = int(np.searchsorted(ch.t_all, t_tdi[0]))
+    # the sets fd reads, for the own rotations and fd's other families alike
     built = _rotation_regressors(ch, ch.rotations + ch.fd_extra, _regressor_kinds(ch)[0])
     lo = max(offset, *(r["measured"][1].start for r in built.values()),
              *(sl.start + m_off for _, sl in ttl_null.values()))
@@ -422,11 +430,7 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     _add_regressors(ch, design, lo, _regressor_kinds(ch)[1])
     # the noise-only realisation's band-passed products, then its regressors freed before the fits
     noise = {name: noise_products(ch, design, band) for name, band in s.bands.items()}
-    for arrays in design:
-        dropped = [arrays.pop(k) for k in ("sim_noise", "sim_measured") if k in arrays]
-        if dropped:  # the measured regressors are a view of one block with them: copied, the block freed
-            arrays["measured"] = arrays["measured"].copy()
-        del dropped
+    _free_noise_only(design)
     series = ch.once(("xyz_series", s.order), lambda: _xyz_series(ch, inputs, ttl_eta, meas_delays, m_off))
     ch.glitch = _glitch(ch, design, lo, series, float(cfg["self_checks"]["glitch_window"]))
     if ch.valid is not None:

@@ -29,7 +29,7 @@ from ..estimation import bound as crb
 from ..estimation.subtract import add_aligned, align
 from ..io import cf_attrs
 from ..spectra import tdi_asd, tdi_cross_psd
-from .reuse import window_key
+from . import reuse
 
 log = logging.getLogger(__name__)
 
@@ -93,7 +93,7 @@ class ChannelSpectra:
         #: the sensing-noise spectra will be asked for: the regressors' come from the same pass
         self.with_noise = with_noise
         self.channels = tuple(inputs.combinations)
-        store = ({}, {}, {}) if shared is None else shared.setdefault(self._key(), ({}, {}, {}))
+        store = reuse.once(shared, self._key(), lambda: ({}, {}, {}))
         self._cross: dict[str, np.ndarray] = store[0]
         self._noise_cross: dict[str, tuple[np.ndarray, np.ndarray]] = store[1]
         self._floor: dict[str, np.ndarray] = store[2]
@@ -102,8 +102,8 @@ class ChannelSpectra:
         """What the spectra depend on besides the variant's inputs: the bound series are cut to
         the window's common range (its series' lengths and valid slices, not their values)."""
         truth = self.inputs.truth
-        return ("bound_spectra", window_key(self.window), self.fs, tuple(sorted(self.asd_kw.items())), self.with_noise, self.channels,
-                truth.shape, truth.tobytes(), self.inputs.order)
+        return ("bound_spectra", reuse.window_key(self.window), self.fs, tuple(sorted(self.asd_kw.items())),
+                self.with_noise, self.channels, truth.shape, truth.tobytes(), self.inputs.order)
 
     def cross(self, channel: str) -> np.ndarray:
         """(bin, 48, 48) co-spectral matrices of the measured regressors in ``channel``."""
