@@ -133,3 +133,55 @@ def test_segment_transforms_at_chosen_frequencies_match_the_full_fft(nseg):
     part, norm2 = _segment_dft(x, fs, nseg, k, "nuttall")
     assert norm2 == norm and part.shape == full[..., k].shape
     np.testing.assert_allclose(part, full[..., k], rtol=0, atol=1e-6 * np.abs(full[..., k]).max())
+
+
+def test_kept_designs_are_scipys_and_no_caller_can_change_them():
+    """The filter designs, windows and log-bin tables a job asks for again and again are made once:
+    each equals scipy's own, and what one caller does to its copy reaches no later caller."""
+    from scipy import signal
+
+    from tqpipe.spectra import butter_sos, log_bins, periodic_window
+
+    fresh = signal.butter(8, [0.1, 1.0], btype="bandpass", fs=5.0, output="sos")
+    first = butter_sos(8, (0.1, 1.0), 5.0, "bandpass")
+    assert np.array_equal(first, fresh)
+    first[:] = 0.0  # a caller's copy, writable (scipy's filters need that)
+    assert np.array_equal(butter_sos(8, (0.1, 1.0), 5.0, "bandpass"), fresh)
+    assert np.array_equal(butter_sos(20, 1.2, 5.0), signal.butter(20, 1.2, fs=5.0, output="sos"))
+
+    w = periodic_window("nuttall", 256)
+    assert np.array_equal(w, signal.get_window("nuttall", 256))
+    assert np.array_equal(periodic_window(["kaiser", 30.0], 64), signal.get_window(("kaiser", 30.0), 64))
+    with pytest.raises(ValueError):
+        w[0] = 1.0  # kept: read-only
+    _, _, sel = log_bins(4096, 5.0)[0]
+    with pytest.raises(ValueError):
+        sel[0] = True
+    assert [(c, n, s.tolist()) for c, n, s in log_bins(4096, 5.0)] == [(c, n, s.tolist()) for c, n, s in log_bins(4096, 5.0)]
+
+
+
+@pytest.mark.parametrize("rows", [1, 7, 8, 21])
+def test_zero_phase_by_blocks_of_rows_has_the_bits_of_one_transform_of_all(rows):
+    """zero_phase transforms ROW_BLOCK rows at a time to keep its buffers small: each row's
+    result must have the bits of one transform of the whole block (pocketfft's vectorised rows),
+    and the detrend of the co-spectra, also by blocks of rows, those of one expression."""
+    from scipy import fft as sp_fft
+    from scipy import signal
+
+    from tqpipe.spectra import _detrended, _zero_phase_gain, zero_phase
+
+    fs, n, pad = 5.0, 6007, 400
+    sos = signal.butter(8, [0.1, 1.0], btype="bandpass", fs=fs, output="sos")
+    x = stream_rng(7, "zero_phase_rows").standard_normal((rows, n)).cumsum(axis=1)
+    m = sp_fft.next_fast_len(n + 2 * pad, real=True)
+    ext = np.zeros((rows, m))
+    ext[:, pad:pad + n] = x
+    ext[:, :pad] = 2 * x[:, :1] - x[:, pad:0:-1]
+    ext[:, pad + n:n + 2 * pad] = 2 * x[:, -1:] - x[:, -2:-pad - 2:-1]
+    whole = sp_fft.irfft(sp_fft.rfft(ext, axis=-1) * _zero_phase_gain(sos.tobytes(), fs, m), m, axis=-1)[:, pad:pad + n]
+    got = zero_phase(x, fs, sos, pad)
+    assert got.shape == (rows, n) and np.array_equal(got, whole)
+    assert np.array_equal(zero_phase(x[0], fs, sos, pad), whole[0])
+    t = np.arange(n) - (n - 1) / 2
+    assert np.array_equal(_detrended(x, t), x - x.mean(axis=1, keepdims=True) - np.outer(x @ t / (t @ t), t))

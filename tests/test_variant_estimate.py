@@ -90,3 +90,43 @@ def test_spectra_are_shared_only_on_the_same_window(chain):
     d = feasibility.ChannelSpectra(inputs, window, 5.0, {"fmin": 1e-3, "fmax": 1.0}, with_noise=True, shared=shared)
     assert a._cross is b._cross and a._cross is not c._cross and a._cross is not d._cross
     assert len(shared) == 3
+
+
+def test_the_noise_only_regressors_are_freed_before_fds_fits(chain, monkeypatch, tmp_path):
+    """fd's errors-in-variables term reads the noise-only realisation's regressors through its
+    transforms only: by its first fit no array of theirs is alive (they are the size of the
+    measured regressors), and the products keep their bytes."""
+    import weakref
+
+    from tqpipe.estimation import frequency
+
+    params, f, folder = chain
+    noise_only = []  # weak references to the arrays of every regressor pass that built noise-only sets
+    original_regressors = estimation.channel_regressors
+
+    def recorded(combination, angles, kinds, *args, **kwargs):
+        out = original_regressors(combination, angles, kinds, *args, **kwargs)
+        if any(k in ("sim_measured", "sim_noise") for k in kinds):
+            owner = out[0]
+            while owner.base is not None:  # the array that owns the memory, not a view of it
+                owner = owner.base
+            noise_only.append(weakref.ref(owner))
+        return out
+
+    alive_at_fit = []
+    original_estimate = frequency._estimate
+
+    def estimate(sp, *args, **kwargs):
+        if sp.sim_a is not None and not alive_at_fit:  # the first EIV-corrected fit
+            alive_at_fit.append(sum(ref() is not None for ref in noise_only))
+        return original_estimate(sp, *args, **kwargs)
+
+    monkeypatch.setattr(estimation, "channel_regressors", recorded)
+    monkeypatch.setattr(frequency, "_estimate", estimate)
+    out = tmp_path / "C3_14.nc"
+    stages.run_estimate(params, f, "C3_14", {"hf": out})
+    assert len(noise_only) == 3, "one noise-only pass per rotation"
+    assert alive_at_fit == [0], f"{alive_at_fit} noise-only regressor block(s) still alive at fd's first fit"
+    reference = folder / "alone_C3_14.nc"
+    if reference.exists():  # written by the test above: the same bytes
+        assert out.read_bytes() == reference.read_bytes()

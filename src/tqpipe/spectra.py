@@ -44,6 +44,32 @@ def fast_length(n: int, max_prime: int = 13) -> int:
     return 1
 
 
+def periodic_window(spec: str | tuple | list, n: int) -> np.ndarray:
+    """``scipy.signal.get_window(spec, n)`` (periodic), read-only and kept: the Welch and
+    cross-spectral estimates ask for the same few windows hundreds of times per job."""
+    return _window(tuple(spec) if isinstance(spec, list) else spec, int(n))
+
+
+@lru_cache(maxsize=64)
+def _window(spec: str | tuple, n: int) -> np.ndarray:
+    w = signal.get_window(spec, n)
+    w.flags.writeable = False
+    return w
+
+
+def butter_sos(order: int, cutoff: float | tuple[float, float], fs: float, btype: str = "lowpass") -> np.ndarray:
+    """``scipy.signal.butter(order, cutoff, btype, fs=fs, output="sos")``, designed once: the
+    band-passes and low-passes of one job use a handful of designs, each asked for by every
+    call (designing one costs ~5 ms, hundreds of times per job). A copy (scipy's filters take
+    writable sections)."""
+    return _butter(int(order), cutoff, float(fs), btype).copy()
+
+
+@lru_cache(maxsize=64)
+def _butter(order: int, cutoff: float | tuple[float, float], fs: float, btype: str) -> np.ndarray:
+    return signal.butter(order, cutoff, btype=btype, fs=fs, output="sos")
+
+
 def log_bins(n: int, fs: float, fmin: float | None = None, fmax: float | None = None, bins_per_decade: int = 10,
              min_bins: int = 2, guard: float = 4.0) -> list[tuple[float, int, np.ndarray]]:
     """The bins of :func:`log_asd` for ``n`` samples: ``(centre, nseg, selection)`` per resolved
@@ -52,9 +78,11 @@ def log_bins(n: int, fs: float, fmin: float | None = None, fmax: float | None = 
                                                                       guard)]
 
 
+@lru_cache(maxsize=64)
 def _log_bin_table(n: int, fs: float, fmin: float | None, fmax: float | None, bins_per_decade: int,
-                   min_bins: int, guard: float) -> list[tuple[float, float, float, int, np.ndarray]]:
-    """:func:`log_bins` with each bin's edges: ``(low, high, centre, nseg, selection)``."""
+                   min_bins: int, guard: float) -> tuple[tuple[float, float, float, int, np.ndarray], ...]:
+    """:func:`log_bins` with each bin's edges: ``(low, high, centre, nseg, selection)``, kept
+    for the job (the selections read-only): every ASD of a series length asks for the same table."""
     if fs <= 0:
         raise ValueError(f"log_asd: fs must be positive, got {fs}")
     nyq = fs / 2
@@ -78,12 +106,13 @@ def _log_bin_table(n: int, fs: float, fmin: float | None, fmax: float | None, bi
             f = freqs[nseg]
             sel = (f >= lo) & (f < hi) & (f > 0)
             if np.count_nonzero(sel) >= min_bins and lo >= guard * fs / nseg:
+                sel.flags.writeable = False
                 out.append((float(lo), float(hi), float(np.sqrt(lo * hi)), nseg, sel))
                 break
         # a bin no length resolves is dropped: not resolvable without leakage from lower frequencies
     if not out:
         raise ValueError("log_asd: no frequency bin between fmin and fmax is resolved by the data")
-    return out
+    return tuple(out)
 
 
 def _checked(x: np.ndarray, fs: float, name: str) -> np.ndarray:
@@ -143,7 +172,7 @@ def log_cross_psd(x: np.ndarray, fs: float, fmin: float | None = None, fmax: flo
     # a linear fit over the whole record: every segment's own detrend removes it again, and
     # without it the transforms would sum large offsets that the detrend then cancels
     t = np.arange(n) - (n - 1) / 2
-    x = x - x.mean(axis=1, keepdims=True) - np.outer(x @ t / (t @ t), t)
+    x = _detrended(x, t)
     out = np.empty((len(bins), p, p))
     for nseg in sorted({b[1] for b in bins}, reverse=True):
         mine = [j for j, b in enumerate(bins) if b[1] == nseg]
@@ -157,6 +186,17 @@ def log_cross_psd(x: np.ndarray, fs: float, fmin: float | None = None, fmax: flo
             flat = np.concatenate([parts.real, parts.imag], axis=1).reshape(p, -1)
             out[j] = (flat @ flat.T) / (parts.shape[1] * parts.shape[2])
     return np.array([b[0] for b in bins]), out
+
+
+def _detrended(x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """x minus each row's mean and least-squares slope over t, written row block by row block
+    (no whole-size temporaries; each element as ``x - mean - slope * t``)."""
+    mean, slope = x.mean(axis=1, keepdims=True), (x @ t / (t @ t))[:, None]
+    out = np.empty(x.shape)
+    for r0 in range(0, x.shape[0], ROW_BLOCK):
+        r1 = r0 + ROW_BLOCK
+        out[r0:r1] = x[r0:r1] - mean[r0:r1] - slope[r0:r1] * t
+    return out
 
 
 def _segment_dft(x: np.ndarray, fs: float, nseg: int, k: np.ndarray, window: str | tuple
@@ -175,20 +215,24 @@ def _segment_dft(x: np.ndarray, fs: float, nseg: int, k: np.ndarray, window: str
     segments = (n - nseg) // step + 1
     u = np.arange(nseg)
     t = u - (nseg - 1) / 2
-    w = signal.get_window(window, nseg)
+    w = periodic_window(window, nseg)
     phase = 2 * np.pi * np.outer(u, k) / nseg
     m = k.size
     basis = np.concatenate([w[:, None] * np.cos(phase), -w[:, None] * np.sin(phase),
                             np.full((nseg, 1), 1.0 / nseg), (t / (t @ t))[:, None]], axis=1)
     blocks = (segments + 1) * step
-    if blocks > n:  # at most one sample past the end, which no segment uses
-        x = np.concatenate([x, np.zeros((p, blocks - n))], axis=1)
-    b = x[:, :blocks].reshape(p, segments + 1, step)
-    z = b[:, :segments] @ basis[:step] + b[:, 1:, :nseg - step] @ basis[step:]
-    mean, slope = z[..., 2 * m: 2 * m + 1], z[..., 2 * m + 1:]
     w0 = basis[:, :m].sum(axis=0) + 1j * basis[:, m:2 * m].sum(axis=0)
     wt = t @ basis[:, :m] + 1j * (t @ basis[:, m:2 * m])
-    return z[..., :m] + 1j * z[..., m:2 * m] - mean * w0 - slope * wt, fs * (w @ w)
+    out = np.empty((p, segments, m), dtype=complex)
+    for r0 in range(0, p, ROW_BLOCK):  # a few rows at a time: the short segments' products are large
+        rows = x[r0: r0 + ROW_BLOCK]
+        if blocks > n:  # at most one sample past the end, which no segment uses
+            rows = np.concatenate([rows, np.zeros((rows.shape[0], blocks - n))], axis=1)
+        b = rows[:, :blocks].reshape(rows.shape[0], segments + 1, step)
+        z = b[:, :segments] @ basis[:step] + b[:, 1:, :nseg - step] @ basis[step:]
+        mean, slope = z[..., 2 * m: 2 * m + 1], z[..., 2 * m + 1:]
+        out[r0: r0 + rows.shape[0]] = z[..., :m] + 1j * z[..., m:2 * m] - mean * w0 - slope * wt
+    return out, fs * (w @ w)
 
 
 def _segment_spectra(x: np.ndarray, fs: float, nseg: int, window: str | tuple) -> tuple[np.ndarray, float]:
@@ -198,7 +242,7 @@ def _segment_spectra(x: np.ndarray, fs: float, nseg: int, window: str | tuple) -
     segs = np.lib.stride_tricks.sliding_window_view(x, nseg, axis=-1)[..., ::step, :]
     t = np.arange(nseg) - (nseg - 1) / 2
     slope = (segs @ t) / (t @ t)
-    w = signal.get_window(window, nseg)
+    w = periodic_window(window, nseg)
     detrended = segs - segs.mean(axis=-1, keepdims=True) - slope[..., None] * t
     return sp_fft.rfft(detrended * w, axis=-1), fs * (w @ w)
 
@@ -243,7 +287,7 @@ def log_bin_averages(n: int, fs: float, fmin: float | None = None, fmax: float |
     for b, (_, _, _, nseg, sel) in enumerate(table):
         step = nseg - nseg // 2
         if nseg not in rho:
-            w = signal.get_window(window, nseg)
+            w = periodic_window(window, nseg)
             norm = (w @ w) ** 2
             rho[nseg] = tuple(np.abs(sp_fft.fft(w[: nseg - s] * w[s:], nseg)) ** 2 / norm for s in (0, step))
         same, next_ = rho[nseg]
@@ -262,27 +306,40 @@ def _tdi_crop(n: int, fs: float, lowpass: float) -> int:
     return crop if n > 4 * crop else 0
 
 
+#: rows :func:`zero_phase`, :func:`log_cross_psd`'s detrend and :func:`_segment_dft` work on at a
+#: time: their buffers are those of this many rows, not of the whole block. Each row's numbers do
+#: not depend on the rows beside it (pocketfft and the matrix products go row by row): the same bits
+ROW_BLOCK = 8
+
+
 def zero_phase(x: np.ndarray, fs: float, sos: np.ndarray, pad: int) -> np.ndarray:
     r"""Zero-phase filtering along the last axis: the gain :math:`|H(f)|^2` of a forward-backward
     pass of the second-order sections ``sos``, applied to one FFT of the series extended by
     ``pad`` samples of odd reflection at both ends (at a fast length). Beyond the filter's
     settling time from the ends it equals ``scipy.signal.sosfiltfilt`` to rounding
-    (``tests/test_band.py``), at a fraction of the recursion's cost on many rows."""
+    (``tests/test_band.py``), at a fraction of the recursion's cost on many rows. The rows are
+    transformed :data:`ROW_BLOCK` at a time straight into the result."""
     x = np.asarray(x, dtype=float)
     n = x.shape[-1]
     pad = max(0, min(int(pad), n - 1))
     m = sp_fft.next_fast_len(n + 2 * pad, real=True)
-    # the extended series written once into the zero-filled buffer the transform reads (a
-    # concatenation padded again by the FFT copied every row twice)
-    ext = np.zeros(x.shape[:-1] + (m,))
-    ext[..., pad:pad + n] = x
-    if pad:
-        ext[..., :pad] = 2 * x[..., :1] - x[..., pad:0:-1]
-        ext[..., pad + n:n + 2 * pad] = 2 * x[..., -1:] - x[..., -2:-pad - 2:-1]
-    spectrum = sp_fft.rfft(ext, axis=-1)
-    del ext
-    spectrum *= _zero_phase_gain(np.asarray(sos, dtype=float).tobytes(), float(fs), m)
-    return sp_fft.irfft(spectrum, m, axis=-1, overwrite_x=True)[..., pad:pad + n]
+    gain = _zero_phase_gain(np.asarray(sos, dtype=float).tobytes(), float(fs), m)
+    rows = x.reshape(-1, n)
+    out = np.empty(rows.shape)
+    for r0 in range(0, rows.shape[0], ROW_BLOCK):
+        block = rows[r0: r0 + ROW_BLOCK]
+        # the extended series written once into the zero-filled buffer the transform reads (a
+        # concatenation padded again by the FFT copied every row twice)
+        ext = np.zeros((block.shape[0], m))
+        ext[:, pad:pad + n] = block
+        if pad:
+            ext[:, :pad] = 2 * block[:, :1] - block[:, pad:0:-1]
+            ext[:, pad + n:n + 2 * pad] = 2 * block[:, -1:] - block[:, -2:-pad - 2:-1]
+        spectrum = sp_fft.rfft(ext, axis=-1)
+        del ext
+        spectrum *= gain
+        out[r0: r0 + block.shape[0]] = sp_fft.irfft(spectrum, m, axis=-1, overwrite_x=True)[:, pad:pad + n]
+    return out.reshape(x.shape)
 
 
 @lru_cache(maxsize=16)
@@ -297,7 +354,7 @@ def _tdi_lowpassed(x: np.ndarray, fs: float, lowpass: float, name: str) -> np.nd
     x = np.asarray(x, dtype=float)
     if not 0 < lowpass < fs / 2:
         raise ValueError(f"{name}: lowpass must be in (0, fs/2), got {lowpass}")
-    sos = signal.butter(20, lowpass, fs=fs, output="sos")
+    sos = butter_sos(20, lowpass, fs)
     crop = _tdi_crop(x.shape[-1], fs, lowpass)
     # the reflection covers the crop (the order-20 low-pass settles within ~100 samples), or
     # sosfiltfilt's own default length for a series too short to crop
@@ -332,7 +389,7 @@ def tdi_model_asd(psd, n: int, fs: float, fmin: float | None = None, fmax: float
     if not 0 < lowpass < fs / 2:
         raise ValueError(f"tdi_model_asd: lowpass must be in (0, fs/2), got {lowpass}")
     m = n - 2 * _tdi_crop(n, fs, lowpass)  # the length _tdi_lowpassed leaves
-    sos = signal.butter(20, lowpass, fs=fs, output="sos")
+    sos = butter_sos(20, lowpass, fs)
     centres, values = [], []
     for centre, nseg, sel in log_bins(m, fs, fmin, min(fmax, lowpass), bins_per_decade):
         f = sp_fft.rfftfreq(nseg, 1 / fs)[sel]

@@ -57,7 +57,7 @@ errors-in-variables correction as ``corrected`` and its Fisher matrix as covaria
 
 from .band import bandpass, check_band, edge_cut, filter_edge, fit_weights, prepare
 from .combine import combine_ivw, combine_ivw_estimates, combine_joint, combine_stacked, stacked_covariance
-from .frequency import FdEstimate, FdOptions, fd_estimate, fit_band
+from .frequency import FdEstimate, FdOptions, FdTransforms, fd_estimate, fd_fit, fd_transforms, fit_band
 from .estimators import ESTIMATORS, METHODS, QUADRATIC_ESTIMATORS, REGISTRY, Estimator, estimator
 from .linear import GRAM_MAX_CONDITION
 from .fit import FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
@@ -66,7 +66,7 @@ from .spectral import JOINT_RCOND, residual_psd_bins
 
 __all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "REGISTRY", "Estimator", "estimator", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "MODELS", "TERMS",
            "FdEstimate", "FilteredAngles", "channel_regressors", "check_model", "model_regressors", "quadratic_regressors", "QUADRATIC_ESTIMATORS",
-           "FdOptions", "FitResult", "fd_estimate", "fit_band",
+           "FdOptions", "FdTransforms", "FitResult", "fd_estimate", "fd_fit", "fd_transforms", "fit_band",
            "LinearEstimate", "bandpass", "edge_cut", "fit_weights", "build_regressors", "weighted_sum", "check_band", "combine_ivw", "combine_ivw_estimates",
            "combine_joint", "combine_stacked", "filter_edge", "fisher_covariance", "fit", "linear_estimate", "parameter_names",
            "prepare", "residual_psd_bins", "stacked_covariance"]

@@ -8,7 +8,7 @@ from functools import lru_cache
 import numpy as np
 from scipy import signal
 
-from ..spectra import fast_length, zero_phase
+from ..spectra import butter_sos, fast_length, zero_phase
 from .. import gaps
 
 log = logging.getLogger(__name__)
@@ -37,7 +37,7 @@ def bandpass(x: np.ndarray, fs: float, band: tuple[float, float], order: int = 8
     lo, hi = check_band(band, fs)
     if pad is None:
         pad = int(np.ceil(filter_edge(float(fs), (lo, hi), int(order), 1e-6) * fs))
-    return zero_phase(x, fs, signal.butter(order, [lo, hi], btype="bandpass", fs=fs, output="sos"), pad)
+    return zero_phase(x, fs, butter_sos(order, (lo, hi), fs, "bandpass"), pad)
 
 
 @lru_cache(maxsize=64)
@@ -47,7 +47,7 @@ def filter_edge(fs: float, band: tuple[float, float], order: int, tolerance: flo
     lo, hi = check_band(band, fs)
     if not 0 < tolerance < 1:
         raise ValueError(f"edge tolerance must be in (0, 1), got {tolerance!r}")
-    sos = signal.butter(order, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    sos = butter_sos(order, (lo, hi), fs, "bandpass")
     half = int(np.ceil(20.0 / lo * fs))
     while True:
         x = np.zeros(2 * half + 1)

@@ -427,6 +427,47 @@ def _estimate(sp: _Spectra, ys: list[np.ndarray], a_list: list[np.ndarray], fs: 
                       sub_band_sensing_normal=tuple(sensing))
 
 
+@dataclass(frozen=True)
+class FdTransforms:
+    """fd's transforms of one problem (:func:`fd_transforms`): everything its fits read. The
+    regressor noise is held as spectra only, so a caller that drops its own time-domain copies
+    frees them while the fits run."""
+
+    spectra: _Spectra
+    y: list  # the C channel series (n,), for the time-domain residual
+    a: list  # their measured regressors (p, n)
+    fs: float
+    options: FdOptions
+
+    def without_regressor_noise(self) -> FdTransforms:
+        """The same transforms for plain fd (no errors-in-variables term)."""
+        return dataclasses.replace(self, spectra=dataclasses.replace(self.spectra, sim_a=None, sim_e=None))
+
+
+def fd_transforms(y: np.ndarray | Sequence[np.ndarray], a: np.ndarray | Sequence[np.ndarray], fs: float,
+                  options: FdOptions, regressor_noise: tuple | None = None, weights: np.ndarray | None = None
+                  ) -> FdTransforms:
+    """The checked inputs of :func:`fd_estimate` and their tapered in-band spectra (same arguments)."""
+    ys, a_list, fs, _, sp = _validated(y, a, fs, options, regressor_noise, weights)
+    return FdTransforms(sp, ys, a_list, fs, options)
+
+
+def fd_fit(transforms: FdTransforms, each_channel: bool = False) -> FdEstimate:
+    """The estimate of :func:`fd_estimate` from its transforms (``each_channel`` as there)."""
+    sp, ys, a_list, fs, options = (transforms.spectra, transforms.y, transforms.a, transforms.fs,
+                                   transforms.options)
+    joint = _estimate(sp, ys, a_list, fs, options)
+    if not each_channel:
+        return joint
+    single = []
+    for c in range(len(ys)):
+        one = slice(c, c + 1)
+        sims = (None, None) if sp.sim_a is None else (sp.sim_a[one], sp.sim_e[one])
+        sub = _Spectra(sp.y[one], sp.a[one], sp.scale, *sims, sp.frequency, sp.window_power, sp.kappa)
+        single.append(_estimate(sub, ys[one], a_list[one], fs, dataclasses.replace(options, sub_bands=())))
+    return dataclasses.replace(joint, channels=tuple(single))
+
+
 def fd_estimate(
     y: np.ndarray | Sequence[np.ndarray],
     a: np.ndarray | Sequence[np.ndarray],
@@ -445,16 +486,7 @@ def fd_estimate(
     (None: plain fd). The series are shortened by at most 0.1 % to a fast FFT length.
     ``each_channel``: also fit every channel alone (``FdEstimate.channels``), from the same
     transforms. ``weights`` (n,): the gap mask of every channel (:func:`tqpipe.gaps.ramp_weights`),
-    multiplied into the taper; the covariances carry its κ.
+    multiplied into the taper; the covariances carry its κ. The two steps apart:
+    :func:`fd_transforms`, then :func:`fd_fit`.
     """
-    ys, a_list, fs, _, sp = _validated(y, a, fs, options, regressor_noise, weights)
-    joint = _estimate(sp, ys, a_list, fs, options)
-    if not each_channel:
-        return joint
-    single = []
-    for c in range(len(ys)):
-        one = slice(c, c + 1)
-        sims = (None, None) if sp.sim_a is None else (sp.sim_a[one], sp.sim_e[one])
-        sub = _Spectra(sp.y[one], sp.a[one], sp.scale, *sims, sp.frequency, sp.window_power, sp.kappa)
-        single.append(_estimate(sub, ys[one], a_list[one], fs, dataclasses.replace(options, sub_bands=())))
-    return dataclasses.replace(joint, channels=tuple(single))
+    return fd_fit(fd_transforms(y, a, fs, options, regressor_noise, weights), each_channel)

@@ -31,6 +31,9 @@ from .product import COMBINATIONS, MICHELSON
 
 log = logging.getLogger(__name__)
 
+#: the angle sets of the independent noise-only realisation (``corrected``'s and fd's errors-in-variables inputs)
+NOISE_ONLY = ("sim_measured", "sim_noise")
+
 
 def channel_rotations(channel: str, catalogue: Mapping) -> list[str]:
     """Catalogue entries of a channel family: ``C3_14`` -> ``C3_14_r1..r3``; a plain entry
@@ -119,29 +122,37 @@ def _fd_extra_rotations(cfg: Mapping[str, Any], channel: str, catalogue: Mapping
     return [r for k, r in enumerate(extra) if r not in own and r not in extra[:k]]
 
 
-def _fd_results(design: list[dict], fs: float, cfg: Mapping[str, Any], n_own: int, eiv: bool,
-                sub_bands: Mapping[str, tuple[float, float]], fd_band: tuple[float, float]) -> dict:
-    """The fd estimate over all rotations in ``design`` (the channel's own ``n_own`` first), in
-    the layout of the linear estimators' results (per-rotation fits: each own rotation alone)."""
+def _fd_options(cfg: Mapping[str, Any], fd_band: tuple[float, float],
+                sub_bands: Mapping[str, tuple[float, float]]) -> estimation.FdOptions:
     fd_cfg = cfg["fd"]
     window = fd_cfg["window"]
-    options = estimation.FdOptions(fd_band,
-                                   int(fd_cfg["iterations"]), int(cfg["smooth_bins"]),
-                                   window[0] if len(window) == 1 else tuple(window),
-                                   sub_bands=tuple(sub_bands.values()))
+    return estimation.FdOptions(fd_band, int(fd_cfg["iterations"]), int(cfg["smooth_bins"]),
+                                window[0] if len(window) == 1 else tuple(window), sub_bands=tuple(sub_bands.values()))
+
+
+def _fd_transforms(design: list[dict], fs: float, cfg: Mapping[str, Any], eiv: bool,
+                   options: estimation.FdOptions) -> estimation.FdTransforms:
+    """fd's transforms of every rotation in ``design`` (with the noise-only realisation's for ``eiv``)."""
     noise = ([d["sim_measured"] for d in design], [d["sim_noise"] for d in design]) if eiv else None
     weights = None
     if "valid" in design[0]:  # the gaps, ramped at their edges (one mask: the channels share their gaps)
-        ramp = float(cfg["gap_ramp_periods"]) / fd_band[0]
+        ramp = float(cfg["gap_ramp_periods"]) / options.band[0]
         weights = gaps.ramp_weights(design[0]["valid"], int(round(ramp * fs)))
-    est = estimation.fd_estimate([d["y"] for d in design], [d["measured"] for d in design], fs, options,
-                                 regressor_noise=noise, each_channel=True, weights=weights)
+    return estimation.fd_transforms([d["y"] for d in design], [d["measured"] for d in design], fs, options,
+                                    regressor_noise=noise, weights=weights)
+
+
+def _fd_results(transforms: estimation.FdTransforms, cfg: Mapping[str, Any], n_own: int,
+                sub_bands: Mapping[str, tuple[float, float]]) -> dict:
+    """The fd estimate over every rotation of ``transforms`` (the channel's own ``n_own`` first), in
+    the layout of the linear estimators' results (per-rotation fits: each own rotation alone)."""
+    est = estimation.fd_fit(transforms, each_channel=True)
     own = est.channels[:n_own]
     combined = (est.estimate, est.covariance)
     info = {"fisher": est.fisher_covariance, "band": est.band, "n_bins": est.n_bins, "iterations": est.iterations,
-            "eiv_corrected": est.eiv_corrected, "condition": est.condition_number, "n_channels": len(design),
-            "window": " ".join(str(w) for w in window), "duration": est.n_samples / fs,
-            "variance_factor": est.variance_factor,
+            "eiv_corrected": est.eiv_corrected, "condition": est.condition_number,
+            "n_channels": len(transforms.y), "window": " ".join(str(w) for w in cfg["fd"]["window"]),
+            "duration": est.n_samples / transforms.fs, "variance_factor": est.variance_factor,
             "sub_band_fisher": dict(zip(sub_bands, est.sub_band_fisher)),
             "sensing_normal": ({**dict(zip(sub_bands, est.sub_band_sensing_normal)), "fd": est.sensing_normal}
                                if est.sensing_normal is not None else {}),
@@ -221,12 +232,15 @@ def _rotation_regressors(ch: ChannelState, rotations: list[str], kinds: list[str
     interpolation weights)."""
     # regressor sets that feed diagnostics only: float32 is plenty
     diagnostic = {"true"} | ({"sim_noise"} if "sim_measured" not in ch.angles else set())
+    full = [k for k in kinds if k not in diagnostic]
     built = {}
     for rot in rotations:
         built[rot] = {}
-        # the float64 sets as views of one block (all of it used); the diagnostic ones from a
-        # pass of their own, converted and their float64 block freed
-        for group, dtype in (([k for k in kinds if k not in diagnostic], None),
+        # the float64 sets as views of one block, the noise-only realisation's in a block of their
+        # own (freed before the fits, whatever else is kept); the diagnostic ones from a pass of
+        # their own, converted and their float64 block freed
+        for group, dtype in (([k for k in full if k not in NOISE_ONLY], None),
+                             ([k for k in full if k in NOISE_ONLY], None),
                              ([k for k in kinds if k in diagnostic], np.float32)):
             if not group:
                 continue
@@ -252,13 +266,12 @@ def _add_regressors(ch: ChannelState, design: list[dict], lo: int, kinds: list[s
             arrays[k] = reg[:, lo - sl.start: lo - sl.start + n]
 
 
-def _free_noise_only(design: list[dict]) -> None:
-    """Drop the noise-only realisation's regressors from ``design``. The measured ones are a view
-    of the same block (one pass built them): copied, so the block is freed."""
+def _drop_noise_only(design: list[dict]) -> None:
+    """Drop the noise-only realisation's regressors from ``design`` (their pass wrote a block of their
+    own: nothing else holds it)."""
     for arrays in design:
-        dropped = [arrays.pop(k) for k in ("sim_noise", "sim_measured") if k in arrays]
-        if dropped:
-            arrays["measured"] = arrays["measured"].copy()
+        for k in NOISE_ONLY:
+            arrays.pop(k, None)
 
 
 def _design(ch: ChannelState, inputs: ChannelInputs, ttl_null: dict, m_off: int
@@ -293,21 +306,26 @@ def _design(ch: ChannelState, inputs: ChannelInputs, ttl_null: dict, m_off: int
 
 
 def _fd_fit(ch: ChannelState, design: list[dict], cfg: Mapping[str, Any]) -> tuple[dict | None, dict, dict | None]:
-    """fd once over the raw rotations, band-independent: (result, failure reasons, bound info)."""
+    """fd once over the raw rotations, band-independent: (result, failure reasons, bound info).
+    The noise-only realisation's regressors leave ``design`` once fd has transformed them, so
+    they are freed before its fits."""
     s = ch.s
     if "fd" not in s.methods:
+        _drop_noise_only(design)
         return None, {}, None
     # fd's Fisher matrix restricted to each fit band: the Cramér–Rao bound of band-limited data
     fd_lo, fd_hi = estimation.fit_band(cfg["fd"]["band"], float(cfg["fd"]["min_cycles"]), ch.t_all.size / ch.fs, ch.fs)
     inside = {b: band for b, band in s.bands.items() if fd_lo <= band[0] and band[1] <= fd_hi}
+    transforms = _fd_transforms(design, ch.fs, cfg, s.fd_eiv, _fd_options(cfg, (fd_lo, fd_hi), inside))
+    _drop_noise_only(design)
     try:
-        fd_result = _fd_results(design, ch.fs, cfg, len(ch.rotations), s.fd_eiv, inside, (fd_lo, fd_hi))
+        fd_result = _fd_results(transforms, cfg, len(ch.rotations), inside)
         return fd_result, {}, fd_result["info"]
     except ValueError as exc:  # e.g. N - G not positive definite: reported, not fatal unless it subtracts
         if s.primary == "fd" or not s.fd_eiv:
             raise
         # the bound needs no errors-in-variables correction: its Fisher matrix from plain fd
-        info = _fd_results(design, ch.fs, cfg, len(ch.rotations), False, inside, (fd_lo, fd_hi))["info"]
+        info = _fd_results(transforms.without_regressor_noise(), cfg, len(ch.rotations), inside)["info"]
         return None, {"fd": str(exc)}, info
 
 
@@ -425,12 +443,11 @@ def estimate_channel(inputs: ChannelInputs, catalogue: Mapping, channel: str, ba
     ttl_null = subtract.tdi_of_eta({r: catalogue[r] for r in rotations}, ttl_eta, meas_delays, fs, s.order)
     design, lo = _design(ch, inputs, ttl_null, m_off)
     del ttl_null
+    # the noise-only realisation's band-passed products first: fd frees its regressors
+    noise = {name: noise_products(ch, design[:len(rotations)], band) for name, band in s.bands.items()}
     fd_result, fd_failed, bound_info = _fd_fit(ch, design, cfg)  # its transforms freed before the bands
     design = design[:len(rotations)]
     _add_regressors(ch, design, lo, _regressor_kinds(ch)[1])
-    # the noise-only realisation's band-passed products, then its regressors freed before the fits
-    noise = {name: noise_products(ch, design, band) for name, band in s.bands.items()}
-    _free_noise_only(design)
     series = ch.once(("xyz_series", s.order), lambda: _xyz_series(ch, inputs, ttl_eta, meas_delays, m_off))
     ch.glitch = _glitch(ch, design, lo, series, float(cfg["self_checks"]["glitch_window"]))
     if ch.valid is not None:
