@@ -185,3 +185,15 @@ def test_zero_phase_by_blocks_of_rows_has_the_bits_of_one_transform_of_all(rows)
     assert np.array_equal(zero_phase(x[0], fs, sos, pad), whole[0])
     t = np.arange(n) - (n - 1) / 2
     assert np.array_equal(_detrended(x, t), x - x.mean(axis=1, keepdims=True) - np.outer(x @ t / (t @ t), t))
+
+
+def test_segment_transforms_of_a_block_of_rows_have_the_bits_of_each_row_alone():
+    """_segment_dft works ROW_BLOCK rows at a time: 21 rows together give each row's bits alone."""
+    from tqpipe.spectra import _segment_dft
+
+    x = stream_rng(8, "segment_rows").standard_normal((21, 5001)).cumsum(axis=1)
+    k = np.array([1, 2, 5])
+    for nseg in (16, 250, 2500):
+        z, norm = _segment_dft(x, 5.0, nseg, k, "nuttall")
+        alone = [_segment_dft(x[i:i + 1], 5.0, nseg, k, "nuttall") for i in range(x.shape[0])]
+        assert all(np.array_equal(z[i], a[0][0]) and a[1] == norm for i, a in enumerate(alone))

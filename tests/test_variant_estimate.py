@@ -130,3 +130,25 @@ def test_the_noise_only_regressors_are_freed_before_fds_fits(chain, monkeypatch,
     reference = folder / "alone_C3_14.nc"
     if reference.exists():  # written by the test above: the same bytes
         assert out.read_bytes() == reference.read_bytes()
+
+
+def test_plain_fd_beside_corrected_still_gets_the_noise_only_products(chain, tmp_path):
+    """With fd's errors-in-variables term off, fd reads no noise-only regressors, but corrected's
+    noise Gram and the EIV prediction still do: their products are formed before fd all the same
+    (10 min of data: corrected is then refused for its noise Gram's size, not for a missing one)."""
+    import copy
+
+    import xarray as xr
+
+    params, f, _ = chain
+    params = copy.deepcopy(params)
+    params["estimation"]["estimators"] = ["ls", "corrected", "fd"]
+    params["estimation"]["fd"]["eiv_correction"] = False
+    out = tmp_path / "C3_14.nc"
+    stages.run_estimate(params, f, "C3_14", {"hf": out})
+    with xr.open_dataset(out) as ds:
+        assert int(ds.attrs["fd_eiv_corrected"]) == 0
+        refused = ds.attrs.get("estimators_not_applicable", "")
+        assert "noise_gram (p, p) is required" not in refused, refused
+        assert "corrected" in ds["method_estimate"].estimator.values or "not positive definite" in refused, refused
+        assert "eiv_predicted_estimate" in ds and np.all(np.isfinite(ds["eiv_predicted_estimate"].values))

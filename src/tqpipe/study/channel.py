@@ -217,13 +217,15 @@ def _angle_sets(inputs: ChannelInputs, s: ChannelSettings) -> dict[str, tuple[np
 
 
 def _regressor_kinds(ch: ChannelState) -> tuple[list[str], list[str]]:
-    """The angle sets through the rotations: (the ones fd reads, the ones only the band fits read).
+    """The angle sets through the rotations: (the ones built before fd, the ones only the band fits
+    read). Before fd: the measured ones and the noise-only realisation's, whose products are formed
+    first and which fd's errors-in-variables term transforms (they are freed before fd's fits).
     Without fd every set is of the first kind (built at once, no fd fit to keep small)."""
     kinds = [k for k in ch.angles if k != "readout_difference"]  # the Wiener probe goes through X, Y, Z only
     if "fd" not in ch.s.methods:
         return kinds, []
-    fd_kinds = [k for k in kinds if k == "measured" or (ch.s.fd_eiv and k in ("sim_measured", "sim_noise"))]
-    return fd_kinds, [k for k in kinds if k not in fd_kinds]
+    first = [k for k in kinds if k == "measured" or k in NOISE_ONLY]
+    return first, [k for k in kinds if k not in first]
 
 
 def _rotation_regressors(ch: ChannelState, rotations: list[str], kinds: list[str]
@@ -316,17 +318,20 @@ def _fd_fit(ch: ChannelState, design: list[dict], cfg: Mapping[str, Any]) -> tup
     # fd's Fisher matrix restricted to each fit band: the Cramér–Rao bound of band-limited data
     fd_lo, fd_hi = estimation.fit_band(cfg["fd"]["band"], float(cfg["fd"]["min_cycles"]), ch.t_all.size / ch.fs, ch.fs)
     inside = {b: band for b, band in s.bands.items() if fd_lo <= band[0] and band[1] <= fd_hi}
-    transforms = _fd_transforms(design, ch.fs, cfg, s.fd_eiv, _fd_options(cfg, (fd_lo, fd_hi), inside))
-    _drop_noise_only(design)
+    options, transforms = _fd_options(cfg, (fd_lo, fd_hi), inside), None
     try:
+        transforms = _fd_transforms(design, ch.fs, cfg, s.fd_eiv, options)
+        _drop_noise_only(design)
         fd_result = _fd_results(transforms, cfg, len(ch.rotations), inside)
         return fd_result, {}, fd_result["info"]
     except ValueError as exc:  # e.g. N - G not positive definite: reported, not fatal unless it subtracts
         if s.primary == "fd" or not s.fd_eiv:
             raise
+        _drop_noise_only(design)
         # the bound needs no errors-in-variables correction: its Fisher matrix from plain fd
-        info = _fd_results(transforms.without_regressor_noise(), cfg, len(ch.rotations), inside)["info"]
-        return None, {"fd": str(exc)}, info
+        plain = (transforms.without_regressor_noise() if transforms is not None
+                 else _fd_transforms(design, ch.fs, cfg, False, options))
+        return None, {"fd": str(exc)}, _fd_results(plain, cfg, len(ch.rotations), inside)["info"]
 
 
 def _xyz_series(ch: ChannelState, inputs: ChannelInputs, ttl_eta: np.ndarray, meas_delays: DelayModel, m_off: int
