@@ -26,6 +26,16 @@ from scipy import signal
 #: whose wide main lobe needs a larger guard from DC.
 HIGH_DYNAMIC_RANGE: dict = {"window": ("kaiser", 30.0), "guard": 12.0}
 
+#: rows :func:`zero_phase`, :func:`log_cross_psd`'s detrend and :func:`_segment_dft` work on at a
+#: time: their buffers are those of this many rows, not of the whole block. Each row's numbers do
+#: not depend on the rows beside it (pocketfft and the matrix products go row by row): the same bits
+ROW_BLOCK = 8
+
+
+def _row_blocks(rows: int) -> list[slice]:
+    """The slices of :data:`ROW_BLOCK` rows that cover ``rows`` rows."""
+    return [slice(r0, r0 + ROW_BLOCK) for r0 in range(0, rows, ROW_BLOCK)]
+
 
 def fast_length(n: int, max_prime: int = 13) -> int:
     """Largest m <= n whose prime factors are all <= ``max_prime``: pocketfft transforms such
@@ -193,9 +203,8 @@ def _detrended(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     (no whole-size temporaries; each element as ``x - mean - slope * t``)."""
     mean, slope = x.mean(axis=1, keepdims=True), (x @ t / (t @ t))[:, None]
     out = np.empty(x.shape)
-    for r0 in range(0, x.shape[0], ROW_BLOCK):
-        r1 = r0 + ROW_BLOCK
-        out[r0:r1] = x[r0:r1] - mean[r0:r1] - slope[r0:r1] * t
+    for r in _row_blocks(x.shape[0]):
+        out[r] = x[r] - mean[r] - slope[r] * t
     return out
 
 
@@ -224,14 +233,14 @@ def _segment_dft(x: np.ndarray, fs: float, nseg: int, k: np.ndarray, window: str
     w0 = basis[:, :m].sum(axis=0) + 1j * basis[:, m:2 * m].sum(axis=0)
     wt = t @ basis[:, :m] + 1j * (t @ basis[:, m:2 * m])
     out = np.empty((p, segments, m), dtype=complex)
-    for r0 in range(0, p, ROW_BLOCK):  # a few rows at a time: the short segments' products are large
-        rows = x[r0: r0 + ROW_BLOCK]
+    for r in _row_blocks(p):  # a few rows at a time: the short segments' products are large
+        rows = x[r]
         if blocks > n:  # at most one sample past the end, which no segment uses
             rows = np.concatenate([rows, np.zeros((rows.shape[0], blocks - n))], axis=1)
         b = rows[:, :blocks].reshape(rows.shape[0], segments + 1, step)
         z = b[:, :segments] @ basis[:step] + b[:, 1:, :nseg - step] @ basis[step:]
         mean, slope = z[..., 2 * m: 2 * m + 1], z[..., 2 * m + 1:]
-        out[r0: r0 + rows.shape[0]] = z[..., :m] + 1j * z[..., m:2 * m] - mean * w0 - slope * wt
+        out[r] = z[..., :m] + 1j * z[..., m:2 * m] - mean * w0 - slope * wt
     return out, fs * (w @ w)
 
 
@@ -306,12 +315,6 @@ def _tdi_crop(n: int, fs: float, lowpass: float) -> int:
     return crop if n > 4 * crop else 0
 
 
-#: rows :func:`zero_phase`, :func:`log_cross_psd`'s detrend and :func:`_segment_dft` work on at a
-#: time: their buffers are those of this many rows, not of the whole block. Each row's numbers do
-#: not depend on the rows beside it (pocketfft and the matrix products go row by row): the same bits
-ROW_BLOCK = 8
-
-
 def zero_phase(x: np.ndarray, fs: float, sos: np.ndarray, pad: int) -> np.ndarray:
     r"""Zero-phase filtering along the last axis: the gain :math:`|H(f)|^2` of a forward-backward
     pass of the second-order sections ``sos``, applied to one FFT of the series extended by
@@ -326,8 +329,8 @@ def zero_phase(x: np.ndarray, fs: float, sos: np.ndarray, pad: int) -> np.ndarra
     gain = _zero_phase_gain(np.asarray(sos, dtype=float).tobytes(), float(fs), m)
     rows = x.reshape(-1, n)
     out = np.empty(rows.shape)
-    for r0 in range(0, rows.shape[0], ROW_BLOCK):
-        block = rows[r0: r0 + ROW_BLOCK]
+    for r in _row_blocks(rows.shape[0]):
+        block = rows[r]
         # the extended series written once into the zero-filled buffer the transform reads (a
         # concatenation padded again by the FFT copied every row twice)
         ext = np.zeros((block.shape[0], m))
@@ -338,7 +341,7 @@ def zero_phase(x: np.ndarray, fs: float, sos: np.ndarray, pad: int) -> np.ndarra
         spectrum = sp_fft.rfft(ext, axis=-1)
         del ext
         spectrum *= gain
-        out[r0: r0 + block.shape[0]] = sp_fft.irfft(spectrum, m, axis=-1, overwrite_x=True)[:, pad:pad + n]
+        out[r] = sp_fft.irfft(spectrum, m, axis=-1, overwrite_x=True)[:, pad:pad + n]
     return out.reshape(x.shape)
 
 
