@@ -26,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Callable
 
 sys.path.insert(0, os.path.dirname(__file__))
 from compare_products import ALWAYS_IGNORED, compare_estimates, compare_netcdf  # noqa: E402
@@ -71,13 +72,19 @@ def run_jobs(src: Path, args: argparse.Namespace, out: Path, per_channel: bool) 
 
 def run_job(src: Path, args: argparse.Namespace, out: Path, channels: str) -> tuple[float, float]:
     """(wall s, peak RSS GB) of one estimate job with the package at ``src``."""
+    configs = [str(Path(c).resolve()) for c in args.config]
+    return timed_python(src, JOB, [str(args.work), args.variant, channels, str(out), *configs])
+
+
+def timed_python(src: Path, code: str, argv: list[str]) -> tuple[float, float]:
+    """(wall s, peak RSS GB) of ``python -c code *argv`` with the package at ``src``, under
+    ``/usr/bin/time -v`` (a sampling profiler misses the peaks)."""
     env = {**os.environ, "PYTHONPATH": str(src), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
            "MKL_NUM_THREADS": "1"}  # as Snakemake sets them for a one-thread rule
-    configs = [str(Path(c).resolve()) for c in args.config]
-    res = subprocess.run(["/usr/bin/time", "-v", sys.executable, "-c", JOB, str(args.work), args.variant,
-                          channels, str(out), *configs], env=env, capture_output=True, text=True)
+    res = subprocess.run(["/usr/bin/time", "-v", sys.executable, "-c", code, *argv], env=env,
+                         capture_output=True, text=True)
     if res.returncode != 0:
-        raise RuntimeError(f"estimate job with {src} failed:\n{res.stderr[-3000:]}")
+        raise RuntimeError(f"the job with {src} failed:\n{res.stderr[-3000:]}")
     wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): (\S+)", res.stderr).group(1)
     seconds = sum(float(x) * 60**k for k, x in enumerate(reversed(wall.split(":"))))
     rss = float(re.search(r"Maximum resident set size \(kbytes\): (\d+)", res.stderr).group(1)) / 1e6
@@ -109,17 +116,26 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=1)
     args = ap.parse_args()
     args.work = args.work.resolve()
-    trees = ([("before", args.baseline.resolve() / "src")] if args.baseline else []) + [("this", ROOT / "src")]
+    side_by_side(args.baseline, args.rounds, "tqpipe-estimate-",
+                 lambda name, src, out: run_jobs(src, args, out, per_channel=args.per_channel or name == "before"))
+
+
+def side_by_side(baseline: Path | None, rounds: int, prefix: str,
+                 run: Callable[[str, Path, Path], tuple[float, float]]) -> None:
+    """``run(name, src, out) -> (wall s, peak RSS GB)`` with ``baseline``'s tree ("before") and
+    this checkout ("this"), alternating for ``rounds`` rounds, each writing into its own ``out``;
+    prints every round, the ratio of the best times and how the last products differ."""
+    trees = ([("before", baseline.resolve() / "src")] if baseline else []) + [("this", ROOT / "src")]
     best: dict[str, tuple[float, float]] = {}
-    with tempfile.TemporaryDirectory(prefix="tqpipe-estimate-") as tmp:
-        for r in range(args.rounds):
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+        for r in range(rounds):
             for name, src in trees:
                 out = Path(tmp) / name
                 out.mkdir(exist_ok=True)
-                wall, rss = run_jobs(src, args, out, per_channel=args.per_channel or name == "before")
+                wall, rss = run(name, src, out)
                 print(f"round {r + 1} {name}: {wall:.1f} s, peak RSS {rss:.2f} GB", flush=True)
                 best[name] = min(best.get(name, (wall, rss)), (wall, rss))
-        if args.baseline:
+        if baseline:
             print(f"best: before {best['before'][0]:.1f} s ({best['before'][1]:.2f} GB), this "
                   f"{best['this'][0]:.1f} s ({best['this'][1]:.2f} GB): {best['before'][0] / best['this'][0]:.2f}x")
             compare(Path(tmp) / "before", Path(tmp) / "this")

@@ -61,8 +61,8 @@ def only(*sources: str, **levels) -> dict:
     return cfg
 
 
-def measure(orb, jit, ncfg, ttl=False, seed=SEED):
-    return simulate_measurements(orb, jit, ncfg, {"enabled": ttl}, None, seed)
+def measure(orb, jit, ncfg, ttl=False, seed=SEED, kept=None):
+    return simulate_measurements(orb, jit, ncfg, {"enabled": ttl}, None, seed, kept)
 
 
 def delays(orb, meas, bias):
@@ -446,6 +446,31 @@ def test_determinism(short):
     d = measure(orb, jit, only("readout_isi_carrier"), ttl=True)
     assert not np.array_equal(c["isi_carrier"].values, d["isi_carrier"].values)
     assert not np.array_equal(c["ttl_coefficients"].values, d["ttl_coefficients"].values)
+
+
+@pytest.mark.slow  # seven instrument runs, each ~2.5 s of noise synthesis buffer
+def test_runs_that_share_their_streams_get_the_bits_of_runs_of_their_own(short):
+    """The noise budget's cases draw each stream once (``kept``): a run taking streams an earlier
+    run left must write what it writes alone, and a stream of another level or seed is drawn
+    anew, not taken."""
+    orb, jit = short
+    kept: dict = {}
+    measure(orb, jit, None, True, SEED, kept)  # every stream and the lasers, left in kept
+    runs = [(only("laser", "clock"), False, SEED),
+            (only("readout_isi_carrier", readout_isi_carrier=3e-12), False, SEED),
+            (only("readout_isi_carrier", "laser"), False, SEED + 1)]
+    for ncfg, ttl, seed in runs:
+        shared, own = measure(orb, jit, ncfg, ttl, seed, kept), measure(orb, jit, ncfg, ttl, seed)
+        for var in own.data_vars:
+            assert np.array_equal(shared[var].values, own[var].values), (ncfg, seed, var)
+    kinds = {key[0] for key in kept}
+    assert kinds == {"streams", "tagged", "lasers"}, kinds
+    # two levels of the readout and two seeds of it and of the lasers: each its own entry
+    assert sum(key[0] == "streams" and key[4] == "readout_isi_carrier" for key in kept) == 3
+    assert sum(key[0] == "lasers" and key[4] for key in kept) == 2  # key[4]: the lasers on
+    arrays = [x for v in kept.values() if isinstance(v, dict) for x in v.values()]
+    arrays += [v for v in kept.values() if isinstance(v, np.ndarray)]
+    assert arrays and not any(x.flags.writeable for x in arrays)
 
 
 def test_bad_input_names_the_problem(short):

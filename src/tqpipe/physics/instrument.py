@@ -204,28 +204,57 @@ def _delayed(signals: np.ndarray, ltt: DelayModel, fs: float, order: int) -> tup
     return res, valid
 
 
+def _drawn(kept: dict, key: tuple, make) -> Any:
+    """``make()`` once per ``key`` in ``kept``, its arrays made read-only: a stream shared by
+    several runs must reach each of them unchanged."""
+    if key not in kept:
+        value = make()
+        for x in value.values() if isinstance(value, dict) else (value,):
+            if isinstance(x, np.ndarray):
+                x.flags.writeable = False
+        kept[key] = value
+    return kept[key]
+
+
+def _spectrum_key(ncfg: Mapping[str, Any], source: str) -> tuple:
+    """What a stream of ``source`` depends on in the noise config besides its name."""
+    entry = ncfg[source]
+    return (source, entry["level"], entry.get("f_knee"), ncfg["f_min"])
+
+
 class _Streams:
     """The fs-rate noise streams of one run (the lasers have their own path): each drawn once,
-    zeros when its source is disabled."""
+    zeros when its source is disabled. ``kept`` (a dict): streams drawn by an earlier run of the
+    same job are taken from it and new ones are left in it. A stream depends only on its seed,
+    name, length, rate and spectrum (:func:`tqpipe.physics.noise.generate_all`), never on which
+    other sources are on, so runs that switch sources on and off (the noise budget's cases)
+    each get the bits a run of their own draws."""
 
-    def __init__(self, n: int, fs: float, seed: int, ncfg: Mapping[str, Any], dm: DelayModel, order: int):
-        with step(log, f"noise synthesis ({n} samples)"):
-            self.base = noise.generate_all(n, fs, seed, ncfg, sources=[s for s in noise.SOURCES if s != "laser"])
+    def __init__(self, n: int, fs: float, seed: int, ncfg: Mapping[str, Any], dm: DelayModel, order: int,
+                 kept: dict | None = None):
         self.n, self.fs, self.seed, self.ncfg = n, fs, seed, ncfg
         self.dm, self.order = dm, order
-        self._tagged: dict[tuple[str, str, str], np.ndarray] = {}
+        self.kept = {} if kept is None else kept
+        with step(log, f"noise synthesis ({n} samples)"):
+            self.base = self._base([s for s in noise.SOURCES if s != "laser" and ncfg[s]["enabled"]])
+
+    def _base(self, sources: list[str]) -> dict[str, dict[str, np.ndarray]]:
+        keys = {s: ("streams", self.n, self.fs, self.seed, *_spectrum_key(self.ncfg, s)) for s in sources}
+        missing = [s for s in sources if keys[s] not in self.kept]
+        drawn = noise.generate_all(self.n, self.fs, self.seed, self.ncfg, sources=missing) if missing else {}
+        return {s: _drawn(self.kept, keys[s], lambda s=s: drawn[s]) for s in sources}
 
     def full(self, source: str, label: str, tag: str = "") -> np.ndarray:
         """Stream ``(source, [tag,] label)`` on the whole grid."""
         if not tag:
             return self.base[source][label] if source in self.base else np.zeros(self.n)
-        key = (source, tag, label)
-        if key not in self._tagged:
-            entry = self.ncfg[source]
-            self._tagged[key] = np.zeros(self.n) if not entry["enabled"] else noise.generate(
-                source, self.n, self.fs, entry["level"], stream_rng(self.seed, source, tag, label),
-                self.ncfg["f_min"], entry.get("f_knee"))
-        return self._tagged[key]
+        entry = self.ncfg[source]
+        if not entry["enabled"]:
+            return np.zeros(self.n)
+        key = ("tagged", self.n, self.fs, self.seed, *_spectrum_key(self.ncfg, source), tag, label)
+        return _drawn(self.kept, key, lambda: noise.generate(
+            source, self.n, self.fs, entry["level"], stream_rng(self.seed, source, tag, label),
+            self.ncfg["f_min"], entry.get("f_knee")))
 
     def read(self, source: str, label: str, tag: str, chain: tuple[str, ...], sl: slice) -> np.ndarray:
         """The stream on the samples ``sl``, through the delay ``chain`` if any."""
@@ -353,8 +382,13 @@ def simulate_measurements(
     ttl_cfg: Mapping[str, Any] | None,
     instrument_cfg: Mapping[str, Any] | None,
     seed: int,
+    kept: dict | None = None,
 ) -> xr.Dataset:
-    """Measurement product (``results/measurements/{mode}_{modulation}.nc``)."""
+    """Measurement product (``results/measurements/{mode}_{modulation}.nc``).
+
+    ``kept``: a dict shared by several calls of one job with the same orbits, seed, length and
+    rate. The noise streams and lasers one call draws are left in it and the next call takes
+    them instead of drawing them again (the same bits; the noise budget's cases)."""
     fs, t = _check_inputs(orbits, jitter)
     n = t.size
     icfg = merge("instrument", instrument_cfg)
@@ -376,10 +410,12 @@ def simulate_measurements(
     rho_rx, rho_tx = _ttl_rho(jitter, tcfg, coeffs, q_coeffs, t - t0)
     nu = modulation_frequencies(icfg)
     freq = beatnote_frequencies(icfg["laser_offsets"], rate)
-    streams = _Streams(n, fs, seed, ncfg, dm, order)
+    streams = _Streams(n, fs, seed, ncfg, dm, order, kept)
     with step(log, f"lasers at the physics rate ({oversample} x {fs:g} Hz)"):
-        lasers = Lasers(n, fs, seed, ncfg, oversample, float(icfg["laser_common_below"]),
-                        margin=LASER_MARGIN + aa.half_physics / (oversample * fs))
+        common_below, margin = float(icfg["laser_common_below"]), LASER_MARGIN + aa.half_physics / (oversample * fs)
+        key = ("lasers", n, fs, seed, ncfg["laser"]["enabled"], *_spectrum_key(ncfg, "laser"), oversample,
+               common_below, margin)
+        lasers = _drawn(streams.kept, key, lambda: Lasers(n, fs, seed, ncfg, oversample, common_below, margin=margin))
     q = np.stack([streams.full("clock", s) for s in labels.SPACECRAFT])
     mod = np.stack([streams.full("modulation", m) for m in labels.MOSAS])
     ttl_tx, timing_far, valid = _distant_terms(rho_tx, q, mod, nu, dm, fs, order)

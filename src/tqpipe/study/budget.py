@@ -325,15 +325,17 @@ class _Setup:
 
 def _simulate_cases(setup: _Setup, seed: int, channels: Sequence[str]) -> dict[str, xr.DataArray | None]:
     """The TDI output of every case (None: its sources are disabled); cases with the same
-    sources, TTL and delays share one measurement + TDI run."""
+    sources, TTL and delays share one measurement + TDI run, and every run the noise streams
+    and lasers the runs before it drew."""
     from ..physics.instrument import simulate_measurements
 
     settings = TdiSettings.from_config(setup.tdi)
     ncfg = setup.noise
+    kept: dict = {}  # each noise stream and the lasers drawn once for every case
 
     def run(ncase: Mapping[str, Any], ttl_on: bool, use_bias: bool) -> xr.Dataset:
         meas = simulate_measurements(setup.orbits, setup.jitter, ncase, {**setup.ttl, "enabled": ttl_on},
-                                     setup.instrument, seed)
+                                     setup.instrument, seed, kept)
         ltt = setup.ltt.sel(time=meas["time"]).values + (setup.bias[:, None] if use_bias else 0.0)
         return run_tdi(meas, ltt, setup.fs, list(channels), settings, catalogue=setup.catalogue)
 
