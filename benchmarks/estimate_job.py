@@ -1,8 +1,8 @@
 """Wall time and peak memory of one estimate job, this code against the code before, side by side.
 
 An estimate job is most of every DAG's time. This runs one (every band of each ``--channel``,
-one after the other, as the ``estimate`` rule does for a variant; the code before ran one job per
-channel, and so does ``--baseline``'s tree here) outside Snakemake on the inputs an earlier run left in ``WORK/results``
+one after the other, as the ``estimate`` rule does for a variant; ``--per-channel``: one job
+per channel, as the DAG before the variant job did) outside Snakemake on the inputs an earlier run left in ``WORK/results``
 (orbits, jitter, noise-only jitter, measurements, TDI), under ``/usr/bin/time -v``, first with
 the code before (``--baseline TREE``: ``PYTHONPATH=TREE/src``) and then with this checkout,
 alternating for ``--rounds`` rounds, and prints each wall time and peak RSS, and the ratio of
@@ -108,8 +108,8 @@ def main() -> None:
     ap.add_argument("--work", type=Path, required=True, help="a run's directory whose results/ holds the inputs")
     ap.add_argument("--config", nargs="+", required=True, help="the config files of that run, in merge order")
     ap.add_argument("--channel", nargs="+", default=["C3_14"],
-                    help="null channels of the variant: one job of them all with this code, one job per "
-                         "channel with --baseline (--per-channel: one per channel with both)")
+                    help="null channels of the variant: one job of them all with both trees "
+                         "(--per-channel: one job per channel with both, as the DAG before the variant job ran them)")
     ap.add_argument("--per-channel", action="store_true")
     ap.add_argument("--variant", default="single_off")
     ap.add_argument("--baseline", type=Path, help="a checkout of the code before (its src/ is used)")
@@ -117,7 +117,7 @@ def main() -> None:
     args = ap.parse_args()
     args.work = args.work.resolve()
     side_by_side(args.baseline, args.rounds, "tqpipe-estimate-",
-                 lambda name, src, out: run_jobs(src, args, out, per_channel=args.per_channel or name == "before"))
+                 lambda name, src, out: run_jobs(src, args, out, per_channel=args.per_channel))
 
 
 def side_by_side(baseline: Path | None, rounds: int, prefix: str,

@@ -131,3 +131,44 @@ def test_rows_pass_has_the_bits_of_the_sample_major_kernels(delays, order, monke
         monkeypatch.setenv("TQPIPE_TDI_THREADS", threads)
         out = plan.apply_rows(blocks, arrays, width, 4 * width)
         assert out.tobytes() == ref.tobytes(), (delays, order, threads)
+
+
+def _smooth(key, rows: int, n: int) -> np.ndarray:
+    """Band-limited rows (a few sines below 0.3 Hz): Lagrange interpolation is exact to ~1e-12 on them."""
+    rng, t = _rng(*key), np.arange(n) / FS
+    f = rng.uniform(0.01, 0.3, (rows, 4, 1))
+    return np.sum(np.sin(2 * np.pi * f * t + rng.uniform(0, 6, (rows, 4, 1))), axis=1)
+
+
+@pytest.mark.parametrize("delays", sorted(DELAYS))
+@pytest.mark.parametrize("order", [21, 7])
+def test_drift_rows_are_the_chain_of_x_dt(delays, order, monkeypatch):
+    """Through a chain of delay τ the signal x·dt is (dt - τ)·(shifted x): the drift rows of
+    apply_rows(drift=...) equal the chain of the explicit product x·dt to the interpolation's
+    accuracy, the constant rows have the bits of the pass without drift, and the pass with the
+    shifts kept, the one without (sample-major) and two threads agree."""
+    comb = load_catalogue()["C3_14_r1"]
+    dm = DelayModel(DELAYS[delays](N), FS)
+    dt = np.arange(N) / FS - 300.0
+    arrays, explicit, blocks = [], [], {}
+    for k, m in enumerate(comb.measurements):
+        x = _smooth((k, order), 2, N)
+        arrays.append(x)
+        explicit.append(np.stack([x[0], x[0] * dt, x[1], x[1] * dt]))
+        for ch, c in comb.polynomial(m).items():
+            for tail in ((), ("D_12",)):
+                blocks.setdefault(ch + tail, []).append((k, c, (k % 3) * 4))
+    drift = (dt, [0, 2], [1, 3])
+    plan = ChainPlan(set(blocks), dm, order=order)
+    got = plan.apply_rows(blocks, arrays, 2, 12, drift)
+    ref = plan.apply_rows(blocks, explicit, 4, 12)
+    const, slope = [0, 2, 4, 6, 8, 10], [1, 3, 5, 7, 9, 11]
+    assert got[const].tobytes() == ref[const].tobytes()
+    tol = {21: 1e-9, 7: 1e-4}[order]  # the interpolation error of x·dt against that of x
+    np.testing.assert_allclose(got[slope], ref[slope], rtol=0, atol=tol * np.abs(ref[slope]).max())
+    assert np.abs(got[slope] - ref[slope]).max() > 0  # not the same computation
+    monkeypatch.setenv("TQPIPE_TDI_THREADS", "2")
+    assert plan.apply_rows(blocks, arrays, 2, 12, drift).tobytes() == got.tobytes()
+    unstored = ChainPlan(set(blocks), dm, order=order, max_bytes=0)
+    np.testing.assert_allclose(unstored.apply_rows(blocks, arrays, 2, 12, drift), got, rtol=0,
+                               atol=1e-13 * np.abs(got).max())

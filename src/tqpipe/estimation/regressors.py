@@ -46,8 +46,11 @@ class FilteredAngles:
     ``sets`` maps a name (e.g. ``measured``, ``true``) to (eta, phi), each (6, n) rad; ``dt``
     (n,) is :math:`t - t_0` of the drift terms; ``prefilter`` is the phasemeter's
     anti-aliasing filter (:class:`tqpipe.physics.phasemeter.PhasemeterFilter`) or None. The linear
-    signals of a MOSA are :math:`(\eta, \eta\,dt, \varphi, \varphi\,dt)`, the quadratic
-    ones :func:`tqpipe.ttl.quadratic_signals`.
+    signals of a MOSA are :math:`(F\eta, F\varphi)` (F the prefilter); their drift terms
+    :math:`F(\alpha\,dt)` are taken as :math:`dt\,F\alpha` (:attr:`dt_filtered`; F is flat
+    in its pass band, so the two differ only in its transition band, above 1 Hz) and go through
+    a channel with the signals (``docs/estimation.md``). The quadratic signals are
+    :func:`tqpipe.ttl.quadratic_signals`.
     """
 
     def __init__(self, sets: dict[str, tuple[np.ndarray, np.ndarray]], dt: np.ndarray, prefilter=None):
@@ -69,17 +72,19 @@ class FilteredAngles:
             raise ValueError(f"dt must be ({self.n},), got {self.dt.shape}")
         self.prefilter = prefilter
         self.lost = 0 if prefilter is None else prefilter.half_length
+        #: dt on the filtered signals' samples
+        self.dt_filtered = self.dt[self.lost: self.n - self.lost]
         if prefilter is not None and self.n <= 2 * self.lost:
             raise ValueError(f"{self.n} samples are too few for the phasemeter filter ({2 * self.lost + 1} taps)")
         self._cache: dict[tuple[str, str, int], np.ndarray] = {}
 
     def signals(self, kind: str, part: str, mosa: int) -> np.ndarray:
         """The filtered signals (width, n - 2 lost) of MOSA index ``mosa`` for ``part``
-        (``linear``: width 4, ``quadratic``: width 3)."""
+        (``linear``: width 2, η and φ; ``quadratic``: width 3)."""
         key = (kind, part, mosa)
         if key not in self._cache:
             e, f = self.sets[kind][0][mosa], self.sets[kind][1][mosa]
-            raw = np.stack([e, e * self.dt, f, f * self.dt]) if part == "linear" else quadratic_signals(e, f)
+            raw = np.stack([e, f]) if part == "linear" else quadratic_signals(e, f)
             self._cache[key] = raw if self.prefilter is None else self.prefilter.apply(raw)
         return self._cache[key]
 
@@ -169,10 +174,13 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     per model against 48 for the regressors, so for more than 3 models θ·R is cheaper.
 
     ``prefilter`` (a :class:`tqpipe.physics.phasemeter.PhasemeterFilter`) is the phasemeter's
-    anti-aliasing filter: the measurements carry it, so each signal :math:`\alpha (t-t_0)^\tau`
-    passes it before the channel (it loses ``half_length`` samples at each end; the returned
-    slice still indexes the input grid). :class:`FilteredAngles` with
-    :func:`channel_regressors` does the same and filters each set once for many channels.
+    anti-aliasing filter: the measurements carry it, so each signal passes it before the channel
+    (it loses ``half_length`` samples at each end; the returned slice still indexes the input
+    grid). :class:`FilteredAngles` with :func:`channel_regressors` does the same and filters each
+    set once for many channels. Only α is filtered and pushed through the chains: a chain c of
+    delay :math:`\tau_c` takes the drift signal to :math:`(t - t_0 - \tau_c)\,D_c F\alpha`
+    (``drift`` of :func:`tqpipe.tdi.regressor_rows`), half the interpolation work, within the
+    measured bound of ``docs/estimation.md`` of filtering and shifting :math:`\alpha\,(t-t_0)`.
     """
     angles, kinds, single = _as_angles(eta, phi, dt, prefilter)
     out, valid = _channel_regressors(combination, angles, kinds, delays, order, weights, "linear",
@@ -181,8 +189,9 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
 
 
 def _channel_regressors(combination, angles: FilteredAngles, kinds, delays, order, weights, part, width):
-    """Signals ``part`` (width per set) of each MOSA's angles through ``combination`` as RX and
-    TX terms: (S, 12 width, n_valid) (or (K, n_valid) with ``weights``), parameter
+    """Signals ``part`` of each MOSA's angles through ``combination`` as RX and TX terms, ``width``
+    parameters per MOSA and direction (linear: 4, from the 2 filtered angles and their drift
+    rows): (S, 12 width, n_valid) (or (K, n_valid) with ``weights``), parameter
     p = (mosa·2 + direction)·width + term."""
     if not isinstance(delays, DelayModel):
         raise TypeError(f"delays must be a tqpipe.tdi.DelayModel, got {type(delays).__name__}")
@@ -200,18 +209,31 @@ def _channel_regressors(combination, angles: FilteredAngles, kinds, delays, orde
     present = [ij for ij in MOSAS if f"eta_{ij}" in combination.measurements]
     if not present:
         raise ValueError(f"{combination.name}: no eta_ij measurement in the combination")
+    drift = None
     if weights is None:
         # the items in the parameters' order (sets, then MOSA and direction): the pass writes
         # (S, 12 width, n_valid) in place; a MOSA whose η is absent gets zero rows
         items = [(m, d, angles.signals(kind, part, index[m])) for kind in kinds for m in MOSAS for d in DIRECTIONS]
+        if part == "linear":  # η, φ -> (η, η dt, φ, φ dt): TERMS inside ANGLES
+            drift = (angles.dt_filtered, [0, 2], [1, 3], width)
     else:  # (K, n) per item: its signals weighted; the models are the sum over the items in this order
+        k_models = weights.shape[0]
+
         def weighted(m: str, direction: str) -> np.ndarray:
             base = (index[m] * 2 + DIRECTIONS.index(direction)) * width
-            return weights[:, base: base + width] @ angles.signals(kinds[0], part, index[m])
+            signals = angles.signals(kinds[0], part, index[m])
+            if part != "linear":
+                return weights[:, base: base + width] @ signals
+            # the constant terms' model and the drift terms' (times dt in the pass), (2K, n)
+            return np.concatenate([weights[:, base: base + width: 2] @ signals,
+                                   weights[:, base + 1: base + width: 2] @ signals])
 
         items = ([(ij, "rx", weighted(ij, "rx")) for ij in present]
                  + [(reverse(ij), "tx", weighted(reverse(ij), "tx")) for ij in present])
-    out, valid = regressor_rows(combination, items, dm, dm.fs, order)
+        if part == "linear":
+            models = list(range(k_models))
+            drift = (angles.dt_filtered, models + [-1] * k_models, [-1] * k_models + models, k_models)
+    out, valid = regressor_rows(combination, items, dm, dm.fs, order, drift=drift)
     valid = slice(valid.start + lost, valid.stop + lost)
     if weights is not None:
         return np.sum(out.reshape(len(items), weights.shape[0], -1), axis=0), valid

@@ -407,12 +407,18 @@ class ChainPlan:
         return out
 
     def apply_rows(self, chain_blocks: Mapping[Chain, Sequence[tuple[int, float, int]]], arrays: Sequence[np.ndarray],
-                   width: int, n_out: int) -> np.ndarray:
+                   width: int, n_out: int, drift: tuple[np.ndarray, Sequence[int], Sequence[int]] | None = None
+                   ) -> np.ndarray:
         r""":meth:`apply_blocks` on row-major arrays read in place: the same sums, the same bits.
 
         ``arrays[k]`` is (width, n); ``chain_blocks[chain]`` lists ``(k, coefficient, output
         row)``: the rows of array k, shifted by the chain and scaled, add to output rows
         ``output …``. Returns (n_out, n_valid).
+
+        ``drift = (dt, const, drift_rows)``: row b of an array adds to output row
+        ``output + const[b]`` and, times :math:`dt - \tau_c` (``dt`` (n,) s, :math:`\tau_c` the
+        chain's delay), to row ``output + drift_rows[b]`` (negative offsets: none); see
+        :func:`tqpipe.tdi.rows.rows_pass`.
         """
         arrays = [np.ascontiguousarray(a, dtype=float) for a in arrays]
         for a in arrays:
@@ -423,12 +429,40 @@ class ChainPlan:
         if unknown:
             raise ValueError(f"{self.label}: chains {sorted(unknown)} are not in this plan")
         wanted = sorted(blocks)
+        if not self._store and drift is not None:
+            return self._drift_rows_unstored(blocks, arrays, width, n_out, drift)
         if not self._store:  # shifts not kept: the sample-major kernel, chain by chain
             xt = np.empty((self.delays.n, width * len(arrays)))
             for k, a in enumerate(arrays):
                 _transpose_into(a, xt, k * width)
             moved = {ch: [(k * width, c, d) for k, c, d in b] for ch, b in blocks.items()}
             return self.apply_blocks(moved, xt, width, n_out)
-        rows = [self._row[ch] if ch else -1 for ch in wanted]
-        return rows_pass(self._tau_rows, rows, [blocks[ch] for ch in wanted], arrays, width, self.valid, n_out,
-                         self.h)
+        chains = [(self._row[ch] if ch else -1, blocks[ch]) for ch in wanted]
+        full = None if drift is None else (*drift, self.delays.fs)
+        return rows_pass(self._tau_rows, chains, arrays, width, self.valid, n_out, self.h, full)
+
+    def _drift_rows_unstored(self, blocks: dict, arrays: list[np.ndarray], width: int, n_out: int,
+                             drift: tuple) -> np.ndarray:
+        """:meth:`apply_rows` with ``drift`` when the shifts are not kept: each chain's shifted rows
+        from the sample-major kernel, then added to their constant and drift rows."""
+        dt, const, drift_rows = drift
+        start, stop = self.valid.start, self.valid.stop
+        xt = np.empty((self.delays.n, width * len(arrays)))
+        for k, a in enumerate(arrays):
+            _transpose_into(a, xt, k * width)
+        out = np.zeros((n_out, self.n_valid))
+        for ch, tau in self._walk(sorted(blocks)):
+            fac = dt[start:stop] - (tau[start:stop] / self.delays.fs if ch else 0.0)
+            for k, a, d in blocks[ch]:
+                shifted = np.zeros((width, self.n_valid))
+                one = np.array([k * width]), np.array([0]), np.array([1.0])
+                if ch:
+                    _shift_rows(xt, shifted, *one, width, tau, start, self.h)
+                else:
+                    _copy_rows(xt, shifted, *one, width, start)
+                for b in range(width):
+                    if const[b] >= 0:
+                        out[d + const[b]] += a * shifted[b]
+                    if drift_rows[b] >= 0:
+                        out[d + drift_rows[b]] += a * (fac * shifted[b])
+        return out

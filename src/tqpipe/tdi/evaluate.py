@@ -162,7 +162,8 @@ def apply_regressors(combination: Combination, rx: Mapping[str, np.ndarray], tx:
 
 
 def regressor_rows(combination: Combination, items: Sequence[tuple[str, str, np.ndarray]], ltt,
-                   fs: float | None = None, order: int = 31, *, delay_order: int = 5) -> tuple[np.ndarray, slice]:
+                   fs: float | None = None, order: int = 31, *, delay_order: int = 5,
+                   drift: tuple[np.ndarray, Sequence[int], Sequence[int], int] | None = None) -> tuple[np.ndarray, slice]:
     r"""Angle signals through a combination in one pass, written into one array in ``items`` order.
 
     ``items`` lists ``(mosa, direction, signals)`` with ``signals`` (B, n), the same B for
@@ -171,6 +172,12 @@ def regressor_rows(combination: Combination, items: Sequence[tuple[str, str, np.
     meet :math:`P_{ij} D_{ij}`.  Returns (len(items) B, n_valid), item k in rows k B … (k + 1) B - 1
     (zeros where its η is absent from the combination), and the valid slice.  Callers that lay
     the items out in their own order get their result without a copy.
+
+    ``drift = (dt, const, drift_rows, out_width)`` (``dt`` (n,) s): each item takes
+    ``out_width`` output rows instead of B; its signal row b adds, through each chain c, to row
+    ``const[b]`` and, times :math:`dt - \tau_c`, to row ``drift_rows[b]`` (negative: none).
+    Through a chain of delay :math:`\tau_c` the signal :math:`x\,dt` is :math:`(dt -
+    \tau_c)\,D_c x`: its drift rows without passing x·dt.
     """
     dm = as_delay_model(ltt, fs, delay_order)
     chains: set[Chain] = set()
@@ -196,8 +203,12 @@ def regressor_rows(combination: Combination, items: Sequence[tuple[str, str, np.
     if len(widths) != 1:
         raise ValueError(f"regressors must all have the same number of rows, got {sorted(widths)}")
     width = widths.pop()
+    out_width = width if drift is None else int(drift[3])
+    if drift is not None and np.shape(drift[0]) != (dm.n,):
+        raise ValueError(f"drift: dt has shape {np.shape(drift[0])}, the delays have {dm.n} samples")
     blocks: dict[Chain, list[tuple[int, float, int]]] = {}
     for k, poly in enumerate(polys):
         for c, v in poly.items():
-            blocks.setdefault(c, []).append((k, float(v), k * width))
-    return p.apply_rows(blocks, arrays, width, width * len(items)), p.valid
+            blocks.setdefault(c, []).append((k, float(v), k * out_width))
+    rows = None if drift is None else (np.asarray(drift[0], dtype=float), list(drift[1]), list(drift[2]))
+    return p.apply_rows(blocks, arrays, width, out_width * len(items), rows), p.valid
