@@ -28,6 +28,7 @@ import numpy as np
 from tqpipe.study import channel as one_channel
 
 from tqpipe import estimation, labels, stages
+from tqpipe.config import section_defaults
 from tqpipe.estimation import subtract
 from tqpipe.estimation.regressors import DIRECTIONS
 from tqpipe.labels import reverse
@@ -45,7 +46,8 @@ def main() -> None:
     ap.add_argument("--orders", type=int, nargs="+", default=[3, 5, 7, 9, 11, 13, 15, 21])
     ap.add_argument("--reference", type=int, default=41)
     ap.add_argument("--band", type=float, nargs=2, default=[1e-3, 1.0])
-    ap.add_argument("--used", type=int, default=21, help="the order the estimates use (estimation.regressor_order)")
+    ap.add_argument("--used", type=int, default=int(section_defaults("estimation")["regressor_order"]),
+                    help="the order the estimates use (default: estimation.regressor_order's)")
     args = ap.parse_args()
     r = args.results
     orbits = stages.read_orbits(r / "orbits.nc")

@@ -453,7 +453,7 @@ class ChainPlan:
         out = np.zeros((n_out, self.n_valid))
         for ch, tau in self._walk(sorted(blocks)):
             fac = dt[start:stop] - (tau[start:stop] / self.delays.fs if ch else 0.0)
-            for k, a, d in blocks[ch]:
+            for k, a, d in blocks[ch]:  # block by block: a chain's blocks at once would hold them all at this length
                 shifted = np.zeros((width, self.n_valid))
                 one = np.array([k * width]), np.array([0]), np.array([1.0])
                 if ch:

@@ -163,7 +163,8 @@ def apply_regressors(combination: Combination, rx: Mapping[str, np.ndarray], tx:
 
 def regressor_rows(combination: Combination, items: Sequence[tuple[str, str, np.ndarray]], ltt,
                    fs: float | None = None, order: int = 31, *, delay_order: int = 5,
-                   drift: tuple[np.ndarray, Sequence[int], Sequence[int], int] | None = None) -> tuple[np.ndarray, slice]:
+                   drift: tuple[np.ndarray, Sequence[int], Sequence[int], int] | None = None
+                   ) -> tuple[np.ndarray, slice]:
     r"""Angle signals through a combination in one pass, written into one array in ``items`` order.
 
     ``items`` lists ``(mosa, direction, signals)`` with ``signals`` (B, n), the same B for
@@ -210,5 +211,5 @@ def regressor_rows(combination: Combination, items: Sequence[tuple[str, str, np.
     for k, poly in enumerate(polys):
         for c, v in poly.items():
             blocks.setdefault(c, []).append((k, float(v), k * out_width))
-    rows = None if drift is None else (np.asarray(drift[0], dtype=float), list(drift[1]), list(drift[2]))
-    return p.apply_rows(blocks, arrays, width, out_width * len(items), rows), p.valid
+    offsets = None if drift is None else (np.asarray(drift[0], dtype=float), list(drift[1]), list(drift[2]))
+    return p.apply_rows(blocks, arrays, width, out_width * len(items), offsets), p.valid
