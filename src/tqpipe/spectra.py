@@ -19,7 +19,9 @@ from functools import lru_cache
 
 import numpy as np
 from scipy import fft as sp_fft
-from scipy import signal
+
+# scipy.signal (~0.8 s to import, with scipy.stats) is imported by the functions that use it:
+# the DAG's config check imports this module and needs none of them
 
 #: settings for TDI residuals and other series with a large out-of-band excess (e.g. the
 #: interpolation error near Nyquist): a Kaiser window (β = 30, sidelobes far below −200 dB)
@@ -62,6 +64,7 @@ def periodic_window(spec: str | tuple | list, n: int) -> np.ndarray:
 
 @lru_cache(maxsize=64)
 def _window(spec: str | tuple, n: int) -> np.ndarray:
+    from scipy import signal
     w = signal.get_window(spec, n)
     w.flags.writeable = False
     return w
@@ -77,6 +80,7 @@ def butter_sos(order: int, cutoff: float | tuple[float, float], fs: float, btype
 
 @lru_cache(maxsize=64)
 def _butter(order: int, cutoff: float | tuple[float, float], fs: float, btype: str) -> np.ndarray:
+    from scipy import signal
     return signal.butter(order, cutoff, btype=btype, fs=fs, output="sos")
 
 
@@ -348,6 +352,7 @@ def zero_phase(x: np.ndarray, fs: float, sos: np.ndarray, pad: int) -> np.ndarra
 @lru_cache(maxsize=16)
 def _zero_phase_gain(sos_bytes: bytes, fs: float, m: int) -> np.ndarray:
     """:math:`|H|^2` of the sections (as bytes, hashable) on the rfft bins of ``m`` samples."""
+    from scipy import signal
     sos = np.frombuffer(sos_bytes).reshape(-1, 6)
     _, h = signal.sosfreqz(sos, worN=sp_fft.rfftfreq(m, 1.0 / fs), fs=fs)
     return np.abs(h) ** 2
@@ -389,6 +394,7 @@ def tdi_model_asd(psd, n: int, fs: float, fmin: float | None = None, fmax: float
     model ``psd(f)`` (m²/Hz): the same bins, each the mean of the model over the Fourier
     frequencies the bin averages, times the zero-phase low-pass's power response. No random
     numbers; window leakage, negligible for the smooth curves it is used for, is left out."""
+    from scipy import signal
     if not 0 < lowpass < fs / 2:
         raise ValueError(f"tdi_model_asd: lowpass must be in (0, fs/2), got {lowpass}")
     m = n - 2 * _tdi_crop(n, fs, lowpass)  # the length _tdi_lowpassed leaves

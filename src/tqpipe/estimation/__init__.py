@@ -55,18 +55,23 @@ Fourier bin by the inverse of the residual cross-spectral matrix (iterated), wit
 errors-in-variables correction as ``corrected`` and its Fisher matrix as covariance.
 """
 
-from .band import bandpass, check_band, edge_cut, filter_edge, fit_weights, prepare
-from .combine import combine_ivw, combine_ivw_estimates, combine_joint, combine_stacked, stacked_covariance
-from .frequency import FdEstimate, FdOptions, FdTransforms, fd_estimate, fd_fit, fd_transforms, fit_band
-from .estimators import ESTIMATORS, METHODS, QUADRATIC_ESTIMATORS, REGISTRY, Estimator, estimator
-from .linear import GRAM_MAX_CONDITION
-from .fit import FitResult, LinearEstimate, fisher_covariance, fit, linear_estimate
-from .regressors import (ANGLES, DIRECTIONS, MODELS, TERMS, FilteredAngles, build_regressors, channel_regressors, check_model, model_regressors, parameter_names, quadratic_regressors, weighted_sum)
-from .spectral import JOINT_RCOND, residual_psd_bins
+import lazy_loader as _lazy
 
-__all__ = ["ANGLES", "DIRECTIONS", "ESTIMATORS", "REGISTRY", "Estimator", "estimator", "GRAM_MAX_CONDITION", "JOINT_RCOND", "METHODS", "MODELS", "TERMS",
-           "FdEstimate", "FilteredAngles", "channel_regressors", "check_model", "model_regressors", "quadratic_regressors", "QUADRATIC_ESTIMATORS",
-           "FdOptions", "FdTransforms", "FitResult", "fd_estimate", "fd_fit", "fd_transforms", "fit_band",
-           "LinearEstimate", "bandpass", "edge_cut", "fit_weights", "build_regressors", "weighted_sum", "check_band", "combine_ivw", "combine_ivw_estimates",
-           "combine_joint", "combine_stacked", "filter_edge", "fisher_covariance", "fit", "linear_estimate", "parameter_names",
-           "prepare", "residual_psd_bins", "stacked_covariance"]
+# the names load with their module on first use: the DAG's config check reads the estimator
+# registry without paying for the band-passes' and fd's imports (scipy.signal, numba)
+__getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=["band", "binwise", "bound", "combine", "eiv", "estimators", "fit", "frequency", "linear", "regressors", "selfcheck", "spectral", "subtract", "wiener"], submod_attrs={
+    "band": ["bandpass", "check_band", "edge_cut", "filter_edge", "fit_weights", "prepare"],
+    "combine": ["combine_ivw", "combine_ivw_estimates", "combine_joint", "combine_stacked", "stacked_covariance"],
+    "frequency": ["FdEstimate", "FdOptions", "FdTransforms", "fd_estimate", "fd_fit", "fd_transforms", "fit_band"],
+    "estimators": ["ESTIMATORS", "METHODS", "QUADRATIC_ESTIMATORS", "REGISTRY", "Estimator", "estimator"],
+    "linear": ["GRAM_MAX_CONDITION"],
+    "fit": ["FitResult", "LinearEstimate", "fisher_covariance", "fit", "linear_estimate"],
+    "regressors": ["ANGLES", "DIRECTIONS", "MODELS", "TERMS", "FilteredAngles", "build_regressors", "channel_regressors", "check_model", "model_regressors", "parameter_names", "quadratic_regressors", "weighted_sum"],
+    "spectral": ["JOINT_RCOND", "residual_psd_bins"],
+})
+
+# a function named as its module: bound now, or loading the module later would put the
+# module under this name
+from .fit import fit as _fit  # noqa: E402
+
+fit = _fit

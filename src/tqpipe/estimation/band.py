@@ -6,10 +6,12 @@ import logging
 from functools import lru_cache
 
 import numpy as np
-from scipy import signal
 
 from ..spectra import butter_sos, fast_length, zero_phase
 from .. import gaps
+
+# scipy.signal (~0.8 s to import, with scipy.stats) is imported by the functions that use it:
+# the DAG's config check imports this module and needs none of them
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +46,7 @@ def bandpass(x: np.ndarray, fs: float, band: tuple[float, float], order: int = 8
 def filter_edge(fs: float, band: tuple[float, float], order: int, tolerance: float) -> float:
     """Settling time (s) of :func:`bandpass`: the largest lag at which its (symmetric) impulse
     response exceeds ``tolerance`` times its peak."""
+    from scipy import signal
     lo, hi = check_band(band, fs)
     if not 0 < tolerance < 1:
         raise ValueError(f"edge tolerance must be in (0, 1), got {tolerance!r}")

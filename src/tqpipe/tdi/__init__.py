@@ -20,17 +20,22 @@ Conventions: phase in metres, LISA/pytdi sign, ``D_ij x(t) = x(t - d_ij(t))``, `
 exact inverse of ``D_ji``, chains leftmost-outermost, invalid edges cut (never padded).
 """
 
-from .catalogue import DEFAULT_CHANNELS, from_paper, get, load_catalogue
-from .clock import ClockInputs, check_validity, clock_correction
-from .combination import Combination
-from .delays import ChainPlan, DelayModel
-from .evaluate import apply_polynomial, apply_regressors, evaluate, evaluate_many, plan, regressor_rows
-from .intervar import ETA_NAMES, eta_combination, eta_set, on_carriers, xi_combination
-from .pipeline import TdiSettings, run_tdi
+import lazy_loader as _lazy
 
-__all__ = [
-    "Combination", "load_catalogue", "get", "from_paper", "DEFAULT_CHANNELS",
-    "evaluate", "evaluate_many", "apply_polynomial", "apply_regressors", "regressor_rows", "plan", "DelayModel", "ChainPlan",
-    "ETA_NAMES", "eta_set", "eta_combination", "xi_combination", "on_carriers",
-    "ClockInputs", "check_validity", "clock_correction", "run_tdi", "TdiSettings",
-]
+# the names load with their module on first use: the DAG reads the catalogue without the
+# numba kernels' imports
+__getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=["catalogue", "clock", "combination", "delays", "evaluate", "fused", "intervar", "kernels", "nesting", "pipeline", "response", "rows", "search"], submod_attrs={
+    "catalogue": ["DEFAULT_CHANNELS", "from_paper", "get", "load_catalogue"],
+    "clock": ["ClockInputs", "check_validity", "clock_correction"],
+    "combination": ["Combination"],
+    "delays": ["ChainPlan", "DelayModel"],
+    "evaluate": ["apply_polynomial", "apply_regressors", "evaluate", "evaluate_many", "plan", "regressor_rows"],
+    "intervar": ["ETA_NAMES", "eta_combination", "eta_set", "on_carriers", "xi_combination"],
+    "pipeline": ["TdiSettings", "run_tdi"],
+})
+
+# a function named as its module: bound now, or loading the module later would put the
+# module under this name
+from .evaluate import evaluate as _evaluate  # noqa: E402
+
+evaluate = _evaluate
