@@ -5,8 +5,9 @@ workflow/, config/, profiles/, benchmarks/configs/) for each run given, one afte
 each wall time, its target and their ratio, and the ratio of every run to the first (the
 reference measured in the same session). With ``--baseline TREE`` (a checkout of the code before,
 e.g. ``git archive HEAD~1 | tar -x -C /tmp/before``) every run is made twice, first with TREE's
-workflow and ``PYTHONPATH=TREE/src``, then with this one, and the speedup is printed.
-Never part of the test suite.
+workflow and ``PYTHONPATH=TREE/src``, then with this one, and the speedup is printed; with
+``--rounds N`` the two alternate N times and the best of each is compared (the machine's speed
+drifts by ±15 % within an hour, more than many changes). Never part of the test suite.
 
     .venv/bin/python benchmarks/pipeline_wall.py \\
         --run one_seed=config/monte_carlo.yaml+benchmarks/configs/one_seed.yaml \\
@@ -62,18 +63,26 @@ def main() -> None:
     ap.add_argument("--run", action="append", required=True, help="NAME=CONFIG[+CONFIG...][:TARGET_SECONDS]")
     ap.add_argument("--cores", type=int, default=2)
     ap.add_argument("--baseline", type=Path, help="a checkout of the code before: each run is made with it first")
+    ap.add_argument("--rounds", type=int, default=1, help="with --baseline: alternate before and after this many times")
     args = ap.parse_args()
+    if args.rounds < 1:
+        raise SystemExit(f"--rounds must be at least 1, got {args.rounds}")
     results = []
     for spec in args.run:
         name, rest = spec.split("=", 1)
         configs, _, target_text = rest.partition(":")
         target = float(target_text) if target_text else None
-        before = run(configs.split("+"), args.cores, args.baseline.resolve()) if args.baseline else None
-        wall = run(configs.split("+"), args.cores)
+        befores, walls = [], []
+        for _ in range(args.rounds if args.baseline else 1):
+            if args.baseline:
+                befores.append(run(configs.split("+"), args.cores, args.baseline.resolve()))
+            walls.append(run(configs.split("+"), args.cores))
+        wall = min(walls)
         results.append((name, wall, target))
         line = f"{name}: {wall:.0f} s wall" + (f", target {target:.0f} s, ratio {wall / target:.2f}" if target else "")
-        if before is not None:
-            line += f"; before {before:.0f} s, speedup {before / wall:.2f}x"
+        if befores:
+            line += (f"; before {min(befores):.0f} s, speedup {min(befores) / wall:.2f}x best against best"
+                     f" (before {', '.join(f'{b:.1f}' for b in befores)} s; after {', '.join(f'{w:.1f}' for w in walls)} s)")
         print(line, flush=True)
     ref_name, ref_wall, _ = results[0]
     for name, wall, _ in results[1:]:

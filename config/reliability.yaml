@@ -4,8 +4,8 @@
 #   snakemake --configfile config/reliability.yaml
 duration: 3600.0       # s (1 hour)
 noise:
-  f_min: 1.0e-4       # Hz, far below 1/duration: the noise synthesis buffer (12 e-folds of f_min
-                      # beyond the data) is 19 100 s instead of 191 000 s; the runs compare bytes, not spectra
+  f_min: 1.0e-4       # Hz, below 1/duration (2.8e-4 Hz): the noise synthesis pads the data by 12
+                      # e-folds of f_min, 19 100 s instead of 191 000 s; the runs compare bytes, not spectra
 tdi:
   channels: [X, Y, Z, C3_14_r1, C3_14_r2, C3_14_r3]
 variants:

@@ -126,8 +126,8 @@ def tdi_algebra():
 #: the small Monte Carlo DAG: two seeds of one variant, ls and fd (fd's Cramér–Rao bound: the
 #: feasibility map), a noise budget and a one-point sweep, so that every stage that draws a figure
 #: runs once. 600 s: fd's band starts at 0.01 Hz, no Fourier bin lies below 1/600 Hz. noise.f_min
-#: 1e-4 Hz, still far below 1/600 Hz: the noise synthesis buffer (12 e-folds of f_min beyond the
-#: data) is 19 100 s instead of 191 000 s, which was most of each measurement job
+#: 1e-4 Hz, far below 1/600 Hz: the noise synthesis pads the data by 12 e-folds of f_min, 19 100 s
+#: instead of 191 000 s, which was most of each measurement job
 MONTE_CARLO_DAG = """duration: 600.0
 noise: {f_min: 1.0e-4}
 tdi:

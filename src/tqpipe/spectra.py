@@ -21,7 +21,7 @@ import numpy as np
 from scipy import fft as sp_fft
 
 # scipy.signal (~0.8 s to import, with scipy.stats) is imported by the functions that use it:
-# the DAG's config check imports this module and needs none of them
+# the figure, report and Monte Carlo jobs import this module and call none of them
 
 #: settings for TDI residuals and other series with a large out-of-band excess (e.g. the
 #: interpolation error near Nyquist): a Kaiser window (β = 30, sidelobes far below −200 dB)

@@ -57,8 +57,8 @@ errors-in-variables correction as ``corrected`` and its Fisher matrix as covaria
 
 import lazy_loader as _lazy
 
-# the names load with their module on first use: the DAG's config check reads the estimator
-# registry without paying for the band-passes' and fd's imports (scipy.signal, numba)
+# the names load with their module on first use: a figure, report or Monte Carlo job reads the
+# estimators' table and the claims without importing fd, the band-passes and their scipy.signal
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=["band", "binwise", "bound", "combine", "eiv", "estimators", "fit", "frequency", "linear", "regressors", "selfcheck", "spectral", "subtract", "wiener"], submod_attrs={
     "band": ["bandpass", "check_band", "edge_cut", "filter_edge", "fit_weights", "prepare"],
     "combine": ["combine_ivw", "combine_ivw_estimates", "combine_joint", "combine_stacked", "stacked_covariance"],

@@ -11,7 +11,7 @@ from ..spectra import butter_sos, fast_length, zero_phase
 from .. import gaps
 
 # scipy.signal (~0.8 s to import, with scipy.stats) is imported by the functions that use it:
-# the DAG's config check imports this module and needs none of them
+# the figure, report and Monte Carlo jobs import this module and call none of them
 
 log = logging.getLogger(__name__)
 

@@ -28,7 +28,7 @@ def eta_signals(series: np.ndarray) -> dict[str, np.ndarray]:
 def tdi_of_eta(combinations: Mapping, eta: np.ndarray, delays, fs: float, order: int
                ) -> dict[str, tuple[np.ndarray, slice]]:
     """Each η-level combination evaluated on η = ``eta`` (6, n)."""
-    from ..tdi.evaluate import evaluate  # here: the DAG's config check imports this module, not the kernels
+    from ..tdi.evaluate import evaluate  # here: the figure jobs import this module, never the kernels
     sig = eta_signals(eta)
     return {name: evaluate(comb, sig, delays, fs, order) for name, comb in combinations.items()}
 

@@ -22,8 +22,8 @@ exact inverse of ``D_ji``, chains leftmost-outermost, invalid edges cut (never p
 
 import lazy_loader as _lazy
 
-# the names load with their module on first use: the DAG reads the catalogue without the
-# numba kernels' imports
+# the names load with their module on first use: the estimate and measurement jobs do without
+# the clock correction and the TDI stage's modules
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=["catalogue", "clock", "combination", "delays", "evaluate", "fused", "intervar", "kernels", "nesting", "pipeline", "response", "rows", "search"], submod_attrs={
     "catalogue": ["DEFAULT_CHANNELS", "from_paper", "get", "load_catalogue"],
     "clock": ["ClockInputs", "check_validity", "clock_correction"],
