@@ -432,14 +432,19 @@ class ChainPlan:
         if not self._store and drift is not None:
             return self._drift_rows_unstored(blocks, arrays, width, n_out, drift)
         if not self._store:  # shifts not kept: the sample-major kernel, chain by chain
-            xt = np.empty((self.delays.n, width * len(arrays)))
-            for k, a in enumerate(arrays):
-                _transpose_into(a, xt, k * width)
+            xt = self._sample_major(arrays, width)
             moved = {ch: [(k * width, c, d) for k, c, d in b] for ch, b in blocks.items()}
             return self.apply_blocks(moved, xt, width, n_out)
         chains = [(self._row[ch] if ch else -1, blocks[ch]) for ch in wanted]
         full = None if drift is None else (*drift, self.delays.fs)
         return rows_pass(self._tau_rows, chains, arrays, width, self.valid, n_out, self.h, full)
+
+    def _sample_major(self, arrays: list[np.ndarray], width: int) -> np.ndarray:
+        """The (width, n) arrays side by side as one (n, width · len(arrays)) array."""
+        xt = np.empty((self.delays.n, width * len(arrays)))
+        for k, a in enumerate(arrays):
+            _transpose_into(a, xt, k * width)
+        return xt
 
     def _drift_rows_unstored(self, blocks: dict, arrays: list[np.ndarray], width: int, n_out: int,
                              drift: tuple) -> np.ndarray:
@@ -447,9 +452,7 @@ class ChainPlan:
         from the sample-major kernel, then added to their constant and drift rows."""
         dt, const, drift_rows = drift
         start, stop = self.valid.start, self.valid.stop
-        xt = np.empty((self.delays.n, width * len(arrays)))
-        for k, a in enumerate(arrays):
-            _transpose_into(a, xt, k * width)
+        xt = self._sample_major(arrays, width)
         out = np.zeros((n_out, self.n_valid))
         for ch, tau in self._walk(sorted(blocks)):
             fac = dt[start:stop] - (tau[start:stop] / self.delays.fs if ch else 0.0)

@@ -87,6 +87,13 @@ def _row_sums4(x0: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray, w
         o3[i0 + i] += cf * acc[3, i]
 
 
+@nb.njit(cache=True)
+def _scratch(nt: int) -> tuple:
+    """A block kernel's buffers: fractions, stencil products, the (nt, BLOCK) weights, one
+    sample's weights and four rows' tap sums."""
+    return np.empty(BLOCK), np.empty(BLOCK), np.empty((nt, BLOCK)), np.empty(nt), np.empty((4, BLOCK))
+
+
 @nb.njit(cache=True, boundscheck=False, error_model="numpy")
 def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.ndarray, bsrc: np.ndarray,
                 bcoef: np.ndarray, bdst: np.ndarray, width: int, start: int, i0: int, L: int, invden: np.ndarray,
@@ -94,11 +101,7 @@ def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.n
     """Output samples i0 … i0+L-1 of :func:`rows_pass`."""
     n = tau.shape[1]
     nt = 2 * h
-    eps = np.empty(BLOCK)
-    P = np.empty(BLOCK)
-    W = np.empty((nt, BLOCK))
-    w = np.empty(nt)
-    sums = np.empty((4, BLOCK))
+    eps, P, W, w, sums = _scratch(nt)
     for c in range(ptr.shape[0] - 1):
         k0 = ptr[c]
         k1 = ptr[c + 1]
@@ -165,11 +168,7 @@ def _drift_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.
     :math:`t - t_0 - \tau_c`, to its drift row."""
     n = tau.shape[1]
     nt = 2 * h
-    eps = np.empty(BLOCK)
-    P = np.empty(BLOCK)
-    W = np.empty((nt, BLOCK))
-    w = np.empty(nt)
-    sums = np.empty((4, BLOCK))
+    eps, P, W, w, sums = _scratch(nt)
     fac = np.empty(BLOCK)
     for c in range(ptr.shape[0] - 1):
         k0 = ptr[c]
