@@ -273,10 +273,9 @@ def test_spectrum_smoothing_leaves_the_bin_out_and_keeps_the_dynamic_range():
 
 @pytest.mark.parametrize("n_chan, q", [(1, 48), (3, 48), (4, 1)])
 def test_bin_weighting_gives_the_bits_of_the_einsum_it_replaces(n_chan, q):
-    """Z_k = W_k R_k as real and imaginary planes: the products and their order of the einsum,
-    for full weights, the identity of fd's first fit (a broadcast view) and exact zeros, in
-    either memory order of the spectra."""
-    from tqpipe.estimation.binwise import weighted_planes
+    """Z_k = W_k R_k: the products and their order of the einsum, for full weights, the identity
+    of fd's first fit (a broadcast view) and exact zeros, in either memory order of the spectra."""
+    from tqpipe.estimation.binwise import weighted_spectra
 
     rng = np.random.default_rng(3)
     m = 1001
@@ -287,10 +286,26 @@ def test_bin_weighting_gives_the_bits_of_the_einsum_it_replaces(n_chan, q):
     # the same spectra with the rows contiguous bin by bin, as a mask along the bins leaves them
     bin_major = np.ascontiguousarray(right.transpose(0, 2, 1)).transpose(0, 2, 1)
     for weight in (full, identity):
-        ref = np.einsum("kcd,dqk->qck", weight, right).reshape(q, -1)
+        ref = np.einsum("kcd,dqk->cqk", weight, right)
         for spectra in (right, bin_major):
-            z_re, z_im = weighted_planes(weight, spectra)
-            assert z_re.tobytes() == np.ascontiguousarray(ref.real).tobytes()
-            assert z_im.tobytes() == np.ascontiguousarray(ref.imag).tobytes()
+            z = weighted_spectra(weight, spectra)
+            assert z.flags.c_contiguous and z.tobytes() == np.ascontiguousarray(ref).tobytes()
     with pytest.raises(ValueError, match="weight must be"):
-        weighted_planes(full[:-1], right)
+        weighted_spectra(full[:-1], right)
+
+
+def test_interleaved_products_are_the_real_part_of_the_complex_ones():
+    """One real GEMM on the interleaved parts gives Re(X Z^H) (the sandwich's and fd's products)
+    to rounding, for a contiguous array and a cut of the bins; a strided view is copied, not
+    misread."""
+    from tqpipe.estimation.spectral import interleaved
+
+    rng = np.random.default_rng(4)
+    x = rng.standard_normal((5, 300)) + 1j * rng.standard_normal((5, 300))
+    z = rng.standard_normal((3, 300)) + 1j * rng.standard_normal((3, 300))
+    want = (x @ z.conj().T).real
+    np.testing.assert_allclose(interleaved(x) @ interleaved(z).T, want, rtol=1e-12, atol=1e-12)
+    assert np.shares_memory(interleaved(x), x)
+    cut = x[:, ::2]  # stride 2: copied before the view
+    np.testing.assert_allclose(interleaved(cut) @ interleaved(z[:, ::2]).T, (cut @ z[:, ::2].conj().T).real,
+                               rtol=1e-12, atol=1e-12)

@@ -11,7 +11,7 @@ from .. import gaps
 from .band import _check_finite, check_band, edge_cut, prepare
 from .estimators import time_domain
 from .linear import _ls_core
-from .spectral import CovarianceSigmas, _fisher_covariance, _spectral_meat, residual_psd_bins, spectrum_planes
+from .spectral import CovarianceSigmas, _fisher_covariance, _spectral_meat, residual_psd_bins, row_spectra
 
 log = logging.getLogger(__name__)
 
@@ -69,7 +69,7 @@ def fit(
 
     # frequency-domain sandwich: A^T Σ A = (1/n) Σ_k A_k^* A_k^T |R_k|^2 / n (two-sided sum)
     power = residual_psd_bins(resid, smooth_bins) / n
-    spec = spectrum_planes(a)  # (p, n//2+1) each
+    spec = row_spectra(a)  # (p, n//2+1)
     meat = _spectral_meat(spec, spec, power, n)
     cov = ata_inv @ meat @ ata_inv
 
@@ -91,14 +91,14 @@ class LinearEstimate:
 
     :math:`M^\top = B\,X` with the p×p ``bread`` B (parameter units) and the basis X (p, n):
     the regressors for ``ls`` and ``corrected``, the instruments for ``iv``. Only the rFFT of
-    X is kept (``basis_spectrum``, real and imaginary planes), so the sandwich :math:`M^\top\Sigma M = B\,X^\top\Sigma X\,B^\top`
+    X is kept (``basis_spectrum``), so the sandwich :math:`M^\top\Sigma M = B\,X^\top\Sigma X\,B^\top`
     costs O(p² n) and needs nothing n×n.
     """
 
     estimate: np.ndarray  # (p,)
     residual: np.ndarray  # (n,), y - a^T theta
     bread: np.ndarray  # (p, p)
-    basis_spectrum: tuple[np.ndarray, np.ndarray]  # (p, n//2+1) each, rfft of the basis rows (spectrum_planes)
+    basis_spectrum: np.ndarray  # (p, n//2+1) complex, rfft of the basis rows (row_spectra)
     condition_number: float  # of the unit-column design a^T
     normal_condition: float  # of the scaled p×p matrix actually inverted
     n_samples: int
@@ -198,7 +198,7 @@ def linear_estimate(
     kappa = 1.0 if weights is None else gaps.variance_factor(weights)
     key = "regressors" if estimator.regressor_basis else "instruments"  # what the basis is
     if key not in shared:
-        shared[key] = spectrum_planes(basis)
+        shared[key] = row_spectra(basis)
     return LinearEstimate(theta, resid, bread, shared[key], core.condition_number, float(normal_cond), n, method,
                           kappa)
 

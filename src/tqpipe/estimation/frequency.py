@@ -63,7 +63,6 @@ import dataclasses
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 from scipy import fft as sp_fft
@@ -72,8 +71,8 @@ from scipy import linalg, signal
 from ..spectra import fast_length
 from .. import gaps
 from .band import _check_finite, check_band
-from .binwise import weighted_planes
-from .spectral import JOINT_RCOND, CovarianceSigmas
+from .binwise import weighted_spectra
+from .spectral import JOINT_RCOND, CovarianceSigmas, interleaved
 
 log = logging.getLogger(__name__)
 
@@ -125,7 +124,8 @@ class FdEstimate(CovarianceSigmas):
 
 @dataclass(frozen=True)
 class _Spectra:
-    """Tapered in-band spectra of one problem, regressors scaled to unit norm."""
+    """Tapered in-band spectra of one problem, regressors scaled to unit norm; C-contiguous, the
+    bins innermost (the products' interleaved operands, :func:`_weighted_products`)."""
 
     y: np.ndarray  # (C, m)
     a: np.ndarray  # (C, p, m), scaled
@@ -136,15 +136,6 @@ class _Spectra:
     window_power: float  # sum of w^2
     #: the gap mask's share of κ (:func:`tqpipe.gaps.variance_factor`), applied to the covariances
     kappa: float = 1.0
-
-    # the left operands of every fit, flattened once (frozen dataclass: cached_property still works)
-    @cached_property
-    def a_flat(self) -> tuple[np.ndarray, np.ndarray]:
-        return _flat(self.a)
-
-    @cached_property
-    def sim_a_flat(self) -> tuple[np.ndarray, np.ndarray]:
-        return _flat(self.sim_a)
 
 
 def fit_band(band: Sequence[float], min_cycles: float, duration: float, fs: float,
@@ -235,8 +226,11 @@ def _spectra(ys, a_list, sim_a, sim_e, fs: float, band: tuple[float, float], win
         kappa = gaps.variance_factor(w) / gaps.variance_factor(taper)
 
     def transform(rows: list[np.ndarray]) -> np.ndarray:
-        # channel by channel and sliced at once: the full complex spectra are never all held
-        return np.stack([sp_fft.rfft(r[..., :n] * w, axis=-1)[..., sel] for r in rows])
+        # channel by channel and cut to the band at once: the full complex spectra are never all held
+        out = np.empty((len(rows), *rows[0].shape[:-1], m), dtype=complex)
+        for c, r in enumerate(rows):
+            np.compress(sel, sp_fft.rfft(r[..., :n] * w, axis=-1), axis=-1, out=out[c])
+        return out
 
     a_spec = transform(a_list)
     scale = np.sqrt(np.sum(np.abs(a_spec) ** 2, axis=(0, 2)))
@@ -296,20 +290,17 @@ def _inverse_spectrum(s: np.ndarray, rcond: float) -> np.ndarray:
     return inv / (d[:, :, None] * d[:, None, :])
 
 
-def _flat(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Real and imaginary parts of (C, p, m) as contiguous (p, C·m) float arrays, for BLAS."""
-    p = x.shape[1]
-    return (np.ascontiguousarray(x.real.transpose(1, 0, 2)).reshape(p, -1),
-            np.ascontiguousarray(x.imag.transpose(1, 0, 2)).reshape(p, -1))
+def _in_bins(x: np.ndarray, sel: np.ndarray | slice) -> np.ndarray:
+    """The bins ``sel`` (mask or slice) of spectra (C, p, m), C-contiguous."""
+    return x[..., sel] if isinstance(sel, slice) else np.compress(sel, x, axis=-1)
 
 
-def _weighted_products(left: tuple[np.ndarray, np.ndarray], weight: np.ndarray, right: np.ndarray) -> np.ndarray:
-    r""":math:`2\sum_k \mathrm{Re}(L_k^H W_k R_k)` for L (C, p, m) given as :func:`_flat`, W (m, C, C),
-    R (C, q, m) -> (p, q), in real GEMMs: :math:`\mathrm{Re}(\bar l\,z) = l_r z_r + l_i z_i`, Z = W R
-    (:func:`tqpipe.estimation.binwise.weighted_planes`)."""
-    z_re, z_im = weighted_planes(weight, right)
-    lr, li = left
-    return 2.0 * (lr @ z_re.T + li @ z_im.T)
+def _weighted_products(left: np.ndarray, weight: np.ndarray, right: np.ndarray) -> np.ndarray:
+    r""":math:`2\sum_k \mathrm{Re}(L_k^H W_k R_k)` for L (C, p, m), W (m, C, C), R (C, q, m) -> (p, q),
+    in real GEMMs, one per channel c: :math:`\mathrm{Re}(\bar l\,z) = l_r z_r + l_i z_i` on the
+    interleaved parts, Z = W R (:func:`tqpipe.estimation.binwise.weighted_spectra`)."""
+    z = weighted_spectra(weight, right)
+    return 2.0 * sum(interleaved(left[c]) @ interleaved(z[c]).T for c in range(z.shape[0]))
 
 
 def _solve(normal: np.ndarray, rhs: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray, float]:
@@ -330,13 +321,13 @@ def _solve(normal: np.ndarray, rhs: np.ndarray, what: str) -> tuple[np.ndarray, 
 
 def _fit(sp: _Spectra, weight: np.ndarray) -> tuple[np.ndarray, ...]:
     """One GLS fit (scaled parameters) with per-bin weights: theta, N, N^-1, cond, bread."""
-    normal = _weighted_products(sp.a_flat, weight, sp.a)
+    normal = _weighted_products(sp.a, weight, sp.a)
     normal = (normal + normal.T) / 2
-    rhs = _weighted_products(sp.a_flat, weight, sp.y[:, None, :])[:, 0]
+    rhs = _weighted_products(sp.a, weight, sp.y[:, None, :])[:, 0]
     if sp.sim_a is None:
         theta, inv, cond = _solve(normal, rhs, "the normal matrix N")
         return theta, normal, inv, cond, inv
-    gram = _weighted_products(sp.sim_a_flat, weight, sp.sim_e)
+    gram = _weighted_products(sp.sim_a, weight, sp.sim_e)
     theta, bread, cond = _solve(normal - gram, rhs, "regressor_noise: N - G (the noise term as large as the "
                                 "signal in some direction; the correction does not apply)")
     return theta, normal, linalg.pinvh(normal), cond, bread
@@ -349,8 +340,8 @@ def _sub_band_fisher(sp: _Spectra, weight: np.ndarray, band: tuple[float, float]
     if np.count_nonzero(sel) * sp.a.shape[0] <= p:
         raise ValueError(f"options.sub_bands: {band} Hz holds {np.count_nonzero(sel)} fitted bins, too few for "
                          f"{p} parameters (it must lie inside options.band)")
-    a = sp.a[:, :, sel]
-    normal = _weighted_products(_flat(a), weight[sel], a)
+    a = _in_bins(sp.a, sel)
+    normal = _weighted_products(a, weight[sel], a)
     return _solve((normal + normal.T) / 2, np.zeros(p), f"the normal matrix of sub-band {band} Hz")[1]
 
 
@@ -364,9 +355,9 @@ def sensing_normals(sp: _Spectra, weight: np.ndarray, sel: np.ndarray | None = N
     :math:`(N_{ee}, X)` on the bins ``sel`` (all by default) with the final weights W.
     """
     sel = slice(None) if sel is None else sel
-    e = sp.sim_e[:, :, sel]
-    n_ee = _weighted_products(_flat(e), weight[sel], e)
-    gram = _weighted_products(_flat(sp.sim_a[:, :, sel]), weight[sel], e)
+    e = _in_bins(sp.sim_e, sel)
+    n_ee = _weighted_products(e, weight[sel], e)
+    gram = _weighted_products(_in_bins(sp.sim_a, sel), weight[sel], e)
     cross = (gram - n_ee) + (gram - n_ee).T
     return (n_ee + n_ee.T) / 2, cross
 

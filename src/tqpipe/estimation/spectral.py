@@ -50,35 +50,40 @@ def _two_sided_weights(n_bins: int, n: int) -> np.ndarray:
     return weights
 
 
-def spectrum_planes(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """rFFT of the rows (p, n) as contiguous real and imaginary planes, (p, n//2+1) each: the
-    form :func:`_spectral_meat` and :func:`_fisher_covariance` multiply (the real/imag views of a
-    complex array have stride 2, which numpy's matmul cannot hand to BLAS)."""
-    spec = sp_fft.rfft(rows, axis=-1)
-    return np.ascontiguousarray(spec.real), np.ascontiguousarray(spec.imag)
+def row_spectra(rows: np.ndarray) -> np.ndarray:
+    """rFFT of the rows (p, n), (p, n//2+1) complex and C-contiguous: the form
+    :func:`_spectral_meat` and :func:`_fisher_covariance` multiply."""
+    return np.ascontiguousarray(sp_fft.rfft(rows, axis=-1))
 
 
-def _spectral_meat(left: tuple[np.ndarray, np.ndarray], right: tuple[np.ndarray, np.ndarray], power: np.ndarray,
-                   n: int) -> np.ndarray:
+def interleaved(spec: np.ndarray) -> np.ndarray:
+    r"""A complex (..., m) array as the real (..., 2m) array of its real and imaginary parts side by
+    side, a view of it (a copy first if it is not C-contiguous): :math:`\mathrm{Re}(\sum_k x_k \bar z_k) =
+    \sum_k (x^r_k z^r_k + x^i_k z^i_k)` is then one real dot product, so one GEMM of BLAS
+    (the ``.real`` and ``.imag`` views have stride 2, which numpy's matmul cannot hand to BLAS,
+    and copying them into planes costs as much as the products)."""
+    return np.ascontiguousarray(spec).view(np.float64)
+
+
+def _spectral_meat(left: np.ndarray, right: np.ndarray, power: np.ndarray, n: int) -> np.ndarray:
     r"""Frequency-domain :math:`X^\top \Sigma Z` for stationary (cross-)covariance :math:`\Sigma`.
 
     ``left`` (p, m) and ``right`` (q, m) are the rFFTs of the rows of X and Z as
-    :func:`spectrum_planes`; ``power`` (m,) is :math:`S_k = \langle R^{(l)}_k R^{(r)*}_k\rangle / n`,
+    :func:`row_spectra`; ``power`` (m,) is :math:`S_k = \langle R^{(l)}_k R^{(r)*}_k\rangle / n`,
     real for an auto spectrum, complex for a cross spectrum. With :math:`\Sigma_{tu} = c(t-u)`
     (circulant approximation) :math:`X^\top\Sigma Z = \frac1n\sum_k X_k^* S_k Z_k^\top` over all
     n bins; bins k and −k are complex conjugates for real inputs, hence the real part of the
     weighted one-sided sum (written here in its conjugate, equal-real-part form
     :math:`\sum_k X_k S_k^* Z_k^{*\top}`).
     """
-    weights = _two_sided_weights(left[0].shape[1], n)
+    weights = _two_sided_weights(left.shape[1], n)
     w = weights * (np.conj(power) if np.iscomplexobj(power) else power)
-    # Re[(X w) Z^H] in real arithmetic: two or four real GEMMs, much faster than the complex
-    # product with a conjugated transpose
-    (xr, xi), (zr, zi) = left, right
+    # Re[(X w) Z^H] in real arithmetic: one real GEMM on the interleaved parts
     if np.iscomplexobj(w):
-        wr, wi = w.real, w.imag
-        return ((xr * wr - xi * wi) @ zr.T + (xr * wi + xi * wr) @ zi.T) / n
-    return ((xr * w) @ zr.T + (xi * w) @ zi.T) / n
+        weighted = interleaved(left * w)
+    else:
+        weighted = interleaved(left) * np.repeat(w, 2)
+    return (weighted @ interleaved(right).T) / n
 
 
 def _scaled_pinvh(mat: np.ndarray, rcond: float, what: str) -> np.ndarray:
@@ -93,11 +98,11 @@ def _scaled_pinvh(mat: np.ndarray, rcond: float, what: str) -> np.ndarray:
 def _fisher_covariance(spec: tuple[np.ndarray, np.ndarray], power: np.ndarray, n: int, fs: float,
                        band: tuple[float, float]) -> np.ndarray:
     r"""Cramér–Rao covariance :math:`F^{-1}`, :math:`F = \sum_k \hat r_k^* \hat r_k^\top / S_n(f_k)`
-    over the pass band's Fourier bins (regressor rFFTs ``spec`` as :func:`spectrum_planes`,
+    over the pass band's Fourier bins (regressor rFFTs ``spec`` as :func:`row_spectra`,
     residual power per bin)."""
-    weights = _two_sided_weights(spec[0].shape[1], n)
+    weights = _two_sided_weights(spec.shape[1], n)
     f = sp_fft.rfftfreq(n, 1 / fs)
     inband = (f >= band[0]) & (f <= band[1]) & (power > 0)
-    sr, si, w = spec[0][:, inband], spec[1][:, inband], weights[inband] / power[inband]  # fancy index: copies
-    fisher = ((sr * w) @ sr.T + (si * w) @ si.T) / n
+    s = interleaved(np.compress(inband, spec, axis=1))  # a C-contiguous copy of the band's bins
+    fisher = ((s * np.repeat(weights[inband] / power[inband], 2)) @ s.T) / n
     return _scaled_pinvh(fisher, JOINT_RCOND, "Fisher matrix")
