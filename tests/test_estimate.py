@@ -5,6 +5,8 @@ import pytest
 
 from tqpipe import estimation
 from tqpipe.rng import stream_rng
+from tqpipe.tdi import DelayModel, load_catalogue
+from tqpipe.testing import toy
 
 FS = 5.0
 BAND = (0.1, 1.0)
@@ -127,3 +129,23 @@ def test_weighted_regressors_are_the_fitted_model_through_the_channel():
     models, _ = estimation.build_regressors(comb, eta, phi, dt, dm, 31, weights=np.stack([theta, -theta / 3]))
     np.testing.assert_allclose(models, np.stack([theta @ reg, -theta @ reg / 3]), rtol=0,
                                atol=1e-12 * np.abs(theta @ reg).max())
+
+
+def test_separate_regressor_sets_have_the_bits_of_the_stacked_ones():
+    """channel_regressors(separate=True): one array per angle set, each its own allocation, with
+    the bits of the stacked (S, 48, n) result, for the linear and the quadratic model."""
+    from tqpipe.estimation.regressors import FilteredAngles, channel_regressors
+
+    fs, n = 5.0, 4000
+    rng = np.random.default_rng(11)
+    ltt = toy.toy_delays(n, fs)
+    delays = DelayModel(ltt, fs)
+    sets = {k: (rng.standard_normal((6, n)) * 1e-8, rng.standard_normal((6, n)) * 1e-8) for k in ("a", "b", "c")}
+    angles = FilteredAngles(sets, np.arange(n) / fs - 100.0, None)
+    comb = load_catalogue()["C3_14_r1"]
+    for model in ("linear", "quadratic"):
+        stacked, sl = channel_regressors(comb, angles, ["a", "b", "c"], delays, 21, model)
+        apart, sl2 = channel_regressors(comb, angles, ["a", "b", "c"], delays, 21, model, separate=True)
+        assert sl2 == sl and len(apart) == 3 and not np.shares_memory(apart[0], apart[1])
+        for j in range(3):
+            assert apart[j].tobytes() == stacked[j].tobytes(), (model, j)

@@ -172,3 +172,29 @@ def test_drift_rows_are_the_chain_of_x_dt(delays, order, monkeypatch):
     unstored = ChainPlan(set(blocks), dm, order=order, max_bytes=0)
     np.testing.assert_allclose(unstored.apply_rows(blocks, arrays, 2, 12, drift), got, rtol=0,
                                atol=1e-13 * np.abs(got).max())
+
+
+@pytest.mark.parametrize("stored", [True, False])
+def test_split_outputs_have_the_bits_of_the_one_array(stored, monkeypatch):
+    """apply_rows(split=S): S separate arrays (not views of one block) with the bits of the one
+    array's consecutive rows, with and without drift rows, shifts kept or not, one and two threads;
+    a split that does not divide the rows is refused."""
+    comb = load_catalogue()["C3_14_r1"]
+    dm = DelayModel(DELAYS[sorted(DELAYS)[0]](N), FS)
+    dt = np.arange(N) / FS - 300.0
+    arrays, blocks = [], {}
+    for k, m in enumerate(comb.measurements):
+        arrays.append(_smooth((k, 3), 2, N))
+        for ch, c in comb.polynomial(m).items():
+            for tail in ((), ("D_12",)):
+                blocks.setdefault(ch + tail, []).append((k, c, (k % 3) * 4))
+    plan = ChainPlan(set(blocks), dm, order=21, max_bytes=256 * 2**20 if stored else 0)
+    for threads in ("1", "2"):
+        monkeypatch.setenv("TQPIPE_TDI_THREADS", threads)
+        for drift, width in (((dt, [0, 2], [1, 3]), 2), (None, 2)):
+            one = plan.apply_rows(blocks, arrays, width, 12, drift)
+            parts = plan.apply_rows(blocks, arrays, width, 12, drift, split=3)
+            assert len(parts) == 3 and not any(np.shares_memory(a, b) for a in parts for b in parts if a is not b)
+            assert np.concatenate(parts).tobytes() == one.tobytes(), (stored, threads, drift is None)
+    with pytest.raises(ValueError, match="split = 5"):
+        plan.apply_rows(blocks, arrays, 2, 12, None, split=5)

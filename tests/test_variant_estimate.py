@@ -101,16 +101,19 @@ def test_the_noise_only_regressors_are_freed_before_fds_fits(chain, monkeypatch,
     from tqpipe.estimation import frequency
 
     params, f, folder = chain
-    noise_only = []  # weak references to the arrays of every regressor pass that built noise-only sets
+    noise_only = []  # weak references to the noise-only sets' arrays, per regressor pass that built them
     original_regressors = estimation.channel_regressors
 
     def recorded(combination, angles, kinds, *args, **kwargs):
         out = original_regressors(combination, angles, kinds, *args, **kwargs)
-        if any(k in ("sim_measured", "sim_noise") for k in kinds):
-            owner = out[0]
-            while owner.base is not None:  # the array that owns the memory, not a view of it
-                owner = owner.base
-            noise_only.append(weakref.ref(owner))
+        owners = []
+        for k, regs in zip(kinds, out[0]):
+            if k in ("sim_measured", "sim_noise"):
+                while regs.base is not None:  # the array that owns the memory, not a view of it
+                    regs = regs.base
+                owners.append(weakref.ref(regs))
+        if owners:
+            noise_only.append(owners)
         return out
 
     alive_at_fit = []
@@ -118,14 +121,14 @@ def test_the_noise_only_regressors_are_freed_before_fds_fits(chain, monkeypatch,
 
     def estimate(sp, *args, **kwargs):
         if sp.sim_a is not None and not alive_at_fit:  # the first EIV-corrected fit
-            alive_at_fit.append(sum(ref() is not None for ref in noise_only))
+            alive_at_fit.append(sum(ref() is not None for refs in noise_only for ref in refs))
         return original_estimate(sp, *args, **kwargs)
 
     monkeypatch.setattr(estimation, "channel_regressors", recorded)
     monkeypatch.setattr(frequency, "_estimate", estimate)
     out = tmp_path / "C3_14.nc"
     stages.run_estimate(params, f, "C3_14", {"hf": out})
-    assert len(noise_only) == 3, "one noise-only pass per rotation"
+    assert len(noise_only) == 3, "one pass with the noise-only sets per rotation"
     assert alive_at_fit == [0], f"{alive_at_fit} noise-only regressor block(s) still alive at fd's first fit"
     reference = folder / "alone_C3_14.nc"
     if reference.exists():  # written by the test above: the same bytes

@@ -95,28 +95,33 @@ class FilteredAngles:
 
 
 def channel_regressors(combination, angles: FilteredAngles, kinds, delays: DelayModel, order: int = 31,
-                       model: str = "linear", weights: np.ndarray | None = None) -> tuple[np.ndarray, slice]:
+                       model: str = "linear", weights: np.ndarray | None = None, separate: bool = False
+                       ) -> tuple[np.ndarray | list[np.ndarray], slice]:
     r"""The regressors of ``model`` (:func:`parameter_names` order) of the angle sets ``kinds``
     of ``angles`` through ``combination``: (S, P, n_valid) for S kinds, one pass sharing the
-    interpolation weights; with ``weights`` (P,) or (K, P) and one kind, the models
+    interpolation weights (``separate``: a list of S separate (P, n_valid) arrays, each freed on
+    its own, the same bits); with ``weights`` (P,) or (K, P) and one kind, the models
     :math:`\sum_p w_p r_p` (K, n_valid) instead (see :func:`build_regressors`)."""
     kinds = list(kinds)
+    split = len(kinds) if separate and weights is None else 1
     lin_w = quad_w = weights
     n_lin = 12 * len(ANGLES) * len(TERMS)
     if weights is not None and check_model(model) == "quadratic":
         w = np.atleast_2d(np.asarray(weights, dtype=float))
         lin_w, quad_w = w[:, :n_lin], w[:, n_lin:]
     lin, valid = _channel_regressors(combination, angles, kinds, delays, order, lin_w, "linear",
-                                     len(ANGLES) * len(TERMS))
+                                     len(ANGLES) * len(TERMS), split)
     if check_model(model) == "linear":
         return lin, valid
     quad, valid_q = _channel_regressors(combination, angles, kinds, delays, order, quad_w, "quadratic",
-                                        len(QUADRATIC_TERMS))
+                                        len(QUADRATIC_TERMS), split)
     if valid_q != valid:
         raise RuntimeError(f"{combination.name}: linear and quadratic regressors on different samples "
                            f"({valid} vs {valid_q})")
     if weights is not None:
         return lin + quad, valid
+    if split > 1:
+        return [np.concatenate([a, b]) for a, b in zip(lin, quad)], valid
     return np.concatenate([lin, quad], axis=-2), valid
 
 
@@ -188,11 +193,11 @@ def build_regressors(combination, eta: np.ndarray, phi: np.ndarray, dt: np.ndarr
     return (out[0] if single and weights is None else out), valid
 
 
-def _channel_regressors(combination, angles: FilteredAngles, kinds, delays, order, weights, part, width):
+def _channel_regressors(combination, angles: FilteredAngles, kinds, delays, order, weights, part, width, split=1):
     """Signals ``part`` of each MOSA's angles through ``combination`` as RX and TX terms, ``width``
     parameters per MOSA and direction (linear: 4, from the 2 filtered angles and their drift
-    rows): (S, 12 width, n_valid) (or (K, n_valid) with ``weights``), parameter
-    p = (mosa·2 + direction)·width + term."""
+    rows): (S, 12 width, n_valid) (or (K, n_valid) with ``weights``; with ``split`` = S a list of
+    S separate arrays), parameter p = (mosa·2 + direction)·width + term."""
     if not isinstance(delays, DelayModel):
         raise TypeError(f"delays must be a tqpipe.tdi.DelayModel, got {type(delays).__name__}")
     kinds = list(kinds)
@@ -233,11 +238,11 @@ def _channel_regressors(combination, angles: FilteredAngles, kinds, delays, orde
         if part == "linear":
             models = list(range(k_models))
             drift = (angles.dt_filtered, models + [-1] * k_models, [-1] * k_models + models, k_models)
-    out, valid = regressor_rows(combination, items, dm, dm.fs, order, drift=drift)
+    out, valid = regressor_rows(combination, items, dm, dm.fs, order, drift=drift, split=split)
     valid = slice(valid.start + lost, valid.stop + lost)
     if weights is not None:
         return np.sum(out.reshape(len(items), weights.shape[0], -1), axis=0), valid
-    return out.reshape(n_sets, n_par, -1), valid
+    return (out if split > 1 else out.reshape(n_sets, n_par, -1)), valid
 
 
 def weighted_sum(weights: np.ndarray, regressors: np.ndarray) -> np.ndarray:

@@ -230,26 +230,19 @@ def _regressor_kinds(ch: ChannelState) -> tuple[list[str], list[str]]:
 
 def _rotation_regressors(ch: ChannelState, rotations: list[str], kinds: list[str]
                          ) -> dict[str, dict[str, tuple[np.ndarray, slice]]]:
-    """The angle sets ``kinds`` through each of ``rotations`` in one pass per rotation (shared
-    interpolation weights)."""
+    """The angle sets ``kinds`` through each of ``rotations``, every set of a rotation in one pass
+    (the interpolation weights shared: a pass of several sets costs much less than a pass each)."""
     # regressor sets that feed diagnostics only: float32 is plenty
     diagnostic = {"true"} | ({"sim_noise"} if "sim_measured" not in ch.angles else set())
-    full = [k for k in kinds if k not in diagnostic]
     built = {}
     for rot in rotations:
-        built[rot] = {}
-        # the float64 sets as views of one block, the noise-only realisation's in a block of their
-        # own (freed before the fits, whatever else is kept); the diagnostic ones from a pass of
-        # their own, converted and their float64 block freed
-        for group, dtype in (([k for k in full if k not in NOISE_ONLY], None),
-                             ([k for k in full if k in NOISE_ONLY], None),
-                             ([k for k in kinds if k in diagnostic], np.float32)):
-            if not group:
-                continue
-            regs, sl = estimation.channel_regressors(ch.catalogue[rot], ch.filtered, group, ch.delays,
-                                                     ch.s.reg_order, ch.s.model)
-            built[rot] |= {k: (regs[j] if dtype is None else regs[j].astype(dtype), sl) for j, k in enumerate(group)}
-            del regs
+        # each set in an array of its own: the noise-only realisation's are freed before the
+        # fits, whatever else is kept, and a diagnostic set's float64 array once converted
+        regs, sl = estimation.channel_regressors(ch.catalogue[rot], ch.filtered, kinds, ch.delays,
+                                                 ch.s.reg_order, ch.s.model, separate=True)
+        built[rot] = {k: (regs[j].astype(np.float32) if k in diagnostic else regs[j], sl)
+                      for j, k in enumerate(kinds)}
+        del regs
     ch.filtered.release([k for k in kinds if k not in ("measured", "true")])
     return built
 

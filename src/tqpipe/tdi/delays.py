@@ -40,7 +40,7 @@ from .fused import fused_apply
 from .kernels import (_accumulate, _add_identity, _combine2, _copy_rows, _interp_shift, _scale_checked, _shift_rows,
                       _transpose_into, _valid_mask)
 from .nesting import advance, nest_into, valid_bounds
-from .rows import rows_pass
+from .rows import rows_pass, split_outputs
 
 # ----------------------------------------------------------------------------- delay model
 
@@ -407,13 +407,14 @@ class ChainPlan:
         return out
 
     def apply_rows(self, chain_blocks: Mapping[Chain, Sequence[tuple[int, float, int]]], arrays: Sequence[np.ndarray],
-                   width: int, n_out: int, drift: tuple[np.ndarray, Sequence[int], Sequence[int]] | None = None
-                   ) -> np.ndarray:
+                   width: int, n_out: int, drift: tuple[np.ndarray, Sequence[int], Sequence[int]] | None = None,
+                   split: int = 1) -> np.ndarray | list[np.ndarray]:
         r""":meth:`apply_blocks` on row-major arrays read in place: the same sums, the same bits.
 
         ``arrays[k]`` is (width, n); ``chain_blocks[chain]`` lists ``(k, coefficient, output
         row)``: the rows of array k, shifted by the chain and scaled, add to output rows
-        ``output …``. Returns (n_out, n_valid).
+        ``output …``. Returns (n_out, n_valid), or with ``split`` > 1 a list of ``split``
+        separate arrays of n_out / split consecutive rows each (:func:`tqpipe.tdi.rows.rows_pass`).
 
         ``drift = (dt, const, drift_rows)``: row b of an array adds to output row
         ``output + const[b]`` and, times :math:`dt - \tau_c` (``dt`` (n,) s, :math:`\tau_c` the
@@ -430,14 +431,22 @@ class ChainPlan:
             raise ValueError(f"{self.label}: chains {sorted(unknown)} are not in this plan")
         wanted = sorted(blocks)
         if not self._store and drift is not None:
-            return self._drift_rows_unstored(blocks, arrays, width, n_out, drift)
+            return self._drift_rows_unstored(blocks, arrays, width, n_out, drift, split)
         if not self._store:  # shifts not kept: the sample-major kernel, chain by chain
             xt = self._sample_major(arrays, width)
             moved = {ch: [(k * width, c, d) for k, c, d in b] for ch, b in blocks.items()}
-            return self.apply_blocks(moved, xt, width, n_out)
+            outs = split_outputs(n_out, self.n_valid, split)
+            out = self.apply_blocks(moved, xt, width, n_out)
+            if split == 1:
+                return out
+            for dst, part in zip(outs, np.split(out, split)):  # copied into separate arrays
+                dst[:] = part
+            return outs
         chains = [(self._row[ch] if ch else -1, blocks[ch]) for ch in wanted]
         full = None if drift is None else (*drift, self.delays.fs)
-        return rows_pass(self._tau_rows, chains, arrays, width, self.valid, n_out, self.h, full)
+        outs = split_outputs(n_out, self.n_valid, split)
+        rows_pass(self._tau_rows, chains, arrays, width, self.valid, outs, self.h, full)
+        return outs[0] if split == 1 else outs
 
     def _sample_major(self, arrays: list[np.ndarray], width: int) -> np.ndarray:
         """The (width, n) arrays side by side as one (n, width · len(arrays)) array."""
@@ -447,13 +456,14 @@ class ChainPlan:
         return xt
 
     def _drift_rows_unstored(self, blocks: dict, arrays: list[np.ndarray], width: int, n_out: int,
-                             drift: tuple) -> np.ndarray:
+                             drift: tuple, split: int = 1) -> np.ndarray | list[np.ndarray]:
         """:meth:`apply_rows` with ``drift`` when the shifts are not kept: each chain's shifted rows
         from the sample-major kernel, then added to their constant and drift rows."""
         dt, const, drift_rows = drift
         start, stop = self.valid.start, self.valid.stop
         xt = self._sample_major(arrays, width)
-        out = np.zeros((n_out, self.n_valid))
+        outs = split_outputs(n_out, self.n_valid, split)
+        out = [row for part in outs for row in part]  # the output rows, wherever their array
         for ch, tau in self._walk(sorted(blocks)):
             fac = dt[start:stop] - (tau[start:stop] / self.delays.fs if ch else 0.0)
             for k, a, d in blocks[ch]:  # block by block: a chain's blocks at once would hold them all at this length
@@ -468,4 +478,4 @@ class ChainPlan:
                         out[d + const[b]] += a * shifted[b]
                     if drift_rows[b] >= 0:
                         out[d + drift_rows[b]] += a * (fac * shifted[b])
-        return out
+        return outs[0] if split == 1 else outs

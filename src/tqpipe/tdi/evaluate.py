@@ -163,8 +163,8 @@ def apply_regressors(combination: Combination, rx: Mapping[str, np.ndarray], tx:
 
 def regressor_rows(combination: Combination, items: Sequence[tuple[str, str, np.ndarray]], ltt,
                    fs: float | None = None, order: int = 31, *, delay_order: int = 5,
-                   drift: tuple[np.ndarray, Sequence[int], Sequence[int], int] | None = None
-                   ) -> tuple[np.ndarray, slice]:
+                   drift: tuple[np.ndarray, Sequence[int], Sequence[int], int] | None = None,
+                   split: int = 1) -> tuple[np.ndarray | list[np.ndarray], slice]:
     r"""Angle signals through a combination in one pass, written into one array in ``items`` order.
 
     ``items`` lists ``(mosa, direction, signals)`` with ``signals`` (B, n), the same B for
@@ -179,6 +179,9 @@ def regressor_rows(combination: Combination, items: Sequence[tuple[str, str, np.
     ``const[b]`` and, times :math:`dt - \tau_c`, to row ``drift_rows[b]`` (negative: none).
     Through a chain of delay :math:`\tau_c` the signal :math:`x\,dt` is :math:`(dt -
     \tau_c)\,D_c x`: its drift rows without passing x·dt.
+
+    ``split`` > 1: the rows in ``split`` separate arrays of consecutive items (e.g. one per angle
+    set), each freed on its own, the same bits as the one array.
     """
     dm = as_delay_model(ltt, fs, delay_order)
     chains: set[Chain] = set()
@@ -212,4 +215,4 @@ def regressor_rows(combination: Combination, items: Sequence[tuple[str, str, np.
         for c, v in poly.items():
             blocks.setdefault(c, []).append((k, float(v), k * out_width))
     offsets = None if drift is None else (np.asarray(drift[0], dtype=float), list(drift[1]), list(drift[2]))
-    return p.apply_rows(blocks, arrays, width, out_width * len(items), offsets), p.valid
+    return p.apply_rows(blocks, arrays, width, out_width * len(items), offsets, split), p.valid

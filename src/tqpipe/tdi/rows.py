@@ -21,8 +21,15 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .fused import BLOCK, _block_split, _row, _weights, threads
+from .fused import BLOCK, _as_pointer, _block_split, _row, _weights, threads
 from .kernels import _denominators, _split, _weights_fast
+
+
+@nb.njit(cache=True, inline="always")
+def _orow(rows: np.ndarray, r: int, n: int) -> np.ndarray:
+    """Output row r, (n,) float64 at the address ``rows[r]``: the output rows may lie in any
+    C-contiguous arrays (one per angle set, each freed on its own)."""
+    return nb.carray(_as_pointer(rows[r]), (n,))
 
 
 @nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
@@ -97,8 +104,8 @@ def _scratch(nt: int) -> tuple:
 @nb.njit(cache=True, boundscheck=False, error_model="numpy")
 def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.ndarray, bsrc: np.ndarray,
                 bcoef: np.ndarray, bdst: np.ndarray, width: int, start: int, i0: int, L: int, invden: np.ndarray,
-                out: np.ndarray, h: int) -> None:
-    """Output samples i0 … i0+L-1 of :func:`rows_pass`."""
+                out: np.ndarray, ncols: int, h: int) -> None:
+    """Output samples i0 … i0+L-1 of :func:`rows_pass` (``out``: the output rows' addresses)."""
     n = tau.shape[1]
     nt = 2 * h
     eps, P, W, w, sums = _scratch(nt)
@@ -109,7 +116,7 @@ def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.n
             for k in range(k0, k1):
                 for b in range(width):
                     x = _row(series, bsrc[k], b, n)
-                    o = out[bdst[k] + b]
+                    o = _orow(out, bdst[k] + b, ncols)
                     for i in range(L):
                         o[i0 + i] += bcoef[k] * x[start + i0 + i]
             continue
@@ -124,9 +131,10 @@ def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.n
                 for b in range(0, b4, 4):
                     _row_sums4(_row(series, bsrc[k], b, n), _row(series, bsrc[k], b + 1, n),
                                _row(series, bsrc[k], b + 2, n), _row(series, bsrc[k], b + 3, n), w0, L, W, bcoef[k],
-                               out[d + b], out[d + b + 1], out[d + b + 2], out[d + b + 3], i0, h, sums)
+                               _orow(out, d + b, ncols), _orow(out, d + b + 1, ncols), _orow(out, d + b + 2, ncols),
+                               _orow(out, d + b + 3, ncols), i0, h, sums)
                 for b in range(b4, width):
-                    _row_sums(_row(series, bsrc[k], b, n), w0, L, W, bcoef[k], out[d + b], i0, h, sums)
+                    _row_sums(_row(series, bsrc[k], b, n), w0, L, W, bcoef[k], _orow(out, d + b, ncols), i0, h, sums)
             continue
         for i in range(L):
             ki, e = _split(start + i0 + i, t[start + i0 + i])
@@ -134,26 +142,27 @@ def _rows_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.n
                 _weights_fast(e, h, invden, w)
             for k in range(k0, k1):
                 for b in range(width):
-                    out[bdst[k] + b, i0 + i] += bcoef[k] * _stencil(_row(series, bsrc[k], b, n), ki, e, w, h)
+                    _orow(out, bdst[k] + b, ncols)[i0 + i] += bcoef[k] * _stencil(_row(series, bsrc[k], b, n), ki, e, w,
+                                                                                     h)
 
 
 @nb.njit(cache=True, boundscheck=False, error_model="numpy", inline="always")
-def _emit(acc: np.ndarray, cf: float, fac: np.ndarray, out: np.ndarray, d: int, const: int, drift: int, i0: int,
-          L: int) -> None:
+def _emit(acc: np.ndarray, cf: float, fac: np.ndarray, out: np.ndarray, ncols: int, d: int, const: int, drift: int,
+          i0: int, L: int) -> None:
     """A shifted row's sums into its output rows: ``cf * acc`` to row d + const and
     ``cf * (fac * acc)`` to row d + drift (a negative offset: none)."""
     if const >= 0 and drift >= 0:  # one sweep for both
-        oc = out[d + const]
-        od = out[d + drift]
+        oc = _orow(out, d + const, ncols)
+        od = _orow(out, d + drift, ncols)
         for i in range(L):
             oc[i0 + i] += cf * acc[i]
             od[i0 + i] += cf * (fac[i] * acc[i])
     elif const >= 0:
-        oc = out[d + const]
+        oc = _orow(out, d + const, ncols)
         for i in range(L):
             oc[i0 + i] += cf * acc[i]
     elif drift >= 0:
-        od = out[d + drift]
+        od = _orow(out, d + drift, ncols)
         for i in range(L):
             od[i0 + i] += cf * (fac[i] * acc[i])
 
@@ -161,7 +170,7 @@ def _emit(acc: np.ndarray, cf: float, fac: np.ndarray, out: np.ndarray, d: int, 
 @nb.njit(cache=True, boundscheck=False, error_model="numpy")
 def _drift_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.ndarray, bsrc: np.ndarray,
                  bcoef: np.ndarray, bdst: np.ndarray, width: int, start: int, i0: int, L: int, invden: np.ndarray,
-                 out: np.ndarray, h: int, dt: np.ndarray, const: np.ndarray, drift: np.ndarray,
+                 out: np.ndarray, ncols: int, h: int, dt: np.ndarray, const: np.ndarray, drift: np.ndarray,
                  inv_fs: float) -> None:
     r"""Output samples i0 … i0+L-1 of :func:`rows_pass` with ``drift``: the sums of
     :func:`_rows_block` (the same per-sample operations), each to its constant row and, times
@@ -181,7 +190,7 @@ def _drift_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.
                     x = _row(series, bsrc[k], b, n)
                     for i in range(L):
                         sums[0, i] = x[start + i0 + i]
-                    _emit(sums[0], bcoef[k], fac, out, bdst[k], const[b], drift[b], i0, L)
+                    _emit(sums[0], bcoef[k], fac, out, ncols, bdst[k], const[b], drift[b], i0, L)
             continue
         t = tau[crow[c]]
         for i in range(L):  # the drift factor of the delayed sample: dt at t_i - tau_c(t_i)
@@ -202,7 +211,7 @@ def _drift_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.
                 for q in range(min(4, total - r0)):
                     k = k0 + (r0 + q) // width
                     b = (r0 + q) % width
-                    _emit(sums[q], bcoef[k], fac, out, bdst[k], const[b], drift[b], i0, L)
+                    _emit(sums[q], bcoef[k], fac, out, ncols, bdst[k], const[b], drift[b], i0, L)
             continue
         for i in range(L):
             ki, e = _split(start + i0 + i, t[start + i0 + i])
@@ -212,31 +221,31 @@ def _drift_block(series: np.ndarray, tau: np.ndarray, crow: np.ndarray, ptr: np.
                 for b in range(width):
                     acc = _stencil(_row(series, bsrc[k], b, n), ki, e, w, h)
                     if const[b] >= 0:
-                        out[bdst[k] + const[b], i0 + i] += bcoef[k] * acc
+                        _orow(out, bdst[k] + const[b], ncols)[i0 + i] += bcoef[k] * acc
                     if drift[b] >= 0:
-                        out[bdst[k] + drift[b], i0 + i] += bcoef[k] * (fac[i] * acc)
+                        _orow(out, bdst[k] + drift[b], ncols)[i0 + i] += bcoef[k] * (fac[i] * acc)
 
 
 def _drift_passes(H: int) -> tuple:
     """:func:`_passes` with drift rows (:func:`_drift_block`)."""
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy")
-    def _serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out, dt, const, drift, inv_fs):
+    def _serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out, ncols, dt, const, drift, inv_fs):
         hh = H if H > 0 else h
         invden = _denominators(hh)
-        for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
+        for blk in range((ncols + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
-            _drift_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
-                         invden, out, hh, dt, const, drift, inv_fs)
+            _drift_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, ncols - i0),
+                         invden, out, ncols, hh, dt, const, drift, inv_fs)
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
-    def _parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out, dt, const, drift, inv_fs):
+    def _parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out, ncols, dt, const, drift, inv_fs):
         hh = H if H > 0 else h
         invden = _denominators(hh)
-        for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
+        for blk in nb.prange((ncols + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
-            _drift_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
-                         invden, out, hh, dt, const, drift, inv_fs)
+            _drift_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, ncols - i0),
+                         invden, out, ncols, hh, dt, const, drift, inv_fs)
 
     return _serial, _parallel
 
@@ -247,22 +256,22 @@ def _passes(H: int) -> tuple:
     h is then ignored); H = 0: any h, from the argument. Each compiled on first use."""
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy")
-    def _serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+    def _serial(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out, ncols):
         hh = H if H > 0 else h  # folded by the compiler: a constant for H > 0
         invden = _denominators(hh)
-        for blk in range((out.shape[1] + BLOCK - 1) // BLOCK):
+        for blk in range((ncols + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
-            _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
-                        invden, out, hh)
+            _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, ncols - i0),
+                        invden, out, ncols, hh)
 
     @nb.njit(cache=True, boundscheck=False, error_model="numpy", parallel=True)
-    def _parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out):
+    def _parallel(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, h, out, ncols):
         hh = H if H > 0 else h
         invden = _denominators(hh)
-        for blk in nb.prange((out.shape[1] + BLOCK - 1) // BLOCK):
+        for blk in nb.prange((ncols + BLOCK - 1) // BLOCK):
             i0 = blk * BLOCK
-            _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, out.shape[1] - i0),
-                        invden, out, hh)
+            _rows_block(series, tau, crow, ptr, bsrc, bcoef, bdst, width, start, i0, min(BLOCK, ncols - i0),
+                        invden, out, ncols, hh)
 
     return _serial, _parallel
 
@@ -275,14 +284,16 @@ _DRIFT_GENERIC = _drift_passes(0)
 
 
 def rows_pass(tau_rows: np.ndarray, chains: list[tuple[int, list[tuple[int, float, int]]]],
-              arrays: list[np.ndarray], width: int, valid: slice, n_out: int, h: int,
-              drift: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None) -> np.ndarray:
+              arrays: list[np.ndarray], width: int, valid: slice, outs: list[np.ndarray], h: int,
+              drift: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None) -> None:
     r"""Blocks of rows through their chains, on the valid samples.
 
     ``chains[c] = (row, blocks)``: ``blocks`` lists ``(array index, coefficient, output row)``
     for chain c, whose total shift is ``tau_rows[row]`` (-1: the identity); ``arrays`` are (width, n) C-contiguous
     float64 arrays.  Output row ``d + b`` gets :math:`\sum a\,(\Pi_c x_b)(\mathrm{start} + i)` for
-    the samples ``valid`` (start … stop-1) of the input grid; returns (n_out, stop - start).
+    the samples ``valid`` (start … stop-1) of the input grid, added to the zeroed (rows, stop -
+    start) arrays ``outs`` (:func:`split_outputs`), whose rows are the output rows in order:
+    several separate arrays, each freed on its own, get the bits of one.
 
     ``drift = (dt, const, drift_rows, fs)``: row b instead adds :math:`a\,\Pi_c x_b` to output
     row ``d + const[b]`` and :math:`a\,(dt - \tau_c/f_s)\,\Pi_c x_b` to row ``d + drift_rows[b]``
@@ -299,14 +310,17 @@ def rows_pass(tau_rows: np.ndarray, chains: list[tuple[int, list[tuple[int, floa
         ptr.append(len(bsrc))
     addresses = np.array([x.__array_interface__["data"][0] for x in arrays], dtype=np.int64)
     start = int(valid.start)
-    out = np.zeros((n_out, int(valid.stop) - start))
+    ncols = int(valid.stop) - start
+    if any(a.dtype != np.float64 or not a.flags.c_contiguous or a.shape[1:] != (ncols,) for a in outs):
+        raise ValueError(f"outs must be C-contiguous float64 arrays of {ncols} samples, got "
+                         f"{[(a.dtype, a.shape) for a in outs]}")
     plan = (addresses, tau_rows, np.asarray(rows, dtype=np.int64), np.asarray(ptr, dtype=np.int64),
             np.asarray(bsrc, dtype=np.int64), np.asarray(bcoef, dtype=float), np.asarray(bdst, dtype=np.int64),
-            int(width), int(start), int(h), out)
+            int(width), int(start), int(h), row_addresses(outs), ncols)
     parallel = 1 if threads() > 1 else 0
     if drift is None:
         _PASSES.get(int(h), _GENERIC)[parallel](*plan)
-        return out
+        return
     dt, const, drift_rows, fs = drift
     if np.shape(dt) != (tau_rows.shape[1],) or len(const) != width or len(drift_rows) != width:
         raise ValueError(f"drift: dt of {tau_rows.shape[1]} samples and {width} row offsets each, got "
@@ -314,4 +328,16 @@ def rows_pass(tau_rows: np.ndarray, chains: list[tuple[int, list[tuple[int, floa
     _DRIFT_PASSES.get(int(h), _DRIFT_GENERIC)[parallel](
         *plan, np.ascontiguousarray(dt, dtype=float), np.asarray(const, dtype=np.int64),
         np.asarray(drift_rows, dtype=np.int64), 1.0 / float(fs))
-    return out
+
+
+def split_outputs(n_out: int, ncols: int, split: int) -> list[np.ndarray]:
+    """``split`` zeroed (n_out / split, ncols) arrays, allocated one by one."""
+    if split < 1 or n_out % split:
+        raise ValueError(f"split = {split} must be a positive divisor of the {n_out} output rows")
+    return [np.zeros((n_out // split, ncols)) for _ in range(split)]
+
+
+def row_addresses(outs: list[np.ndarray]) -> np.ndarray:
+    """The address of every row of the C-contiguous float64 arrays ``outs``, in order (int64)."""
+    return np.concatenate([a.__array_interface__["data"][0] + 8 * a.shape[1] * np.arange(a.shape[0], dtype=np.int64)
+                           for a in outs]).astype(np.int64)
