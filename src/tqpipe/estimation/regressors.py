@@ -99,8 +99,8 @@ def channel_regressors(combination, angles: FilteredAngles, kinds, delays: Delay
                        ) -> tuple[np.ndarray | list[np.ndarray], slice]:
     r"""The regressors of ``model`` (:func:`parameter_names` order) of the angle sets ``kinds``
     of ``angles`` through ``combination``: (S, P, n_valid) for S kinds, one pass sharing the
-    interpolation weights (``separate``: a list of S separate (P, n_valid) arrays, each freed on
-    its own, the same bits); with ``weights`` (P,) or (K, P) and one kind, the models
+    interpolation weights (``separate``, S > 1: a list of S separate (P, n_valid) arrays, each
+    freed on its own, the same bits); with ``weights`` (P,) or (K, P) and one kind, the models
     :math:`\sum_p w_p r_p` (K, n_valid) instead (see :func:`build_regressors`)."""
     kinds = list(kinds)
     split = len(kinds) if separate and weights is None else 1

@@ -95,7 +95,7 @@ def _scaled_pinvh(mat: np.ndarray, rcond: float, what: str) -> np.ndarray:
     return linalg.pinvh(mat / np.outer(d, d), rtol=rcond) / np.outer(d, d)
 
 
-def _fisher_covariance(spec: tuple[np.ndarray, np.ndarray], power: np.ndarray, n: int, fs: float,
+def _fisher_covariance(spec: np.ndarray, power: np.ndarray, n: int, fs: float,
                        band: tuple[float, float]) -> np.ndarray:
     r"""Cramér–Rao covariance :math:`F^{-1}`, :math:`F = \sum_k \hat r_k^* \hat r_k^\top / S_n(f_k)`
     over the pass band's Fourier bins (regressor rFFTs ``spec`` as :func:`row_spectra`,

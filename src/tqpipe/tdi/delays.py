@@ -435,9 +435,9 @@ class ChainPlan:
         if not self._store:  # shifts not kept: the sample-major kernel, chain by chain
             xt = self._sample_major(arrays, width)
             moved = {ch: [(k * width, c, d) for k, c, d in b] for ch, b in blocks.items()}
-            outs = split_outputs(n_out, self.n_valid, split)
+            outs = split_outputs(n_out, self.n_valid, split) if split > 1 else None  # checked before the pass
             out = self.apply_blocks(moved, xt, width, n_out)
-            if split == 1:
+            if outs is None:
                 return out
             for dst, part in zip(outs, np.split(out, split)):  # copied into separate arrays
                 dst[:] = part

@@ -340,4 +340,4 @@ def split_outputs(n_out: int, ncols: int, split: int) -> list[np.ndarray]:
 def row_addresses(outs: list[np.ndarray]) -> np.ndarray:
     """The address of every row of the C-contiguous float64 arrays ``outs``, in order (int64)."""
     return np.concatenate([a.__array_interface__["data"][0] + 8 * a.shape[1] * np.arange(a.shape[0], dtype=np.int64)
-                           for a in outs]).astype(np.int64)
+                           for a in outs])
